@@ -1,0 +1,33 @@
+cmake_minimum_required(VERSION 3.22)
+project(keysmith VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(TinyGLTF REQUIRED)
+find_package(nlohmann_json REQUIRED)
+find_package(Threads REQUIRED)
+
+set(KEYSMITH_WARNINGS -Wall -Wextra -Wpedantic -Wshadow -Wconversion -Wno-sign-conversion)
+
+# The library: host model, I/O, solves and pipeline (host/), and the
+# per-triangle kernels (compute/). Each folder adds its own sources.
+add_library(keysmith_core STATIC)
+target_include_directories(keysmith_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(keysmith_core PUBLIC Eigen3::Eigen TinyGLTF::TinyGLTF nlohmann_json::nlohmann_json Threads::Threads)
+target_compile_options(keysmith_core PRIVATE ${KEYSMITH_WARNINGS})
+
+add_subdirectory(shaders)
+add_subdirectory(compute)
+add_subdirectory(host)
+add_subdirectory(tools)
+
+include(CTest)
+if(BUILD_TESTING)
+  add_subdirectory(tests)
+endif()

@@ -1,0 +1,29 @@
+# The CPU reference backend is always built: it is the test oracle.
+file(GLOB KEYSMITH_CPU_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp ${CMAKE_CURRENT_SOURCE_DIR}/cpu/*.cpp)
+target_sources(keysmith_core PRIVATE ${KEYSMITH_CPU_SOURCES})
+
+# The Vulkan backend runs the per-triangle kernels as compute shaders
+# (METHOD.md, "Where the work runs"). With the option OFF a stub keeps the
+# interface: make_vulkan_backend() throws DeviceError and vulkan_compiled_in()
+# is false, so callers fall back to the CPU backend and the tests skip.
+option(KEYSMITH_WITH_VULKAN "Build the Vulkan compute backend (needs libvulkan-dev and glslang-tools)" ON)
+if(KEYSMITH_WITH_VULKAN)
+  find_package(Vulkan)
+  if(NOT Vulkan_FOUND)
+    message(FATAL_ERROR "KEYSMITH_WITH_VULKAN is ON but the Vulkan headers and loader were not found: "
+                        "install the Debian package libvulkan-dev (and mesa-vulkan-drivers for the lavapipe CPU "
+                        "driver), or configure with -DKEYSMITH_WITH_VULKAN=OFF")
+  endif()
+  # FindVulkan also looks for glslangValidator, which compiles the shaders.
+  if(NOT Vulkan_GLSLANG_VALIDATOR_EXECUTABLE)
+    message(FATAL_ERROR "KEYSMITH_WITH_VULKAN is ON but glslangValidator was not found: install the Debian "
+                        "package glslang-tools, or configure with -DKEYSMITH_WITH_VULKAN=OFF")
+  endif()
+  keysmith_embed_shaders(keysmith_core ${Vulkan_GLSLANG_VALIDATOR_EXECUTABLE})
+  file(GLOB KEYSMITH_VULKAN_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/vulkan/*.cpp)
+  list(REMOVE_ITEM KEYSMITH_VULKAN_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/vulkan/vulkan_stub.cpp)
+  target_sources(keysmith_core PRIVATE ${KEYSMITH_VULKAN_SOURCES})
+  target_link_libraries(keysmith_core PRIVATE Vulkan::Vulkan)
+else()
+  target_sources(keysmith_core PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/vulkan/vulkan_stub.cpp)
+endif()

@@ -1,0 +1,133 @@
+// The double-precision CPU reference of every kernel in compute/kernels.h: the
+// oracle that the Vulkan backend is tested against. Loops run in parallel over
+// independent triangles or vertices; each writes only its own output.
+#include <cmath>
+
+#include "compute/cpu/parallel_for.h"
+#include "compute/cpu/triangle_math.h"
+#include "compute/kernels.h"
+
+namespace keysmith {
+namespace {
+
+class CpuBackend final : public KernelBackend {
+ public:
+  std::string name() const override { return "cpu"; }
+
+  std::vector<Eigen::MatrixXd> deformation_gradients(const RestFrames& rest,
+                                                     const std::vector<Eigen::MatrixXd>& shapes) override {
+    std::vector<Eigen::MatrixXd> out;
+    out.reserve(shapes.size());
+    const Eigen::MatrixXi& F = rest.F;
+    for (const Eigen::MatrixXd& X : shapes) {
+      Eigen::MatrixXd J = Eigen::MatrixXd::Zero(F.rows(), 9);
+      parallel_for(F.rows(), [&](long i) {
+        if (!rest.valid[static_cast<size_t>(i)]) return;
+        const tri::Mat3 frame = tri::triangle_frame(X.row(F(i, 0)).transpose(), X.row(F(i, 1)).transpose(),
+                                                    X.row(F(i, 2)).transpose());
+        tri::pack(frame * tri::unpack(rest.Vinv.row(i)), J.row(i));
+      });
+      out.push_back(std::move(J));
+    }
+    return out;
+  }
+
+  std::vector<Eigen::MatrixXd> gradient_rhs(const RestFrames& target, const TrianglePairs& pairs,
+                                            const std::vector<Eigen::MatrixXd>& gradients) override {
+    const long n = static_cast<long>(pairs.vertex_rows_offset.size()) - 1;
+    std::vector<Eigen::MatrixXd> out;
+    out.reserve(gradients.size());
+    for (const Eigen::MatrixXd& Q : gradients) {
+      Eigen::MatrixXd rhs = Eigen::MatrixXd::Zero(n, 3);
+      // (A^T F)(v, a) = sum over rows p touching v of g_corner(p) . F_p[a, :].
+      parallel_for(n, [&](long v) {
+        for (int e = pairs.vertex_rows_offset[v]; e < pairs.vertex_rows_offset[v + 1]; ++e) {
+          const int p = pairs.vertex_rows_row[static_cast<size_t>(e)];
+          tri::Vec3 g[3];
+          tri::gradient_operator(tri::unpack(target.Vinv.row(pairs.target[p])), g[0], g[1], g[2]);
+          const tri::Mat3 Fp = tri::unpack(Q.row(pairs.source[p]));
+          rhs.row(v) += (Fp * g[pairs.vertex_rows_corner[static_cast<size_t>(e)]]).transpose();
+        }
+      });
+      out.push_back(std::move(rhs));
+    }
+    return out;
+  }
+
+  MappingDecomposition decompose_mappings(const std::vector<Eigen::MatrixXd>& S,
+                                          const std::vector<Eigen::MatrixXd>& T) override {
+    MappingDecomposition maps;
+    for (size_t m = 0; m < S.size(); ++m) {
+      const Eigen::Index rows = S[m].rows();
+      Eigen::MatrixXd quat(rows, 4), log_sym(rows, 6);
+      std::vector<uint8_t> flagged(static_cast<size_t>(rows), 0);
+      parallel_for(rows, [&](long i) {
+        const tri::Mat3 Si = tri::unpack(S[m].row(i)), Ti = tri::unpack(T[m].row(i));
+        tri::Mat3 R, Y;
+        bool ok = std::abs(Si.determinant()) > 0.0 && Si.allFinite() && Ti.allFinite();
+        if (ok) ok = tri::polar_decomposition(Ti * Si.inverse(), R, Y) && R.allFinite() && Y.allFinite();
+        if (!ok) {
+          flagged[static_cast<size_t>(i)] = 1;
+          quat.row(i) << 1, 0, 0, 0;
+          log_sym.row(i).setZero();
+          return;
+        }
+        const tri::Quat q = tri::rotation_quaternion(R);
+        quat.row(i) << q.w(), q.x(), q.y(), q.z();
+        log_sym.row(i) = tri::sym_pack(tri::sym_log(Y)).transpose();
+      });
+      maps.quat.push_back(std::move(quat));
+      maps.log_sym.push_back(std::move(log_sym));
+      maps.flagged.push_back(std::move(flagged));
+    }
+    return maps;
+  }
+
+  std::vector<RegionSums> region_sums(const RegionVertices& regions,
+                                      const std::vector<Eigen::MatrixXd>& example_displacements,
+                                      const std::vector<Eigen::MatrixXd>& displacements) override {
+    const int R = regions.regions();
+    const int P = static_cast<int>(example_displacements.size());
+    std::vector<RegionSums> out;
+    for (const Eigen::MatrixXd& d : displacements) {
+      RegionSums sums{Eigen::MatrixXd::Zero(R, P), Eigen::VectorXd::Zero(R)};
+      parallel_for(R, [&](long r) {
+        for (int e = regions.offset[r]; e < regions.offset[r + 1]; ++e) {
+          const int v = regions.vertex[static_cast<size_t>(e)];
+          for (int m = 0; m < P; ++m) sums.Btv(r, m) += example_displacements[m].row(v).dot(d.row(v));
+          sums.vtv(r) += d.row(v).squaredNorm();
+        }
+      }, 1);
+      out.push_back(std::move(sums));
+    }
+    return out;
+  }
+
+  std::vector<Eigen::MatrixXd> blend_gradients(const MappingDecomposition& maps, const Eigen::VectorXi& triangle_region,
+                                               const std::vector<Eigen::MatrixXd>& weights,
+                                               const std::vector<Eigen::MatrixXd>& J) override {
+    const int P = maps.examples();
+    std::vector<Eigen::MatrixXd> out;
+    for (size_t k = 0; k < J.size(); ++k) {
+      Eigen::MatrixXd corrected(J[k].rows(), 9);
+      parallel_for(J[k].rows(), [&](long i) {
+        Eigen::Matrix<double, Eigen::Dynamic, 4> quats(P, 4);
+        Eigen::Matrix<double, Eigen::Dynamic, 6> logs(P, 6);
+        for (int m = 0; m < P; ++m) {
+          quats.row(m) = maps.quat[m].row(i);
+          logs.row(m) = maps.log_sym[m].row(i);
+        }
+        const Eigen::VectorXd w = weights[k].row(triangle_region(i)).transpose();
+        tri::pack(tri::blend_mapping(quats, logs, w) * tri::unpack(J[k].row(i)), corrected.row(i));
+      });
+      out.push_back(std::move(corrected));
+    }
+    return out;
+  }
+};
+
+}  // namespace
+
+std::unique_ptr<KernelBackend> make_cpu_backend() { return std::make_unique<CpuBackend>(); }
+
+}  // namespace keysmith

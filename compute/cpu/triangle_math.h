@@ -1,0 +1,151 @@
+// Per-triangle mathematics in double precision: the CPU reference that the
+// GPU shaders (shaders/include/*.glsl) mirror. Each function is one equation of
+// ../shared/METHOD.md; the tests check their mathematical identities.
+#pragma once
+
+#include <Eigen/Core>
+#include <Eigen/Eigenvalues>
+#include <Eigen/Geometry>
+#include <Eigen/SVD>
+#include <cmath>
+
+namespace keysmith::tri {
+
+using Mat3 = Eigen::Matrix3d;
+using Vec3 = Eigen::Vector3d;
+using Quat = Eigen::Quaterniond;
+
+// A triangle whose doubled area is below this fraction of its squared edge
+// lengths is degenerate: its frame [e1, e2, n] has no usable inverse. 1e-12 is
+// far below any modelled triangle (a sliver 1e-6 as wide as it is long) and far
+// above double rounding of the cross product.
+inline constexpr double kDegenerateRatio = 1e-12;
+
+// Sumner's frame of a triangle (METHOD.md §0): columns v2-v1, v3-v1 and the
+// normal edge (v2-v1)x(v3-v1)/sqrt(|(v2-v1)x(v3-v1)|), which scales like the
+// in-plane edges. `degenerate` is set when the triangle has (almost) no area; the
+// normal column is then zero, so a collapsed deformed triangle gives a finite
+// gradient with det 0 instead of NaN.
+inline Mat3 triangle_frame(const Vec3& v1, const Vec3& v2, const Vec3& v3, bool* degenerate = nullptr) {
+  const Vec3 e1 = v2 - v1, e2 = v3 - v1;
+  const Vec3 c = e1.cross(e2);
+  const double area2 = c.norm();
+  const bool degen = !(area2 > kDegenerateRatio * (e1.squaredNorm() + e2.squaredNorm()));
+  if (degenerate) *degenerate = degen;
+  Mat3 frame;
+  frame.col(0) = e1;
+  frame.col(1) = e2;
+  frame.col(2) = degen ? Vec3::Zero() : Vec3(c / std::sqrt(area2));
+  return frame;
+}
+
+// Row-major 9-vector <-> 3x3 matrix: per-triangle matrices are stored as
+// #F x 9 rows (STYLE.md), element (r, c) at 3r + c.
+template <class Row>
+inline Mat3 unpack(const Row& row) {
+  Mat3 M;
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) M(r, c) = row(3 * r + c);
+  return M;
+}
+template <class Row>
+inline void pack(const Mat3& M, Row&& row) {
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) row(3 * r + c) = M(r, c);
+}
+
+// Gradient-operator vectors of a rest triangle from its inverse frame: with r1,
+// r2 the first two rows of V^-1, J = v1' g1^T + v2' g2^T + v3' g3^T for
+// g1 = -(r1 + r2), g2 = r1, g3 = r2. This is Sumner's gradient with the free
+// fourth vertex eliminated (the rows r1, r2 lie in the triangle's plane), so the
+// normal equations have only #V unknowns and give the same minimiser.
+inline void gradient_operator(const Mat3& Vinv, Vec3& g1, Vec3& g2, Vec3& g3) {
+  g2 = Vinv.row(0).transpose();
+  g3 = Vinv.row(1).transpose();
+  g1 = -(g2 + g3);
+}
+
+// Polar decomposition A = R Y, R a rotation (det +1), Y symmetric positive
+// definite (METHOD.md §4). Returns false when det A <= 0 (an inverted or
+// collapsed mapping, which has no such decomposition); R, Y are then untouched.
+inline bool polar_decomposition(const Mat3& A, Mat3& R, Mat3& Y) {
+  if (!(A.determinant() > 0.0)) return false;
+  Eigen::JacobiSVD<Mat3> svd(A, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  const Mat3& U = svd.matrixU();
+  const Mat3& W = svd.matrixV();
+  // det A > 0 makes det(U W^T) = +1, so no reflection fix-up is needed.
+  R = U * W.transpose();
+  Y = W * svd.singularValues().asDiagonal() * W.transpose();
+  return true;
+}
+
+// Unit quaternion of a rotation, on the short arc (real part >= 0), so that
+// q^w interpolates along the smaller angle.
+inline Quat rotation_quaternion(const Mat3& R) {
+  Quat q(R);
+  q.normalize();
+  if (q.w() < 0) q.coeffs() = -q.coeffs();
+  return q;
+}
+
+// slerp(identity, q, w) = q^w for a unit quaternion with q.w() >= 0.
+inline Quat quaternion_power(const Quat& q, double w) {
+  const double s = q.vec().norm();
+  if (s < 1e-12) {
+    // Near identity q^w = (1, w v) to first order; normalising keeps it unit.
+    Quat p(1.0, w * q.x(), w * q.y(), w * q.z());
+    return p.normalized();
+  }
+  const double half = std::atan2(s, q.w());  // half the rotation angle
+  const Vec3 axis = q.vec() / s;
+  const double h = w * half;
+  Quat p;
+  p.w() = std::cos(h);
+  p.vec() = std::sin(h) * axis;
+  return p;
+}
+
+// Symmetric 3x3 stored as 6 numbers (xx, yy, zz, xy, xz, yz).
+using Sym6 = Eigen::Matrix<double, 6, 1>;
+inline Sym6 sym_pack(const Mat3& S) {
+  Sym6 s;
+  s << S(0, 0), S(1, 1), S(2, 2), S(0, 1), S(0, 2), S(1, 2);
+  return s;
+}
+inline Mat3 sym_unpack(const Sym6& s) {
+  Mat3 S;
+  S << s(0), s(3), s(4), s(3), s(1), s(5), s(4), s(5), s(2);
+  return S;
+}
+
+// Matrix logarithm and exponential of a symmetric matrix through its
+// eigen-decomposition. log needs positive eigenvalues (Y from the polar
+// decomposition of a det > 0 mapping has them).
+inline Mat3 sym_log(const Mat3& Y) {
+  Eigen::SelfAdjointEigenSolver<Mat3> es(Y);
+  const Vec3 l = es.eigenvalues().array().log().matrix();
+  return es.eigenvectors() * l.asDiagonal() * es.eigenvectors().transpose();
+}
+inline Mat3 sym_exp(const Mat3& L) {
+  Eigen::SelfAdjointEigenSolver<Mat3> es(L);
+  const Vec3 e = es.eigenvalues().array().exp().matrix();
+  return es.eigenvectors() * e.asDiagonal() * es.eigenvectors().transpose();
+}
+
+// The blended mapping of METHOD.md §4 for one triangle:
+//   Rot = prod over m (in the given order) of q_m^{w_m},
+//   Sym = exp(sum over m of w_m log Y_m),  Blend = Rot * Sym.
+// `quats` is P x 4 (w, x, y, z), `logs` P x 6 (sym_pack), `w` P weights.
+template <class Quats, class Logs, class Weights>
+inline Mat3 blend_mapping(const Quats& quats, const Logs& logs, const Weights& w) {
+  Quat rot = Quat::Identity();
+  Sym6 L = Sym6::Zero();
+  for (Eigen::Index m = 0; m < w.size(); ++m) {
+    const Quat q(quats(m, 0), quats(m, 1), quats(m, 2), quats(m, 3));
+    rot = rot * quaternion_power(q, w(m));
+    for (int k = 0; k < 6; ++k) L(k) += w(m) * logs(m, k);
+  }
+  return rot.normalized().toRotationMatrix() * sym_exp(sym_unpack(L));
+}
+
+}  // namespace keysmith::tri

@@ -1,0 +1,418 @@
+#include "host/pipeline.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <set>
+
+#include "host/errors.h"
+
+namespace keysmith {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+// Accumulates seconds per stage in first-use order.
+class StageClock {
+ public:
+  explicit StageClock(JobResult& result) : result_(result) {}
+  template <class Fn>
+  auto time(const std::string& stage, Fn&& fn) {
+    const auto start = Clock::now();
+    struct Add {
+      StageClock& clock; const std::string& stage; Clock::time_point start;
+      ~Add() { clock.add(stage, std::chrono::duration<double>(Clock::now() - start).count()); }
+    } add{*this, stage, start};
+    return fn();
+  }
+  void add(const std::string& stage, double seconds) {
+    for (auto& [name, total] : result_.timings)
+      if (name == stage) { total += seconds; return; }
+    result_.timings.emplace_back(stage, seconds);
+  }
+
+ private:
+  JobResult& result_;
+};
+
+bool all_finite(const Eigen::MatrixXd& X) { return X.allFinite(); }
+
+double max_vertex_distance(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B) {
+  return A.rows() == 0 ? 0.0 : (A - B).rowwise().norm().maxCoeff();
+}
+
+// What the method needs of the source, aligned into the target's frame.
+struct SourceModel {
+  Eigen::MatrixXd S0;  // aligned neutral
+  RestFrames rest;
+};
+
+// Plain transfer (METHOD.md §1) from one source onto one prepared target.
+class TransferEngine {
+ public:
+  TransferEngine(const BlendshapeSet& source, const std::string& source_path, const TargetModel& target,
+                 const std::string& target_path, KernelBackend& backend, StageClock& clock, JobResult& result)
+      : source_(source), target_(target), backend_(backend), clock_(clock) {
+    clock.time("prepare source", [&] {
+      model_.rest = compute_rest_frames(source.neutral.V, source.neutral.F);
+      correspondence_ = identity_correspondence(source.neutral.F, source.vertex_count(), model_.rest, target.rest,
+                                                target.set->neutral.F, target.weld.representative, source_path,
+                                                target_path);
+      model_.S0 = correspondence_.align(source.neutral.V);
+      return 0;
+    });
+    if (model_.rest.degenerate_count > 0)
+      result.notes.push_back(source_path + ": " + std::to_string(model_.rest.degenerate_count) +
+                             " degenerate source triangles carry no gradient and were left out of the energy");
+    const bool same_rows = correspondence_.pairs.source == target.identity_rows.source &&
+                           correspondence_.pairs.target == target.identity_rows.target;
+    if (!same_rows)
+      own_system_ = clock.time("factor", [&] {
+        return std::make_unique<PoissonSystem>(target.V0, target.rest, correspondence_.pairs);
+      });
+  }
+
+  const PoissonSystem& system() const { return own_system_ ? *own_system_ : *target_.identity_system; }
+
+  struct Output {
+    std::vector<Eigen::MatrixXd> X;         // welded target positions
+    std::vector<double> residual;
+    std::vector<Eigen::MatrixXd> carried;   // source displacement carried to the target (welded)
+  };
+
+  // Transfers source shapes `indices` (one batch).
+  Output run(const std::vector<int>& indices) {
+    std::vector<Eigen::MatrixXd> aligned;
+    aligned.reserve(indices.size());
+    for (int k : indices) aligned.push_back(correspondence_.align(source_.shapes[static_cast<size_t>(k)]));
+    const auto Q = clock_.time("source gradients", [&] { return backend_.deformation_gradients(model_.rest, aligned); });
+    const auto rhs = clock_.time("transfer rhs", [&] {
+      return backend_.gradient_rhs(target_.rest, correspondence_.pairs, Q);
+    });
+    Output out;
+    clock_.time("transfer solve", [&] {
+      for (size_t b = 0; b < indices.size(); ++b) {
+        Eigen::MatrixXd X = system().solve(rhs[b]);
+        out.carried.push_back(correspondence_.carry_displacement(aligned[b] - model_.S0));
+        anchor_translation(X, target_.V0, out.carried.back(), system().piece(), system().piece_count());
+        out.residual.push_back(system().relative_residual(X, target_.rest, correspondence_.pairs, Q[b]));
+        out.X.push_back(std::move(X));
+      }
+      return 0;
+    });
+    return out;
+  }
+
+ private:
+  const BlendshapeSet& source_;
+  const TargetModel& target_;
+  KernelBackend& backend_;
+  StageClock& clock_;
+  SourceModel model_;
+  Correspondence correspondence_;
+  std::unique_ptr<PoissonSystem> own_system_;
+};
+
+// One output shape per selected source expression, named after its pair.
+struct Selection {
+  std::vector<int> source_index;
+  std::vector<std::string> output_name;
+};
+
+Selection select_shapes(const BlendshapeSet& source, const std::vector<NamePair>& names, const JobOptions& options,
+                        const std::string& source_path) {
+  for (const std::string& want : options.only)
+    if (source.find(want) < 0)
+      throw InputError(source_path + ": --only names '" + want + "', which is not a source expression");
+  Selection s;
+  std::set<std::string> used;
+  for (int k = 0; k < source.shape_count(); ++k) {
+    const std::string& name = source.names[static_cast<size_t>(k)];
+    if (!options.only.empty() && std::find(options.only.begin(), options.only.end(), name) == options.only.end())
+      continue;
+    std::string out = name;
+    for (const NamePair& p : names)
+      if (p.source == name && p.target.size() == 1) out = p.target.front();
+    if (!used.insert(out).second)
+      throw InputError(source_path + ": two source expressions would both be written as '" + out + "'");
+    s.source_index.push_back(k);
+    s.output_name.push_back(out);
+  }
+  return s;
+}
+
+template <class Fn>
+void for_batches(size_t count, int batch_size, Fn&& fn) {
+  const size_t step = static_cast<size_t>(std::max(1, batch_size));
+  for (size_t begin = 0; begin < count; begin += step) fn(begin, std::min(count, begin + step));
+}
+
+// Marks shapes whose result is not finite as failed, keeping the rest.
+void finish_shape(ShapeResult& shape, const TargetModel& target, Eigen::MatrixXd X_welded) {
+  if (!all_finite(X_welded)) {
+    shape.status = ShapeStatus::failed;
+    shape.error = "the solve produced non-finite positions (the source shape has extreme or collapsed triangles)";
+    return;
+  }
+  shape.X = target.weld.to_file_positions(X_welded);
+}
+
+RegionVertices region_vertices(const Regions& regions, const Eigen::MatrixXi& F) {
+  std::vector<std::vector<int>> lists(static_cast<size_t>(regions.count));
+  for (Eigen::Index i = 0; i < F.rows(); ++i)
+    for (int c = 0; c < 3; ++c) lists[static_cast<size_t>(regions.triangle_region(i))].push_back(F(i, c));
+  RegionVertices rv;
+  rv.offset.push_back(0);
+  for (auto& l : lists) {
+    std::sort(l.begin(), l.end());
+    l.erase(std::unique(l.begin(), l.end()), l.end());
+    rv.vertex.insert(rv.vertex.end(), l.begin(), l.end());
+    rv.offset.push_back(static_cast<int>(rv.vertex.size()));
+  }
+  return rv;
+}
+
+// Share of each vertex's incident triangles in each region (#V x #regions):
+// turns per-region weights into per-vertex weights.
+Eigen::MatrixXd vertex_region_share(const Regions& regions, const Eigen::MatrixXi& F, int vertex_count) {
+  Eigen::MatrixXd share = Eigen::MatrixXd::Zero(vertex_count, regions.count);
+  for (Eigen::Index i = 0; i < F.rows(); ++i)
+    for (int c = 0; c < 3; ++c) share(F(i, c), regions.triangle_region(i)) += 1.0;
+  for (int v = 0; v < vertex_count; ++v) {
+    const double total = share.row(v).sum();
+    if (total > 0) share.row(v) /= total;
+  }
+  return share;
+}
+
+}  // namespace
+
+int JobResult::failed_count() const {
+  return static_cast<int>(std::count_if(shapes.begin(), shapes.end(),
+                                        [](const ShapeResult& s) { return s.status == ShapeStatus::failed; }));
+}
+
+TargetModel prepare_target(const BlendshapeSet& target) {
+  TargetModel t;
+  t.set = &target;
+  t.diagonal = bounding_box_diagonal(target.neutral.V);
+  // Coincident within 1e-9 of the diagonal in every shape: float32 files
+  // store seam copies bit-identically, so this only absorbs rounding.
+  t.weld = weld_coincident_vertices(target.neutral.V, target.shapes, 1e-9 * t.diagonal);
+  t.V0 = t.weld.to_welded_positions(target.neutral.V);
+  t.rest = compute_rest_frames(t.V0, t.weld.to_welded_faces(target.neutral.F));
+  t.identity_rows = identity_pairs(t.rest, t.weld.welded_count());
+  t.identity_system = std::make_unique<PoissonSystem>(t.V0, t.rest, t.identity_rows);
+  return t;
+}
+
+namespace {
+
+void note_target(JobResult& result, const TargetModel& target, const std::string& target_path) {
+  if (target.weld.merged_count() > 0)
+    result.notes.push_back(target_path + ": welded " + std::to_string(target.weld.merged_count()) +
+                           " coincident vertices for the solve (file vertex order kept)");
+  if (target.rest.degenerate_count > 0)
+    result.notes.push_back(target_path + ": " + std::to_string(target.rest.degenerate_count) +
+                           " degenerate target triangles were left out of the energy");
+  result.notes.push_back(target_path + ": " + std::to_string(target.identity_system->piece_count()) +
+                         " connected piece(s), each anchored to the neutral's place");
+}
+
+}  // namespace
+
+JobResult run_transfer(const BlendshapeSet& source, const std::string& source_path, const BlendshapeSet& target,
+                       const std::string& target_path, const std::vector<NamePair>& names,
+                       KernelBackend& backend, const JobOptions& options) {
+  JobResult result;
+  result.command = "transfer";
+  result.backend = backend.name();
+  StageClock clock(result);
+  const Selection sel = select_shapes(source, names, options, source_path);
+  const TargetModel tm = clock.time("prepare target", [&] { return prepare_target(target); });
+  note_target(result, tm, target_path);
+  TransferEngine engine(source, source_path, tm, target_path, backend, clock, result);
+
+  for_batches(sel.source_index.size(), options.batch_size, [&](size_t begin, size_t end) {
+    const std::vector<int> batch(sel.source_index.begin() + static_cast<long>(begin),
+                                 sel.source_index.begin() + static_cast<long>(end));
+    auto out = engine.run(batch);
+    for (size_t b = 0; b < batch.size(); ++b) {
+      ShapeResult shape;
+      shape.name = sel.output_name[begin + b];
+      shape.source_name = source.names[static_cast<size_t>(batch[b])];
+      shape.solve_residual = out.residual[b];
+      finish_shape(shape, tm, std::move(out.X[b]));
+      result.shapes.push_back(std::move(shape));
+    }
+  });
+  return result;
+}
+
+JobResult run_retarget(const BlendshapeSet& source, const std::string& source_path, const BlendshapeSet& target,
+                       const std::string& target_path, const std::vector<NamePair>& names, const Regions& regions,
+                       KernelBackend& backend, const JobOptions& options) {
+  JobResult result;
+  result.command = "retarget";
+  result.backend = backend.name();
+  result.region_count = regions.count;
+  StageClock clock(result);
+  if (regions.triangle_region.size() != target.triangle_count())
+    throw InputError(regions.source + ": " + std::to_string(regions.triangle_region.size()) +
+                     " region labels for " + std::to_string(target.triangle_count()) + " target triangles");
+  const Selection sel = select_shapes(source, names, options, source_path);
+  const TargetModel tm = clock.time("prepare target", [&] { return prepare_target(target); });
+  note_target(result, tm, target_path);
+  result.notes.push_back("regions: " + regions.source + " (" + std::to_string(regions.count) + ")");
+  TransferEngine engine(source, source_path, tm, target_path, backend, clock, result);
+
+  // Training examples in the target file's morph-target order (the blend
+  // order of METHOD.md §4): source index, artist shape t_M (welded).
+  struct Example {
+    int source_index;
+    int target_order;
+    std::string name;
+    Eigen::MatrixXd t_file;  // the artist's shape in the file's vertex order
+    Eigen::MatrixXd t;       // welded
+  };
+  std::vector<Example> examples;
+  for (const NamePair& p : names) {
+    const int k = source.find(p.source);
+    if (k < 0) continue;
+    Eigen::MatrixXd t = target.neutral.V;
+    int first = target.shape_count();
+    for (const std::string& part : p.target) {
+      const int j = target.find(part);
+      first = std::min(first, j);
+      t += target.shapes[static_cast<size_t>(j)] - target.neutral.V;
+    }
+    std::string name = p.target.size() == 1 ? p.target.front() : p.source;
+    Eigen::MatrixXd t_welded = tm.weld.to_welded_positions(t);
+    examples.push_back({k, first, std::move(name), std::move(t), std::move(t_welded)});
+  }
+  if (examples.empty())
+    throw InputError(target_path + ": no morph target matches a source expression; name the artist's examples "
+                     "like the source's, or give --pairs");
+  std::stable_sort(examples.begin(), examples.end(),
+                   [](const Example& a, const Example& b) { return a.target_order < b.target_order; });
+  const int P = static_cast<int>(examples.size());
+  for (const Example& e : examples) result.example_names.push_back(e.name);
+
+  // §2: s_M, the mappings f_M and their decomposition, once.
+  std::vector<int> example_sources;
+  for (const Example& e : examples) example_sources.push_back(e.source_index);
+  auto s_M = engine.run(example_sources);
+  std::vector<Eigen::MatrixXd> t_M, B, E;  // artist shapes, displacements s_M - T0, corrections t_M - s_M
+  for (int m = 0; m < P; ++m) {
+    t_M.push_back(examples[static_cast<size_t>(m)].t);
+    B.push_back(s_M.X[static_cast<size_t>(m)] - tm.V0);
+    E.push_back(t_M.back() - s_M.X[static_cast<size_t>(m)]);
+  }
+  const auto maps = clock.time("training", [&] {
+    const auto S = backend.deformation_gradients(tm.rest, s_M.X);
+    const auto T = backend.deformation_gradients(tm.rest, t_M);
+    return backend.decompose_mappings(S, T);
+  });
+  for (int m = 0; m < P; ++m) {
+    const auto flagged = std::count(maps.flagged[m].begin(), maps.flagged[m].end(), 1);
+    if (flagged > 0)
+      result.notes.push_back("example '" + examples[static_cast<size_t>(m)].name + "': " + std::to_string(flagged) +
+                             " triangles have an inverted or degenerate mapping and are left uncorrected");
+  }
+
+  // §3: Gram matrices G_r = B_r^T B_r, one column per example.
+  const RegionVertices rv = region_vertices(regions, tm.rest.F);
+  const Eigen::MatrixXd share = vertex_region_share(regions, tm.rest.F, tm.weld.welded_count());
+  std::vector<Eigen::MatrixXd> gram(static_cast<size_t>(regions.count), Eigen::MatrixXd(P, P));
+  {
+    const auto sums = clock.time("region sums", [&] { return backend.region_sums(rv, B, B); });
+    for (int r = 0; r < regions.count; ++r)
+      for (int m = 0; m < P; ++m) gram[static_cast<size_t>(r)].col(m) = sums[static_cast<size_t>(m)].Btv.row(r).transpose();
+  }
+
+  auto example_of = [&](int source_index) {
+    for (int m = 0; m < P; ++m)
+      if (examples[static_cast<size_t>(m)].source_index == source_index) return m;
+    return -1;
+  };
+
+  for_batches(sel.source_index.size(), options.batch_size, [&](size_t begin, size_t end) {
+    const std::vector<int> batch(sel.source_index.begin() + static_cast<long>(begin),
+                                 sel.source_index.begin() + static_cast<long>(end));
+    auto s_X = engine.run(batch);
+    const auto J = clock.time("target gradients", [&] { return backend.deformation_gradients(tm.rest, s_X.X); });
+    std::vector<Eigen::MatrixXd> D;
+    for (const auto& X : s_X.X) D.push_back(X - tm.V0);
+    const auto sums = clock.time("region sums", [&] { return backend.region_sums(rv, B, D); });
+
+    std::vector<Eigen::MatrixXd> W(batch.size());
+    std::vector<Eigen::VectorXd> fit(batch.size());
+    clock.time("weights", [&] {
+      for (size_t b = 0; b < batch.size(); ++b) {
+        W[b].setZero(regions.count, P);
+        fit[b].setZero(regions.count);
+        const int m = example_of(batch[b]);
+        for (int r = 0; r < regions.count; ++r) {
+          const Eigen::VectorXd btv = sums[b].Btv.row(r).transpose();
+          // A training expression is its own example: one-hot weights, so the
+          // chain f_M(s_M) -> t_M is exercised exactly (METHOD.md §2).
+          Eigen::VectorXd w = Eigen::VectorXd::Zero(P);
+          if (m >= 0) w(m) = 1.0;
+          else w = region_weights(gram[static_cast<size_t>(r)], btv, options.weight_solve);
+          W[b].row(r) = w.transpose();
+          fit[b](r) = fit_residual(gram[static_cast<size_t>(r)], btv, sums[b].vtv(r), w);
+        }
+      }
+      return 0;
+    });
+    const auto corrected = clock.time("blend", [&] {
+      return backend.blend_gradients(maps, regions.triangle_region, W, J);
+    });
+    const auto rhs = clock.time("retarget rhs", [&] {
+      return backend.gradient_rhs(tm.rest, tm.identity_rows, corrected);
+    });
+    clock.time("retarget solve", [&] {
+      for (size_t b = 0; b < batch.size(); ++b) {
+        ShapeResult shape;
+        shape.name = sel.output_name[begin + b];
+        shape.source_name = source.names[static_cast<size_t>(batch[b])];
+        shape.weights = W[b];
+        shape.fit_residual = fit[b];
+        Eigen::MatrixXd X = tm.identity_system->solve(rhs[b]);
+        // Translation follows the transfer's carried displacement plus the
+        // examples' own corrections blended with this shape's weights, so a
+        // training shape comes back with the artist's placement.
+        const Eigen::MatrixXd Wv = share * W[b];
+        Eigen::MatrixXd reference = D[b];
+        for (int m = 0; m < P; ++m) reference += Wv.col(m).asDiagonal() * E[static_cast<size_t>(m)];
+        anchor_translation(X, tm.V0, reference, tm.identity_system->piece(), tm.identity_system->piece_count());
+        shape.solve_residual = tm.identity_system->relative_residual(X, tm.rest, tm.identity_rows, corrected[b]);
+        const int m = example_of(batch[b]);
+        if (m >= 0) {
+          shape.training = true;
+          shape.training_error = max_vertex_distance(X, t_M[static_cast<size_t>(m)]) / tm.diagonal;
+        }
+        finish_shape(shape, tm, std::move(X));
+        // The artist's example is written as sculpted; the chain's own result
+        // is what training_error measured.
+        if (m >= 0 && shape.status == ShapeStatus::ok) shape.X = examples[static_cast<size_t>(m)].t_file;
+        result.shapes.push_back(std::move(shape));
+      }
+      return 0;
+    });
+  });
+  return result;
+}
+
+BlendshapeSet result_set(const BlendshapeSet& target, const JobResult& result) {
+  BlendshapeSet out;
+  out.neutral = target.neutral;
+  for (const ShapeResult& s : result.shapes) {
+    if (s.status != ShapeStatus::ok) continue;
+    out.names.push_back(s.name);
+    out.shapes.push_back(s.X);
+  }
+  return out;
+}
+
+}  // namespace keysmith

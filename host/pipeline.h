@@ -1,0 +1,92 @@
+// The whole method driven over a kernel backend: plain deformation transfer
+// (METHOD.md §1) and the retarget with a character's style (§2-§5).
+//
+// Data flow: files -> BlendshapeSet -> TargetModel / SourceModel (rest data,
+// weld, factored systems, once) -> batches of shapes through the backend's
+// kernels -> host solves -> results in the target file's vertex order.
+#pragma once
+
+#include <Eigen/Core>
+#include <limits>
+#include <map>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "compute/kernels.h"
+#include "host/correspondence.h"
+#include "host/mesh.h"
+#include "host/pairs.h"
+#include "host/poisson_system.h"
+#include "host/region_weights.h"
+#include "host/regions.h"
+#include "host/weld.h"
+
+namespace keysmith {
+
+struct JobOptions {
+  // Shapes per batch through the kernels: bounds memory (a batch holds about
+  // 150 bytes per triangle per shape) while giving the kernels enough work.
+  int batch_size = 32;
+  WeightSolve weight_solve = WeightSolve::bounded;
+  // Source expressions to produce (source names); empty: all.
+  std::vector<std::string> only;
+};
+
+enum class ShapeStatus { ok, failed };
+
+struct ShapeResult {
+  std::string name;         // output name: the target's where a pair exists, else the source's
+  std::string source_name;
+  ShapeStatus status = ShapeStatus::ok;
+  std::string error;        // why it failed
+  bool training = false;    // an artist-made example (output is the artist's shape)
+  Eigen::MatrixXd X;        // #V(target file) x 3 result positions
+  double solve_residual = 0;  // relative residual of the final Poisson solve
+  Eigen::MatrixXd weights;    // #regions x P blend weights (retarget only)
+  Eigen::VectorXd fit_residual;  // #regions relative residual of the weight fit (retarget only)
+  // Training shapes: max distance between the chain's result (f_M applied to
+  // s_M, solved) and the artist's shape, in units of the target's bounding-box
+  // diagonal. It checks the chain; the artist's own shape is what is written.
+  double training_error = std::numeric_limits<double>::quiet_NaN();
+};
+
+struct JobResult {
+  std::string command;  // "transfer" or "retarget"
+  std::string backend;
+  std::vector<ShapeResult> shapes;
+  std::vector<std::string> example_names;    // training examples, in blend order (output names)
+  std::vector<std::pair<std::string, double>> timings;  // stage -> seconds
+  std::vector<std::string> notes;            // facts a user should know (one line each)
+  int region_count = 1;
+  int failed_count() const;
+};
+
+// Rest-pose data of the target, computed once per target.
+struct TargetModel {
+  const BlendshapeSet* set = nullptr;
+  Weld weld;
+  Eigen::MatrixXd V0;  // welded rest positions
+  RestFrames rest;     // on welded vertices, triangles in file order
+  TrianglePairs identity_rows;
+  std::unique_ptr<PoissonSystem> identity_system;
+  double diagonal = 0;
+};
+TargetModel prepare_target(const BlendshapeSet& target);
+
+// Plain deformation transfer of the source's expressions onto the target neutral.
+JobResult run_transfer(const BlendshapeSet& source, const std::string& source_path, const BlendshapeSet& target,
+                       const std::string& target_path, const std::vector<NamePair>& names,
+                       KernelBackend& backend, const JobOptions& options);
+
+// The full method: the target's own shapes matched in `names` are the training
+// examples.
+JobResult run_retarget(const BlendshapeSet& source, const std::string& source_path, const BlendshapeSet& target,
+                       const std::string& target_path, const std::vector<NamePair>& names, const Regions& regions,
+                       KernelBackend& backend, const JobOptions& options);
+
+// The output set: target neutral plus one shape per successful result.
+BlendshapeSet result_set(const BlendshapeSet& target, const JobResult& result);
+
+}  // namespace keysmith

@@ -1,0 +1,35 @@
+// Region blend weights (METHOD.md §3): per region r, the weights w_r of the
+// training examples that best reproduce an expression's displacement there,
+//   min over w  || v_r - B_r w ||^2  =  min  w^T G w - 2 b^T w + v^T v,
+// with the Gram matrix G = B_r^T B_r (P x P, precomputed once per training set)
+// and b = B_r^T v_r (from the region_sums kernel).
+#pragma once
+
+#include <Eigen/Core>
+#include <string>
+
+namespace keysmith {
+
+enum class WeightSolve {
+  bounded,  // box-constrained least squares, 0 <= w <= 1 (default; the paper's future work)
+  clamped,  // the paper's unconstrained solve, then clamped to [0, 1]
+};
+WeightSolve parse_weight_solve(const std::string& name);  // "bounded" | "clamped"; throws std::invalid_argument
+const char* to_string(WeightSolve solve);
+
+// min 0.5 w^T G w - b^T w subject to lo <= w <= hi, G symmetric positive
+// semi-definite, by a primal active-set method (as Stark & Parker's BVLS): exact
+// at its end, and P is small (about 5). A tiny ridge (1e-12 of G's mean diagonal)
+// makes the solution unique when an example does not move a region at all; such
+// a weight then goes to zero.
+Eigen::VectorXd solve_box_qp(const Eigen::MatrixXd& G, const Eigen::VectorXd& b, double lo = 0.0, double hi = 1.0);
+
+// The weights of one region by the chosen solve.
+Eigen::VectorXd region_weights(const Eigen::MatrixXd& G, const Eigen::VectorXd& b, WeightSolve solve);
+
+// Relative residual of the fit, ||v - B w||^2 / ||v||^2 (0 when v = 0): near 1
+// means the expression is unlike every example in that region (METHOD.md,
+// "Expressions far from every example").
+double fit_residual(const Eigen::MatrixXd& G, const Eigen::VectorXd& b, double vtv, const Eigen::VectorXd& w);
+
+}  // namespace keysmith
