@@ -276,9 +276,24 @@ JobResult run_retarget(const BlendshapeSet& source, const std::string& source_pa
     Eigen::MatrixXd t;       // welded
   };
   std::vector<Example> examples;
+  auto chosen = [&](const NamePair& p) {
+    if (options.examples.empty()) return true;
+    const auto& want = options.examples;
+    auto listed = [&](const std::string& n) { return std::find(want.begin(), want.end(), n) != want.end(); };
+    return listed(p.source) || listed(p.target_label()) || std::any_of(p.target.begin(), p.target.end(), listed);
+  };
+  for (const std::string& want : options.examples) {
+    const bool known = std::any_of(names.begin(), names.end(), [&](const NamePair& p) {
+      return p.source == want || p.target_label() == want ||
+             std::find(p.target.begin(), p.target.end(), want) != p.target.end();
+    });
+    if (!known)
+      throw InputError(target_path + ": --examples names '" + want +
+                       "', which is no target shape paired with a source expression");
+  }
   for (const NamePair& p : names) {
     const int k = source.find(p.source);
-    if (k < 0) continue;
+    if (k < 0 || !chosen(p)) continue;
     Eigen::MatrixXd t = target.neutral.V;
     int first = target.shape_count();
     for (const std::string& part : p.target) {

@@ -32,6 +32,9 @@ struct JobOptions {
   WeightSolve weight_solve = WeightSolve::bounded;
   // Source expressions to produce (source names); empty: all.
   std::vector<std::string> only;
+  // Retarget: the target shapes that are training examples (target or source
+  // names); empty: every target shape that pairs with a source expression.
+  std::vector<std::string> examples;
 };
 
 enum class ShapeStatus { ok, failed };

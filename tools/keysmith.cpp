@@ -14,11 +14,14 @@
 #include <string>
 #include <vector>
 
+#include <nlohmann/json.hpp>
+
 #include "compute/kernels.h"
 #include "compute/vulkan/vulkan_backend.h"
 #include "host/atomic_file.h"
 #include "host/blendshape_io.h"
 #include "host/errors.h"
+#include "host/evaluate.h"
 #include "host/pairs.h"
 #include "host/pipeline.h"
 #include "host/regions.h"
@@ -38,6 +41,10 @@ constexpr const char* kUsage =
     "  retarget --source SRC --target TGT --out OUT.glb [options] [--regions REG]\n"
     "                                    the full method: the target's own shapes are the\n"
     "                                    artist's training examples\n"
+    "  evaluate --result OUT.glb --reference REF.glb [--baseline B.glb] [--training TGT]\n"
+    "           [--pairs P.tsv] [--report R.json]\n"
+    "                                    per-shape error against the artist's shapes, in % of\n"
+    "                                    the reference's bounding-box diagonal\n"
     "\n"
     "SRC and TGT are .glb/.gltf files or OBJ folders (Neutral.obj + <name>.obj).\n"
     "options:\n"
@@ -49,6 +56,8 @@ constexpr const char* kUsage =
     "  --report R.json        per-shape status, residuals, weights; timings per stage\n"
     "  --batch N              shapes per kernel batch (default 32)\n"
     "  --weights bounded|clamped   region weight solve (retarget; default bounded)\n"
+    "  --examples a,b,c       retarget: which target shapes are training examples\n"
+    "                         (default: every target shape paired with a source expression)\n"
     "\n"
     "exit codes: 0 success, 1 usage error, 2 bad input, 3 numerical failure,\n"
     "            4 some shapes failed (the rest written), 5 compute device unavailable or failed\n";
@@ -134,7 +143,6 @@ std::unique_ptr<ks::KernelBackend> select_backend(const std::string& choice, con
   } catch (const ks::DeviceError& e) {
     if (choice == "vulkan") throw;
     notes.push_back(std::string("no usable Vulkan device, using the CPU backend: ") + e.what());
-    std::fprintf(stderr, "note: no usable Vulkan device, using the CPU backend\n");
     return ks::make_cpu_backend();
   }
 }
@@ -148,6 +156,7 @@ int run_job(const std::string& command, const Options& o) {
                      "version; source and target must share their triangles");
   ks::JobOptions job;
   if (auto only = o.get("only")) job.only = split_list(*only);
+  if (auto examples = o.get("examples")) job.examples = split_list(*examples);
   if (auto batch = o.get("batch")) {
     try {
       job.batch_size = std::stoi(*batch);
@@ -204,6 +213,69 @@ int run_job(const std::string& command, const Options& o) {
   return failed > 0 ? static_cast<int>(ks::ExitCode::partial) : 0;
 }
 
+int evaluate(const Options& o) {
+  if (!o.positional.empty()) throw UsageError("evaluate takes no positional argument '" + o.positional[0] + "'");
+  const std::string result_path = o.require("result"), reference_path = o.require("reference");
+  const ks::BlendshapeSet reference = ks::read_blendshape_set(reference_path);
+  std::optional<std::vector<ks::NamePair>> pairs;
+  if (auto p = o.get("pairs")) pairs = ks::read_pairs(*p);
+  ks::EvaluateOptions options;
+  if (auto training = o.get("training")) options.exclude = ks::read_blendshape_set(*training).names;
+  if (auto t = o.get("moving-threshold")) {
+    try {
+      options.moving_threshold = std::stod(*t);
+    } catch (const std::exception&) {
+      throw UsageError("--moving-threshold needs a number (a fraction of the diagonal)");
+    }
+  }
+  auto score = [&](const std::string& path) {
+    return ks::evaluate(ks::read_blendshape_set(path), path, reference, reference_path, pairs, options);
+  };
+  const ks::Evaluation ev = score(result_path);
+  std::optional<ks::Evaluation> base;
+  if (auto b = o.get("baseline")) base = score(*b);
+  auto baseline_of = [&](const std::string& name) -> const ks::ShapeScore* {
+    if (!base) return nullptr;
+    for (const auto& s : base->shapes)
+      if (s.name == name) return &s;
+    return nullptr;
+  };
+
+  std::printf("error against %s, %% of its bounding-box diagonal (%.6g), over vertices moving > %.3g%%\n",
+              reference_path.c_str(), ev.diagonal, 100 * ev.moving_threshold);
+  std::printf("%-24s %7s %8s %8s %8s%s\n", "shape", "moving", "mean", "p95", "max", base ? "  baseline mean" : "");
+  for (const ks::ShapeScore& s : ev.shapes) {
+    std::printf("%-24s %7d %8.4f %8.4f %8.4f", s.name.c_str(), s.moving, s.mean, s.p95, s.max);
+    if (const ks::ShapeScore* b = baseline_of(s.name)) std::printf("  %13.4f", b->mean);
+    std::printf("\n");
+  }
+  std::printf("%-24s %7zu %8.4f", "mean over shapes", ev.shapes.size(), ev.mean_of_means());
+  if (base) std::printf("  %31.4f", base->mean_of_means());
+  std::printf("\n");
+  for (const std::string& name : ev.unmatched) std::printf("  note: no reference shape for '%s'\n", name.c_str());
+
+  if (auto report = o.get("report")) {
+    auto to_json = [](const ks::Evaluation& e) {
+      nlohmann::json j;
+      j["diagonal"] = e.diagonal;
+      j["moving_threshold"] = e.moving_threshold;
+      j["mean_of_means_percent"] = e.mean_of_means();
+      j["unmatched"] = e.unmatched;
+      nlohmann::json shapes = nlohmann::json::array();
+      for (const auto& s : e.shapes)
+        shapes.push_back({{"name", s.name}, {"reference", s.reference}, {"moving", s.moving},
+                          {"mean_percent", s.mean}, {"p95_percent", s.p95}, {"max_percent", s.max}});
+      j["shapes"] = shapes;
+      return j;
+    };
+    nlohmann::json j;
+    j["result"] = to_json(ev);
+    if (base) j["baseline"] = to_json(*base);
+    ks::write_text_atomically(*report, j.dump(2) + "\n");
+  }
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -218,10 +290,13 @@ int main(int argc, char** argv) {
       return 0;
     }
     if (command == "inspect") return inspect(parse(argc, argv, 2, {}));
+    if (command == "evaluate")
+      return evaluate(parse(argc, argv, 2, {"result", "reference", "baseline", "training", "pairs", "report",
+                                            "moving-threshold"}));
     if (command == "transfer" || command == "retarget") {
       std::set<std::string> allowed = {"source", "target", "out", "pairs", "markers", "only",
                                        "backend", "device", "report", "batch"};
-      if (command == "retarget") allowed.insert({"regions", "weights"});
+      if (command == "retarget") allowed.insert({"regions", "weights", "examples"});
       return run_job(command, parse(argc, argv, 2, allowed));
     }
     throw UsageError("unknown command '" + command + "'");

@@ -1,0 +1,15 @@
+#!/usr/bin/env bash
+# Set-up, build and the whole test suite. This is the README's test command,
+# and .ci/run calls exactly it.
+#   bash scripts/test.sh
+# The Vulkan tests run on Mesa's lavapipe (a CPU Vulkan driver) unless
+# VK_ICD_FILENAMES already points elsewhere. Under CI (CI=true) a skipped
+# Vulkan test is a failure, so CI proves the GPU path on every run.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+bash scripts/setup.sh
+lavapipe=$(ls /usr/share/vulkan/icd.d/lvp_icd.*.json 2>/dev/null | head -n 1 || true)
+export VK_ICD_FILENAMES="${VK_ICD_FILENAMES:-$lavapipe}"
+if [ -n "${CI:-}" ]; then export KEYSMITH_REQUIRE_VULKAN=1; fi
+cd build
+ctest --output-on-failure -j"$(nproc)" --timeout 900
