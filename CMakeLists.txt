@@ -12,6 +12,8 @@ find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(TinyGLTF REQUIRED)
 find_package(nlohmann_json REQUIRED)
 find_package(Threads REQUIRED)
+find_package(embree 3 REQUIRED)       # closest points (correspondence), ray-traced renders
+find_package(OpenImageIO REQUIRED)   # PNG/EXR images of renders and diffs
 
 set(KEYSMITH_WARNINGS -Wall -Wextra -Wpedantic -Wshadow -Wconversion -Wno-sign-conversion)
 
@@ -19,7 +21,8 @@ set(KEYSMITH_WARNINGS -Wall -Wextra -Wpedantic -Wshadow -Wconversion -Wno-sign-c
 # per-triangle kernels (compute/). Each folder adds its own sources.
 add_library(keysmith_core STATIC)
 target_include_directories(keysmith_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(keysmith_core PUBLIC Eigen3::Eigen TinyGLTF::TinyGLTF nlohmann_json::nlohmann_json Threads::Threads)
+target_link_libraries(keysmith_core PUBLIC Eigen3::Eigen TinyGLTF::TinyGLTF nlohmann_json::nlohmann_json Threads::Threads
+                      embree OpenImageIO::OpenImageIO)
 target_compile_options(keysmith_core PRIVATE ${KEYSMITH_WARNINGS})
 
 add_subdirectory(shaders)

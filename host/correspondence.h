@@ -1,10 +1,13 @@
 // How the source maps onto the target (METHOD.md §1). Same-topology pairs use
 // the identity; characters of different topology get a marker-driven
-// correspondence (Sumner §5), which fills the same structure.
+// correspondence (Sumner §5), which fills the same structure. Everything here
+// is in the files' own vertex and triangle numbering; the pipeline adapts it to
+// the target's welded vertices.
 #pragma once
 
 #include <Eigen/Core>
 #include <string>
+#include <vector>
 
 #include "compute/kernels.h"
 
@@ -18,29 +21,36 @@ struct Correspondence {
   double scale = 1.0;
   Eigen::Matrix3d rotation = Eigen::Matrix3d::Identity();
   Eigen::Vector3d translation = Eigen::Vector3d::Zero();
-  // Energy rows: source triangle -> target triangle (target triangles in the
-  // target file's order; the target's vertices may be welded).
-  TrianglePairs pairs;
-  // Where each (welded) target vertex sits on the aligned source, as up to three
-  // source vertices with weights summing to 1: carries the source's own
-  // displacement to the target, to anchor each result's translation.
-  Eigen::MatrixXi vertex_source;  // #V(target) x 3
-  Eigen::MatrixXd vertex_weight;  // #V(target) x 3
+  // Energy rows: row p asks target triangle target_triangle[p] to follow
+  // source triangle source_triangle[p]. A target triangle may appear in several
+  // rows (several source triangles), or in none (it then takes no gradient of
+  // its own and follows its neighbours).
+  Eigen::VectorXi source_triangle;
+  Eigen::VectorXi target_triangle;
+  // Where each target vertex sits on the aligned source neutral, as up to three
+  // source vertices with weights summing to 1 (a point on a source triangle):
+  // carries the source's own displacement to the target, to anchor each
+  // result's translation. A row of zero weights means "no source point": that
+  // vertex is anchored to rest.
+  Eigen::MatrixXi vertex_source;  // #V(target file) x 3
+  Eigen::MatrixXd vertex_weight;  // #V(target file) x 3
 
   Eigen::MatrixXd align(const Eigen::MatrixXd& source_positions) const;
   // The source displacement (aligned shape minus aligned neutral, #V(source) x
-  // 3) carried to the target's vertices.
+  // 3) carried to the target's file vertices.
   Eigen::MatrixXd carry_displacement(const Eigen::MatrixXd& source_displacement) const;
 };
 
 // Identity correspondence of a source and target with the same triangles.
-// `target_representative` maps each welded target vertex to its file vertex,
-// which is also the source vertex. Rows use triangles valid in both rest
-// frames. Throws InputError naming `source_path` when the topologies differ.
+// Throws InputError naming `source_path` when the topologies differ.
 Correspondence identity_correspondence(const Eigen::MatrixXi& source_F, int source_vertex_count,
-                                       const RestFrames& source_rest, const RestFrames& target_rest,
-                                       const Eigen::MatrixXi& target_F_file,
-                                       const Eigen::VectorXi& target_representative,
+                                       const Eigen::MatrixXi& target_F, int target_vertex_count,
                                        const std::string& source_path, const std::string& target_path);
+
+// The energy rows of `c` for the kernels: rows whose source or target rest
+// triangle is degenerate are dropped, and the vertex table is built over the
+// target's (welded) triangles `target_rest.F` with `vertex_count` vertices.
+TrianglePairs energy_rows(const Correspondence& c, const RestFrames& source_rest, const RestFrames& target_rest,
+                          int vertex_count);
 
 }  // namespace keysmith

@@ -51,25 +51,30 @@ struct SourceModel {
 class TransferEngine {
  public:
   TransferEngine(const BlendshapeSet& source, const std::string& source_path, const TargetModel& target,
-                 const std::string& target_path, KernelBackend& backend, StageClock& clock, JobResult& result)
+                 const std::string& target_path, const Correspondence* given, KernelBackend& backend,
+                 StageClock& clock, JobResult& result)
       : source_(source), target_(target), backend_(backend), clock_(clock) {
     clock.time("prepare source", [&] {
-      model_.rest = compute_rest_frames(source.neutral.V, source.neutral.F);
-      correspondence_ = identity_correspondence(source.neutral.F, source.vertex_count(), model_.rest, target.rest,
-                                                target.set->neutral.F, target.weld.representative, source_path,
-                                                target_path);
+      correspondence_ = given ? *given
+                              : identity_correspondence(source.neutral.F, source.vertex_count(), target.set->neutral.F,
+                                                        target.set->vertex_count(), source_path, target_path);
       model_.S0 = correspondence_.align(source.neutral.V);
+      model_.rest = compute_rest_frames(model_.S0, source.neutral.F);
+      rows_ = energy_rows(correspondence_, model_.rest, target.rest, target.weld.welded_count());
+      // The correspondence speaks of file vertices; the solve of welded ones.
+      const Eigen::VectorXi& rep = target.weld.representative;
+      welded_source_.resize(rep.size(), 3);
+      for (Eigen::Index w = 0; w < rep.size(); ++w) welded_source_.row(w) = correspondence_.vertex_source.row(rep(w));
+      welded_weight_ = target.weld.to_welded_positions(correspondence_.vertex_weight);
       return 0;
     });
     if (model_.rest.degenerate_count > 0)
       result.notes.push_back(source_path + ": " + std::to_string(model_.rest.degenerate_count) +
                              " degenerate source triangles carry no gradient and were left out of the energy");
-    const bool same_rows = correspondence_.pairs.source == target.identity_rows.source &&
-                           correspondence_.pairs.target == target.identity_rows.target;
+    if (given) result.notes.push_back("correspondence: " + given->kind);
+    const bool same_rows = rows_.source == target.identity_rows.source && rows_.target == target.identity_rows.target;
     if (!same_rows)
-      own_system_ = clock.time("factor", [&] {
-        return std::make_unique<PoissonSystem>(target.V0, target.rest, correspondence_.pairs);
-      });
+      own_system_ = clock.time("factor", [&] { return std::make_unique<PoissonSystem>(target.V0, target.rest, rows_); });
   }
 
   const PoissonSystem& system() const { return own_system_ ? *own_system_ : *target_.identity_system; }
@@ -87,19 +92,28 @@ class TransferEngine {
     for (int k : indices) aligned.push_back(correspondence_.align(source_.shapes[static_cast<size_t>(k)]));
     const auto Q = clock_.time("source gradients", [&] { return backend_.deformation_gradients(model_.rest, aligned); });
     const auto rhs = clock_.time("transfer rhs", [&] {
-      return backend_.gradient_rhs(target_.rest, correspondence_.pairs, Q);
+      return backend_.gradient_rhs(target_.rest, rows_, Q);
     });
     Output out;
     clock_.time("transfer solve", [&] {
       for (size_t b = 0; b < indices.size(); ++b) {
         Eigen::MatrixXd X = system().solve(rhs[b]);
-        out.carried.push_back(correspondence_.carry_displacement(aligned[b] - model_.S0));
+        out.carried.push_back(carry(aligned[b] - model_.S0));
         anchor_translation(X, target_.V0, out.carried.back(), system().piece(), system().piece_count());
-        out.residual.push_back(system().relative_residual(X, target_.rest, correspondence_.pairs, Q[b]));
+        out.residual.push_back(system().relative_residual(X, target_.rest, rows_, Q[b]));
         out.X.push_back(std::move(X));
       }
       return 0;
     });
+    return out;
+  }
+
+  // Source displacement carried to the welded target vertices.
+  Eigen::MatrixXd carry(const Eigen::MatrixXd& D) const {
+    Eigen::MatrixXd out = Eigen::MatrixXd::Zero(welded_source_.rows(), 3);
+    for (Eigen::Index v = 0; v < welded_source_.rows(); ++v)
+      for (int k = 0; k < 3; ++k)
+        if (welded_weight_(v, k) != 0.0) out.row(v) += welded_weight_(v, k) * D.row(welded_source_(v, k));
     return out;
   }
 
@@ -110,6 +124,9 @@ class TransferEngine {
   StageClock& clock_;
   SourceModel model_;
   Correspondence correspondence_;
+  TrianglePairs rows_;
+  Eigen::MatrixXi welded_source_;  // correspondence_.vertex_source on welded target vertices
+  Eigen::MatrixXd welded_weight_;
   std::unique_ptr<PoissonSystem> own_system_;
 };
 
@@ -223,7 +240,7 @@ void note_target(JobResult& result, const TargetModel& target, const std::string
 
 JobResult run_transfer(const BlendshapeSet& source, const std::string& source_path, const BlendshapeSet& target,
                        const std::string& target_path, const std::vector<NamePair>& names,
-                       KernelBackend& backend, const JobOptions& options) {
+                       const Correspondence* correspondence, KernelBackend& backend, const JobOptions& options) {
   JobResult result;
   result.command = "transfer";
   result.backend = backend.name();
@@ -231,7 +248,7 @@ JobResult run_transfer(const BlendshapeSet& source, const std::string& source_pa
   const Selection sel = select_shapes(source, names, options, source_path);
   const TargetModel tm = clock.time("prepare target", [&] { return prepare_target(target); });
   note_target(result, tm, target_path);
-  TransferEngine engine(source, source_path, tm, target_path, backend, clock, result);
+  TransferEngine engine(source, source_path, tm, target_path, correspondence, backend, clock, result);
 
   for_batches(sel.source_index.size(), options.batch_size, [&](size_t begin, size_t end) {
     const std::vector<int> batch(sel.source_index.begin() + static_cast<long>(begin),
@@ -251,7 +268,7 @@ JobResult run_transfer(const BlendshapeSet& source, const std::string& source_pa
 
 JobResult run_retarget(const BlendshapeSet& source, const std::string& source_path, const BlendshapeSet& target,
                        const std::string& target_path, const std::vector<NamePair>& names, const Regions& regions,
-                       KernelBackend& backend, const JobOptions& options) {
+                       const Correspondence* correspondence, KernelBackend& backend, const JobOptions& options) {
   JobResult result;
   result.command = "retarget";
   result.backend = backend.name();
@@ -264,7 +281,7 @@ JobResult run_retarget(const BlendshapeSet& source, const std::string& source_pa
   const TargetModel tm = clock.time("prepare target", [&] { return prepare_target(target); });
   note_target(result, tm, target_path);
   result.notes.push_back("regions: " + regions.source + " (" + std::to_string(regions.count) + ")");
-  TransferEngine engine(source, source_path, tm, target_path, backend, clock, result);
+  TransferEngine engine(source, source_path, tm, target_path, correspondence, backend, clock, result);
 
   // Training examples in the target file's morph-target order (the blend
   // order of METHOD.md §4): source index, artist shape t_M (welded).

@@ -78,16 +78,17 @@ struct TargetModel {
 };
 TargetModel prepare_target(const BlendshapeSet& target);
 
-// Plain deformation transfer of the source's expressions onto the target neutral.
+// Plain deformation transfer of the source's expressions onto the target
+// neutral. `correspondence` null: the identity (same topology required).
 JobResult run_transfer(const BlendshapeSet& source, const std::string& source_path, const BlendshapeSet& target,
                        const std::string& target_path, const std::vector<NamePair>& names,
-                       KernelBackend& backend, const JobOptions& options);
+                       const Correspondence* correspondence, KernelBackend& backend, const JobOptions& options);
 
 // The full method: the target's own shapes matched in `names` are the training
 // examples.
 JobResult run_retarget(const BlendshapeSet& source, const std::string& source_path, const BlendshapeSet& target,
                        const std::string& target_path, const std::vector<NamePair>& names, const Regions& regions,
-                       KernelBackend& backend, const JobOptions& options);
+                       const Correspondence* correspondence, KernelBackend& backend, const JobOptions& options);
 
 // The output set: target neutral plus one shape per successful result.
 BlendshapeSet result_set(const BlendshapeSet& target, const JobResult& result);

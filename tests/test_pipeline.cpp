@@ -85,7 +85,7 @@ TEST(Pipeline, TransferBetweenCopiesReproducesSource) {
   ks::BlendshapeSet target;
   target.neutral = source.neutral;
   auto backend = ks::make_cpu_backend();
-  const ks::JobResult r = ks::run_transfer(source, "source", target, "target", {}, *backend, {});
+  const ks::JobResult r = ks::run_transfer(source, "source", target, "target", {}, nullptr, *backend, {});
   ASSERT_EQ(r.shapes.size(), source.shapes.size());
   for (size_t k = 0; k < r.shapes.size(); ++k) {
     const double moved = (source.shapes[k] - source.neutral.V).cwiseAbs().maxCoeff();
@@ -103,7 +103,7 @@ TEST(Pipeline, TransferKeepsEachShapesPlaceIncludingAGlobalOffset) {
   ks::BlendshapeSet target;
   target.neutral = source.neutral;
   auto backend = ks::make_cpu_backend();
-  const ks::JobResult r = ks::run_transfer(source, "source", target, "target", {}, *backend, {});
+  const ks::JobResult r = ks::run_transfer(source, "source", target, "target", {}, nullptr, *backend, {});
   EXPECT_LT((r.shapes[0].X - source.shapes[0]).cwiseAbs().maxCoeff(), 1e-9);
 }
 
@@ -114,7 +114,7 @@ TEST(Pipeline, TrainingExpressionsComeBackExactly) {
   auto backend = ks::make_cpu_backend();
   // Artist shapes: the styled transfer, plus a small offset of every vertex as
   // a scan-made shape would have.
-  const ks::JobResult plain = ks::run_transfer(source, "s", target, "t", {}, *backend, {});
+  const ks::JobResult plain = ks::run_transfer(source, "s", target, "t", {}, nullptr, *backend, {});
   for (const std::string name : {"exprA", "exprB", "exprC"}) {
     target.names.push_back(name);
     Eigen::MatrixXd t = apply_style(target.neutral.V, find(plain, name).X);
@@ -122,16 +122,14 @@ TEST(Pipeline, TrainingExpressionsComeBackExactly) {
     target.shapes.push_back(t);
   }
   const ks::JobResult r = ks::run_retarget(source, "s", target, "t", same_names(target.names),
-                                           upper_lower_regions(target.neutral), *backend, {});
+                                           upper_lower_regions(target.neutral), nullptr, *backend, {});
   EXPECT_EQ(r.example_names, (std::vector<std::string>{"exprA", "exprB", "exprC"}));
-  const double diag = ks::bounding_box_diagonal(target.neutral.V);
   for (size_t m = 0; m < target.names.size(); ++m) {
     const auto& shape = find(r, target.names[m]);
     EXPECT_TRUE(shape.training);
     EXPECT_LT(shape.training_error, 1e-6) << target.names[m];
     EXPECT_EQ(shape.X, target.shapes[m]);  // written as the artist made it
   }
-  (void)diag;
 }
 
 TEST(Pipeline, RetargetLearnsAPerRegionStyle) {
@@ -139,7 +137,7 @@ TEST(Pipeline, RetargetLearnsAPerRegionStyle) {
   ks::BlendshapeSet target;
   target.neutral = ks::testing::proportioned_target(source.neutral);
   auto backend = ks::make_cpu_backend();
-  const ks::JobResult plain = ks::run_transfer(source, "s", target, "t", {}, *backend, {});
+  const ks::JobResult plain = ks::run_transfer(source, "s", target, "t", {}, nullptr, *backend, {});
   for (const std::string name : {"exprA", "exprB", "exprC"}) {
     target.names.push_back(name);
     target.shapes.push_back(apply_style(target.neutral.V, find(plain, name).X));
@@ -149,7 +147,7 @@ TEST(Pipeline, RetargetLearnsAPerRegionStyle) {
     ks::JobOptions options;
     options.weight_solve = solve;
     const ks::JobResult r =
-        ks::run_retarget(source, "s", target, "t", same_names(target.names), regions, *backend, options);
+        ks::run_retarget(source, "s", target, "t", same_names(target.names), regions, nullptr, *backend, options);
     // "mixed" mixes training expressions region by region: the method's case.
     const Eigen::MatrixXd truth = apply_style(target.neutral.V, find(plain, "mixed").X);
     const double transfer_error = mean_error(find(plain, "mixed").X, truth);
@@ -180,8 +178,8 @@ TEST(Pipeline, BatchSizeDoesNotChangeResults) {
   ks::JobOptions one, all;
   one.batch_size = 1;
   all.batch_size = 100;
-  const auto a = ks::run_transfer(source, "s", target, "t", {}, *backend, one);
-  const auto b = ks::run_transfer(source, "s", target, "t", {}, *backend, all);
+  const auto a = ks::run_transfer(source, "s", target, "t", {}, nullptr, *backend, one);
+  const auto b = ks::run_transfer(source, "s", target, "t", {}, nullptr, *backend, all);
   for (size_t k = 0; k < a.shapes.size(); ++k) EXPECT_EQ(a.shapes[k].X, b.shapes[k].X);
 }
 
@@ -203,7 +201,7 @@ TEST(Pipeline, SeparatePiecesStayInPlace) {
   target.neutral = source.neutral;
   target.neutral.V.col(2) *= 1.5;
   auto backend = ks::make_cpu_backend();
-  const auto r = ks::run_transfer(source, "s", target, "t", {}, *backend, {});
+  const auto r = ks::run_transfer(source, "s", target, "t", {}, nullptr, *backend, {});
   const Eigen::MatrixXd moved = r.shapes[0].X - target.neutral.V;
   EXPECT_LT(moved.bottomRows(one.V.rows()).cwiseAbs().maxCoeff(), 1e-12);
   EXPECT_GT(moved.topRows(one.V.rows()).cwiseAbs().maxCoeff(), 0.05);
@@ -217,7 +215,7 @@ TEST(Pipeline, OneBadShapeDoesNotLoseTheOthers) {
   ks::BlendshapeSet target;
   target.neutral = source.neutral;
   auto backend = ks::make_cpu_backend();
-  const auto r = ks::run_transfer(source, "s", target, "t", {}, *backend, {});
+  const auto r = ks::run_transfer(source, "s", target, "t", {}, nullptr, *backend, {});
   EXPECT_EQ(r.failed_count(), 1);
   EXPECT_EQ(r.shapes[1].status, ks::ShapeStatus::failed);
   EXPECT_FALSE(r.shapes[1].error.empty());

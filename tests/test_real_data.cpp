@@ -43,10 +43,10 @@ TEST(RealData, IctIdentityToFullHead) {
   options.only.insert(options.only.end(), kHeldOut.begin(), kHeldOut.end());
   options.examples = kExamples;
 
-  const ks::JobResult plain = ks::run_transfer(source, source_path, reference, target_path, names, *backend, options);
+  const ks::JobResult plain = ks::run_transfer(source, source_path, reference, target_path, names, nullptr, *backend, options);
   const ks::JobResult styled =
       ks::run_retarget(source, source_path, reference, target_path, names, ks::single_region(reference.triangle_count()),
-                       *backend, options);
+                       nullptr, *backend, options);
   ASSERT_EQ(plain.failed_count(), 0);
   ASSERT_EQ(styled.failed_count(), 0);
   ASSERT_EQ(styled.example_names.size(), kExamples.size());

@@ -1,4 +1,7 @@
-add_executable(keysmith keysmith.cpp)
+# The `keysmith` command: one file per subcommand (cmd_*.cpp) over shared
+# option parsing (cli.cpp), dispatched from keysmith.cpp's command table.
+file(GLOB KEYSMITH_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cli.cpp ${CMAKE_CURRENT_SOURCE_DIR}/cmd_*.cpp)
+add_executable(keysmith keysmith.cpp ${KEYSMITH_CLI_SOURCES})
 target_link_libraries(keysmith PRIVATE keysmith_core)
 target_compile_options(keysmith PRIVATE ${KEYSMITH_WARNINGS})
 

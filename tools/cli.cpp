@@ -1,0 +1,51 @@
+#include "tools/cli.h"
+
+#include <sstream>
+
+namespace keysmith::cli {
+
+std::optional<std::string> Options::get(const std::string& name) const {
+  auto it = values.find(name);
+  if (it == values.end()) return std::nullopt;
+  return it->second;
+}
+
+std::string Options::require(const std::string& name) const {
+  auto v = get(name);
+  if (!v) throw UsageError("missing --" + name);
+  return *v;
+}
+
+Options parse(int argc, char** argv, int first, const std::set<std::string>& allowed) {
+  Options o;
+  for (int i = first; i < argc; ++i) {
+    std::string a = argv[i];
+    if (a.rfind("--", 0) != 0) {
+      o.positional.push_back(a);
+      continue;
+    }
+    std::string name = a.substr(2), value;
+    const auto eq = name.find('=');
+    if (eq != std::string::npos) {
+      value = name.substr(eq + 1);
+      name = name.substr(0, eq);
+    } else {
+      if (i + 1 >= argc) throw UsageError("--" + name + " needs a value");
+      value = argv[++i];
+    }
+    if (!allowed.count(name)) throw UsageError("unknown option --" + name);
+    if (o.values.count(name)) throw UsageError("--" + name + " given twice");
+    o.values[name] = value;
+  }
+  return o;
+}
+
+std::vector<std::string> split_list(const std::string& s) {
+  std::vector<std::string> out;
+  std::stringstream ss(s);
+  for (std::string item; std::getline(ss, item, ',');)
+    if (!item.empty()) out.push_back(item);
+  return out;
+}
+
+}  // namespace keysmith::cli

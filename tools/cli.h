@@ -1,0 +1,42 @@
+// Shared pieces of the `keysmith` command's subcommands: option parsing and
+// the usage error. Each subcommand lives in its own cmd_*.cpp and is listed in
+// keysmith.cpp's command table.
+#pragma once
+
+#include <map>
+#include <optional>
+#include <set>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+namespace keysmith::cli {
+
+// A mistake in the command line itself (exit code 1).
+struct UsageError : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+// --name value options (also --name=value) and positional arguments.
+struct Options {
+  std::vector<std::string> positional;
+  std::map<std::string, std::string> values;
+
+  std::optional<std::string> get(const std::string& name) const;
+  std::string require(const std::string& name) const;  // throws UsageError when absent
+};
+
+// Parses argv[first..]; an option not in `allowed` is a UsageError.
+Options parse(int argc, char** argv, int first, const std::set<std::string>& allowed);
+
+// "a,b,c" -> {"a", "b", "c"} (empty items dropped).
+std::vector<std::string> split_list(const std::string& s);
+
+// Subcommands: each takes the whole argv (argv[1] is its name) and returns the
+// exit code; errors are thrown and mapped to exit codes by main.
+int cmd_inspect(int argc, char** argv);
+int cmd_transfer(int argc, char** argv);
+int cmd_retarget(int argc, char** argv);
+int cmd_evaluate(int argc, char** argv);
+
+}  // namespace keysmith::cli

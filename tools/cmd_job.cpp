@@ -1,0 +1,114 @@
+// keysmith transfer / retarget: the method's two jobs over a kernel backend.
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <memory>
+
+#include "compute/kernels.h"
+#include "compute/vulkan/vulkan_backend.h"
+#include "host/atomic_file.h"
+#include "host/blendshape_io.h"
+#include "host/errors.h"
+#include "host/pairs.h"
+#include "host/pipeline.h"
+#include "host/regions.h"
+#include "host/report.h"
+#include "tools/cli.h"
+
+namespace keysmith::cli {
+
+namespace ks = keysmith;
+
+namespace {
+
+std::unique_ptr<ks::KernelBackend> select_backend(const std::string& choice, const std::string& device,
+                                                  std::vector<std::string>& notes) {
+  if (choice == "cpu") return ks::make_cpu_backend();
+  if (choice != "vulkan" && choice != "auto") throw UsageError("--backend must be auto, cpu or vulkan");
+  try {
+    ks::VulkanOptions vo;
+    vo.device = device;
+    return ks::make_vulkan_backend(vo);
+  } catch (const ks::DeviceError& e) {
+    if (choice == "vulkan") throw;
+    notes.push_back(std::string("no usable Vulkan device, using the CPU backend: ") + e.what());
+    return ks::make_cpu_backend();
+  }
+}
+
+int run_job(const std::string& command, int argc, char** argv) {
+  std::set<std::string> allowed = {"source", "target", "out", "pairs", "markers", "only",
+                                   "backend", "device", "report", "batch"};
+  if (command == "retarget") allowed.insert({"regions", "weights", "examples"});
+  const Options o = parse(argc, argv, 2, allowed);
+  if (!o.positional.empty()) throw UsageError(command + " takes no positional argument '" + o.positional[0] + "'");
+  const std::string source_path = o.require("source"), target_path = o.require("target"), out_path = o.require("out");
+  if (std::filesystem::path(out_path).extension() != ".glb") throw UsageError("--out must name a .glb file");
+  if (o.get("markers"))
+    throw UsageError("--markers: marker-driven correspondence between different topologies is not available in this "
+                     "version; source and target must share their triangles");
+  ks::JobOptions job;
+  if (auto only = o.get("only")) job.only = split_list(*only);
+  if (auto examples = o.get("examples")) job.examples = split_list(*examples);
+  if (auto batch = o.get("batch")) {
+    try {
+      job.batch_size = std::stoi(*batch);
+    } catch (const std::exception&) {
+      throw UsageError("--batch needs a positive integer");
+    }
+    if (job.batch_size < 1) throw UsageError("--batch needs a positive integer");
+  }
+  if (auto w = o.get("weights")) {
+    try {
+      job.weight_solve = ks::parse_weight_solve(*w);
+    } catch (const std::invalid_argument& e) {
+      throw UsageError(e.what());
+    }
+  }
+
+  const ks::BlendshapeSet source = ks::read_blendshape_set(source_path);
+  const ks::BlendshapeSet target = ks::read_blendshape_set(target_path);
+  std::optional<std::vector<ks::NamePair>> explicit_pairs;
+  const std::string pairs_path = o.get("pairs").value_or("");
+  if (!pairs_path.empty()) explicit_pairs = ks::read_pairs(pairs_path);
+  const auto names = ks::match_names(source.names, target.names, explicit_pairs, pairs_path);
+
+  std::vector<std::string> backend_notes;
+  auto backend = select_backend(o.get("backend").value_or("auto"), o.get("device").value_or(""), backend_notes);
+
+  ks::JobResult result;
+  if (command == "transfer") {
+    result = ks::run_transfer(source, source_path, target, target_path, names, nullptr, *backend, job);
+  } else {
+    const ks::Regions regions = o.get("regions")
+                                    ? ks::read_regions(*o.get("regions"), target.neutral.F, target.vertex_count())
+                                    : ks::single_region(target.triangle_count());
+    result = ks::run_retarget(source, source_path, target, target_path, names, regions, nullptr, *backend, job);
+  }
+  result.notes.insert(result.notes.begin(), backend_notes.begin(), backend_notes.end());
+
+  const int failed = result.failed_count();
+  for (const ks::ShapeResult& s : result.shapes)
+    if (s.status == ks::ShapeStatus::failed)
+      std::fprintf(stderr, "error: %s: shape '%s' failed: %s\n", source_path.c_str(), s.source_name.c_str(),
+                   s.error.c_str());
+  if (!result.shapes.empty() && failed == static_cast<int>(result.shapes.size()))
+    throw ks::NumericalError("every shape failed; nothing written");
+
+  const auto start = std::chrono::steady_clock::now();
+  ks::write_glb(ks::result_set(target, result), out_path);
+  result.timings.emplace_back("write", std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
+  if (auto report = o.get("report")) ks::write_text_atomically(*report, ks::report_json(result));
+
+  std::printf("%s: %zu shapes written to %s (%d failed) with the %s backend\n", command.c_str(),
+              result.shapes.size() - static_cast<size_t>(failed), out_path.c_str(), failed, result.backend.c_str());
+  for (const std::string& note : result.notes) std::printf("  note: %s\n", note.c_str());
+  return failed > 0 ? static_cast<int>(ks::ExitCode::partial) : 0;
+}
+
+}  // namespace
+
+int cmd_transfer(int argc, char** argv) { return run_job("transfer", argc, argv); }
+int cmd_retarget(int argc, char** argv) { return run_job("retarget", argc, argv); }
+
+}  // namespace keysmith::cli
