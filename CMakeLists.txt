@@ -13,7 +13,11 @@ find_package(TinyGLTF REQUIRED)
 find_package(nlohmann_json REQUIRED)
 find_package(Threads REQUIRED)
 find_package(embree 3 REQUIRED)       # closest points (correspondence), ray-traced renders
-find_package(OpenImageIO REQUIRED)   # PNG/EXR images of renders and diffs
+# PNG/EXR images of renders and diffs. Through pkg-config: Debian's
+# OpenImageIO CMake package names OpenCV include paths and tool binaries that
+# its -dev package does not pull in.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(OIIO REQUIRED IMPORTED_TARGET OpenImageIO)
 
 set(KEYSMITH_WARNINGS -Wall -Wextra -Wpedantic -Wshadow -Wconversion -Wno-sign-conversion)
 
@@ -22,7 +26,7 @@ set(KEYSMITH_WARNINGS -Wall -Wextra -Wpedantic -Wshadow -Wconversion -Wno-sign-c
 add_library(keysmith_core STATIC)
 target_include_directories(keysmith_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(keysmith_core PUBLIC Eigen3::Eigen TinyGLTF::TinyGLTF nlohmann_json::nlohmann_json Threads::Threads
-                      embree OpenImageIO::OpenImageIO)
+                      embree PkgConfig::OIIO)
 target_compile_options(keysmith_core PRIVATE ${KEYSMITH_WARNINGS})
 
 add_subdirectory(shaders)

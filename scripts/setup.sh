@@ -10,7 +10,7 @@ packages=(
   build-essential cmake pkg-config
   libeigen3-dev            # host linear algebra, sparse Cholesky
   libembree-dev            # Embree 3: closest points, ray-traced renders
-  libopenimageio-dev openimageio-tools   # PNG/EXR output of renders (its CMake config needs the tools)
+  libopenimageio-dev       # PNG/EXR output of renders
   libtinygltf-dev nlohmann-json3-dev libstb-dev   # glTF 2.0 I/O
   libvulkan-dev mesa-vulkan-drivers vulkan-tools   # Vulkan loader, lavapipe (CPU driver)
   glslang-tools            # GLSL -> SPIR-V at build time
