@@ -25,5 +25,8 @@ if(KEYSMITH_WITH_VULKAN)
   target_sources(keysmith_core PRIVATE ${KEYSMITH_VULKAN_SOURCES})
   target_link_libraries(keysmith_core PRIVATE Vulkan::Vulkan)
 else()
-  target_sources(keysmith_core PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/vulkan/vulkan_stub.cpp)
+  # The chunk planner is plain arithmetic; built here too, its tests run in
+  # both configurations.
+  target_sources(keysmith_core PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/vulkan/vulkan_stub.cpp
+                                       ${CMAKE_CURRENT_SOURCE_DIR}/vulkan/chunk_plan.cpp)
 endif()

@@ -11,6 +11,7 @@ packages=(
   libeigen3-dev            # host linear algebra, sparse Cholesky
   libembree-dev            # Embree 3: closest points, ray-traced renders
   libopenimageio-dev       # PNG/EXR output of renders
+  fonts-dejavu-core        # labels in contact sheets (OpenImageIO render_text)
   libtinygltf-dev nlohmann-json3-dev libstb-dev   # glTF 2.0 I/O
   libvulkan-dev mesa-vulkan-drivers vulkan-tools   # Vulkan loader, lavapipe (CPU driver)
   glslang-tools            # GLSL -> SPIR-V at build time

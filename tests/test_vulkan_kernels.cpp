@@ -6,7 +6,6 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
-
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -30,30 +29,32 @@ namespace {
 
 // Tolerances: the GPU runs in float (unit round-off eps = 6e-8), the oracle in
 // double, so each bound is a small multiple of eps times the scale of what the
-// kernel sums or multiplies, never an absolute number. Measured maxima on
-// lavapipe (random / ICT face) are in the report of the Vulkan backend's change
-// and are 4x to 20x below these.
+// kernel multiplies or sums, never an absolute number; each is about 10x the
+// largest error measured on lavapipe (random input / ICT face), which the tests
+// record as properties in their XML output.
 //
-// J = V' V^-1: the float edges of a triangle carry eps times the mesh extent,
-// so J_i errs by about eps * (extent / shortest edge of i) * |V^-1_i| * extent;
-// the bound is relative to that scale per triangle.
-constexpr double kGradientTol = 1e-5;
-// A^T F sums |F| |g| over the rows at a vertex, with cancellation (for a
-// smooth field most of it cancels), so the bound is relative to the sum of the
-// terms' magnitudes at that vertex, not to the result.
-constexpr double kRhsTol = 1e-5;
-// Polar decomposition, quaternion and log of f = T S^-1 in float: the error
-// grows with the condition of S (through S^-1) and of f; the random mappings
-// keep both below about 10, so 2e-5 absolute on unit quaternions and on log Y
-// (whose entries are O(1)).
-constexpr double kMappingTol = 2e-5;
-// Region sums: float accumulation of up to thousands of products, in a
-// strided-then-tree order, relative to the sum of the products' magnitudes.
-constexpr double kSumTol = 1e-5;
+// J = V' V^-1: float edges carry eps times the mesh's extent, so J_i errs by
+// about eps * extent / (shortest edge of i) * |J_i|; relative to that scale.
+// Measured 5.5e-7 / 4.7e-8.
+constexpr double kGradientTol = 5e-6;
+// A^T F at a vertex sums |F| |g| over its rows with cancellation (for a smooth
+// field most of it cancels), so relative to the sum of the terms' magnitudes,
+// not to the result. Measured 7.9e-8 / 1.5e-7.
+constexpr double kRhsTol = 2e-6;
+// q(R) and log Y of f = T S^-1, absolute (unit quaternions; log Y entries are
+// O(1)). Forming f in float costs about eps * cond(S) * cond(f): the random
+// mappings keep both conditions below 4 (the error grows about linearly: at
+// cond(f) = 3000 it reaches 5e-5 in q, 3e-4 in log Y). Measured quat 1.4e-7 /
+// 9.9e-8, log 6.0e-7 / 5.6e-7.
+constexpr double kMappingTol = 5e-6;
+// Region sums: float accumulation of thousands of products, strided then by a
+// tree, relative to the sum of the products' magnitudes. Measured 8.9e-8 /
+// 1.3e-7.
+constexpr double kSumTol = 2e-6;
 // Blend * J: P quaternion powers, a Jacobi exp and two products in float,
-// relative to |Blend_i| |J_i|: a product errs relative to its factors, and
-// Blend reaches |exp(log Y)| ~ 50 on real mappings.
-constexpr double kBlendTol = 2e-5;
+// relative to |Blend_i| |J_i| (a product errs relative to its factors, and
+// |Blend| reaches 50 on the real mappings). Measured 9.0e-7 / 1.1e-6.
+constexpr double kBlendTol = 1e-5;
 
 // For RecordProperty: the measured errors, three significant digits.
 std::string sci(double x) {
@@ -88,18 +89,21 @@ Backends& backends() {
 }
 
 // Skips (or, where CI requires a device, fails) the calling test.
-#define REQUIRE_VULKAN_DEVICE()                                                                      \
-  do {                                                                                               \
-    if (!backends().gpu) {                                                                           \
+#define REQUIRE_VULKAN_DEVICE()                                                                                  \
+  do {                                                                                                           \
+    if (!backends().gpu) {                                                                                       \
       if (vulkan_required()) FAIL() << "KEYSMITH_REQUIRE_VULKAN=1 but no Vulkan device: " << backends().why_not; \
-      GTEST_SKIP() << "no Vulkan device: " << backends().why_not;                                   \
-    }                                                                                                \
+      GTEST_SKIP() << "no Vulkan device: " << backends().why_not;                                                \
+    }                                                                                                            \
   } while (0)
 
 KernelBackend& cpu() { return *backends().cpu; }
 KernelBackend& gpu() { return *backends().gpu; }
 
 // ---- comparison ----------------------------------------------------------
+
+// The larger of two errors, NaN if either is: a NaN result must fail.
+double worse(double a, double b) { return std::isnan(a) || b <= a ? a : b; }
 
 // max over entries of |a - b| / scale(row), scale(row) > 0.
 template <class Scale>
@@ -109,8 +113,7 @@ double max_scaled_error(const Eigen::MatrixXd& a, const Eigen::MatrixXd& b, Scal
   if (a.rows() != b.rows() || a.cols() != b.cols()) return INFINITY;
   double worst = 0;
   for (Eigen::Index i = 0; i < a.rows(); ++i) {
-    const double e = (a.row(i) - b.row(i)).cwiseAbs().maxCoeff() / scale(i);
-    if (!(e <= worst)) worst = e;  // NaN propagates
+    worst = worse(worst, (a.row(i) - b.row(i)).cwiseAbs().maxCoeff<Eigen::PropagateNaN>() / scale(i));
   }
   return worst;
 }
@@ -156,8 +159,9 @@ Shapes random_shapes(int nx, int ny, int count, unsigned seed) {
     }
   s.F.row(t) << 0, 0, 1;  // zero area at rest: RestFrames::valid = 0
   for (int k = 0; k < count; ++k) {
-    const Eigen::Matrix3d A = random_rotation(rng, 1.5) * Eigen::Vector3d(1 + 0.3 * unit(rng), 1 + 0.3 * unit(rng),
-                                                                           1 + 0.3 * unit(rng)).asDiagonal();
+    const Eigen::Matrix3d A =
+        random_rotation(rng, 1.5) *
+        Eigen::Vector3d(1 + 0.3 * unit(rng), 1 + 0.3 * unit(rng), 1 + 0.3 * unit(rng)).asDiagonal();
     Eigen::MatrixXd X = s.V * A.transpose();
     for (Eigen::Index v = 0; v < X.rows(); ++v)
       X.row(v) += Eigen::RowVector3d(0.3 * std::sin(0.5 * s.V(v, 1) + k), 0.2 * std::cos(0.4 * s.V(v, 0)), 0.0) +
@@ -168,12 +172,14 @@ Shapes random_shapes(int nx, int ny, int count, unsigned seed) {
   return s;
 }
 
-// A random 3x3 with singular values in [0.5, 2] and a rotation up to
-// `max_angle`: condition number at most 4.
+// A random R Y: R a rotation up to `max_angle` about a random axis, Y
+// symmetric positive definite with eigenvalues in [0.5, 2] (so its polar
+// rotation is R and its condition number at most 4).
 Eigen::Matrix3d random_mapping(std::mt19937& rng, double max_angle) {
-  std::uniform_real_distribution<double> sv(0.5, 2.0);
-  return random_rotation(rng, max_angle) * Eigen::Vector3d(sv(rng), sv(rng), sv(rng)).asDiagonal() *
-         random_rotation(rng, std::numbers::pi);
+  std::uniform_real_distribution<double> eigenvalue(0.5, 2.0);
+  const Eigen::Matrix3d W = random_rotation(rng, std::numbers::pi);
+  const Eigen::Vector3d lambda(eigenvalue(rng), eigenvalue(rng), eigenvalue(rng));
+  return random_rotation(rng, max_angle) * W * lambda.asDiagonal() * W.transpose();
 }
 
 Eigen::MatrixXd pack_rows(const std::vector<Eigen::Matrix3d>& Ms) {
@@ -237,13 +243,13 @@ double gradient_error(const RestFrames& rest, const std::vector<Eigen::MatrixXd>
   for (size_t k = 0; k < shapes.size(); ++k) {
     const Eigen::MatrixXd& X = shapes[k];
     const double extent = (X.colwise().maxCoeff() - X.colwise().minCoeff()).norm();
-    worst = std::max(worst, max_scaled_error(gpu_J[k], cpu_J[k], [&](Eigen::Index i) {
-      double shortest = INFINITY;
-      for (int c = 0; c < 3; ++c)
-        shortest = std::min(shortest, (X.row(rest.F(i, c)) - X.row(rest.F(i, (c + 1) % 3))).norm());
-      const double ratio = shortest > 0 ? extent / shortest : 1.0;
-      return std::max(1.0, ratio * std::max(1.0, cpu_J[k].row(i).cwiseAbs().maxCoeff()));
-    }));
+    worst = worse(worst, max_scaled_error(gpu_J[k], cpu_J[k], [&](Eigen::Index i) {
+                    double shortest = INFINITY;
+                    for (int c = 0; c < 3; ++c)
+                      shortest = std::min(shortest, (X.row(rest.F(i, c)) - X.row(rest.F(i, (c + 1) % 3))).norm());
+                    const double ratio = shortest > 0 ? extent / shortest : 1.0;
+                    return std::max(1.0, ratio * std::max(1.0, cpu_J[k].row(i).cwiseAbs().maxCoeff()));
+                  }));
   }
   return worst;
 }
@@ -254,18 +260,18 @@ double rhs_error(const RestFrames& target, const TrianglePairs& pairs, const std
                  const std::vector<Eigen::MatrixXd>& gpu_rhs, const std::vector<Eigen::MatrixXd>& cpu_rhs) {
   double worst = 0;
   for (size_t k = 0; k < gradients.size(); ++k)
-    worst = std::max(worst, max_scaled_error(gpu_rhs[k], cpu_rhs[k], [&](Eigen::Index v) {
-      double s = 0;
-      for (int e = pairs.vertex_rows_offset[v]; e < pairs.vertex_rows_offset[v + 1]; ++e) {
-        const int p = pairs.vertex_rows_row[static_cast<size_t>(e)];
-        const int c = pairs.vertex_rows_corner[static_cast<size_t>(e)];
-        const Eigen::RowVectorXd r = target.Vinv.row(pairs.target[p]);
-        const Eigen::Vector3d r1(r(0), r(1), r(2)), r2(r(3), r(4), r(5));
-        const Eigen::Vector3d g = c == 1 ? r1 : c == 2 ? r2 : Eigen::Vector3d(-(r1 + r2));
-        s += gradients[k].row(pairs.source[p]).cwiseAbs().maxCoeff() * g.cwiseAbs().sum();
-      }
-      return std::max(s, 1e-30);
-    }));
+    worst = worse(worst, max_scaled_error(gpu_rhs[k], cpu_rhs[k], [&](Eigen::Index v) {
+                    double s = 0;
+                    for (int e = pairs.vertex_rows_offset[v]; e < pairs.vertex_rows_offset[v + 1]; ++e) {
+                      const int p = pairs.vertex_rows_row[static_cast<size_t>(e)];
+                      const int c = pairs.vertex_rows_corner[static_cast<size_t>(e)];
+                      const Eigen::RowVectorXd r = target.Vinv.row(pairs.target[p]);
+                      const Eigen::Vector3d r1(r(0), r(1), r(2)), r2(r(3), r(4), r(5));
+                      const Eigen::Vector3d g = c == 1 ? r1 : c == 2 ? r2 : Eigen::Vector3d(-(r1 + r2));
+                      s += gradients[k].row(pairs.source[p]).cwiseAbs().maxCoeff() * g.cwiseAbs().sum();
+                    }
+                    return std::max(s, 1e-30);
+                  }));
   return worst;
 }
 
@@ -275,8 +281,8 @@ void expect_same_decomposition(const MappingDecomposition& gpu_maps, const Mappi
   quat_error = log_error = 0;
   for (int e = 0; e < cpu_maps.examples(); ++e) {
     EXPECT_EQ(gpu_maps.flagged[e], cpu_maps.flagged[e]) << "example " << e;
-    quat_error = std::max(quat_error, max_abs_error(gpu_maps.quat[e], cpu_maps.quat[e]));
-    log_error = std::max(log_error, max_abs_error(gpu_maps.log_sym[e], cpu_maps.log_sym[e]));
+    quat_error = worse(quat_error, max_abs_error(gpu_maps.quat[e], cpu_maps.quat[e]));
+    log_error = worse(log_error, max_abs_error(gpu_maps.log_sym[e], cpu_maps.log_sym[e]));
   }
 }
 
@@ -296,27 +302,27 @@ double sums_error(const RegionVertices& regions, const std::vector<Eigen::Matrix
         }
         const double a = m < P ? gpu_sums[k].Btv(r, m) : gpu_sums[k].vtv(r);
         const double b = m < P ? cpu_sums[k].Btv(r, m) : cpu_sums[k].vtv(r);
-        const double err = std::abs(a - b) / scale;
-        if (!(err <= worst)) worst = err;
+        worst = worse(worst, std::abs(a - b) / scale);
       }
     }
   return worst;
 }
 
-// Relative to |Blend_i| |J_i| (kBlendTol), Blend_i from the CPU reference.
+// Relative to |Blend_i| |J_i| (kBlendTol), with |Blend_i| bounded by
+// exp(|L_i|_F), L_i = sum_m w_m log Y_m: Rot_i has entries <= 1 and
+// |exp(L)|_2 = exp(lambda_max(L)) <= exp(|L|_F).
 double blend_error(const MappingDecomposition& maps, const Eigen::VectorXi& triangle_region,
                    const std::vector<Eigen::MatrixXd>& weights, const std::vector<Eigen::MatrixXd>& J,
                    const std::vector<Eigen::MatrixXd>& gpu_out, const std::vector<Eigen::MatrixXd>& cpu_out) {
-  const int P = maps.examples();
-  Eigen::MatrixXd quats(P, 4), logs(P, 6);
   double worst = 0;
   for (size_t k = 0; k < J.size(); ++k)
-    worst = std::max(worst, max_scaled_error(gpu_out[k], cpu_out[k], [&](Eigen::Index i) {
-      for (int m = 0; m < P; ++m) quats.row(m) = maps.quat[m].row(i), logs.row(m) = maps.log_sym[m].row(i);
-      const Eigen::VectorXd w = weights[k].row(triangle_region(i)).transpose();
-      const double blend = tri::blend_mapping(quats, logs, w).cwiseAbs().maxCoeff();
-      return std::max(1e-30, blend * J[k].row(i).cwiseAbs().maxCoeff());
-    }));
+    worst = worse(worst, max_scaled_error(gpu_out[k], cpu_out[k], [&](Eigen::Index i) {
+                    tri::Sym6 L = tri::Sym6::Zero();
+                    for (int m = 0; m < maps.examples(); ++m)
+                      L += weights[k](triangle_region(i), m) * maps.log_sym[m].row(i).transpose();
+                    const double blend = std::exp(tri::sym_unpack(L).norm());
+                    return std::max(1e-30, blend * J[k].row(i).cwiseAbs().maxCoeff());
+                  }));
   return worst;
 }
 
@@ -433,6 +439,42 @@ TEST(VulkanKernels, BlendGradientsMatchCpuOnRandomMappings) {
   EXPECT_LT(error, kBlendTol);
 }
 
+TEST(VulkanKernels, EmptyBatchesAndNoExamplesMatchCpu) {
+  REQUIRE_VULKAN_DEVICE();
+  const Shapes s = random_shapes(5, 4, 2, 14);
+  const RestFrames rest = compute_rest_frames(s.V, s.F);
+  EXPECT_TRUE(gpu().deformation_gradients(rest, {}).empty());
+  EXPECT_EQ(gpu().decompose_mappings({}, {}).examples(), 0);
+  // No training examples: Blend = I, so the gradients come back unchanged.
+  const auto J = cpu().deformation_gradients(rest, s.X);
+  const Eigen::VectorXi triangle_region = Eigen::VectorXi::Zero(s.F.rows());
+  const std::vector<Eigen::MatrixXd> no_weights(2, Eigen::MatrixXd(1, 0));
+  const auto blended = gpu().blend_gradients(MappingDecomposition{}, triangle_region, no_weights, J);
+  for (size_t k = 0; k < J.size(); ++k) EXPECT_LT(max_abs_error(blended[k], J[k]), 1e-6);
+  const RegionVertices regions = region_vertices(s.F, triangle_region, 1);
+  const std::vector<Eigen::MatrixXd> D{s.X[0] - s.V};
+  const auto sums = gpu().region_sums(regions, {}, D), expected = cpu().region_sums(regions, {}, D);
+  EXPECT_EQ(sums[0].Btv.cols(), 0);
+  EXPECT_NEAR(sums[0].vtv(0), expected[0].vtv(0), kSumTol * expected[0].vtv(0));
+}
+
+// An index out of range would make a shader read outside its buffer: the
+// backend refuses it before any dispatch.
+TEST(VulkanKernels, OutOfRangeIndicesAreRefused) {
+  REQUIRE_VULKAN_DEVICE();
+  const Shapes s = random_shapes(5, 4, 1, 15);
+  RestFrames rest = compute_rest_frames(s.V, s.F);
+  const auto J = cpu().deformation_gradients(rest, s.X);
+  const std::vector<Eigen::MatrixXd> weights{Eigen::MatrixXd::Zero(1, 0)};
+  Eigen::VectorXi triangle_region = Eigen::VectorXi::Zero(s.F.rows());
+  triangle_region(3) = 1;  // only region 0 has weights
+  EXPECT_THROW(gpu().blend_gradients(MappingDecomposition{}, triangle_region, weights, J), std::invalid_argument);
+  rest.F(2, 1) = static_cast<int>(s.V.rows());
+  EXPECT_THROW(gpu().deformation_gradients(rest, s.X), std::invalid_argument);
+  RegionVertices regions{{0, 2}, {0, static_cast<int>(s.V.rows())}};
+  EXPECT_THROW(gpu().region_sums(regions, {}, {s.X[0]}), std::invalid_argument);
+}
+
 // ---- real input: the ICT-FaceKit face (57 scan-derived expressions) ------------
 
 const BlendshapeSet* ict_face() {
@@ -444,8 +486,8 @@ const BlendshapeSet* ict_face() {
   return set ? &*set : nullptr;
 }
 
-#define REQUIRE_ICT_FACE()                                                                  \
-  do {                                                                                      \
+#define REQUIRE_ICT_FACE()                                                                                        \
+  do {                                                                                                            \
     if (!ict_face()) GTEST_SKIP() << "real data absent: " KEYSMITH_SOURCE_DIR "/../shared/data/ict/ict_face.glb"; \
   } while (0)
 
@@ -465,8 +507,7 @@ TEST(VulkanKernelsRealData, EveryKernelMatchesCpuOnIctFace) {
 
   // §5 right-hand sides (identity correspondence on the target).
   const TrianglePairs pairs = identity_pairs(rest, n);
-  const double rhs =
-      rhs_error(rest, pairs, J, gpu().gradient_rhs(rest, pairs, J), cpu().gradient_rhs(rest, pairs, J));
+  const double rhs = rhs_error(rest, pairs, J, gpu().gradient_rhs(rest, pairs, J), cpu().gradient_rhs(rest, pairs, J));
   RecordProperty("rhs_error", sci(rhs));
   EXPECT_LT(rhs, kRhsTol);
 
@@ -498,23 +539,22 @@ TEST(VulkanKernelsRealData, EveryKernelMatchesCpuOnIctFace) {
   std::vector<Eigen::MatrixXd> E, D;
   for (int m = 0; m < P; ++m) E.push_back(set.shapes[static_cast<size_t>(2 * m + 1)] - set.neutral.V);
   for (const Eigen::MatrixXd& X : set.shapes) D.push_back(X - set.neutral.V);
-  const double sums =
-      sums_error(regions, E, D, gpu().region_sums(regions, E, D), cpu().region_sums(regions, E, D));
+  const double sums = sums_error(regions, E, D, gpu().region_sums(regions, E, D), cpu().region_sums(regions, E, D));
   RecordProperty("sums_error", sci(sums));
   EXPECT_LT(sums, kSumTol);
 
   // §4-5 over all expressions with random weights per region.
   const auto weights = random_weights(K, R, P, 9);
-  const double blend = blend_error(maps, triangle_region, weights, J,
-                                   gpu().blend_gradients(maps, triangle_region, weights, J),
-                                   cpu().blend_gradients(maps, triangle_region, weights, J));
+  const double blend =
+      blend_error(maps, triangle_region, weights, J, gpu().blend_gradients(maps, triangle_region, weights, J),
+                  cpu().blend_gradients(maps, triangle_region, weights, J));
   RecordProperty("blend_error", sci(blend));
   EXPECT_LT(blend, kBlendTol);
 }
 
 // ---- batches larger than one buffer -------------------------------------------
 
-// A backend whose buffers are capped at `bytes`, or null (test skipped).
+// A backend whose buffers are capped at `bytes`.
 std::unique_ptr<KernelBackend> small_buffer_backend(size_t bytes) {
   VulkanOptions options;
   options.max_buffer_bytes = bytes;
@@ -526,7 +566,8 @@ std::unique_ptr<KernelBackend> small_buffer_backend(size_t bytes) {
 TEST(VulkanKernelsBatching, ShapesBeyondOneBufferGiveTheSameResults) {
   REQUIRE_VULKAN_DEVICE();
   const auto small = small_buffer_backend(size_t{1} << 20);
-  const Shapes s = random_shapes(40, 40, 200, 10);  // 3043 triangles: 200 gradient fields take 21.9 MB
+  // 3043 triangles: 48 gradient fields take 5.3 MB, 6 chunks of 1 MiB.
+  const Shapes s = random_shapes(40, 40, 48, 10);
   const RestFrames rest = compute_rest_frames(s.V, s.F);
   const auto J = gpu().deformation_gradients(rest, s.X);
   const auto J_small = small->deformation_gradients(rest, s.X);
@@ -536,9 +577,9 @@ TEST(VulkanKernelsBatching, ShapesBeyondOneBufferGiveTheSameResults) {
   const auto rhs = gpu().gradient_rhs(rest, pairs, J), rhs_small = small->gradient_rhs(rest, pairs, J);
   for (size_t k = 0; k < J.size(); ++k) ASSERT_EQ(rhs_small[k], rhs[k]) << "shape " << k;
 
-  std::vector<Eigen::MatrixXd> S(J.begin(), J.begin() + 100), T(J.begin() + 100, J.end());
+  std::vector<Eigen::MatrixXd> S(J.begin(), J.begin() + 24), T(J.begin() + 24, J.end());
   const MappingDecomposition maps = gpu().decompose_mappings(S, T), maps_small = small->decompose_mappings(S, T);
-  for (int e = 0; e < 100; ++e) {
+  for (int e = 0; e < 24; ++e) {
     ASSERT_EQ(maps_small.quat[e], maps.quat[e]) << "example " << e;
     ASSERT_EQ(maps_small.log_sym[e], maps.log_sym[e]) << "example " << e;
     ASSERT_EQ(maps_small.flagged[e], maps.flagged[e]) << "example " << e;
@@ -549,7 +590,7 @@ TEST(VulkanKernelsBatching, ShapesBeyondOneBufferGiveTheSameResults) {
   const MappingDecomposition five{{maps.quat.begin(), maps.quat.begin() + 5},
                                   {maps.log_sym.begin(), maps.log_sym.begin() + 5},
                                   {maps.flagged.begin(), maps.flagged.begin() + 5}};
-  const auto weights = random_weights(200, 2, 5, 11);
+  const auto weights = random_weights(48, 2, 5, 11);
   const auto blended = gpu().blend_gradients(five, triangle_region, weights, J);
   const auto blended_small = small->blend_gradients(five, triangle_region, weights, J);
   for (size_t k = 0; k < J.size(); ++k) ASSERT_EQ(blended_small[k], blended[k]) << "shape " << k;
@@ -558,8 +599,8 @@ TEST(VulkanKernelsBatching, ShapesBeyondOneBufferGiveTheSameResults) {
   std::vector<Eigen::MatrixXd> D;
   for (const Eigen::MatrixXd& X : s.X) D.push_back(X - s.V);
   const std::vector<Eigen::MatrixXd> E(D.begin(), D.begin() + 5);
-  std::vector<Eigen::MatrixXd> many;  // 1500 fields of 1600 vertices: 28.8 MB
-  for (int copy = 0; copy < 15; ++copy) many.insert(many.end(), D.begin(), D.begin() + 100);
+  std::vector<Eigen::MatrixXd> many;  // 192 fields of 1600 vertices: 3.7 MB
+  for (int copy = 0; copy < 4; ++copy) many.insert(many.end(), D.begin(), D.end());
   const auto sums = gpu().region_sums(regions, E, many), sums_small = small->region_sums(regions, E, many);
   for (size_t k = 0; k < many.size(); ++k) {
     ASSERT_EQ(sums_small[k].Btv, sums[k].Btv) << "shape " << k;
@@ -604,16 +645,16 @@ TEST(VulkanChunkPlan, FillsBuffersAndSplitsTrianglesOnlyWhenOneShapeDoesNotFit) 
   const vk::ChunkLimits limits{1000, 100000, 1 << 20, 65535};
   // 10 bytes per item shared, 4 per item per shape: 50 items x 5 shapes fit.
   const std::vector<BufferSize> buffers{{0, 10, false}, {0, 4, true}};
-  const vk::ChunkPlan all = vk::plan_chunks(buffers, 50, 12, limits, true, "k");
+  const vk::ChunkPlan all = vk::plan_chunks(buffers, 50, 12, limits, true);
   EXPECT_EQ(all.items, 50u);
   EXPECT_EQ(all.shapes, 5u);
   // 400 items: the shared buffer (4000 bytes) does not fit; 100 items do,
   // with 1000 / 400 = 2 shapes.
-  const vk::ChunkPlan split = vk::plan_chunks(buffers, 400, 12, limits, true, "k");
+  const vk::ChunkPlan split = vk::plan_chunks(buffers, 400, 12, limits, true);
   EXPECT_EQ(split.items, 100u);
   EXPECT_EQ(split.shapes, 2u);
-  EXPECT_THROW(vk::plan_chunks(buffers, 400, 12, limits, false, "k"), DeviceError);
-  EXPECT_EQ(vk::plan_chunks({{0, 4, true}}, 10, 100, {1000, 120, 1 << 20, 65535}, true, "k").shapes, 3u)
+  EXPECT_THROW(vk::plan_chunks(buffers, 400, 12, limits, false), DeviceError);
+  EXPECT_EQ(vk::plan_chunks({{0, 4, true}}, 10, 100, {1000, 120, 1 << 20, 65535}, true).shapes, 3u)
       << "the memory budget binds: 120 bytes for chunks of 40";
 }
 

@@ -9,3 +9,8 @@ target_compile_options(keysmith PRIVATE ${KEYSMITH_WARNINGS})
 add_executable(make_example make_example.cpp)
 target_link_libraries(make_example PRIVATE keysmith_core)
 target_compile_options(make_example PRIVATE ${KEYSMITH_WARNINGS})
+
+# Stage timings per backend on the full ICT head (BENCHMARKS.md).
+add_executable(bench bench.cpp cli.cpp)
+target_link_libraries(bench PRIVATE keysmith_core)
+target_compile_options(bench PRIVATE ${KEYSMITH_WARNINGS})

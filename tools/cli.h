@@ -38,5 +38,10 @@ int cmd_inspect(int argc, char** argv);
 int cmd_transfer(int argc, char** argv);
 int cmd_retarget(int argc, char** argv);
 int cmd_evaluate(int argc, char** argv);
+int cmd_markers(int argc, char** argv);
+int cmd_regions(int argc, char** argv);
+int cmd_render(int argc, char** argv);
+int cmd_diff(int argc, char** argv);
+int cmd_sheet(int argc, char** argv);
 
 }  // namespace keysmith::cli

@@ -3,12 +3,15 @@
 #include <cstdio>
 #include <filesystem>
 #include <memory>
+#include <optional>
 
 #include "compute/kernels.h"
 #include "compute/vulkan/vulkan_backend.h"
 #include "host/atomic_file.h"
 #include "host/blendshape_io.h"
+#include "host/correspondence_cache.h"
 #include "host/errors.h"
+#include "host/markers.h"
 #include "host/pairs.h"
 #include "host/pipeline.h"
 #include "host/regions.h"
@@ -37,16 +40,15 @@ std::unique_ptr<ks::KernelBackend> select_backend(const std::string& choice, con
 }
 
 int run_job(const std::string& command, int argc, char** argv) {
-  std::set<std::string> allowed = {"source", "target", "out", "pairs", "markers", "only",
+  std::set<std::string> allowed = {"source", "target", "out", "pairs", "markers", "correspondence", "only",
                                    "backend", "device", "report", "batch"};
   if (command == "retarget") allowed.insert({"regions", "weights", "examples"});
   const Options o = parse(argc, argv, 2, allowed);
   if (!o.positional.empty()) throw UsageError(command + " takes no positional argument '" + o.positional[0] + "'");
   const std::string source_path = o.require("source"), target_path = o.require("target"), out_path = o.require("out");
   if (std::filesystem::path(out_path).extension() != ".glb") throw UsageError("--out must name a .glb file");
-  if (o.get("markers"))
-    throw UsageError("--markers: marker-driven correspondence between different topologies is not available in this "
-                     "version; source and target must share their triangles");
+  if (o.get("correspondence") && !o.get("markers"))
+    throw UsageError("--correspondence needs --markers (the saved file is checked against them)");
   ks::JobOptions job;
   if (auto only = o.get("only")) job.only = split_list(*only);
   if (auto examples = o.get("examples")) job.examples = split_list(*examples);
@@ -73,19 +75,34 @@ int run_job(const std::string& command, int argc, char** argv) {
   if (!pairs_path.empty()) explicit_pairs = ks::read_pairs(pairs_path);
   const auto names = ks::match_names(source.names, target.names, explicit_pairs, pairs_path);
 
+  // Characters of different topology: the marker-driven correspondence,
+  // loaded from --correspondence when it was saved for this pair, else solved
+  // (and saved there).
+  std::optional<ks::ResolvedCorrespondence> correspondence;
+  if (auto markers_path = o.get("markers")) {
+    const auto markers = ks::read_markers(*markers_path, source.vertex_count(), target.vertex_count());
+    correspondence = ks::load_or_solve_correspondence(o.get("correspondence").value_or(""), source.neutral,
+                                                      target.neutral, markers, *markers_path);
+  }
+  const ks::Correspondence* given = correspondence ? &correspondence->correspondence : nullptr;
+
   std::vector<std::string> backend_notes;
   auto backend = select_backend(o.get("backend").value_or("auto"), o.get("device").value_or(""), backend_notes);
 
   ks::JobResult result;
   if (command == "transfer") {
-    result = ks::run_transfer(source, source_path, target, target_path, names, nullptr, *backend, job);
+    result = ks::run_transfer(source, source_path, target, target_path, names, given, *backend, job);
   } else {
     const ks::Regions regions = o.get("regions")
                                     ? ks::read_regions(*o.get("regions"), target.neutral.F, target.vertex_count())
                                     : ks::single_region(target.triangle_count());
-    result = ks::run_retarget(source, source_path, target, target_path, names, regions, nullptr, *backend, job);
+    result = ks::run_retarget(source, source_path, target, target_path, names, regions, given, *backend, job);
   }
   result.notes.insert(result.notes.begin(), backend_notes.begin(), backend_notes.end());
+  if (correspondence) {
+    result.notes.push_back(correspondence->note);
+    for (const std::string& line : ks::quality_notes(correspondence->quality)) result.notes.push_back(line);
+  }
 
   const int failed = result.failed_count();
   for (const ks::ShapeResult& s : result.shapes)

@@ -28,11 +28,29 @@ constexpr const char* kUsage =
     "           [--pairs P.tsv] [--report R.json]\n"
     "                                    per-shape error against the artist's shapes, in % of\n"
     "                                    the reference's bounding-box diagonal\n"
+    "  markers --source SRC --target TGT --out M.txt [--markers SEED.txt] [--pairs P.tsv]\n"
+    "                                    propose marker pairs from same-named expressions and\n"
+    "                                    geometric extremes; prints the correspondence's quality\n"
+    "  regions --target TGT --out REG [--count K] [--examples a,b]\n"
+    "                                    automatic regions from the target's artist examples\n"
+    "  render IN --out DIR [--shapes a,b] [--views front,three-quarter,side] [--size 512x512]\n"
+    "         [--sheet] [--reference REF.glb [--heat-max PCT]] [--exr] [--facing +z|-z|+x|-x]\n"
+    "                                    ray-traced images of each shape (the neutral is 'neutral');\n"
+    "                                    --reference: error heat maps; --sheet: DIR/sheet.png\n"
+    "  diff A B [--out DIR] [--threshold PCT] [--tolerance LEVELS] [--size 256x256] [--views ...]\n"
+    "                                    renders both sets shape by shape; exit 4 when a shape has\n"
+    "                                    over PCT % of pixels (default 0.1) changed by over LEVELS/255\n"
+    "                                    (default 3) in a view, or the sets' shapes differ\n"
+    "  sheet --columns LABEL=FILE,... --out SHEET.png [--rows a,b] [--heat LABEL] [--views front]\n"
+    "                                    comparison sheet: one row per expression, one column per file;\n"
+    "                                    --heat: heat-map columns against that column's shapes\n"
     "\n"
     "SRC and TGT are .glb/.gltf files or OBJ folders (Neutral.obj + <name>.obj).\n"
     "options:\n"
     "  --pairs P.tsv          source_name<TAB>target_name per line (default: match names)\n"
     "  --markers M.txt        marker pairs for characters of different topology\n"
+    "  --correspondence C.txt reuse the correspondence saved there for this pair and these\n"
+    "                         markers, else compute it and save it there\n"
     "  --only a,b,c           produce only these source expressions\n"
     "  --backend auto|cpu|vulkan   where the per-triangle kernels run (default auto)\n"
     "  --device NAME          Vulkan device index or name substring (or $KEYSMITH_DEVICE)\n"
@@ -56,6 +74,11 @@ constexpr Command kCommands[] = {
     {"transfer", cmd_transfer},
     {"retarget", cmd_retarget},
     {"evaluate", cmd_evaluate},
+    {"markers", cmd_markers},
+    {"regions", cmd_regions},
+    {"render", cmd_render},
+    {"diff", cmd_diff},
+    {"sheet", cmd_sheet},
 };
 
 }  // namespace

@@ -111,14 +111,14 @@ class CpuBackend final : public KernelBackend {
     for (size_t k = 0; k < J.size(); ++k) {
       Eigen::MatrixXd corrected(J[k].rows(), 9);
       parallel_for(J[k].rows(), [&](long i) {
-        Eigen::Matrix<double, Eigen::Dynamic, 4> quats(P, 4);
-        Eigen::Matrix<double, Eigen::Dynamic, 6> logs(P, 6);
+        const int r = triangle_region(i);
+        tri::BlendAccumulator blend;
         for (int m = 0; m < P; ++m) {
-          quats.row(m) = maps.quat[m].row(i);
-          logs.row(m) = maps.log_sym[m].row(i);
+          const Eigen::MatrixXd& q = maps.quat[static_cast<size_t>(m)];
+          blend.add(tri::Quat(q(i, 0), q(i, 1), q(i, 2), q(i, 3)),
+                    maps.log_sym[static_cast<size_t>(m)].row(i).transpose(), weights[k](r, m));
         }
-        const Eigen::VectorXd w = weights[k].row(triangle_region(i)).transpose();
-        tri::pack(tri::blend_mapping(quats, logs, w) * tri::unpack(J[k].row(i)), corrected.row(i));
+        tri::pack(blend.mapping() * tri::unpack(J[k].row(i)), corrected.row(i));
       });
       out.push_back(std::move(corrected));
     }

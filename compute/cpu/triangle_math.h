@@ -132,20 +132,31 @@ inline Mat3 sym_exp(const Mat3& L) {
   return es.eigenvectors() * e.asDiagonal() * es.eigenvectors().transpose();
 }
 
-// The blended mapping of METHOD.md §4 for one triangle:
-//   Rot = prod over m (in the given order) of q_m^{w_m},
-//   Sym = exp(sum over m of w_m log Y_m),  Blend = Rot * Sym.
-// `quats` is P x 4 (w, x, y, z), `logs` P x 6 (sym_pack), `w` P weights.
+// The blended mapping of METHOD.md §4 for one triangle, accumulated one
+// example at a time (in the training order: the product does not commute):
+//   Rot = prod over m of q_m^{w_m},  Sym = exp(sum over m of w_m log Y_m),
+//   Blend = Rot * Sym.
+class BlendAccumulator {
+ public:
+  void add(const Quat& q, const Sym6& log_Y, double w) {
+    rot_ = rot_ * quaternion_power(q, w);
+    L_ += w * log_Y;
+  }
+  Mat3 mapping() const { return rot_.normalized().toRotationMatrix() * sym_exp(sym_unpack(L_)); }
+
+ private:
+  Quat rot_ = Quat::Identity();
+  Sym6 L_ = Sym6::Zero();
+};
+
+// The same for P examples at once: `quats` P x 4 (w, x, y, z), `logs` P x 6
+// (sym_pack), `w` P weights.
 template <class Quats, class Logs, class Weights>
 inline Mat3 blend_mapping(const Quats& quats, const Logs& logs, const Weights& w) {
-  Quat rot = Quat::Identity();
-  Sym6 L = Sym6::Zero();
-  for (Eigen::Index m = 0; m < w.size(); ++m) {
-    const Quat q(quats(m, 0), quats(m, 1), quats(m, 2), quats(m, 3));
-    rot = rot * quaternion_power(q, w(m));
-    for (int k = 0; k < 6; ++k) L(k) += w(m) * logs(m, k);
-  }
-  return rot.normalized().toRotationMatrix() * sym_exp(sym_unpack(L));
+  BlendAccumulator blend;
+  for (Eigen::Index m = 0; m < w.size(); ++m)
+    blend.add(Quat(quats(m, 0), quats(m, 1), quats(m, 2), quats(m, 3)), logs.row(m).transpose(), w(m));
+  return blend.mapping();
 }
 
 }  // namespace keysmith::tri

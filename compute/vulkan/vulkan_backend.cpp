@@ -1,0 +1,411 @@
+// The Vulkan backend (compute/vulkan/vulkan_backend.h). Each kernel method
+// validates what a shader would index with (an index out of range would read
+// outside a buffer), plans its chunks (chunk_plan.h), and per chunk converts
+// the double inputs to float in mapped buffers, dispatches its shader
+// (shaders/<kernel>.comp, whose header lists the bindings) and converts the
+// float outputs back. Loops over chunks run triangles outermost, so the data
+// shared by all shapes is uploaded once per triangle chunk.
+#include "compute/vulkan/vulkan_backend.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <cstdlib>
+#include <stdexcept>
+#include <string>
+#include <utility>
+
+#include "compute/cpu/parallel_for.h"
+#include "compute/vulkan/buffers.h"
+#include "compute/vulkan/chunk_plan.h"
+#include "compute/vulkan/compute_pipeline.h"
+#include "compute/vulkan/context.h"
+#include "host/errors.h"
+#include "keysmith_spirv.h"
+
+namespace keysmith {
+namespace {
+
+using vk::Buffer;
+using vk::BufferSize;
+using vk::ChunkPlan;
+using RowMajorF = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+using RowMajorI = Eigen::Matrix<int32_t, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+
+void require(bool ok, const char* what) {
+  if (!ok) throw std::invalid_argument(std::string("vulkan backend: ") + what);
+}
+
+uint32_t u32(Eigen::Index n) { return static_cast<uint32_t>(n); }
+uint32_t u32(size_t n) { return static_cast<uint32_t>(n); }
+uint32_t groups(size_t items) { return u32((items + vk::kGroupSize - 1) / vk::kGroupSize); }
+
+// Rows [first, first + count) of M, as row-major floats at dst: the #F x 9
+// (and #V x 3) layout of compute/kernels.h, which the shaders read flat.
+void upload_rows(const Eigen::MatrixXd& M, Eigen::Index first, Eigen::Index count, float* dst) {
+  Eigen::Map<RowMajorF>(dst, count, M.cols()) = M.middleRows(first, count).cast<float>();
+}
+void download_rows(const float* src, Eigen::Index count, Eigen::MatrixXd& M, Eigen::Index first) {
+  M.middleRows(first, count) = Eigen::Map<const RowMajorF>(src, count, M.cols()).cast<double>();
+}
+
+// Positions minus the centroid of their finite rows, as floats. J depends on
+// edge vectors only (METHOD.md §0), and float positions far from the origin
+// lose the low bits of short edges: centring keeps them.
+void upload_centred(const Eigen::MatrixXd& X, float* dst) {
+  Eigen::RowVector3d sum = Eigen::RowVector3d::Zero();
+  Eigen::Index finite = 0;
+  for (Eigen::Index v = 0; v < X.rows(); ++v)
+    if (X.row(v).allFinite()) sum += X.row(v), ++finite;
+  const Eigen::RowVector3d centre = finite > 0 ? Eigen::RowVector3d(sum / static_cast<double>(finite)) : sum;
+  Eigen::Map<RowMajorF>(dst, X.rows(), 3) = (X.rowwise() - centre).cast<float>();
+}
+
+// Converts the shapes of a chunk in parallel: each writes its own slice of a
+// buffer and its own output matrix.
+template <class Body>
+void for_each_shape(size_t count, Body&& body) {
+  parallel_for(
+      static_cast<long>(count), [&](long j) { body(static_cast<size_t>(j)); }, 1);
+}
+
+bool same_shape(const std::vector<Eigen::MatrixXd>& Ms, Eigen::Index rows, Eigen::Index cols) {
+  return std::all_of(Ms.begin(), Ms.end(),
+                     [&](const Eigen::MatrixXd& M) { return M.rows() == rows && M.cols() == cols; });
+}
+
+// An offset table (RegionVertices::offset, TrianglePairs::vertex_rows_offset):
+// starts at 0, never decreases, ends at the entry count.
+bool valid_offsets(const std::vector<int>& offset, size_t entries) {
+  if (offset.empty() || offset.front() != 0 || static_cast<size_t>(offset.back()) != entries) return false;
+  return std::is_sorted(offset.begin(), offset.end());
+}
+
+template <class Indices>
+bool all_in_range(const Indices& indices, Eigen::Index end) {
+  return std::all_of(indices.begin(), indices.end(), [&](auto i) { return i >= 0 && i < end; });
+}
+
+// Where the device selection comes from: the option, else $KEYSMITH_DEVICE.
+std::pair<std::string, std::string> wanted_device(const VulkanOptions& options) {
+  if (!options.device.empty()) return {options.device, "VulkanOptions::device"};
+  if (const char* env = std::getenv("KEYSMITH_DEVICE"); env && *env) return {env, "$KEYSMITH_DEVICE"};
+  return {"", ""};
+}
+
+class VulkanBackend final : public KernelBackend {
+ public:
+  explicit VulkanBackend(const VulkanOptions& options) : VulkanBackend(options, wanted_device(options)) {}
+
+  std::string name() const override { return "vulkan (" + context_.device_name() + ")"; }
+
+  std::vector<Eigen::MatrixXd> deformation_gradients(const RestFrames& rest,
+                                                     const std::vector<Eigen::MatrixXd>& shapes) override {
+    return reported("deformation_gradients", [&] {
+      const Eigen::Index m = rest.F.rows(), n = shapes.empty() ? 0 : shapes[0].rows();
+      require(rest.F.cols() == 3 && rest.Vinv.rows() == m && rest.Vinv.cols() == 9 &&
+                  rest.valid.size() == static_cast<size_t>(m),
+              "deformation_gradients: rest frames need F #F x 3, Vinv #F x 9 and one valid flag per triangle");
+      require(same_shape(shapes, n, 3), "deformation_gradients: every shape must be #V x 3 with the same #V");
+      // Every row is written below (zero rows by the shader).
+      std::vector<Eigen::MatrixXd> out(shapes.size(), Eigen::MatrixXd(m, 9));
+      if (shapes.empty() || m == 0) return out;
+      require(all_in_range(rest.F.reshaped(), n), "deformation_gradients: a triangle names a vertex the shapes lack");
+
+      const size_t vertex_bytes = static_cast<size_t>(n) * 3 * sizeof(float);
+      const ChunkPlan plan = vk::plan_chunks({{0, 3 * sizeof(int32_t), false},
+                                              {0, 9 * sizeof(float), false},
+                                              {0, sizeof(uint32_t), false},
+                                              {vertex_bytes, 0, true},
+                                              {0, 9 * sizeof(float), true}},
+                                             static_cast<size_t>(m), shapes.size(), limits(per_item_groups()), true);
+      Buffer F(context_, plan.items * 3 * sizeof(int32_t)), Vinv(context_, plan.items * 9 * sizeof(float)),
+          valid(context_, plan.items * sizeof(uint32_t)), X(context_, plan.shapes * vertex_bytes),
+          J(context_, plan.shapes * plan.items * 9 * sizeof(float));
+      for (Eigen::Index t0 = 0; t0 < m; t0 += static_cast<Eigen::Index>(plan.items)) {
+        const Eigen::Index tc = std::min<Eigen::Index>(static_cast<Eigen::Index>(plan.items), m - t0);
+        Eigen::Map<RowMajorI>(F.data<int32_t>(), tc, 3) = rest.F.middleRows(t0, tc);
+        upload_rows(rest.Vinv, t0, tc, Vinv.data<float>());
+        std::copy_n(rest.valid.begin() + t0, tc, valid.data<uint32_t>());
+        for (size_t k0 = 0; k0 < shapes.size(); k0 += plan.shapes) {
+          const size_t kc = std::min(plan.shapes, shapes.size() - k0);
+          for_each_shape(kc, [&](size_t j) { upload_centred(shapes[k0 + j], X.data<float>() + j * 3 * n); });
+          const GradientCounts counts{u32(tc), u32(n), u32(kc)};
+          gradients_.dispatch({&F, &Vinv, &valid, &X, &J}, &counts, groups(static_cast<size_t>(tc)), u32(kc));
+          for_each_shape(kc, [&](size_t j) { download_rows(J.data<float>() + j * 9 * tc, tc, out[k0 + j], t0); });
+        }
+      }
+      return out;
+    });
+  }
+
+  std::vector<Eigen::MatrixXd> gradient_rhs(const RestFrames& target, const TrianglePairs& pairs,
+                                            const std::vector<Eigen::MatrixXd>& gradients) override {
+    return reported("gradient_rhs", [&] {
+      const std::vector<int>& offset = pairs.vertex_rows_offset;
+      require(!offset.empty(), "gradient_rhs: vertex_rows_offset needs #V + 1 entries");
+      const Eigen::Index n = static_cast<Eigen::Index>(offset.size()) - 1, rows = pairs.rows();
+      const Eigen::Index targets = target.Vinv.rows(), sources = gradients.empty() ? 0 : gradients[0].rows();
+      const size_t entries = pairs.vertex_rows_row.size();
+      require(pairs.target.size() == rows && target.Vinv.cols() == 9, "gradient_rhs: pairs.target or Vinv malformed");
+      require(same_shape(gradients, sources, 9), "gradient_rhs: every gradient field must be #F x 9 with the same #F");
+      // Rows are packed as 4 * row + corner in 32 bits.
+      require(rows < (Eigen::Index{1} << 30), "gradient_rhs: too many rows");
+      require(valid_offsets(offset, entries) && pairs.vertex_rows_corner.size() == entries &&
+                  all_in_range(pairs.vertex_rows_row, rows) &&
+                  std::all_of(pairs.vertex_rows_corner.begin(), pairs.vertex_rows_corner.end(),
+                              [](uint8_t c) { return c < 3; }),
+              "gradient_rhs: the vertex_rows table is inconsistent (run index_pair_vertices)");
+      std::vector<Eigen::MatrixXd> out(gradients.size(), Eigen::MatrixXd(n, 3));
+      if (gradients.empty() || n == 0) return out;
+      require(all_in_range(pairs.source, sources) && all_in_range(pairs.target, targets),
+              "gradient_rhs: a pair names a triangle out of range");
+
+      const size_t vertex_bytes = static_cast<size_t>(n) * 3 * sizeof(float);
+      const size_t source_bytes = static_cast<size_t>(sources) * 9 * sizeof(float);
+      const ChunkPlan plan =
+          vk::plan_chunks({{static_cast<size_t>(targets) * 6 * sizeof(float), 0, false},
+                           {static_cast<size_t>(rows) * 2 * sizeof(int32_t), 0, false},
+                           {offset.size() * sizeof(int32_t), 0, false},
+                           {entries * sizeof(uint32_t), 0, false},
+                           {source_bytes, 0, true},
+                           {vertex_bytes, 0, true}},
+                          static_cast<size_t>(n), gradients.size(), limits(per_item_groups()), false);
+      // Rows 0 and 1 of each target V^-1: all tri::gradient_operator needs.
+      Buffer G(context_, static_cast<size_t>(targets) * 6 * sizeof(float));
+      Eigen::Map<RowMajorF>(G.data<float>(), targets, 6) = target.Vinv.leftCols(6).cast<float>();
+      Buffer pair_buffer(context_, static_cast<size_t>(rows) * 2 * sizeof(int32_t));
+      for (Eigen::Index p = 0; p < rows; ++p) {
+        pair_buffer.data<int32_t>()[2 * p] = pairs.source[p];
+        pair_buffer.data<int32_t>()[2 * p + 1] = pairs.target[p];
+      }
+      Buffer offset_buffer(context_, offset.size() * sizeof(int32_t));
+      std::copy(offset.begin(), offset.end(), offset_buffer.data<int32_t>());
+      Buffer entry_buffer(context_, entries * sizeof(uint32_t));
+      for (size_t e = 0; e < entries; ++e)
+        entry_buffer.data<uint32_t>()[e] =
+            static_cast<uint32_t>(pairs.vertex_rows_row[e]) * 4u + pairs.vertex_rows_corner[e];
+      Buffer Q(context_, plan.shapes * source_bytes), rhs(context_, plan.shapes * vertex_bytes);
+      for (size_t k0 = 0; k0 < gradients.size(); k0 += plan.shapes) {
+        const size_t kc = std::min(plan.shapes, gradients.size() - k0);
+        for_each_shape(
+            kc, [&](size_t j) { upload_rows(gradients[k0 + j], 0, sources, Q.data<float>() + j * 9 * sources); });
+        const RhsCounts counts{u32(n), u32(sources), u32(kc)};
+        rhs_.dispatch({&G, &pair_buffer, &offset_buffer, &entry_buffer, &Q, &rhs}, &counts,
+                      groups(static_cast<size_t>(n)), u32(kc));
+        for_each_shape(kc, [&](size_t j) { download_rows(rhs.data<float>() + j * 3 * n, n, out[k0 + j], 0); });
+      }
+      return out;
+    });
+  }
+
+  MappingDecomposition decompose_mappings(const std::vector<Eigen::MatrixXd>& S,
+                                          const std::vector<Eigen::MatrixXd>& T) override {
+    return reported("decompose_mappings", [&] {
+      const size_t P = S.size();
+      const Eigen::Index m = S.empty() ? 0 : S[0].rows();
+      require(T.size() == P && same_shape(S, m, 9) && same_shape(T, m, 9),
+              "decompose_mappings: S and T need one #F x 9 matrix per example, all with the same #F");
+      MappingDecomposition maps;
+      maps.quat.assign(P, Eigen::MatrixXd(m, 4));
+      maps.log_sym.assign(P, Eigen::MatrixXd(m, 6));
+      maps.flagged.assign(P, std::vector<uint8_t>(static_cast<size_t>(m), 0));
+      if (P == 0 || m == 0) return maps;
+
+      const ChunkPlan plan = vk::plan_chunks({{0, 9 * sizeof(float), true},
+                                              {0, 9 * sizeof(float), true},
+                                              {0, 4 * sizeof(float), true},
+                                              {0, 6 * sizeof(float), true},
+                                              {0, sizeof(uint32_t), true}},
+                                             static_cast<size_t>(m), P, limits(per_item_groups()), true);
+      const size_t cells = plan.shapes * plan.items;
+      Buffer Sb(context_, cells * 9 * sizeof(float)), Tb(context_, cells * 9 * sizeof(float)),
+          quat(context_, cells * 4 * sizeof(float)), log_sym(context_, cells * 6 * sizeof(float)),
+          flagged(context_, cells * sizeof(uint32_t));
+      for (Eigen::Index t0 = 0; t0 < m; t0 += static_cast<Eigen::Index>(plan.items)) {
+        const Eigen::Index tc = std::min<Eigen::Index>(static_cast<Eigen::Index>(plan.items), m - t0);
+        for (size_t m0 = 0; m0 < P; m0 += plan.shapes) {
+          const size_t mc = std::min(plan.shapes, P - m0);
+          for_each_shape(mc, [&](size_t j) {
+            upload_rows(S[m0 + j], t0, tc, Sb.data<float>() + j * 9 * tc);
+            upload_rows(T[m0 + j], t0, tc, Tb.data<float>() + j * 9 * tc);
+          });
+          const DecomposeCounts counts{u32(tc), u32(mc)};
+          decompose_.dispatch({&Sb, &Tb, &quat, &log_sym, &flagged}, &counts, groups(static_cast<size_t>(tc)), u32(mc));
+          for_each_shape(mc, [&](size_t j) {
+            download_rows(quat.data<float>() + j * 4 * tc, tc, maps.quat[m0 + j], t0);
+            download_rows(log_sym.data<float>() + j * 6 * tc, tc, maps.log_sym[m0 + j], t0);
+            const uint32_t* flags = flagged.data<uint32_t>() + j * tc;
+            std::transform(flags, flags + tc, maps.flagged[m0 + j].begin() + t0,
+                           [](uint32_t f) { return static_cast<uint8_t>(f != 0); });
+          });
+        }
+      }
+      return maps;
+    });
+  }
+
+  std::vector<RegionSums> region_sums(const RegionVertices& regions,
+                                      const std::vector<Eigen::MatrixXd>& example_displacements,
+                                      const std::vector<Eigen::MatrixXd>& displacements) override {
+    return reported("region_sums", [&] {
+      require(valid_offsets(regions.offset, regions.vertex.size()),
+              "region_sums: RegionVertices::offset must run from 0 to the vertex count, never decreasing");
+      const Eigen::Index R = regions.regions(), P = static_cast<Eigen::Index>(example_displacements.size());
+      const Eigen::Index n = !displacements.empty()           ? displacements[0].rows()
+                             : !example_displacements.empty() ? example_displacements[0].rows()
+                                                              : 0;
+      require(same_shape(displacements, n, 3) && same_shape(example_displacements, n, 3),
+              "region_sums: every displacement field must be #V x 3 with the same #V");
+      std::vector<RegionSums> out(displacements.size(),
+                                  RegionSums{Eigen::MatrixXd::Zero(R, P), Eigen::VectorXd::Zero(R)});
+      if (displacements.empty() || R == 0) return out;
+      require(all_in_range(regions.vertex, n), "region_sums: a region names a vertex out of range");
+
+      const size_t vertex_bytes = static_cast<size_t>(n) * 3 * sizeof(float);
+      const size_t sums_bytes = static_cast<size_t>(R * (P + 1)) * sizeof(float);
+      const ChunkPlan plan =
+          vk::plan_chunks({{regions.offset.size() * sizeof(int32_t), 0, false},
+                           {regions.vertex.size() * sizeof(int32_t), 0, false},
+                           {static_cast<size_t>(P) * vertex_bytes, 0, false},
+                           {vertex_bytes, 0, true},
+                           {sums_bytes, 0, true}},
+                          static_cast<size_t>(R), displacements.size(), limits(context_.limits().max_groups_x), false);
+      Buffer offset(context_, regions.offset.size() * sizeof(int32_t));
+      std::copy(regions.offset.begin(), regions.offset.end(), offset.data<int32_t>());
+      Buffer vertex(context_, regions.vertex.size() * sizeof(int32_t));
+      std::copy(regions.vertex.begin(), regions.vertex.end(), vertex.data<int32_t>());
+      Buffer E(context_, static_cast<size_t>(P) * vertex_bytes);
+      for (Eigen::Index e = 0; e < P; ++e) upload_rows(example_displacements[e], 0, n, E.data<float>() + e * 3 * n);
+      Buffer D(context_, plan.shapes * vertex_bytes), sums(context_, plan.shapes * sums_bytes);
+      for (size_t k0 = 0; k0 < displacements.size(); k0 += plan.shapes) {
+        const size_t kc = std::min(plan.shapes, displacements.size() - k0);
+        for_each_shape(kc, [&](size_t j) { upload_rows(displacements[k0 + j], 0, n, D.data<float>() + j * 3 * n); });
+        const SumCounts counts{u32(n), u32(R), u32(P), u32(kc)};
+        sums_.dispatch({&offset, &vertex, &E, &D, &sums}, &counts, u32(R), u32(kc));
+        for (size_t j = 0; j < kc; ++j) {
+          const Eigen::Map<const RowMajorF> s(sums.data<float>() + j * R * (P + 1), R, P + 1);
+          out[k0 + j].Btv = s.leftCols(P).cast<double>();
+          out[k0 + j].vtv = s.col(P).cast<double>();
+        }
+      }
+      return out;
+    });
+  }
+
+  std::vector<Eigen::MatrixXd> blend_gradients(const MappingDecomposition& maps, const Eigen::VectorXi& triangle_region,
+                                               const std::vector<Eigen::MatrixXd>& weights,
+                                               const std::vector<Eigen::MatrixXd>& J) override {
+    return reported("blend_gradients", [&] {
+      const Eigen::Index P = maps.examples(), m = J.empty() ? 0 : J[0].rows();
+      const Eigen::Index R = weights.empty() ? 0 : weights[0].rows();
+      require(same_shape(J, m, 9), "blend_gradients: every J must be #F x 9 with the same #F");
+      require(maps.log_sym.size() == maps.quat.size() && same_shape(maps.quat, m, 4) && same_shape(maps.log_sym, m, 6),
+              "blend_gradients: the mappings need a #F x 4 quat and a #F x 6 log_sym per example");
+      require(weights.size() == J.size() && same_shape(weights, R, P),
+              "blend_gradients: one #regions x P weight matrix per shape");
+      require(triangle_region.size() == m, "blend_gradients: triangle_region needs one label per triangle");
+      std::vector<Eigen::MatrixXd> out(J.size(), Eigen::MatrixXd(m, 9));
+      if (J.empty() || m == 0) return out;
+      require(all_in_range(triangle_region, R), "blend_gradients: a triangle's region has no weights");
+
+      const size_t weight_bytes = static_cast<size_t>(R * P) * sizeof(float);
+      const ChunkPlan plan = vk::plan_chunks({{0, static_cast<size_t>(P) * 4 * sizeof(float), false},
+                                              {0, static_cast<size_t>(P) * 6 * sizeof(float), false},
+                                              {0, sizeof(int32_t), false},
+                                              {weight_bytes, 0, true},
+                                              {0, 9 * sizeof(float), true},
+                                              {0, 9 * sizeof(float), true}},
+                                             static_cast<size_t>(m), J.size(), limits(per_item_groups()), true);
+      const size_t Pn = static_cast<size_t>(P);
+      Buffer quat(context_, Pn * plan.items * 4 * sizeof(float)),
+          log_sym(context_, Pn * plan.items * 6 * sizeof(float)), region(context_, plan.items * sizeof(int32_t)),
+          W(context_, plan.shapes * weight_bytes), Jb(context_, plan.shapes * plan.items * 9 * sizeof(float)),
+          blended(context_, plan.shapes * plan.items * 9 * sizeof(float));
+      for (Eigen::Index t0 = 0; t0 < m; t0 += static_cast<Eigen::Index>(plan.items)) {
+        const Eigen::Index tc = std::min<Eigen::Index>(static_cast<Eigen::Index>(plan.items), m - t0);
+        for (Eigen::Index e = 0; e < P; ++e) {
+          upload_rows(maps.quat[e], t0, tc, quat.data<float>() + e * 4 * tc);
+          upload_rows(maps.log_sym[e], t0, tc, log_sym.data<float>() + e * 6 * tc);
+        }
+        std::copy_n(triangle_region.data() + t0, tc, region.data<int32_t>());
+        for (size_t k0 = 0; k0 < J.size(); k0 += plan.shapes) {
+          const size_t kc = std::min(plan.shapes, J.size() - k0);
+          for_each_shape(kc, [&](size_t j) {
+            upload_rows(weights[k0 + j], 0, R, W.data<float>() + j * R * P);
+            upload_rows(J[k0 + j], t0, tc, Jb.data<float>() + j * 9 * tc);
+          });
+          const BlendCounts counts{u32(tc), u32(P), u32(R), u32(kc)};
+          blend_.dispatch({&quat, &log_sym, &region, &W, &Jb, &blended}, &counts, groups(static_cast<size_t>(tc)),
+                          u32(kc));
+          for_each_shape(kc, [&](size_t j) { download_rows(blended.data<float>() + j * 9 * tc, tc, out[k0 + j], t0); });
+        }
+      }
+      return out;
+    });
+  }
+
+ private:
+  VulkanBackend(const VulkanOptions& options, const std::pair<std::string, std::string>& wanted)
+      : context_(wanted.first, wanted.second),
+        // A multiple of 16, as Buffer rounds its size up to one.
+        max_buffer_bytes_((options.max_buffer_bytes > 0
+                               ? std::min(options.max_buffer_bytes, context_.limits().max_buffer_bytes)
+                               : context_.limits().max_buffer_bytes) /
+                          16 * 16),
+        gradients_(context_, spirv::deformation_gradients.words, spirv::deformation_gradients.bytes, 5,
+                   sizeof(GradientCounts)),
+        rhs_(context_, spirv::gradient_rhs.words, spirv::gradient_rhs.bytes, 6, sizeof(RhsCounts)),
+        decompose_(context_, spirv::decompose_mappings.words, spirv::decompose_mappings.bytes, 5,
+                   sizeof(DecomposeCounts)),
+        sums_(context_, spirv::region_sums.words, spirv::region_sums.bytes, 5, sizeof(SumCounts)),
+        blend_(context_, spirv::blend_gradients.words, spirv::blend_gradients.bytes, 6, sizeof(BlendCounts)) {}
+
+  // Push constants, laid out as the shaders' `Counts` blocks.
+  struct GradientCounts {
+    uint32_t triangles, vertices, shapes;
+  };
+  struct RhsCounts {
+    uint32_t vertices, sources, shapes;
+  };
+  struct DecomposeCounts {
+    uint32_t triangles, examples;
+  };
+  struct SumCounts {
+    uint32_t vertices, regions, examples, shapes;
+  };
+  struct BlendCounts {
+    uint32_t triangles, examples, regions, shapes;
+  };
+
+  // Runs one kernel call: a DeviceError from it names the kernel and the
+  // device, e.g. "blend_gradients on <device>: vkAllocateMemory failed: ...".
+  template <class Body>
+  auto reported(const char* kernel, Body&& body) -> decltype(body()) {
+    try {
+      return body();
+    } catch (const DeviceError& e) {
+      throw DeviceError(std::string(kernel) + " on " + context_.device_name() + ": " + e.what());
+    }
+  }
+
+  // Items one dispatch covers when each invocation takes one item.
+  size_t per_item_groups() const { return size_t{context_.limits().max_groups_x} * vk::kGroupSize; }
+  vk::ChunkLimits limits(size_t max_items) const {
+    return {max_buffer_bytes_, context_.limits().memory_bytes, max_items, context_.limits().max_groups_y};
+  }
+
+  vk::Context context_;
+  size_t max_buffer_bytes_;
+  vk::Pipeline gradients_, rhs_, decompose_, sums_, blend_;
+};
+
+}  // namespace
+
+std::unique_ptr<KernelBackend> make_vulkan_backend(const VulkanOptions& options) {
+  return std::make_unique<VulkanBackend>(options);
+}
+
+bool vulkan_compiled_in() { return true; }
+
+}  // namespace keysmith

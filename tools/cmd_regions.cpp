@@ -1,0 +1,34 @@
+// keysmith regions: automatic regions of a target from its artist examples.
+#include <cstdio>
+
+#include "host/auto_regions.h"
+#include "host/blendshape_io.h"
+#include "tools/cli.h"
+
+namespace keysmith::cli {
+
+namespace ks = keysmith;
+
+int cmd_regions(int argc, char** argv) {
+  const Options o = parse(argc, argv, 2, {"target", "count", "out", "examples", "position-weight", "seed"});
+  if (!o.positional.empty()) throw UsageError("regions takes no positional argument '" + o.positional[0] + "'");
+  const std::string target_path = o.require("target"), out = o.require("out");
+  ks::AutoRegionOptions options;
+  try {
+    if (auto c = o.get("count")) options.count = std::stoi(*c);
+    if (auto w = o.get("position-weight")) options.position_weight = std::stod(*w);
+    if (auto s = o.get("seed")) options.seed = static_cast<unsigned>(std::stoul(*s));
+  } catch (const std::exception&) {
+    throw UsageError("--count and --seed need integers, --position-weight a number");
+  }
+  if (options.count < 1) throw UsageError("--count must be at least 1");
+  const ks::BlendshapeSet target = ks::read_blendshape_set(target_path);
+  const auto fields = ks::example_displacements(target, split_list(o.get("examples").value_or("")));
+  const ks::Regions regions = ks::automatic_regions(target.neutral.V, target.neutral.F, fields, options);
+  ks::write_regions(regions, out);
+  std::printf("regions: %d regions over %d triangles written to %s (%s)\n", regions.count, target.triangle_count(),
+              out.c_str(), regions.source.c_str());
+  return 0;
+}
+
+}  // namespace keysmith::cli
