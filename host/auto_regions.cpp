@@ -31,10 +31,10 @@ std::vector<std::vector<int>> triangle_adjacency(const Eigen::MatrixXi& F) {
 
 // Lloyd's k-means with k-means++ seeding on the rows of X; `inertia` gets the
 // sum of squared distances to the assigned centres.
-Eigen::VectorXi kmeans_once(const Eigen::MatrixXd& X, int k, unsigned seed, double& inertia) {
+Eigen::VectorXi kmeans_once(const Eigen::MatrixXd& X, int k, unsigned seed, double& inertia, Eigen::MatrixXd& C) {
   const Eigen::Index n = X.rows();
   std::mt19937 rng(seed);
-  Eigen::MatrixXd C(k, X.cols());
+  C.resize(k, X.cols());
   C.row(0) = X.row(std::uniform_int_distribution<Eigen::Index>(0, n - 1)(rng));
   Eigen::VectorXd d2 = (X.rowwise() - C.row(0)).rowwise().squaredNorm();
   for (int c = 1; c < k; ++c) {
@@ -63,16 +63,28 @@ Eigen::VectorXi kmeans_once(const Eigen::MatrixXd& X, int k, unsigned seed, doub
 }
 
 // The best of several seeded k-means runs: one run can settle in a poor local
-// minimum (two seeds in one area, two areas under one centre).
-Eigen::VectorXi kmeans(const Eigen::MatrixXd& X, int k, unsigned seed, int restarts) {
-  Eigen::VectorXi best;
+// minimum (two seeds in one area, two areas under one centre). On large meshes
+// the centres are found on an evenly strided subsample of `max_rows` rows and
+// every row then joins its nearest centre, which keeps the cost bounded.
+Eigen::VectorXi kmeans(const Eigen::MatrixXd& X, int k, unsigned seed, int restarts, Eigen::Index max_rows = 6000) {
+  const Eigen::Index stride = std::max<Eigen::Index>(1, X.rows() / max_rows);
+  Eigen::MatrixXd sample((X.rows() + stride - 1) / stride, X.cols());
+  for (Eigen::Index i = 0; i < sample.rows(); ++i) sample.row(i) = X.row(i * stride);
+  Eigen::MatrixXd best_centres;
   double best_inertia = std::numeric_limits<double>::infinity();
   for (int r = 0; r < restarts; ++r) {
     double inertia = 0;
-    Eigen::VectorXi label = kmeans_once(X, k, seed + static_cast<unsigned>(r), inertia);
-    if (inertia < best_inertia) best_inertia = inertia, best = std::move(label);
+    Eigen::MatrixXd C;
+    kmeans_once(sample, std::min<int>(k, static_cast<int>(sample.rows())), seed + static_cast<unsigned>(r), inertia, C);
+    if (inertia < best_inertia) best_inertia = inertia, best_centres = std::move(C);
   }
-  return best;
+  Eigen::VectorXi label(X.rows());
+  for (Eigen::Index i = 0; i < X.rows(); ++i) {
+    Eigen::Index nearest;
+    (best_centres.rowwise() - X.row(i)).rowwise().squaredNorm().minCoeff(&nearest);
+    label(i) = static_cast<int>(nearest);
+  }
+  return label;
 }
 
 // Makes every label one connected patch: each label keeps its largest

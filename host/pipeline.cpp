@@ -5,12 +5,25 @@
 #include <cmath>
 #include <set>
 
+#include "host/auto_regions.h"
 #include "host/errors.h"
+#include "host/soft_borders.h"
 
 namespace keysmith {
 namespace {
 
 using Clock = std::chrono::steady_clock;
+
+// Automatic regions for retarget weigh position 100 times the examples'
+// motion, which makes them compact patches: on MakeHuman -> ICT face with 36
+// regions, held-out error 0.534% against 0.560% at weight 1 (EVALUATION.md).
+constexpr double kAutomaticPositionWeight = 100.0;
+
+// Tikhonov term of the region weight solve, relative to the region's own Gram
+// scale: bounds the condition number of G_r at about 1e4, so float rounding in
+// the GPU's region sums (1e-7) moves a weight by at most about 1e-3 instead of
+// by anything at all when two examples are nearly alike in a region.
+constexpr double kWeightRidge = 1e-4;
 
 // Accumulates seconds per stage in first-use order.
 class StageClock {
@@ -189,17 +202,19 @@ RegionVertices region_vertices(const Regions& regions, const Eigen::MatrixXi& F)
   return rv;
 }
 
-// Share of each vertex's incident triangles in each region (#V x #regions):
-// turns per-region weights into per-vertex weights.
-Eigen::MatrixXd vertex_region_share(const Regions& regions, const Eigen::MatrixXi& F, int vertex_count) {
-  Eigen::MatrixXd share = Eigen::MatrixXd::Zero(vertex_count, regions.count);
+// Share of each vertex's incident triangles (#V x #F, rows summing to 1):
+// turns per-triangle weights into per-vertex weights.
+Eigen::SparseMatrix<double, Eigen::RowMajor> vertex_triangle_share(const Eigen::MatrixXi& F, int vertex_count) {
+  std::vector<Eigen::Triplet<double>> entries;
+  std::vector<int> degree(static_cast<size_t>(vertex_count), 0);
   for (Eigen::Index i = 0; i < F.rows(); ++i)
-    for (int c = 0; c < 3; ++c) share(F(i, c), regions.triangle_region(i)) += 1.0;
-  for (int v = 0; v < vertex_count; ++v) {
-    const double total = share.row(v).sum();
-    if (total > 0) share.row(v) /= total;
-  }
-  return share;
+    for (int c = 0; c < 3; ++c) ++degree[static_cast<size_t>(F(i, c))];
+  for (Eigen::Index i = 0; i < F.rows(); ++i)
+    for (int c = 0; c < 3; ++c)
+      entries.emplace_back(F(i, c), static_cast<int>(i), 1.0 / degree[static_cast<size_t>(F(i, c))]);
+  Eigen::SparseMatrix<double, Eigen::RowMajor> S(vertex_count, F.rows());
+  S.setFromTriplets(entries.begin(), entries.end());
+  return S;
 }
 
 }  // namespace
@@ -267,20 +282,18 @@ JobResult run_transfer(const BlendshapeSet& source, const std::string& source_pa
 }
 
 JobResult run_retarget(const BlendshapeSet& source, const std::string& source_path, const BlendshapeSet& target,
-                       const std::string& target_path, const std::vector<NamePair>& names, const Regions& regions,
+                       const std::string& target_path, const std::vector<NamePair>& names, const Regions* given_regions,
                        const Correspondence* correspondence, KernelBackend& backend, const JobOptions& options) {
   JobResult result;
   result.command = "retarget";
   result.backend = backend.name();
-  result.region_count = regions.count;
   StageClock clock(result);
-  if (regions.triangle_region.size() != target.triangle_count())
-    throw InputError(regions.source + ": " + std::to_string(regions.triangle_region.size()) +
+  if (given_regions && given_regions->triangle_region.size() != target.triangle_count())
+    throw InputError(given_regions->source + ": " + std::to_string(given_regions->triangle_region.size()) +
                      " region labels for " + std::to_string(target.triangle_count()) + " target triangles");
   const Selection sel = select_shapes(source, names, options, source_path);
   const TargetModel tm = clock.time("prepare target", [&] { return prepare_target(target); });
   note_target(result, tm, target_path);
-  result.notes.push_back("regions: " + regions.source + " (" + std::to_string(regions.count) + ")");
   TransferEngine engine(source, source_path, tm, target_path, correspondence, backend, clock, result);
 
   // Training examples in the target file's morph-target order (the blend
@@ -330,6 +343,22 @@ JobResult run_retarget(const BlendshapeSet& source, const std::string& source_pa
   const int P = static_cast<int>(examples.size());
   for (const Example& e : examples) result.example_names.push_back(e.name);
 
+  Regions regions;
+  if (given_regions) {
+    regions = *given_regions;
+  } else {
+    // Automatic regions from where the artist's examples are (the welded
+    // target keeps the file's triangle order, so labels carry over).
+    AutoRegionOptions ro;
+    ro.count = options.automatic_region_count;
+    ro.position_weight = kAutomaticPositionWeight;
+    std::vector<Eigen::MatrixXd> fields;
+    for (const Example& e : examples) fields.push_back(e.t - tm.V0);
+    regions = clock.time("regions", [&] { return automatic_regions(tm.V0, tm.rest.F, fields, ro); });
+  }
+  result.region_count = regions.count;
+  result.notes.push_back("regions: " + regions.source + " (" + std::to_string(regions.count) + ")");
+
   // §2: s_M, the mappings f_M and their decomposition, once.
   std::vector<int> example_sources;
   for (const Example& e : examples) example_sources.push_back(e.source_index);
@@ -354,7 +383,16 @@ JobResult run_retarget(const BlendshapeSet& source, const std::string& source_pa
 
   // §3: Gram matrices G_r = B_r^T B_r, one column per example.
   const RegionVertices rv = region_vertices(regions, tm.rest.F);
-  const Eigen::MatrixXd share = vertex_region_share(regions, tm.rest.F, tm.weld.welded_count());
+  // Triangle i blends with weights mixing.row(i) * W (hard borders: its
+  // region's row), so the kernels see one weight row per triangle.
+  const auto mixing = clock.time("regions", [&] {
+    return region_mixing(tm.V0, tm.rest.F, regions, options.soft_border * tm.diagonal);
+  });
+  const auto share = vertex_triangle_share(tm.rest.F, tm.weld.welded_count());
+  const Eigen::VectorXi triangle_rows = Eigen::VectorXi::LinSpaced(tm.rest.F.rows(), 0, static_cast<int>(tm.rest.F.rows()) - 1);
+  if (options.soft_border > 0)
+    result.notes.push_back("soft region borders: Gaussian of " + std::to_string(100 * options.soft_border) +
+                           "% of the diagonal");
   std::vector<Eigen::MatrixXd> gram(static_cast<size_t>(regions.count), Eigen::MatrixXd(P, P));
   {
     const auto sums = clock.time("region sums", [&] { return backend.region_sums(rv, B, B); });
@@ -377,7 +415,7 @@ JobResult run_retarget(const BlendshapeSet& source, const std::string& source_pa
     for (const auto& X : s_X.X) D.push_back(X - tm.V0);
     const auto sums = clock.time("region sums", [&] { return backend.region_sums(rv, B, D); });
 
-    std::vector<Eigen::MatrixXd> W(batch.size());
+    std::vector<Eigen::MatrixXd> W(batch.size()), W_triangle(batch.size());
     std::vector<Eigen::VectorXd> fit(batch.size());
     clock.time("weights", [&] {
       for (size_t b = 0; b < batch.size(); ++b) {
@@ -390,15 +428,17 @@ JobResult run_retarget(const BlendshapeSet& source, const std::string& source_pa
           // chain f_M(s_M) -> t_M is exercised exactly (METHOD.md §2).
           Eigen::VectorXd w = Eigen::VectorXd::Zero(P);
           if (m >= 0) w(m) = 1.0;
-          else w = region_weights(gram[static_cast<size_t>(r)], btv, options.weight_solve);
+          else w = region_weights(gram[static_cast<size_t>(r)], btv, options.weight_solve,
+                                  kWeightRidge * gram[static_cast<size_t>(r)].diagonal().mean());
           W[b].row(r) = w.transpose();
           fit[b](r) = fit_residual(gram[static_cast<size_t>(r)], btv, sums[b].vtv(r), w);
         }
+        W_triangle[b] = mixing * W[b];
       }
       return 0;
     });
     const auto corrected = clock.time("blend", [&] {
-      return backend.blend_gradients(maps, regions.triangle_region, W, J);
+      return backend.blend_gradients(maps, triangle_rows, W_triangle, J);
     });
     const auto rhs = clock.time("retarget rhs", [&] {
       return backend.gradient_rhs(tm.rest, tm.identity_rows, corrected);
@@ -414,7 +454,7 @@ JobResult run_retarget(const BlendshapeSet& source, const std::string& source_pa
         // Translation follows the transfer's carried displacement plus the
         // examples' own corrections blended with this shape's weights, so a
         // training shape comes back with the artist's placement.
-        const Eigen::MatrixXd Wv = share * W[b];
+        const Eigen::MatrixXd Wv = share * W_triangle[b];
         Eigen::MatrixXd reference = D[b];
         for (int m = 0; m < P; ++m) reference += Wv.col(m).asDiagonal() * E[static_cast<size_t>(m)];
         anchor_translation(X, tm.V0, reference, tm.identity_system->piece(), tm.identity_system->piece_count());

@@ -30,6 +30,15 @@ struct JobOptions {
   // 150 bytes per triangle per shape) while giving the kernels enough work.
   int batch_size = 32;
   WeightSolve weight_solve = WeightSolve::bounded;
+  // Soft region borders: each triangle blends the weights of nearby regions
+  // with a Gaussian of this standard deviation, as a fraction of the target's
+  // bounding-box diagonal; 0 keeps hard borders. The default and the automatic
+  // region count below were chosen by held-out error on MakeHuman -> ICT
+  // (EVALUATION.md).
+  double soft_border = 0.3;
+  // Regions when none are given: this many automatic regions over the
+  // triangles' positions, from the training examples.
+  int automatic_region_count = 72;
   // Source expressions to produce (source names); empty: all.
   std::vector<std::string> only;
   // Retarget: the target shapes that are training examples (target or source
@@ -85,9 +94,9 @@ JobResult run_transfer(const BlendshapeSet& source, const std::string& source_pa
                        const Correspondence* correspondence, KernelBackend& backend, const JobOptions& options);
 
 // The full method: the target's own shapes matched in `names` are the training
-// examples.
+// examples. `regions` null: automatic regions (options.automatic_region_count).
 JobResult run_retarget(const BlendshapeSet& source, const std::string& source_path, const BlendshapeSet& target,
-                       const std::string& target_path, const std::vector<NamePair>& names, const Regions& regions,
+                       const std::string& target_path, const std::vector<NamePair>& names, const Regions* regions,
                        const Correspondence* correspondence, KernelBackend& backend, const JobOptions& options);
 
 // The output set: target neutral plus one shape per successful result.

@@ -7,6 +7,7 @@
 
 #include <Eigen/Core>
 #include <string>
+#include <vector>
 
 namespace keysmith {
 
@@ -24,8 +25,15 @@ const char* to_string(WeightSolve solve);
 // a weight then goes to zero.
 Eigen::VectorXd solve_box_qp(const Eigen::MatrixXd& G, const Eigen::VectorXd& b, double lo = 0.0, double hi = 1.0);
 
-// The weights of one region by the chosen solve.
-Eigen::VectorXd region_weights(const Eigen::MatrixXd& G, const Eigen::VectorXd& b, WeightSolve solve);
+// The weights of one region by the chosen solve, with a Tikhonov term
+// `ridge` * |w|^2 added (absolute, in the units of G). Where two examples
+// are nearly alike in a region, G is nearly singular and the split of weight
+// between them is arbitrary: noise-driven, different between float and double
+// backends, and smeared onto neighbours by soft borders. The ridge makes the
+// split well defined and leaves well-conditioned regions
+// as they are.
+Eigen::VectorXd region_weights(const Eigen::MatrixXd& G, const Eigen::VectorXd& b, WeightSolve solve,
+                               double ridge = 0.0);
 
 // Relative residual of the fit, ||v - B w||^2 / ||v||^2 (0 when v = 0): near 1
 // means the expression is unlike every example in that region (METHOD.md,

@@ -17,8 +17,8 @@ namespace ks = keysmith;
 
 namespace {
 
-// Float32 kernels against double: measured 1.0e-6 (transfer) and 2.6e-6
-// (retarget) of the diagonal on this pair on lavapipe;
+// Float32 kernels against double: measured 1.0e-6 (transfer) and 1.1e-6
+// (retarget, 18 regions, soft borders) of the diagonal on this pair on lavapipe;
 // issue 3 sets the bar at 1e-5 of the bounding-box diagonal.
 constexpr double kParity = 1e-5;
 
@@ -66,9 +66,16 @@ TEST(BackendParity, RetargetAndTransferAgreeOnIctFace) {
   const double transfer_gap = max_distance(t_cpu, t_gpu) / diag;
   EXPECT_LT(transfer_gap, kParity);
 
-  const auto r_cpu = ks::run_retarget(source, "source", target, "target", names, regions, nullptr, *cpu, options);
-  const auto r_gpu = ks::run_retarget(source, "source", target, "target", names, regions, nullptr, *gpu, options);
+  const auto r_cpu = ks::run_retarget(source, "source", target, "target", names, &regions, nullptr, *cpu, options);
+  const auto r_gpu = ks::run_retarget(source, "source", target, "target", names, &regions, nullptr, *gpu, options);
   ASSERT_EQ(r_gpu.failed_count(), 0);
+  // The weights themselves agree: the ridge of region_weights keeps regions
+  // the examples barely move from amplifying float rounding (measured 3.7e-4;
+  // without the ridge 0.26).
+  double weight_gap = 0;
+  for (size_t k = 0; k < r_cpu.shapes.size(); ++k)
+    weight_gap = std::max(weight_gap, (r_cpu.shapes[k].weights - r_gpu.shapes[k].weights).cwiseAbs().maxCoeff());
+  EXPECT_LT(weight_gap, 1e-2);
   const double retarget_gap = max_distance(r_cpu, r_gpu) / diag;
   EXPECT_LT(retarget_gap, kParity);
   std::cout << "max vertex gap, fraction of the diagonal: transfer " << transfer_gap << ", retarget " << retarget_gap

@@ -121,8 +121,9 @@ TEST(Pipeline, TrainingExpressionsComeBackExactly) {
     t.rowwise() += Eigen::RowVector3d(0.001, 0.0, -0.002);
     target.shapes.push_back(t);
   }
+  const ks::Regions regions_ul = upper_lower_regions(target.neutral);
   const ks::JobResult r = ks::run_retarget(source, "s", target, "t", same_names(target.names),
-                                           upper_lower_regions(target.neutral), nullptr, *backend, {});
+                                           &regions_ul, nullptr, *backend, {});
   EXPECT_EQ(r.example_names, (std::vector<std::string>{"exprA", "exprB", "exprC"}));
   for (size_t m = 0; m < target.names.size(); ++m) {
     const auto& shape = find(r, target.names[m]);
@@ -146,8 +147,9 @@ TEST(Pipeline, RetargetLearnsAPerRegionStyle) {
   for (auto solve : {ks::WeightSolve::bounded, ks::WeightSolve::clamped}) {
     ks::JobOptions options;
     options.weight_solve = solve;
+    options.soft_border = 0;  // the style changes sharply at y = 0: hard borders fit it
     const ks::JobResult r =
-        ks::run_retarget(source, "s", target, "t", same_names(target.names), regions, nullptr, *backend, options);
+        ks::run_retarget(source, "s", target, "t", same_names(target.names), &regions, nullptr, *backend, options);
     // "mixed" mixes training expressions region by region: the method's case.
     const Eigen::MatrixXd truth = apply_style(target.neutral.V, find(plain, "mixed").X);
     const double transfer_error = mean_error(find(plain, "mixed").X, truth);
@@ -167,6 +169,16 @@ TEST(Pipeline, RetargetLearnsAPerRegionStyle) {
     const auto& w = find(r, "mixed").weights;
     EXPECT_NEAR(w(0, 0), 1.0, 0.05);
     EXPECT_NEAR(w(1, 1), 1.0, 0.05);
+  }
+  // Soft borders blur the style's sharp change at y = 0 over the band, so
+  // they do less well here than hard ones, but stay well below plain transfer.
+  for (double soft : {0.05, 0.3}) {
+    ks::JobOptions options;
+    options.soft_border = soft;
+    const ks::JobResult r =
+        ks::run_retarget(source, "s", target, "t", same_names(target.names), &regions, nullptr, *backend, options);
+    const Eigen::MatrixXd truth = apply_style(target.neutral.V, find(plain, "mixed").X);
+    EXPECT_LT(mean_error(find(r, "mixed").X, truth), 0.75 * mean_error(find(plain, "mixed").X, truth)) << soft;
   }
 }
 

@@ -44,8 +44,9 @@ TEST(RealData, IctIdentityToFullHead) {
   options.examples = kExamples;
 
   const ks::JobResult plain = ks::run_transfer(source, source_path, reference, target_path, names, nullptr, *backend, options);
+  const ks::Regions one_region = ks::single_region(reference.triangle_count());
   const ks::JobResult styled =
-      ks::run_retarget(source, source_path, reference, target_path, names, ks::single_region(reference.triangle_count()),
+      ks::run_retarget(source, source_path, reference, target_path, names, &one_region,
                        nullptr, *backend, options);
   ASSERT_EQ(plain.failed_count(), 0);
   ASSERT_EQ(styled.failed_count(), 0);

@@ -108,7 +108,7 @@ int main(int argc, char** argv) {
           command == std::string("transfer")
               ? ks::run_transfer(source, source_path, target, target_path, names, nullptr, *backend, job)
               : ks::run_retarget(source, source_path, target, target_path, names,
-                                 ks::single_region(target.triangle_count()), nullptr, *backend, job);
+                                 nullptr, nullptr, *backend, job);
       const double seconds = std::chrono::duration<double>(Clock::now() - start).count();
       std::printf("%s: %.3f s, %.1f shapes/s, %d failed\n", command.c_str(), seconds, source.shape_count() / seconds,
                   r.failed_count());

@@ -15,7 +15,8 @@ namespace ks = keysmith;
 
 int cmd_evaluate(int argc, char** argv) {
   const Options o =
-      parse(argc, argv, 2, {"result", "reference", "baseline", "training", "pairs", "report", "moving-threshold"});
+      parse(argc, argv, 2, {"result", "reference", "baseline", "training", "exclude", "pairs", "report",
+                            "moving-threshold"});
   if (!o.positional.empty()) throw UsageError("evaluate takes no positional argument '" + o.positional[0] + "'");
   const std::string result_path = o.require("result"), reference_path = o.require("reference");
   const ks::BlendshapeSet reference = ks::read_blendshape_set(reference_path);
@@ -23,6 +24,8 @@ int cmd_evaluate(int argc, char** argv) {
   if (auto p = o.get("pairs")) pairs = ks::read_pairs(*p);
   ks::EvaluateOptions options;
   if (auto training = o.get("training")) options.exclude = ks::read_blendshape_set(*training).names;
+  if (auto exclude = o.get("exclude"))
+    for (const std::string& name : split_list(*exclude)) options.exclude.push_back(name);
   if (auto t = o.get("moving-threshold")) {
     try {
       options.moving_threshold = std::stod(*t);

@@ -42,7 +42,7 @@ std::unique_ptr<ks::KernelBackend> select_backend(const std::string& choice, con
 int run_job(const std::string& command, int argc, char** argv) {
   std::set<std::string> allowed = {"source", "target", "out", "pairs", "markers", "correspondence", "only",
                                    "backend", "device", "report", "batch"};
-  if (command == "retarget") allowed.insert({"regions", "weights", "examples"});
+  if (command == "retarget") allowed.insert({"regions", "region-count", "weights", "examples", "soft-border"});
   const Options o = parse(argc, argv, 2, allowed);
   if (!o.positional.empty()) throw UsageError(command + " takes no positional argument '" + o.positional[0] + "'");
   const std::string source_path = o.require("source"), target_path = o.require("target"), out_path = o.require("out");
@@ -52,6 +52,22 @@ int run_job(const std::string& command, int argc, char** argv) {
   ks::JobOptions job;
   if (auto only = o.get("only")) job.only = split_list(*only);
   if (auto examples = o.get("examples")) job.examples = split_list(*examples);
+  if (auto count = o.get("region-count")) {
+    try {
+      job.automatic_region_count = std::stoi(*count);
+    } catch (const std::exception&) {
+      throw UsageError("--region-count needs a positive integer");
+    }
+    if (job.automatic_region_count < 1) throw UsageError("--region-count needs a positive integer");
+  }
+  if (auto soft = o.get("soft-border")) {
+    try {
+      job.soft_border = std::stod(*soft);
+    } catch (const std::exception&) {
+      throw UsageError("--soft-border needs a number (a fraction of the diagonal, e.g. 0.05)");
+    }
+    if (!(job.soft_border >= 0)) throw UsageError("--soft-border must be 0 or more");
+  }
   if (auto batch = o.get("batch")) {
     try {
       job.batch_size = std::stoi(*batch);
@@ -93,10 +109,13 @@ int run_job(const std::string& command, int argc, char** argv) {
   if (command == "transfer") {
     result = ks::run_transfer(source, source_path, target, target_path, names, given, *backend, job);
   } else {
-    const ks::Regions regions = o.get("regions")
-                                    ? ks::read_regions(*o.get("regions"), target.neutral.F, target.vertex_count())
-                                    : ks::single_region(target.triangle_count());
-    result = ks::run_retarget(source, source_path, target, target_path, names, regions, given, *backend, job);
+    // --regions FILE, --regions one (the whole mesh), or automatic regions.
+    std::optional<ks::Regions> regions;
+    if (auto r = o.get("regions"))
+      regions = *r == "one" ? ks::single_region(target.triangle_count())
+                            : ks::read_regions(*r, target.neutral.F, target.vertex_count());
+    result = ks::run_retarget(source, source_path, target, target_path, names, regions ? &*regions : nullptr, given,
+                              *backend, job);
   }
   result.notes.insert(result.notes.begin(), backend_notes.begin(), backend_notes.end());
   if (correspondence) {
