@@ -9,6 +9,7 @@
 #include <sstream>
 #include <string>
 
+#include "cli_runner.h"
 #include "host/blendshape_io.h"
 
 namespace fs = std::filesystem;
@@ -18,11 +19,9 @@ namespace {
 const std::string kRoot = KEYSMITH_SOURCE_DIR;
 const std::string kExample = kRoot + "/examples/ict_face";
 
-struct CliRun {
-  int code;
-  std::string err;
-  std::string out;
-};
+using keysmith::testing::CliRun;
+using keysmith::testing::slurp;
+
 
 class Cli : public ::testing::Test {
  protected:
@@ -34,17 +33,7 @@ class Cli : public ::testing::Test {
   }
   void TearDown() override { fs::remove_all(dir_); }
 
-  CliRun run(const std::string& args) const {
-    const std::string out = (dir_ / "stdout.txt").string(), err = (dir_ / "stderr.txt").string();
-    const int status = std::system((std::string(KEYSMITH_BINARY) + " " + args + " >" + out + " 2>" + err).c_str());
-    return {WEXITSTATUS(status), slurp(err), slurp(out)};
-  }
-  static std::string slurp(const std::string& path) {
-    std::ifstream in(path);
-    std::stringstream ss;
-    ss << in.rdbuf();
-    return ss.str();
-  }
+  CliRun run(const std::string& args) const { return keysmith::testing::run_keysmith(args, dir_); }
   std::string path(const std::string& name) const { return (dir_ / name).string(); }
   // Files in the test folder other than the captured output.
   int stray_files() const {

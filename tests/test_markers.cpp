@@ -2,6 +2,8 @@
 // from what two characters share (host/markers.h, host/similarity.h,
 // host/auto_markers.h).
 #include <gtest/gtest.h>
+
+#include "cli_runner.h"
 #include <unistd.h>
 
 #include <Eigen/Geometry>
@@ -250,19 +252,8 @@ class MarkersCli : public ::testing::Test {
   }
   void TearDown() override { fs::remove_all(dir_); }
   std::string path(const std::string& name) const { return (dir_ / name).string(); }
-  struct Run {
-    int code;
-    std::string out, err;
-  };
-  Run run(const std::string& args) const {
-    const std::string out = path("stdout.txt"), err = path("stderr.txt");
-    const int status = std::system((std::string(KEYSMITH_BINARY) + " " + args + " >" + out + " 2>" + err).c_str());
-    const auto slurp = [](const std::string& p) {
-      std::ifstream in(p);
-      return std::string(std::istreambuf_iterator<char>(in), {});
-    };
-    return {WEXITSTATUS(status), slurp(out), slurp(err)};
-  }
+  using Run = keysmith::testing::CliRun;
+  Run run(const std::string& args) const { return keysmith::testing::run_keysmith(args, dir_); }
   std::string pair_args() const { return "--source " + path("source.glb") + " --target " + path("target.glb"); }
 
  private:

@@ -9,6 +9,8 @@
 // images before committing them (docs/rendering.md, "Golden images").
 #include <gtest/gtest.h>
 
+#include "cli_runner.h"
+
 #include <unistd.h>
 
 #include <Eigen/Geometry>
@@ -154,21 +156,8 @@ class RenderCli : public ::testing::Test {
   void TearDown() override { fs::remove_all(dir_); }
   std::string path(const std::string& name) const { return (dir_ / name).string(); }
 
-  struct Run {
-    int code;
-    std::string out, err;
-  };
-  Run run(const std::string& args) const {
-    const std::string out = path("stdout.txt"), err = path("stderr.txt");
-    const int status = std::system((std::string(KEYSMITH_BINARY) + " " + args + " >" + out + " 2>" + err).c_str());
-    return {WEXITSTATUS(status), slurp(out), slurp(err)};
-  }
-  static std::string slurp(const std::string& file) {
-    std::ifstream in(file);
-    std::stringstream ss;
-    ss << in.rdbuf();
-    return ss.str();
-  }
+  using Run = keysmith::testing::CliRun;
+  Run run(const std::string& args) const { return keysmith::testing::run_keysmith(args, dir_); }
   // Exit 2 and one `error:` line that names `what`.
   static void expect_bad_input(const Run& r, const std::string& what) {
     EXPECT_EQ(r.code, 2) << r.err;

@@ -2,6 +2,8 @@
 
 #include <sstream>
 
+#include "host/blendshape_io.h"
+
 namespace keysmith::cli {
 
 std::optional<std::string> Options::get(const std::string& name) const {
@@ -38,6 +40,19 @@ Options parse(int argc, char** argv, int first, const std::set<std::string>& all
     o.values[name] = value;
   }
   return o;
+}
+
+CharacterPair read_character_pair(const Options& o) {
+  CharacterPair pair;
+  pair.source_path = o.require("source");
+  pair.target_path = o.require("target");
+  pair.source = read_blendshape_set(pair.source_path);
+  pair.target = read_blendshape_set(pair.target_path);
+  std::optional<std::vector<NamePair>> explicit_pairs;
+  const std::string pairs_path = o.get("pairs").value_or("");
+  if (!pairs_path.empty()) explicit_pairs = read_pairs(pairs_path);
+  pair.names = match_names(pair.source.names, pair.target.names, explicit_pairs, pairs_path);
+  return pair;
 }
 
 std::vector<std::string> split_list(const std::string& s) {

@@ -10,6 +10,9 @@
 #include <string>
 #include <vector>
 
+#include "host/mesh.h"
+#include "host/pairs.h"
+
 namespace keysmith::cli {
 
 // A mistake in the command line itself (exit code 1).
@@ -28,6 +31,15 @@ struct Options {
 
 // Parses argv[first..]; an option not in `allowed` is a UsageError.
 Options parse(int argc, char** argv, int first, const std::set<std::string>& allowed);
+
+// The source and target sets named by --source and --target, and which
+// source expression pairs with which target shape (--pairs, else by name).
+struct CharacterPair {
+  std::string source_path, target_path;
+  BlendshapeSet source, target;
+  std::vector<NamePair> names;
+};
+CharacterPair read_character_pair(const Options& o);
 
 // "a,b,c" -> {"a", "b", "c"} (empty items dropped).
 std::vector<std::string> split_list(const std::string& s);

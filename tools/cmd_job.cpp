@@ -84,12 +84,9 @@ int run_job(const std::string& command, int argc, char** argv) {
     }
   }
 
-  const ks::BlendshapeSet source = ks::read_blendshape_set(source_path);
-  const ks::BlendshapeSet target = ks::read_blendshape_set(target_path);
-  std::optional<std::vector<ks::NamePair>> explicit_pairs;
-  const std::string pairs_path = o.get("pairs").value_or("");
-  if (!pairs_path.empty()) explicit_pairs = ks::read_pairs(pairs_path);
-  const auto names = ks::match_names(source.names, target.names, explicit_pairs, pairs_path);
+  const CharacterPair pair = read_character_pair(o);
+  const ks::BlendshapeSet &source = pair.source, &target = pair.target;
+  const auto& names = pair.names;
 
   // Characters of different topology: the marker-driven correspondence,
   // loaded from --correspondence when it was saved for this pair, else solved

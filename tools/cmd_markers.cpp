@@ -18,13 +18,11 @@ namespace ks = keysmith;
 int cmd_markers(int argc, char** argv) {
   const Options o = parse(argc, argv, 2, {"source", "target", "out", "markers", "pairs"});
   if (!o.positional.empty()) throw UsageError("markers takes no positional argument '" + o.positional[0] + "'");
-  const std::string source_path = o.require("source"), target_path = o.require("target"), out_path = o.require("out");
-  const ks::BlendshapeSet source = ks::read_blendshape_set(source_path);
-  const ks::BlendshapeSet target = ks::read_blendshape_set(target_path);
-  std::optional<std::vector<ks::NamePair>> explicit_pairs;
-  const std::string pairs_path = o.get("pairs").value_or("");
-  if (!pairs_path.empty()) explicit_pairs = ks::read_pairs(pairs_path);
-  const auto names = ks::match_names(source.names, target.names, explicit_pairs, pairs_path);
+  const std::string out_path = o.require("out");
+  const CharacterPair pair = read_character_pair(o);
+  const std::string &source_path = pair.source_path, &target_path = pair.target_path;
+  const ks::BlendshapeSet &source = pair.source, &target = pair.target;
+  const auto& names = pair.names;
   std::vector<ks::Marker> seeds;
   if (auto seed_path = o.get("markers")) seeds = ks::read_markers(*seed_path, source.vertex_count(), target.vertex_count());
 
