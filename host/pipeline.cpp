@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <set>
+#include <sstream>
 
 #include "host/auto_regions.h"
 #include "host/errors.h"
@@ -390,9 +391,11 @@ JobResult run_retarget(const BlendshapeSet& source, const std::string& source_pa
   });
   const auto share = vertex_triangle_share(tm.rest.F, tm.weld.welded_count());
   const Eigen::VectorXi triangle_rows = Eigen::VectorXi::LinSpaced(tm.rest.F.rows(), 0, static_cast<int>(tm.rest.F.rows()) - 1);
-  if (options.soft_border > 0)
-    result.notes.push_back("soft region borders: Gaussian of " + std::to_string(100 * options.soft_border) +
-                           "% of the diagonal");
+  if (options.soft_border > 0) {
+    std::ostringstream note;
+    note << "soft region borders: Gaussian of " << options.soft_border << " times the bounding-box diagonal";
+    result.notes.push_back(note.str());
+  }
   std::vector<Eigen::MatrixXd> gram(static_cast<size_t>(regions.count), Eigen::MatrixXd(P, P));
   {
     const auto sums = clock.time("region sums", [&] { return backend.region_sums(rv, B, B); });
