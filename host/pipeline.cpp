@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <chrono>
+#include <future>
+#include <mutex>
 #include <cmath>
 #include <set>
 #include <sstream>
@@ -39,7 +41,10 @@ class StageClock {
     } add{*this, stage, start};
     return fn();
   }
+  // Host stages of one batch run on a worker thread beside the next batch's
+  // kernels (HostStage), so both threads add time.
   void add(const std::string& stage, double seconds) {
+    const std::lock_guard<std::mutex> lock(mutex_);
     for (auto& [name, total] : result_.timings)
       if (name == stage) { total += seconds; return; }
     result_.timings.emplace_back(stage, seconds);
@@ -47,6 +52,31 @@ class StageClock {
 
  private:
   JobResult& result_;
+  std::mutex mutex_;
+};
+
+// Overlaps the host solves of one batch with the backend kernels of the next:
+// `then` waits for the previous batch's host work (keeping results in order),
+// then starts this batch's on a worker thread and returns, so the caller goes
+// on to the next batch's kernels. The factored system's solve is const and
+// safe to call from both threads. An exception in the host work surfaces at
+// the next `then` or `wait`.
+class HostStage {
+ public:
+  template <class Fn>
+  void then(Fn fn) {
+    wait();
+    pending_ = std::async(std::launch::async, std::move(fn));
+  }
+  void wait() {
+    if (pending_.valid()) pending_.get();
+  }
+  ~HostStage() {
+    if (pending_.valid()) pending_.wait();
+  }
+
+ private:
+  std::future<void> pending_;
 };
 
 bool all_finite(const Eigen::MatrixXd& X) { return X.allFinite(); }
@@ -99,28 +129,38 @@ class TransferEngine {
     std::vector<Eigen::MatrixXd> carried;   // source displacement carried to the target (welded)
   };
 
-  // Transfers source shapes `indices` (one batch).
-  Output run(const std::vector<int>& indices) {
-    std::vector<Eigen::MatrixXd> aligned;
-    aligned.reserve(indices.size());
-    for (int k : indices) aligned.push_back(correspondence_.align(source_.shapes[static_cast<size_t>(k)]));
-    const auto Q = clock_.time("source gradients", [&] { return backend_.deformation_gradients(model_.rest, aligned); });
-    const auto rhs = clock_.time("transfer rhs", [&] {
-      return backend_.gradient_rhs(target_.rest, rows_, Q);
-    });
+  // The backend half of a batch: aligned shapes, their gradients and the
+  // right-hand sides.
+  struct Prepared {
+    std::vector<Eigen::MatrixXd> aligned, Q, rhs;
+  };
+  Prepared kernels(const std::vector<int>& indices) {
+    Prepared p;
+    p.aligned.reserve(indices.size());
+    for (int k : indices) p.aligned.push_back(correspondence_.align(source_.shapes[static_cast<size_t>(k)]));
+    p.Q = clock_.time("source gradients", [&] { return backend_.deformation_gradients(model_.rest, p.aligned); });
+    p.rhs = clock_.time("transfer rhs", [&] { return backend_.gradient_rhs(target_.rest, rows_, p.Q); });
+    return p;
+  }
+
+  // The host half: back-substitution, translation anchor, residual.
+  Output solve(const Prepared& p) const {
     Output out;
     clock_.time("transfer solve", [&] {
-      for (size_t b = 0; b < indices.size(); ++b) {
-        Eigen::MatrixXd X = system().solve(rhs[b]);
-        out.carried.push_back(carry(aligned[b] - model_.S0));
+      for (size_t b = 0; b < p.rhs.size(); ++b) {
+        Eigen::MatrixXd X = system().solve(p.rhs[b]);
+        out.carried.push_back(carry(p.aligned[b] - model_.S0));
         anchor_translation(X, target_.V0, out.carried.back(), system().piece(), system().piece_count());
-        out.residual.push_back(system().relative_residual(X, target_.rest, rows_, Q[b]));
+        out.residual.push_back(system().relative_residual(X, target_.rest, rows_, p.Q[b]));
         out.X.push_back(std::move(X));
       }
       return 0;
     });
     return out;
   }
+
+  // Transfers source shapes `indices` (one batch), both halves in turn.
+  Output run(const std::vector<int>& indices) { return solve(kernels(indices)); }
 
   // Source displacement carried to the welded target vertices.
   Eigen::MatrixXd carry(const Eigen::MatrixXd& D) const {
@@ -266,19 +306,24 @@ JobResult run_transfer(const BlendshapeSet& source, const std::string& source_pa
   note_target(result, tm, target_path);
   TransferEngine engine(source, source_path, tm, target_path, correspondence, backend, clock, result);
 
+  HostStage host;
   for_batches(sel.source_index.size(), options.batch_size, [&](size_t begin, size_t end) {
     const std::vector<int> batch(sel.source_index.begin() + static_cast<long>(begin),
                                  sel.source_index.begin() + static_cast<long>(end));
-    auto out = engine.run(batch);
-    for (size_t b = 0; b < batch.size(); ++b) {
-      ShapeResult shape;
-      shape.name = sel.output_name[begin + b];
-      shape.source_name = source.names[static_cast<size_t>(batch[b])];
-      shape.solve_residual = out.residual[b];
-      finish_shape(shape, tm, std::move(out.X[b]));
-      result.shapes.push_back(std::move(shape));
-    }
+    auto prepared = std::make_shared<TransferEngine::Prepared>(engine.kernels(batch));
+    host.then([&, begin, batch, prepared] {
+      auto out = engine.solve(*prepared);
+      for (size_t b = 0; b < batch.size(); ++b) {
+        ShapeResult shape;
+        shape.name = sel.output_name[begin + b];
+        shape.source_name = source.names[static_cast<size_t>(batch[b])];
+        shape.solve_residual = out.residual[b];
+        finish_shape(shape, tm, std::move(out.X[b]));
+        result.shapes.push_back(std::move(shape));
+      }
+    });
   });
+  host.wait();
   return result;
 }
 
@@ -409,6 +454,48 @@ JobResult run_retarget(const BlendshapeSet& source, const std::string& source_pa
     return -1;
   };
 
+  // The host half of one batch: back-substitution, translation anchor,
+  // residual and the shape results, run on HostStage's worker thread.
+  struct FinalStage {
+    std::vector<int> batch;
+    size_t begin;
+    std::vector<Eigen::MatrixXd> W, W_triangle, D, corrected, rhs;
+    std::vector<Eigen::VectorXd> fit;
+  };
+  auto finish_batch = [&](const FinalStage& stage) {
+    clock.time("retarget solve", [&] {
+      const auto& [batch, begin, W, W_triangle, D, corrected, rhs, fit] = stage;
+      for (size_t b = 0; b < batch.size(); ++b) {
+        ShapeResult shape;
+        shape.name = sel.output_name[begin + b];
+        shape.source_name = source.names[static_cast<size_t>(batch[b])];
+        shape.weights = W[b];
+        shape.fit_residual = fit[b];
+        Eigen::MatrixXd X = tm.identity_system->solve(rhs[b]);
+        // Translation follows the transfer's carried displacement plus the
+        // examples' own corrections blended with this shape's weights, so a
+        // training shape comes back with the artist's placement.
+        const Eigen::MatrixXd Wv = share * W_triangle[b];
+        Eigen::MatrixXd reference = D[b];
+        for (int m = 0; m < P; ++m) reference += Wv.col(m).asDiagonal() * E[static_cast<size_t>(m)];
+        anchor_translation(X, tm.V0, reference, tm.identity_system->piece(), tm.identity_system->piece_count());
+        shape.solve_residual = tm.identity_system->relative_residual(X, tm.rest, tm.identity_rows, corrected[b]);
+        const int m = example_of(batch[b]);
+        if (m >= 0) {
+          shape.training = true;
+          shape.training_error = max_vertex_distance(X, t_M[static_cast<size_t>(m)]) / tm.diagonal;
+        }
+        finish_shape(shape, tm, std::move(X));
+        // The artist's example is written as sculpted; the chain's own result
+        // is what training_error measured.
+        if (m >= 0 && shape.status == ShapeStatus::ok) shape.X = examples[static_cast<size_t>(m)].t_file;
+        result.shapes.push_back(std::move(shape));
+      }
+      return 0;
+    });
+  };
+
+  HostStage host;
   for_batches(sel.source_index.size(), options.batch_size, [&](size_t begin, size_t end) {
     const std::vector<int> batch(sel.source_index.begin() + static_cast<long>(begin),
                                  sel.source_index.begin() + static_cast<long>(end));
@@ -440,42 +527,18 @@ JobResult run_retarget(const BlendshapeSet& source, const std::string& source_pa
       }
       return 0;
     });
-    const auto corrected = clock.time("blend", [&] {
+    auto corrected = clock.time("blend", [&] {
       return backend.blend_gradients(maps, triangle_rows, W_triangle, J);
     });
-    const auto rhs = clock.time("retarget rhs", [&] {
+    auto rhs = clock.time("retarget rhs", [&] {
       return backend.gradient_rhs(tm.rest, tm.identity_rows, corrected);
     });
-    clock.time("retarget solve", [&] {
-      for (size_t b = 0; b < batch.size(); ++b) {
-        ShapeResult shape;
-        shape.name = sel.output_name[begin + b];
-        shape.source_name = source.names[static_cast<size_t>(batch[b])];
-        shape.weights = W[b];
-        shape.fit_residual = fit[b];
-        Eigen::MatrixXd X = tm.identity_system->solve(rhs[b]);
-        // Translation follows the transfer's carried displacement plus the
-        // examples' own corrections blended with this shape's weights, so a
-        // training shape comes back with the artist's placement.
-        const Eigen::MatrixXd Wv = share * W_triangle[b];
-        Eigen::MatrixXd reference = D[b];
-        for (int m = 0; m < P; ++m) reference += Wv.col(m).asDiagonal() * E[static_cast<size_t>(m)];
-        anchor_translation(X, tm.V0, reference, tm.identity_system->piece(), tm.identity_system->piece_count());
-        shape.solve_residual = tm.identity_system->relative_residual(X, tm.rest, tm.identity_rows, corrected[b]);
-        const int m = example_of(batch[b]);
-        if (m >= 0) {
-          shape.training = true;
-          shape.training_error = max_vertex_distance(X, t_M[static_cast<size_t>(m)]) / tm.diagonal;
-        }
-        finish_shape(shape, tm, std::move(X));
-        // The artist's example is written as sculpted; the chain's own result
-        // is what training_error measured.
-        if (m >= 0 && shape.status == ShapeStatus::ok) shape.X = examples[static_cast<size_t>(m)].t_file;
-        result.shapes.push_back(std::move(shape));
-      }
-      return 0;
-    });
+    // The host half of this batch runs beside the next batch's kernels.
+    auto fin = std::make_shared<FinalStage>(FinalStage{batch, begin, std::move(W), std::move(W_triangle), std::move(D),
+                                             std::move(corrected), std::move(rhs), std::move(fit)});
+    host.then([&, fin] { finish_batch(*fin); });
   });
+  host.wait();
   return result;
 }
 
