@@ -65,7 +65,7 @@ int main(int argc, char** argv) {
     const std::string backend_name = o.get("backend").value_or("cpu");
     const std::string shapes = o.get("shapes").value_or("arkit");
     ks::JobOptions job;
-    if (auto b = o.get("batch")) job.batch_size = std::stoi(*b);
+    if (auto b = o.get_int("batch", 1)) job.batch_size = *b;
     job.examples = {"jawOpen", "eyeBlink_L", "mouthSmile_L", "mouthPucker", "browInnerUp_L"};
 
     const std::string source_path = data + "/ict/ict_identity000.glb", target_path = data + "/ict/ict.glb";

@@ -18,6 +18,39 @@ std::string Options::require(const std::string& name) const {
   return *v;
 }
 
+std::optional<int> Options::get_int(const std::string& name, int min) const {
+  const auto v = get(name);
+  if (!v) return std::nullopt;
+  size_t used = 0;
+  int x = 0;
+  try {
+    x = std::stoi(*v, &used);
+  } catch (const std::exception&) {
+    used = 0;
+  }
+  if (used == 0 || used != v->size() || x < min)
+    throw UsageError("--" + name + " needs a whole number of at least " + std::to_string(min));
+  return x;
+}
+
+std::optional<double> Options::get_number(const std::string& name, double min) const {
+  const auto v = get(name);
+  if (!v) return std::nullopt;
+  size_t used = 0;
+  double x = 0;
+  try {
+    x = std::stod(*v, &used);
+  } catch (const std::exception&) {
+    used = 0;
+  }
+  if (used == 0 || used != v->size() || !(x >= min)) {
+    std::ostringstream message;
+    message << "--" << name << " needs a number of at least " << min;
+    throw UsageError(message.str());
+  }
+  return x;
+}
+
 Options parse(int argc, char** argv, int first, const std::set<std::string>& allowed) {
   Options o;
   for (int i = first; i < argc; ++i) {

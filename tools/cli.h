@@ -27,6 +27,10 @@ struct Options {
 
   std::optional<std::string> get(const std::string& name) const;
   std::string require(const std::string& name) const;  // throws UsageError when absent
+  // A numeric option, absent: nullopt. Not a whole number / number, or below
+  // `min`: UsageError naming the option. The whole text must be the number.
+  std::optional<int> get_int(const std::string& name, int min) const;
+  std::optional<double> get_number(const std::string& name, double min) const;
 };
 
 // Parses argv[first..]; an option not in `allowed` is a UsageError.

@@ -26,13 +26,7 @@ int cmd_evaluate(int argc, char** argv) {
   if (auto training = o.get("training")) options.exclude = ks::read_blendshape_set(*training).names;
   if (auto exclude = o.get("exclude"))
     for (const std::string& name : split_list(*exclude)) options.exclude.push_back(name);
-  if (auto t = o.get("moving-threshold")) {
-    try {
-      options.moving_threshold = std::stod(*t);
-    } catch (const std::exception&) {
-      throw UsageError("--moving-threshold needs a number (a fraction of the diagonal)");
-    }
-  }
+  if (auto t = o.get_number("moving-threshold", 0.0)) options.moving_threshold = *t;
   auto score = [&](const std::string& path) {
     return ks::evaluate(ks::read_blendshape_set(path), path, reference, reference_path, pairs, options);
   };

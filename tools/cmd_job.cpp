@@ -52,30 +52,9 @@ int run_job(const std::string& command, int argc, char** argv) {
   ks::JobOptions job;
   if (auto only = o.get("only")) job.only = split_list(*only);
   if (auto examples = o.get("examples")) job.examples = split_list(*examples);
-  if (auto count = o.get("region-count")) {
-    try {
-      job.automatic_region_count = std::stoi(*count);
-    } catch (const std::exception&) {
-      throw UsageError("--region-count needs a positive integer");
-    }
-    if (job.automatic_region_count < 1) throw UsageError("--region-count needs a positive integer");
-  }
-  if (auto soft = o.get("soft-border")) {
-    try {
-      job.soft_border = std::stod(*soft);
-    } catch (const std::exception&) {
-      throw UsageError("--soft-border needs a number (a fraction of the diagonal, e.g. 0.05)");
-    }
-    if (!(job.soft_border >= 0)) throw UsageError("--soft-border must be 0 or more");
-  }
-  if (auto batch = o.get("batch")) {
-    try {
-      job.batch_size = std::stoi(*batch);
-    } catch (const std::exception&) {
-      throw UsageError("--batch needs a positive integer");
-    }
-    if (job.batch_size < 1) throw UsageError("--batch needs a positive integer");
-  }
+  if (auto count = o.get_int("region-count", 1)) job.automatic_region_count = *count;
+  if (auto soft = o.get_number("soft-border", 0.0)) job.soft_border = *soft;
+  if (auto batch = o.get_int("batch", 1)) job.batch_size = *batch;
   if (auto w = o.get("weights")) {
     try {
       job.weight_solve = ks::parse_weight_solve(*w);

@@ -14,14 +14,9 @@ int cmd_regions(int argc, char** argv) {
   if (!o.positional.empty()) throw UsageError("regions takes no positional argument '" + o.positional[0] + "'");
   const std::string target_path = o.require("target"), out = o.require("out");
   ks::AutoRegionOptions options;
-  try {
-    if (auto c = o.get("count")) options.count = std::stoi(*c);
-    if (auto w = o.get("position-weight")) options.position_weight = std::stod(*w);
-    if (auto s = o.get("seed")) options.seed = static_cast<unsigned>(std::stoul(*s));
-  } catch (const std::exception&) {
-    throw UsageError("--count and --seed need integers, --position-weight a number");
-  }
-  if (options.count < 1) throw UsageError("--count must be at least 1");
+  if (auto c = o.get_int("count", 1)) options.count = *c;
+  if (auto w = o.get_number("position-weight", 0.0)) options.position_weight = *w;
+  if (auto seed = o.get_int("seed", 0)) options.seed = static_cast<unsigned>(*seed);
   const ks::BlendshapeSet target = ks::read_blendshape_set(target_path);
   const auto fields = ks::example_displacements(target, split_list(o.get("examples").value_or("")));
   const ks::Regions regions = ks::automatic_regions(target.neutral.V, target.neutral.F, fields, options);
