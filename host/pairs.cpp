@@ -92,6 +92,30 @@ std::string canonical_name(const std::string& name) {
   return key;
 }
 
+std::optional<std::string> opposite_side_name(const std::string& name) {
+  const SideSplit split = split_side(name);
+  if (!split.side) return std::nullopt;
+  const std::string_view marker = std::string_view(name).substr(split.stem.size());
+  // The marker as written, swapped letter for letter in its own case:
+  // "Left" -> "Right", "_L" -> "_R", "_left" -> "_right", ".l" -> ".r".
+  std::string swapped;
+  for (const std::string_view word : {std::string_view("left"), std::string_view("right"), std::string_view("l"),
+                                      std::string_view("r")}) {
+    const std::string tail = lower(marker.substr(marker.size() >= word.size() ? marker.size() - word.size() : 0));
+    if (tail != word || marker.size() < word.size()) continue;
+    const std::string_view written = marker.substr(marker.size() - word.size());
+    const std::string_view other = word == "left" ? "right" : word == "right" ? "left" : word == "l" ? "r" : "l";
+    const bool upper_first = std::isupper(static_cast<unsigned char>(written.front()));
+    const bool all_upper = std::all_of(written.begin(), written.end(), [](char c) { return std::isupper(static_cast<unsigned char>(c)); });
+    for (size_t k = 0; k < other.size(); ++k)
+      swapped += (all_upper && written.size() > 1) || (k == 0 && upper_first)
+                     ? static_cast<char>(std::toupper(static_cast<unsigned char>(other[k])))
+                     : other[k];
+    return std::string(split.stem) + std::string(marker.substr(0, marker.size() - word.size())) + swapped;
+  }
+  return std::nullopt;
+}
+
 std::vector<NamePair> read_pairs(const std::string& path) {
   std::ifstream in(path);
   if (!in) throw InputError(path + ": cannot open file: " + std::strerror(errno));

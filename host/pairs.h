@@ -36,6 +36,12 @@ std::vector<NamePair> read_pairs(const std::string& path);
 // canonical_name("eyeBlinkLeft") == canonical_name("eyeBlink_L").
 std::string canonical_name(const std::string& name);
 
+// The same expression on the subject's other side, spelled as `name` spells
+// its side: "mouthSmileLeft" -> "mouthSmileRight", "eyeBlink_L" ->
+// "eyeBlink_R", "blink_left" -> "blink_right"; nullopt for a name with no side
+// ("jawOpen", "browInnerUp").
+std::optional<std::string> opposite_side_name(const std::string& name);
+
 // Resolves, for every source name, the target shape(s) it pairs with among
 // `target_names`: from `explicit_pairs` when given (a listed target name that
 // does not exist is an InputError naming `pairs_path`), else by name matching.

@@ -10,6 +10,7 @@
 
 #include "host/auto_regions.h"
 #include "host/errors.h"
+#include "host/mirror.h"
 #include "host/soft_borders.h"
 
 namespace keysmith {
@@ -27,6 +28,11 @@ constexpr double kAutomaticPositionWeight = 100.0;
 // the GPU's region sums (1e-7) moves a weight by at most about 1e-3 instead of
 // by anything at all when two examples are nearly alike in a region.
 constexpr double kWeightRidge = 1e-4;
+
+// Mirrored examples need a target that is symmetric: when 5% of its vertices
+// reflect to more than 1% of the diagonal from the surface (3 mm on a 30 cm
+// head), the mirror image is not that character's other side.
+constexpr double kMirrorMaxResidual = 0.01;
 
 // Accumulates seconds per stage in first-use order.
 class StageClock {
@@ -260,6 +266,22 @@ Eigen::SparseMatrix<double, Eigen::RowMajor> vertex_triangle_share(const Eigen::
 
 }  // namespace
 
+MirrorUse parse_mirror_use(const std::string& name) {
+  if (name == "off") return MirrorUse::off;
+  if (name == "own") return MirrorUse::own_shape;
+  if (name == "blend") return MirrorUse::blend;
+  throw std::invalid_argument("--mirror must be own, blend or off, not '" + name + "'");
+}
+
+const char* to_string(MirrorUse use) {
+  switch (use) {
+    case MirrorUse::off: return "off";
+    case MirrorUse::own_shape: return "own";
+    case MirrorUse::blend: return "blend";
+  }
+  return "?";
+}
+
 int JobResult::failed_count() const {
   return static_cast<int>(std::count_if(shapes.begin(), shapes.end(),
                                         [](const ShapeResult& s) { return s.status == ShapeStatus::failed; }));
@@ -350,6 +372,7 @@ JobResult run_retarget(const BlendshapeSet& source, const std::string& source_pa
     std::string name;
     Eigen::MatrixXd t_file;  // the artist's shape in the file's vertex order
     Eigen::MatrixXd t;       // welded
+    std::string mirrored_from;  // a mirrored example: the example it reflects
   };
   std::vector<Example> examples;
   auto chosen = [&](const NamePair& p) {
@@ -379,11 +402,56 @@ JobResult run_retarget(const BlendshapeSet& source, const std::string& source_pa
     }
     std::string name = p.target.size() == 1 ? p.target.front() : p.source;
     Eigen::MatrixXd t_welded = tm.weld.to_welded_positions(t);
-    examples.push_back({k, first, std::move(name), std::move(t), std::move(t_welded)});
+    examples.push_back({k, first, std::move(name), std::move(t), std::move(t_welded), ""});
   }
   if (examples.empty())
     throw InputError(target_path + ": no morph target matches a source expression; name the artist's examples "
                      "like the source's, or give --pairs");
+  if (options.mirror != MirrorUse::off) {
+    // Mirrored examples: a one-sided example stands, reflected, for the
+    // opposite-side source expression that has no example of its own.
+    std::vector<std::pair<size_t, int>> wanted;  // example, opposite source expression
+    auto has_example = [&](int k) {
+      return std::any_of(examples.begin(), examples.end(), [&](const Example& e) { return e.source_index == k; }) ||
+             std::any_of(wanted.begin(), wanted.end(), [&](const auto& w) { return w.second == k; });
+    };
+    for (size_t e = 0; e < examples.size(); ++e) {
+      const auto opposite = opposite_side_name(source.names[static_cast<size_t>(examples[e].source_index)]);
+      const int k = opposite ? source.find(*opposite) : -1;
+      if (k >= 0 && !has_example(k)) wanted.emplace_back(e, k);
+    }
+    if (!wanted.empty()) {
+      const MirrorMap mirror =
+          clock.time("mirror", [&] { return find_mirror_map(target.neutral.V, target.neutral.F); });
+      result.mirror_residual_mean = mirror.residual_mean;
+      result.mirror_residual_p95 = mirror.residual_p95;
+      std::ostringstream note;
+      note << "mirror plane: normal (" << mirror.normal.x() << ", " << mirror.normal.y() << ", " << mirror.normal.z()
+           << "), reflected vertices lie " << 100 * mirror.residual_mean << "% (mean), " << 100 * mirror.residual_p95
+           << "% (p95) of the diagonal from the surface";
+      result.notes.push_back(note.str());
+      if (mirror.residual_p95 > kMirrorMaxResidual) {
+        result.notes.push_back(target_path + ": not symmetric enough for mirrored examples (p95 residual above " +
+                               std::to_string(100 * kMirrorMaxResidual) + "% of the diagonal); none made");
+      } else {
+        for (const auto& [e, k] : wanted) {
+          const Example& from = examples[e];
+          std::string name = source.names[static_cast<size_t>(k)];
+          for (const NamePair& p : names)
+            if (p.source == name && p.target.size() == 1) name = p.target.front();
+          Eigen::MatrixXd t = target.neutral.V + mirror.mirror_displacement(from.t_file - target.neutral.V, target.neutral.F);
+          Eigen::MatrixXd t_welded = tm.weld.to_welded_positions(t);
+          // After every artist's example in the blend order.
+          const int order = target.shape_count() + static_cast<int>(e);
+          result.mirrored.emplace_back(from.name, name);
+          result.notes.push_back("mirrored example: '" + name + "' from '" + from.name + "' (" +
+                                 (options.mirror == MirrorUse::blend ? "also blended into other shapes"
+                                                                     : "its own shape only") + ")");
+          examples.push_back({k, order, std::move(name), std::move(t), std::move(t_welded), from.name});
+        }
+      }
+    }
+  }
   std::stable_sort(examples.begin(), examples.end(),
                    [](const Example& a, const Example& b) { return a.target_order < b.target_order; });
   const int P = static_cast<int>(examples.size());
@@ -399,7 +467,8 @@ JobResult run_retarget(const BlendshapeSet& source, const std::string& source_pa
     ro.count = options.automatic_region_count;
     ro.position_weight = kAutomaticPositionWeight;
     std::vector<Eigen::MatrixXd> fields;
-    for (const Example& e : examples) fields.push_back(e.t - tm.V0);
+    for (const Example& e : examples)
+      if (e.mirrored_from.empty() || options.mirror == MirrorUse::blend) fields.push_back(e.t - tm.V0);
     regions = clock.time("regions", [&] { return automatic_regions(tm.V0, tm.rest.F, fields, ro); });
   }
   result.region_count = regions.count;
@@ -448,6 +517,20 @@ JobResult run_retarget(const BlendshapeSet& source, const std::string& source_pa
       for (int m = 0; m < P; ++m) gram[static_cast<size_t>(r)].col(m) = sums[static_cast<size_t>(m)].Btv.row(r).transpose();
   }
 
+  // The examples a shape's blend may use: every one, or with MirrorUse::
+  // own_shape the artist's only, and the Gram matrices restricted to them.
+  std::vector<int> blended;
+  for (int m = 0; m < P; ++m)
+    if (examples[static_cast<size_t>(m)].mirrored_from.empty() || options.mirror == MirrorUse::blend)
+      blended.push_back(m);
+  const int Pb = static_cast<int>(blended.size());
+  std::vector<Eigen::MatrixXd> blended_gram(static_cast<size_t>(regions.count), Eigen::MatrixXd(Pb, Pb));
+  for (int r = 0; r < regions.count; ++r)
+    for (int a = 0; a < Pb; ++a)
+      for (int c = 0; c < Pb; ++c)
+        blended_gram[static_cast<size_t>(r)](a, c) =
+            gram[static_cast<size_t>(r)](blended[static_cast<size_t>(a)], blended[static_cast<size_t>(c)]);
+
   auto example_of = [&](int source_index) {
     for (int m = 0; m < P; ++m)
       if (examples[static_cast<size_t>(m)].source_index == source_index) return m;
@@ -482,12 +565,13 @@ JobResult run_retarget(const BlendshapeSet& source, const std::string& source_pa
         shape.solve_residual = tm.identity_system->relative_residual(X, tm.rest, tm.identity_rows, corrected[b]);
         const int m = example_of(batch[b]);
         if (m >= 0) {
-          shape.training = true;
+          shape.mirrored_from = examples[static_cast<size_t>(m)].mirrored_from;
+          shape.training = shape.mirrored_from.empty();
           shape.training_error = max_vertex_distance(X, t_M[static_cast<size_t>(m)]) / tm.diagonal;
         }
         finish_shape(shape, tm, std::move(X));
-        // The artist's example is written as sculpted; the chain's own result
-        // is what training_error measured.
+        // The artist's example is written as sculpted (a mirrored one as
+        // reflected); the chain's own result is what training_error measured.
         if (m >= 0 && shape.status == ShapeStatus::ok) shape.X = examples[static_cast<size_t>(m)].t_file;
         result.shapes.push_back(std::move(shape));
       }
@@ -517,9 +601,16 @@ JobResult run_retarget(const BlendshapeSet& source, const std::string& source_pa
           // A training expression is its own example: one-hot weights, so the
           // chain f_M(s_M) -> t_M is exercised exactly (METHOD.md §2).
           Eigen::VectorXd w = Eigen::VectorXd::Zero(P);
-          if (m >= 0) w(m) = 1.0;
-          else w = region_weights(gram[static_cast<size_t>(r)], btv, options.weight_solve,
-                                  kWeightRidge * gram[static_cast<size_t>(r)].diagonal().mean());
+          if (m >= 0) {
+            w(m) = 1.0;
+          } else {
+            const Eigen::MatrixXd& G = blended_gram[static_cast<size_t>(r)];
+            Eigen::VectorXd btv_blended(Pb);
+            for (int a = 0; a < Pb; ++a) btv_blended(a) = btv(blended[static_cast<size_t>(a)]);
+            const Eigen::VectorXd wb =
+                region_weights(G, btv_blended, options.weight_solve, kWeightRidge * G.diagonal().mean());
+            for (int a = 0; a < Pb; ++a) w(blended[static_cast<size_t>(a)]) = wb(a);
+          }
           W[b].row(r) = w.transpose();
           fit[b](r) = fit_residual(gram[static_cast<size_t>(r)], btv, sums[b].vtv(r), w);
         }

@@ -25,6 +25,16 @@
 
 namespace keysmith {
 
+// What a mirrored example is used for.
+enum class MirrorUse {
+  off,        // no mirrored examples
+  own_shape,  // only as its own expression's result (the default: it cannot
+              // change any other shape's blend, EVALUATION.md)
+  blend,      // also as one more example in every other shape's blend
+};
+MirrorUse parse_mirror_use(const std::string& name);  // "off" | "own" | "blend"; throws std::invalid_argument
+const char* to_string(MirrorUse use);
+
 struct JobOptions {
   // Shapes per batch through the kernels: bounds memory (a batch holds about
   // 150 bytes per triangle per shape) while giving the kernels enough work.
@@ -44,6 +54,10 @@ struct JobOptions {
   // Retarget: the target shapes that are training examples (target or source
   // names); empty: every target shape that pairs with a source expression.
   std::vector<std::string> examples;
+  // Retarget: a one-sided example (eyeBlinkLeft) also becomes, through the
+  // target's mirror map, the example of the opposite-side source expression
+  // (eyeBlinkRight) when that one has no example of its own.
+  MirrorUse mirror = MirrorUse::own_shape;
 };
 
 enum class ShapeStatus { ok, failed };
@@ -54,6 +68,7 @@ struct ShapeResult {
   ShapeStatus status = ShapeStatus::ok;
   std::string error;        // why it failed
   bool training = false;    // an artist-made example (output is the artist's shape)
+  std::string mirrored_from;  // non-empty: a mirrored example, made from this example (output is the mirror image)
   Eigen::MatrixXd X;        // #V(target file) x 3 result positions
   double solve_residual = 0;  // relative residual of the final Poisson solve
   Eigen::MatrixXd weights;    // #regions x P blend weights (retarget only)
@@ -68,9 +83,16 @@ struct JobResult {
   std::string command;  // "transfer" or "retarget"
   std::string backend;
   std::vector<ShapeResult> shapes;
-  std::vector<std::string> example_names;    // training examples, in blend order (output names)
+  // Examples in blend order (output names; the columns of the weights): the
+  // artist's, then the mirrored ones.
+  std::vector<std::string> example_names;
   std::vector<std::pair<std::string, double>> timings;  // stage -> seconds
   std::vector<std::string> notes;            // facts a user should know (one line each)
+  // Retarget with mirrored examples: the mirror map's residual (fractions of
+  // the diagonal; NaN when no mirror map was needed) and each mirrored pair.
+  double mirror_residual_mean = std::numeric_limits<double>::quiet_NaN();
+  double mirror_residual_p95 = std::numeric_limits<double>::quiet_NaN();
+  std::vector<std::pair<std::string, std::string>> mirrored;  // example -> mirrored example (output names)
   int region_count = 1;
   int failed_count() const;
 };

@@ -13,6 +13,15 @@ std::string report_json(const JobResult& result) {
   j["regions"] = result.region_count;
   j["examples"] = result.example_names;
   j["notes"] = result.notes;
+  if (!result.mirrored.empty() || std::isfinite(result.mirror_residual_mean)) {
+    json mirror;
+    mirror["residual_mean"] = result.mirror_residual_mean;  // fractions of the bounding-box diagonal
+    mirror["residual_p95"] = result.mirror_residual_p95;
+    json made = json::array();
+    for (const auto& [from, to] : result.mirrored) made.push_back({{"from", from}, {"example", to}});
+    mirror["examples"] = made;
+    j["mirror"] = mirror;
+  }
   json timings = json::object();
   double total = 0;
   for (const auto& [stage, seconds] : result.timings) timings[stage] = seconds, total += seconds;
@@ -26,6 +35,10 @@ std::string report_json(const JobResult& result) {
     e["status"] = s.status == ShapeStatus::ok ? "ok" : "failed";
     if (!s.error.empty()) e["error"] = s.error;
     e["solve_residual"] = s.solve_residual;
+    if (!s.mirrored_from.empty()) {
+      e["mirrored_from"] = s.mirrored_from;
+      e["training_reproduction_error"] = s.training_error;
+    }
     if (s.training) {
       e["training"] = true;
       e["training_reproduction_error"] = s.training_error;  // fraction of the bounding-box diagonal

@@ -50,7 +50,14 @@ TEST(RealData, IctIdentityToFullHead) {
                        nullptr, *backend, options);
   ASSERT_EQ(plain.failed_count(), 0);
   ASSERT_EQ(styled.failed_count(), 0);
-  ASSERT_EQ(styled.example_names.size(), kExamples.size());
+  // The artist's five, then one mirrored example per one-sided example whose
+  // opposite side has none (the weights' columns, in blend order).
+  ASSERT_EQ(styled.example_names.size(), kExamples.size() + styled.mirrored.size());
+  for (const auto& shape : styled.shapes)
+    if (!shape.mirrored_from.empty()) {
+      const std::pair<std::string, std::string> made{shape.mirrored_from, shape.name};
+      EXPECT_NE(std::find(styled.mirrored.begin(), styled.mirrored.end(), made), styled.mirrored.end()) << shape.name;
+    }
 
   // The five examples come back: written as the artist made them, and the
   // chain f_M(s_M) -> t_M reproduces them to solver precision.

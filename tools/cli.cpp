@@ -51,7 +51,8 @@ std::optional<double> Options::get_number(const std::string& name, double min) c
   return x;
 }
 
-Options parse(int argc, char** argv, int first, const std::set<std::string>& allowed) {
+Options parse(int argc, char** argv, int first, const std::set<std::string>& allowed,
+              const std::set<std::string>& allowed_flags) {
   Options o;
   for (int i = first; i < argc; ++i) {
     std::string a = argv[i];
@@ -60,6 +61,10 @@ Options parse(int argc, char** argv, int first, const std::set<std::string>& all
       continue;
     }
     std::string name = a.substr(2), value;
+    if (allowed_flags.count(name)) {
+      if (!o.flags.insert(name).second) throw UsageError("--" + name + " given twice");
+      continue;
+    }
     const auto eq = name.find('=');
     if (eq != std::string::npos) {
       value = name.substr(eq + 1);

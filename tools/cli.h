@@ -24,6 +24,9 @@ struct UsageError : std::runtime_error {
 struct Options {
   std::vector<std::string> positional;
   std::map<std::string, std::string> values;
+  std::set<std::string> flags;  // options that take no value, as given
+
+  bool has(const std::string& flag) const { return flags.count(flag) > 0; }
 
   std::optional<std::string> get(const std::string& name) const;
   std::string require(const std::string& name) const;  // throws UsageError when absent
@@ -33,8 +36,10 @@ struct Options {
   std::optional<double> get_number(const std::string& name, double min) const;
 };
 
-// Parses argv[first..]; an option not in `allowed` is a UsageError.
-Options parse(int argc, char** argv, int first, const std::set<std::string>& allowed);
+// Parses argv[first..]; an option in neither `allowed` (takes a value) nor
+// `allowed_flags` (takes none) is a UsageError.
+Options parse(int argc, char** argv, int first, const std::set<std::string>& allowed,
+              const std::set<std::string>& allowed_flags = {});
 
 // The source and target sets named by --source and --target, and which
 // source expression pairs with which target shape (--pairs, else by name).
@@ -56,6 +61,7 @@ int cmd_retarget(int argc, char** argv);
 int cmd_evaluate(int argc, char** argv);
 int cmd_markers(int argc, char** argv);
 int cmd_regions(int argc, char** argv);
+int cmd_suggest(int argc, char** argv);
 int cmd_render(int argc, char** argv);
 int cmd_diff(int argc, char** argv);
 int cmd_sheet(int argc, char** argv);

@@ -1,4 +1,5 @@
 // keysmith evaluate: error of a result against the artist's shapes.
+#include <algorithm>
 #include <cstdio>
 #include <nlohmann/json.hpp>
 #include <optional>
@@ -7,16 +8,61 @@
 #include "host/blendshape_io.h"
 #include "host/evaluate.h"
 #include "host/pairs.h"
+#include "host/regions.h"
 #include "tools/cli.h"
 
 namespace keysmith::cli {
 
 namespace ks = keysmith;
 
+namespace {
+
+nlohmann::json to_json(const ks::Evaluation& e, bool with_regions) {
+  nlohmann::json j;
+  j["diagonal"] = e.diagonal;
+  j["moving_threshold"] = e.moving_threshold;
+  j["mean_of_means_percent"] = e.mean_of_means();
+  j["unmatched"] = e.unmatched;
+  nlohmann::json shapes = nlohmann::json::array();
+  for (const auto& s : e.shapes) {
+    nlohmann::json js = {{"name", s.name},         {"reference", s.reference},
+                         {"moving", s.moving},     {"mean_percent", s.mean},
+                         {"p95_percent", s.p95},   {"max_percent", s.max},
+                         {"flipped", s.flipped},   {"reference_flipped", s.reference_flipped}};
+    if (with_regions) {
+      nlohmann::json regions = nlohmann::json::array();
+      for (const auto& r : s.regions)
+        regions.push_back({{"region", r.region}, {"moving", r.moving}, {"mean_percent", r.mean}});
+      js["regions"] = regions;
+    }
+    if (s.contact) {
+      const ks::ContactGap& c = *s.contact;
+      nlohmann::json pairs = nlohmann::json::array();
+      for (const auto& p : c.pairs) pairs.push_back({p[0], p[1]});
+      js["contact"] = {{"kind", c.kind},
+                       {"measured", c.measured},
+                       {"pairs", pairs},
+                       {"result_distance_percent", c.result},
+                       {"reference_distance_percent", c.reference},
+                       {"gap_percent", c.gap()}};
+    }
+    shapes.push_back(js);
+  }
+  j["shapes"] = shapes;
+  if (with_regions) {
+    nlohmann::json regions = nlohmann::json::array();
+    for (const auto& r : e.regions) regions.push_back({{"region", r.region}, {"shapes", r.shapes}, {"mean_percent", r.mean}});
+    j["regions"] = regions;
+  }
+  return j;
+}
+
+}  // namespace
+
 int cmd_evaluate(int argc, char** argv) {
   const Options o =
       parse(argc, argv, 2, {"result", "reference", "baseline", "training", "exclude", "pairs", "report",
-                            "moving-threshold"});
+                            "moving-threshold", "regions", "blink-shapes", "closing-shapes", "contacts"});
   if (!o.positional.empty()) throw UsageError("evaluate takes no positional argument '" + o.positional[0] + "'");
   const std::string result_path = o.require("result"), reference_path = o.require("reference");
   const ks::BlendshapeSet reference = ks::read_blendshape_set(reference_path);
@@ -27,12 +73,29 @@ int cmd_evaluate(int argc, char** argv) {
   if (auto exclude = o.get("exclude"))
     for (const std::string& name : split_list(*exclude)) options.exclude.push_back(name);
   if (auto t = o.get_number("moving-threshold", 0.0)) options.moving_threshold = *t;
-  auto score = [&](const std::string& path) {
-    return ks::evaluate(ks::read_blendshape_set(path), path, reference, reference_path, pairs, options);
-  };
-  const ks::Evaluation ev = score(result_path);
+  std::optional<ks::Regions> regions;
+  if (auto r = o.get("regions")) {
+    regions = ks::read_regions(*r, reference.neutral.F, reference.vertex_count());
+    options.regions = &*regions;
+  }
+  if (auto b = o.get("blink-shapes")) options.blink_shapes = split_list(*b);
+  if (auto c = o.get("closing-shapes")) options.closing_shapes = split_list(*c);
+  if (auto c = o.get("contacts")) {
+    options.contacts = ks::read_contacts(*c, reference.vertex_count());
+    options.contacts_only = true;
+  }
+
+  const ks::Evaluation ev =
+      ks::evaluate(ks::read_blendshape_set(result_path), result_path, reference, reference_path, pairs, options);
   std::optional<ks::Evaluation> base;
-  if (auto b = o.get("baseline")) base = score(*b);
+  if (auto b = o.get("baseline")) {
+    // The baseline is measured on the very pairs found for the result, so the
+    // two gaps compare like with like (and the search runs once per shape).
+    ks::EvaluateOptions base_options = options;
+    for (const ks::ShapeScore& s : ev.shapes)
+      if (s.contact) base_options.contacts.emplace(s.reference, s.contact->pairs);
+    base = ks::evaluate(ks::read_blendshape_set(*b), *b, reference, reference_path, pairs, base_options);
+  }
   auto baseline_of = [&](const std::string& name) -> const ks::ShapeScore* {
     if (!base) return nullptr;
     for (const auto& s : base->shapes)
@@ -42,34 +105,60 @@ int cmd_evaluate(int argc, char** argv) {
 
   std::printf("error against %s, %% of its bounding-box diagonal (%.6g), over vertices moving > %.3g%%\n",
               reference_path.c_str(), ev.diagonal, 100 * ev.moving_threshold);
-  std::printf("%-24s %7s %8s %8s %8s%s\n", "shape", "moving", "mean", "p95", "max", base ? "  baseline mean" : "");
+  std::printf("%-24s %7s %8s %8s %8s %7s%s\n", "shape", "moving", "mean", "p95", "max", "flipped",
+              base ? "  baseline mean" : "");
   for (const ks::ShapeScore& s : ev.shapes) {
-    std::printf("%-24s %7d %8.4f %8.4f %8.4f", s.name.c_str(), s.moving, s.mean, s.p95, s.max);
+    std::printf("%-24s %7d %8.4f %8.4f %8.4f %7d", s.name.c_str(), s.moving, s.mean, s.p95, s.max, s.flipped);
     if (const ks::ShapeScore* b = baseline_of(s.name)) std::printf("  %13.4f", b->mean);
     std::printf("\n");
   }
+  // scripts/fidelity.sh reads fields 4 and 5 of this line: keep them the
+  // count and the mean.
   std::printf("%-24s %7zu %8.4f", "mean over shapes", ev.shapes.size(), ev.mean_of_means());
-  if (base) std::printf("  %31.4f", base->mean_of_means());
+  if (base) std::printf("  %39.4f", base->mean_of_means());
   std::printf("\n");
   for (const std::string& name : ev.unmatched) std::printf("  note: no reference shape for '%s'\n", name.c_str());
 
+  if (regions) {
+    std::printf("\nper region (%s): mean over shapes of the mean error over the region's moving vertices\n",
+                regions->source.c_str());
+    std::printf("%6s %7s %8s%s\n", "region", "shapes", "mean", base ? "  baseline" : "");
+    for (const ks::RegionSummary& r : ev.regions) {
+      std::printf("%6d %7d %8.4f", r.region, r.shapes, r.mean);
+      if (base) std::printf("  %8.4f", base->regions[static_cast<size_t>(r.region)].mean);
+      std::printf("\n");
+    }
+  }
+
+  const bool any_contact =
+      std::any_of(ev.shapes.begin(), ev.shapes.end(), [](const ks::ShapeScore& s) { return s.contact.has_value(); });
+  if (any_contact) {
+    std::printf("\ncontact gaps: mean distance between the contact pairs, %% of the diagonal "
+                "(difference > 0: open where the artist closed)\n");
+    std::printf("%-24s %-8s %5s %8s %9s %10s%s\n", "shape", "kind", "pairs", "result", "reference", "difference",
+                base ? "  baseline difference" : "");
+    for (const ks::ShapeScore& s : ev.shapes) {
+      if (!s.contact) continue;
+      const ks::ContactGap& c = *s.contact;
+      std::printf("%-24s %-8s %5zu", s.name.c_str(), c.kind.c_str(), c.pairs.size());
+      if (!c.measured) {
+        std::printf("  no contact in the reference shape\n");
+        continue;
+      }
+      std::printf(" %8.4f %9.4f %10.4f", c.result, c.reference, c.gap());
+      if (const ks::ShapeScore* b = baseline_of(s.name); b && b->contact && b->contact->measured)
+        std::printf("  %19.4f", b->contact->gap());
+      std::printf("\n");
+    }
+  }
+  for (const std::string& key : ev.unused_contacts)
+    std::printf("  note: contact pairs for '%s' match no scored shape\n", key.c_str());
+
   if (auto report = o.get("report")) {
-    auto to_json = [](const ks::Evaluation& e) {
-      nlohmann::json j;
-      j["diagonal"] = e.diagonal;
-      j["moving_threshold"] = e.moving_threshold;
-      j["mean_of_means_percent"] = e.mean_of_means();
-      j["unmatched"] = e.unmatched;
-      nlohmann::json shapes = nlohmann::json::array();
-      for (const auto& s : e.shapes)
-        shapes.push_back({{"name", s.name}, {"reference", s.reference}, {"moving", s.moving},
-                          {"mean_percent", s.mean}, {"p95_percent", s.p95}, {"max_percent", s.max}});
-      j["shapes"] = shapes;
-      return j;
-    };
     nlohmann::json j;
-    j["result"] = to_json(ev);
-    if (base) j["baseline"] = to_json(*base);
+    j["result"] = to_json(ev, regions.has_value());
+    if (base) j["baseline"] = to_json(*base, regions.has_value());
+    if (regions) j["regions_source"] = regions->source;
     ks::write_text_atomically(*report, j.dump(2) + "\n");
   }
   return 0;

@@ -42,8 +42,10 @@ std::unique_ptr<ks::KernelBackend> select_backend(const std::string& choice, con
 int run_job(const std::string& command, int argc, char** argv) {
   std::set<std::string> allowed = {"source", "target", "out", "pairs", "markers", "correspondence", "only",
                                    "backend", "device", "report", "batch"};
-  if (command == "retarget") allowed.insert({"regions", "region-count", "weights", "examples", "soft-border"});
-  const Options o = parse(argc, argv, 2, allowed);
+  if (command == "retarget")
+    allowed.insert({"regions", "region-count", "weights", "examples", "soft-border", "mirror"});
+  const Options o = parse(argc, argv, 2, allowed, command == "retarget" ? std::set<std::string>{"no-mirror"}
+                                                                        : std::set<std::string>{});
   if (!o.positional.empty()) throw UsageError(command + " takes no positional argument '" + o.positional[0] + "'");
   const std::string source_path = o.require("source"), target_path = o.require("target"), out_path = o.require("out");
   if (std::filesystem::path(out_path).extension() != ".glb") throw UsageError("--out must name a .glb file");
@@ -55,6 +57,15 @@ int run_job(const std::string& command, int argc, char** argv) {
   if (auto count = o.get_int("region-count", 1)) job.automatic_region_count = *count;
   if (auto soft = o.get_number("soft-border", 0.0)) job.soft_border = *soft;
   if (auto batch = o.get_int("batch", 1)) job.batch_size = *batch;
+  if (o.has("no-mirror") && o.get("mirror")) throw UsageError("give --mirror or --no-mirror, not both");
+  if (o.has("no-mirror")) job.mirror = ks::MirrorUse::off;
+  if (auto m = o.get("mirror")) {
+    try {
+      job.mirror = ks::parse_mirror_use(*m);
+    } catch (const std::invalid_argument& e) {
+      throw UsageError(e.what());
+    }
+  }
   if (auto w = o.get("weights")) {
     try {
       job.weight_solve = ks::parse_weight_solve(*w);

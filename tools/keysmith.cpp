@@ -33,6 +33,11 @@ constexpr const char* kUsage =
     "                                    geometric extremes; prints the correspondence's quality\n"
     "  regions --target TGT --out REG [--count K] [--examples a,b]\n"
     "                                    automatic regions from the target's artist examples\n"
+    "  suggest --source SRC [--count 5] [--pairs P.tsv] [--regions REG|one] [--region-count K]\n"
+    "          [--no-mirror] [--report R.json]\n"
+    "                                    ranks source expressions by how much of the whole set\n"
+    "                                    they explain as examples: which to sculpt first\n"
+    "                                    (--pairs: only expressions the target will have)\n"
     "  render IN --out DIR [--shapes a,b] [--views front,three-quarter,side] [--size 512x512]\n"
     "         [--sheet] [--reference REF.glb [--heat-max PCT]] [--exr] [--facing +z|-z|+x|-x]\n"
     "                                    ray-traced images of each shape (the neutral is 'neutral');\n"
@@ -63,6 +68,10 @@ constexpr const char* kUsage =
     "                         S times the bounding-box diagonal (default 0.3; 0: hard borders)\n"
     "  --examples a,b,c       retarget: which target shapes are training examples\n"
     "                         (default: every target shape paired with a source expression)\n"
+    "  --mirror own|blend|off retarget: a one-sided example (eyeBlinkLeft) mirrored becomes the\n"
+    "                         opposite expression's example: its result only (own, default), also\n"
+    "                         in every other shape's blend (blend), or not made (off)\n"
+    "  --no-mirror            retarget: the same as --mirror off\n"
     "\n"
     "exit codes: 0 success, 1 usage error, 2 bad input, 3 numerical failure,\n"
     "            4 some shapes failed (the rest written), 5 compute device unavailable or failed\n";
@@ -80,6 +89,7 @@ constexpr Command kCommands[] = {
     {"evaluate", cmd_evaluate},
     {"markers", cmd_markers},
     {"regions", cmd_regions},
+    {"suggest", cmd_suggest},
     {"render", cmd_render},
     {"diff", cmd_diff},
     {"sheet", cmd_sheet},

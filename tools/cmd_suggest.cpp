@@ -1,0 +1,81 @@
+// keysmith suggest: which source expressions to sculpt first as examples.
+#include <cstdio>
+#include <nlohmann/json.hpp>
+
+#include "host/atomic_file.h"
+#include "host/auto_regions.h"
+#include "host/blendshape_io.h"
+#include "host/pairs.h"
+#include "host/regions.h"
+#include "host/suggest.h"
+#include "tools/cli.h"
+
+namespace keysmith::cli {
+
+namespace ks = keysmith;
+
+namespace {
+
+// Regions over the source's triangles when none are given: the automatic
+// segmentation retarget uses on the target (position weighted 100 times the
+// motion), here over every source expression. 18 regions, the paper's count:
+// the ranking asks which expressions span the set, not how finely to blend.
+constexpr int kDefaultRegionCount = 18;
+constexpr double kPositionWeight = 100.0;
+
+}  // namespace
+
+int cmd_suggest(int argc, char** argv) {
+  const Options o = parse(argc, argv, 2, {"source", "count", "regions", "region-count", "pairs", "report"}, {"no-mirror"});
+  if (!o.positional.empty()) throw UsageError("suggest takes no positional argument '" + o.positional[0] + "'");
+  const std::string source_path = o.require("source");
+  ks::SuggestOptions options;
+  if (auto c = o.get_int("count", 1)) options.count = *c;
+  options.mirror = !o.has("no-mirror");
+  const ks::BlendshapeSet source = ks::read_blendshape_set(source_path);
+  // With a pairs file, only expressions the target has a shape name for.
+  if (auto p = o.get("pairs"))
+    for (const ks::NamePair& pair : ks::read_pairs(*p))
+      if (source.find(pair.source) >= 0) options.candidates.push_back(pair.source);
+  ks::Regions regions;
+  if (auto r = o.get("regions")) {
+    regions = *r == "one" ? ks::single_region(source.triangle_count())
+                          : ks::read_regions(*r, source.neutral.F, source.vertex_count());
+  } else {
+    ks::AutoRegionOptions ro;
+    ro.count = kDefaultRegionCount;
+    if (auto k = o.get_int("region-count", 1)) ro.count = *k;
+    ro.position_weight = kPositionWeight;
+    regions = ks::automatic_regions(source.neutral.V, source.neutral.F,
+                                    ks::example_displacements(source, {}), ro);
+  }
+  const auto ranking = ks::suggest_examples(source, source_path, regions, options);
+
+  std::printf("examples to sculpt first for %s (%d regions: %s%s)\n", source_path.c_str(), regions.count,
+              regions.source.c_str(), options.mirror ? "; a one-sided pick is mirrored to the other side" : "");
+  std::printf("%4s  %-28s %-28s %s\n", "rank", "expression", "also covers (mirrored)", "unexplained");
+  std::string list;
+  for (size_t k = 0; k < ranking.size(); ++k) {
+    const ks::Suggestion& s = ranking[k];
+    std::printf("%4zu  %-28s %-28s %10.2f%%\n", k + 1, s.name.c_str(), s.mirrored.c_str(), 100 * s.unexplained);
+    list += (k ? "," : "") + s.name;
+  }
+  std::printf("unexplained: mean over the expressions of the share of each one's displacement energy\n"
+              "that retarget's bounded per-region blend of the picks so far leaves (a pick itself: 0)\n");
+  std::printf("retarget --examples %s\n", list.c_str());
+
+  if (auto report = o.get("report")) {
+    nlohmann::json j;
+    j["source"] = source_path;
+    j["regions"] = regions.count;
+    j["mirror"] = options.mirror;
+    nlohmann::json picks = nlohmann::json::array();
+    for (const ks::Suggestion& s : ranking)
+      picks.push_back({{"name", s.name}, {"mirrored", s.mirrored}, {"unexplained", s.unexplained}});
+    j["ranking"] = picks;
+    ks::write_text_atomically(*report, j.dump(2) + "\n");
+  }
+  return 0;
+}
+
+}  // namespace keysmith::cli
