@@ -34,6 +34,14 @@ constexpr double kWeightRidge = 1e-4;
 // head), the mirror image is not that character's other side.
 constexpr double kMirrorMaxResidual = 0.01;
 
+// A region is far from every example for a shape when the examples' best
+// blend leaves more than half of the shape's motion there unexplained (the
+// relative fit residual of METHOD.md §3); a shape is reported when a quarter
+// of its motion lies in such regions, where the paper notes the method does
+// not help.
+constexpr double kFarFitResidual = 0.5;
+constexpr double kFarMotionShare = 0.25;
+
 // Accumulates seconds per stage in first-use order.
 class StageClock {
  public:
@@ -314,6 +322,27 @@ void note_target(JobResult& result, const TargetModel& target, const std::string
                          " connected piece(s), each anchored to the neutral's place");
 }
 
+// One note naming the shapes unlike every example, most affected first.
+void note_far_shapes(JobResult& result) {
+  std::vector<const ShapeResult*> far;
+  for (const ShapeResult& s : result.shapes)
+    if (s.status == ShapeStatus::ok && s.far_motion_share > kFarMotionShare) far.push_back(&s);
+  if (far.empty()) return;
+  std::stable_sort(far.begin(), far.end(), [](const ShapeResult* a, const ShapeResult* b) {
+    return a->far_motion_share > b->far_motion_share;
+  });
+  std::ostringstream note;
+  note << "far from every example (share of the motion in regions where the examples' best blend leaves over "
+       << static_cast<int>(100 * kFarFitResidual) << "% unexplained; retarget helps little there): ";
+  // The first ten on the line; every shape's share is in the report.
+  const size_t listed = std::min<size_t>(far.size(), 10);
+  for (size_t k = 0; k < listed; ++k)
+    note << (k ? ", " : "") << far[k]->name << " " << static_cast<int>(std::lround(100 * far[k]->far_motion_share))
+         << "%";
+  if (far.size() > listed) note << " and " << far.size() - listed << " more (--report: far_from_examples)";
+  result.notes.push_back(note.str());
+}
+
 }  // namespace
 
 JobResult run_transfer(const BlendshapeSet& source, const std::string& source_path, const BlendshapeSet& target,
@@ -543,17 +572,28 @@ JobResult run_retarget(const BlendshapeSet& source, const std::string& source_pa
     std::vector<int> batch;
     size_t begin;
     std::vector<Eigen::MatrixXd> W, W_triangle, D, corrected, rhs;
-    std::vector<Eigen::VectorXd> fit;
+    std::vector<Eigen::VectorXd> fit, motion;
   };
   auto finish_batch = [&](const FinalStage& stage) {
     clock.time("retarget solve", [&] {
-      const auto& [batch, begin, W, W_triangle, D, corrected, rhs, fit] = stage;
+      const auto& [batch, begin, W, W_triangle, D, corrected, rhs, fit, motion] = stage;
       for (size_t b = 0; b < batch.size(); ++b) {
         ShapeResult shape;
         shape.name = sel.output_name[begin + b];
         shape.source_name = source.names[static_cast<size_t>(batch[b])];
         shape.weights = W[b];
         shape.fit_residual = fit[b];
+        // Far from the examples (METHOD.md §3): the regions where even the
+        // best blend leaves most of this shape's motion unexplained, and the
+        // share of its motion they hold.
+        const double total = motion[b].sum();
+        double far = 0;
+        for (int r = 0; r < regions.count; ++r)
+          if (fit[b](r) > kFarFitResidual && motion[b](r) > 0) {
+            shape.far_regions.push_back(r);
+            far += motion[b](r);
+          }
+        shape.far_motion_share = total > 0 ? far / total : 0.0;
         Eigen::MatrixXd X = tm.identity_system->solve(rhs[b]);
         // Translation follows the transfer's carried displacement plus the
         // examples' own corrections blended with this shape's weights, so a
@@ -590,11 +630,12 @@ JobResult run_retarget(const BlendshapeSet& source, const std::string& source_pa
     const auto sums = clock.time("region sums", [&] { return backend.region_sums(rv, B, D); });
 
     std::vector<Eigen::MatrixXd> W(batch.size()), W_triangle(batch.size());
-    std::vector<Eigen::VectorXd> fit(batch.size());
+    std::vector<Eigen::VectorXd> fit(batch.size()), motion(batch.size());
     clock.time("weights", [&] {
       for (size_t b = 0; b < batch.size(); ++b) {
         W[b].setZero(regions.count, P);
         fit[b].setZero(regions.count);
+        motion[b] = sums[b].vtv;
         const int m = example_of(batch[b]);
         for (int r = 0; r < regions.count; ++r) {
           const Eigen::VectorXd btv = sums[b].Btv.row(r).transpose();
@@ -626,10 +667,12 @@ JobResult run_retarget(const BlendshapeSet& source, const std::string& source_pa
     });
     // The host half of this batch runs beside the next batch's kernels.
     auto fin = std::make_shared<FinalStage>(FinalStage{batch, begin, std::move(W), std::move(W_triangle), std::move(D),
-                                             std::move(corrected), std::move(rhs), std::move(fit)});
+                                             std::move(corrected), std::move(rhs), std::move(fit),
+                                             std::move(motion)});
     host.then([&, fin] { finish_batch(*fin); });
   });
   host.wait();
+  note_far_shapes(result);
   return result;
 }
 

@@ -73,6 +73,11 @@ struct ShapeResult {
   double solve_residual = 0;  // relative residual of the final Poisson solve
   Eigen::MatrixXd weights;    // #regions x P blend weights (retarget only)
   Eigen::VectorXd fit_residual;  // #regions relative residual of the weight fit (retarget only)
+  // Retarget: regions where the fit residual exceeds one half (the shape is
+  // unlike every example there), and the share of the shape's motion (squared
+  // displacement) they hold.
+  std::vector<int> far_regions;
+  double far_motion_share = 0;
   // Training shapes: max distance between the chain's result (f_M applied to
   // s_M, solved) and the artist's shape, in units of the target's bounding-box
   // diagonal. It checks the chain; the artist's own shape is what is written.

@@ -54,6 +54,7 @@ std::string report_json(const JobResult& result) {
       json fit = json::array();
       for (Eigen::Index r = 0; r < s.fit_residual.size(); ++r) fit.push_back(s.fit_residual(r));
       e["region_fit_residual"] = fit;
+      e["far_from_examples"] = {{"regions", s.far_regions}, {"motion_share", s.far_motion_share}};
     }
     shapes.push_back(e);
   }

@@ -163,3 +163,33 @@ TEST_F(Cli, DifferentTopologyNeedsMarkers) {
   write_obj(path("input_quad/Neutral.obj"), {"0 0 0", "1 0 0", "1 1 0", "0 1 0"});
   expect_bad_input(run(job(path("input_quad"), kExample + "/target.glb")), "input_quad");
 }
+
+TEST_F(Cli, SuggestRanksTheBundledSource) {
+  const CliRun r = run("suggest --source " + kExample + "/source.glb --count 3 --report " + path("suggest.json"));
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.out.find("retarget --examples "), std::string::npos) << r.out;
+  const std::string report = slurp(path("suggest.json"));
+  EXPECT_NE(report.find("\"ranking\""), std::string::npos) << report;
+  EXPECT_NE(report.find("\"unexplained\""), std::string::npos) << report;
+  // A count below one is a usage error, and nothing is written.
+  fs::remove(path("suggest.json"));
+  const CliRun bad = run("suggest --source " + kExample + "/source.glb --count 0 --report " + path("suggest.json"));
+  EXPECT_EQ(bad.code, 1) << bad.err;
+  EXPECT_EQ(stray_files(), 0);
+}
+
+TEST_F(Cli, MirrorOptionsAreChecked) {
+  const std::string retarget = job(kExample + "/source.glb", kExample + "/target.glb") + " --backend cpu";
+  const CliRun unknown = run(retarget + " --mirror sideways");
+  EXPECT_EQ(unknown.code, 1) << unknown.err;
+  EXPECT_NE(unknown.err.find("--mirror"), std::string::npos) << unknown.err;
+  const CliRun both = run(retarget + " --mirror own --no-mirror");
+  EXPECT_EQ(both.code, 1) << both.err;
+  EXPECT_EQ(stray_files(), 0);
+  // The bundled target's examples are one-sided (eyeBlink_L, mouthSmile_L):
+  // their mirror images become eyeBlink_R's and mouthSmile_R's examples.
+  const CliRun r = run(retarget + " --report " + path("report.json"));
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.out.find("mirrored example: 'eyeBlink_R' from 'eyeBlink_L'"), std::string::npos) << r.out;
+  EXPECT_NE(slurp(path("report.json")).find("\"mirrored_from\": \"mouthSmile_L\""), std::string::npos);
+}

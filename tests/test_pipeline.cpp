@@ -182,6 +182,40 @@ TEST(Pipeline, RetargetLearnsAPerRegionStyle) {
   }
 }
 
+TEST(Pipeline, AShapeUnlikeEveryExampleIsReportedFarFromThem) {
+  ks::BlendshapeSet source = make_source(21);
+  // A cheek pushed straight out: the examples move the lower half sideways
+  // and vertically, nothing like it.
+  source.names.push_back("cheekOut");
+  source.shapes.push_back(source.neutral.V + bump(source.neutral.V, 0.55, -0.3, 0.2, {0.0, 0.0, 0.12}));
+  ks::BlendshapeSet target;
+  target.neutral = ks::testing::proportioned_target(source.neutral);
+  auto backend = ks::make_cpu_backend();
+  const ks::JobResult plain = ks::run_transfer(source, "s", target, "t", {}, nullptr, *backend, {});
+  for (const std::string name : {"exprA", "exprB", "exprC"}) {
+    target.names.push_back(name);
+    target.shapes.push_back(apply_style(target.neutral.V, find(plain, name).X));
+  }
+  const ks::Regions regions = upper_lower_regions(target.neutral);
+  std::vector<ks::NamePair> names = same_names(target.names);
+  const ks::JobResult r = ks::run_retarget(source, "s", target, "t", names, &regions, nullptr, *backend, {});
+  // All of cheekOut's motion is in the lower region, where no blend of the
+  // examples explains it; "mixed" is exprA above and exprB below, explained.
+  const auto& far = find(r, "cheekOut");
+  EXPECT_GT(far.fit_residual(1), 0.5);
+  // (The bump's Gaussian tail reaches above y = 0 too, unexplained there as
+  // well, so the upper region may be listed; the lower one must be.)
+  EXPECT_NE(std::find(far.far_regions.begin(), far.far_regions.end(), 1), far.far_regions.end());
+  EXPECT_GT(far.far_motion_share, 0.95);
+  EXPECT_TRUE(find(r, "mixed").far_regions.empty());
+  EXPECT_EQ(find(r, "mixed").far_motion_share, 0.0);
+  const bool noted = std::any_of(r.notes.begin(), r.notes.end(), [](const std::string& n) {
+    return n.rfind("far from every example", 0) == 0 && n.find("cheekOut") != std::string::npos &&
+           n.find("mixed") == std::string::npos;
+  });
+  EXPECT_TRUE(noted);
+}
+
 TEST(Pipeline, BatchSizeDoesNotChangeResults) {
   const ks::BlendshapeSet source = make_source(15);
   ks::BlendshapeSet target;
