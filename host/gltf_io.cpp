@@ -12,6 +12,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <iomanip>
 #include <iterator>
 #include <limits>
 #include <optional>
@@ -22,6 +23,7 @@
 #include "host/atomic_file.h"
 #include "host/blendshape_io.h"
 #include "host/errors.h"
+#include "host/gltf_labels.h"
 
 namespace keysmith {
 
@@ -485,6 +487,54 @@ BlendshapeSet read_gltf(const std::string& path) {
   }
   validate_blendshape_set(set, path);
   return set;
+}
+
+std::optional<Eigen::VectorXi> read_gltf_vertex_labels(const std::string& path, const std::string& attribute) {
+  const tinygltf::Model model = load_model(path);
+  if (model.meshes.empty()) fail(path, "the file has no mesh");
+  const tinygltf::Mesh& mesh = model.meshes[0];
+  const auto has_attribute = [&](const tinygltf::Primitive& prim) { return prim.attributes.count(attribute) > 0; };
+  if (std::none_of(mesh.primitives.begin(), mesh.primitives.end(), has_attribute)) return std::nullopt;
+
+  // Concatenated in primitive order, so label i belongs to vertex i of read_gltf.
+  std::vector<int> labels;
+  const bool several = mesh.primitives.size() > 1;
+  for (size_t p = 0; p < mesh.primitives.size(); ++p) {
+    const tinygltf::Primitive& prim = mesh.primitives[p];
+    const std::string what = several ? "primitive " + std::to_string(p) + " " + attribute : attribute;
+    const auto found = prim.attributes.find(attribute);
+    if (found == prim.attributes.end())
+      fail(path, "primitive " + std::to_string(p) + " has no " + attribute + " attribute, other primitives do");
+    const int index = found->second;
+    if (index < 0 || static_cast<size_t>(index) >= model.accessors.size())
+      fail(path, what + " refers to missing accessor " + std::to_string(index));
+    const tinygltf::Accessor& a = model.accessors[static_cast<size_t>(index)];
+    if (a.type != TINYGLTF_TYPE_SCALAR ||
+        !(is_index_type(a.componentType) || a.componentType == TINYGLTF_COMPONENT_TYPE_FLOAT))
+      fail(path, what + " is not an unsigned byte/short/int or float SCALAR accessor");
+    // A normalized accessor means fractions in [0, 1], not labels.
+    if (a.normalized) fail(path, what + " is normalized; labels must be plain integers");
+    // Only a count equal to POSITION's lines the labels up with vertices.
+    const auto position = prim.attributes.find("POSITION");
+    if (position != prim.attributes.end() && position->second >= 0 &&
+        static_cast<size_t>(position->second) < model.accessors.size() &&
+        model.accessors[static_cast<size_t>(position->second)].count != a.count)
+      fail(path, what + " has " + std::to_string(a.count) + " elements, POSITION has " +
+                     std::to_string(model.accessors[static_cast<size_t>(position->second)].count));
+
+    for (const double value : read_accessor(model, index, path)) {
+      // NaN fails every comparison, so it is caught here too.
+      if (!(value >= 0.0 && value <= static_cast<double>(std::numeric_limits<int>::max()) &&
+            value == std::floor(value))) {
+        std::ostringstream shown;
+        shown << std::setprecision(10) << value;
+        fail(path, attribute + " vertex " + std::to_string(labels.size()) + " has label " + shown.str() +
+                       ", not a whole number in 0.." + std::to_string(std::numeric_limits<int>::max()));
+      }
+      labels.push_back(static_cast<int>(value));
+    }
+  }
+  return Eigen::Map<const Eigen::VectorXi>(labels.data(), static_cast<Eigen::Index>(labels.size()));
 }
 
 void write_glb(const BlendshapeSet& set, const std::string& path) {

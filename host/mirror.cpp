@@ -20,6 +20,9 @@ constexpr double kSearchRadius = 0.1;
 // The plane is fitted on at most this many vertices (evenly spaced in the
 // file's order); the final map covers every vertex.
 constexpr int kFitSamples = 4000;
+// Every start takes a few iterations; only the best one is refined further
+// (the full head's six starts to convergence cost seconds).
+constexpr int kStartIterations = 4;
 constexpr int kMaxIterations = 30;
 
 struct Plane {
@@ -58,14 +61,14 @@ struct Fit {
 // closest surface point slides along the surface, which turns an error in the
 // offset into a tilt of the plane instead of correcting it.
 Fit refine(Plane plane, const ClosestPointIndex& index, const Eigen::MatrixXd& V, const Eigen::MatrixXi& F,
-           const Eigen::MatrixXd& P, const Eigen::MatrixXd& N, double diagonal) {
+           const Eigen::MatrixXd& P, const Eigen::MatrixXd& N, double diagonal, int iterations) {
   auto nearest_corner = [&](const ClosestHit& h) {
     Eigen::Index c;
     h.barycentric.maxCoeff(&c);
     return Eigen::Vector3d(V.row(F(h.triangle, static_cast<int>(c))).transpose());
   };
   Fit fit;
-  for (int it = 0; it < kMaxIterations; ++it) {
+  for (int it = 0; it < iterations; ++it) {
     const auto hits = index.closest_rows(reflect_rows(plane, P, false), reflect_rows(plane, N, true),
                                          kSearchRadius * diagonal, 0.0);
     std::vector<double> residual;
@@ -146,8 +149,12 @@ MirrorMap find_mirror_map(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F) {
                                          Eigen::Vector3d::UnitY(), Eigen::Vector3d::UnitZ()};
   Fit best;
   for (const Eigen::Vector3d& n : starts) {
-    const Fit fit = refine({n, n.dot(centroid)}, index, V, F, P, N, diagonal);
+    const Fit fit = refine({n, n.dot(centroid)}, index, V, F, P, N, diagonal, kStartIterations);
     if (fit.score < best.score) best = fit;
+  }
+  if (std::isfinite(best.score)) {
+    const Fit refined = refine(best.plane, index, V, F, P, N, diagonal, kMaxIterations);
+    if (refined.score <= best.score) best = refined;
   }
   if (!std::isfinite(best.score)) best.plane = {Eigen::Vector3d::UnitX(), centroid.x()};
 
