@@ -37,8 +37,9 @@ constexpr double kMirrorMaxResidual = 0.01;
 // A region is far from every example for a shape when the examples' best
 // blend leaves more than half of the shape's motion there unexplained (the
 // relative fit residual of METHOD.md §3); a shape is reported when a quarter
-// of its motion lies in such regions, where the paper notes the method does
-// not help.
+// of its motion lies in such regions. The paper notes the method does not
+// help there; on MakeHuman -> ICT the share did not predict the gain
+// (EVALUATION.md), so the note says where the blend extrapolates, no more.
 constexpr double kFarFitResidual = 0.5;
 constexpr double kFarMotionShare = 0.25;
 
@@ -333,7 +334,7 @@ void note_far_shapes(JobResult& result) {
   });
   std::ostringstream note;
   note << "far from every example (share of the motion in regions where the examples' best blend leaves over "
-       << static_cast<int>(100 * kFarFitResidual) << "% unexplained; retarget helps little there): ";
+       << static_cast<int>(100 * kFarFitResidual) << "% unexplained, so the correction there is extrapolated): ";
   // The first ten on the line; every shape's share is in the report.
   const size_t listed = std::min<size_t>(far.size(), 10);
   for (size_t k = 0; k < listed; ++k)

@@ -1,8 +1,10 @@
 #!/usr/bin/env bash
 # Held-out fidelity on the shared cross-character pairs (EVALUATION.md):
-# plain transfer against retarget with each weight solve and region choice,
-# scored against the target's own shapes on the expressions left out of
-# training.   bash scripts/fidelity.sh [OUT_DIR]   (needs ../shared/data, a build)
+# plain transfer against retarget with each weight solve, region choice and
+# use of mirrored examples, scored against the target's own shapes on the
+# expressions left out of training, for the issue's five examples and for the
+# five `keysmith suggest` picks.
+#   bash scripts/fidelity.sh [OUT_DIR]   (needs ../shared/data, a build, python3)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 K=build/tools/keysmith
@@ -10,35 +12,94 @@ D=../shared/data
 out="${1:-out/fidelity}"
 mkdir -p "$out"
 
-run_pair() {  # label target markers pairs examples
-  local label=$1 target=$2 markers=$3 pairs=$4 examples=$5
+# score LABEL METHOD RESULT EXCLUDE MIRRORED: mean held-out error over all
+# scored shapes, then over those that are not mirror images of an example.
+score() {
+  local all rest
+  all=$($K evaluate --result "$3" --reference "$target" --pairs "$pairs" --exclude "$4" |
+    awk '/mean over shapes/ {printf "%s shapes %s %%", $4, $5}')
+  rest=$($K evaluate --result "$3" --reference "$target" --pairs "$pairs" --exclude "$4,$5" |
+    awk '/mean over shapes/ {printf "%s shapes %s %%", $4, $5}')
+  printf '%-12s %-50s %-22s %s\n' "$1" "$2" "$all" "$rest"
+}
+
+# run_set LABEL EXAMPLES (source names) EXCLUDE (target names) MIRRORED (target
+# names of the shapes mirroring makes), with target/markers/pairs set.
+run_set() {
+  local label=$1 examples=$2 exclude=$3 mirrored=$4
   local common=(--source $D/makehuman/makehuman_head.glb --target "$target" --markers "$markers" --pairs "$pairs"
-                --correspondence "$out/$label.corr" --backend cpu)
-  score() {
-    printf '%-12s %-46s ' "$label" "$1"
-    $K evaluate --result "$2" --reference "$target" --pairs "$pairs" --exclude "$examples" |
-      awk '/mean over shapes/ {printf "%3s shapes  %s %%\n", $4, $5}'
-  }
+                --correspondence "$out/$pair.corr" --backend cpu)
+  echo "# $label: examples $examples; mirrored: ${mirrored:-none}"
+  printf '%-12s %-50s %-22s %s\n' pair method "held-out, all" "held-out, not mirrored"
   $K transfer "${common[@]}" --out "$out/$label-transfer.glb" > /dev/null
-  score "plain transfer" "$out/$label-transfer.glb"
+  score "$pair" "plain transfer" "$out/$label-transfer.glb" "$exclude" "$mirrored"
   for weights in bounded clamped; do
-    $K retarget "${common[@]}" --examples "$examples" --weights $weights --regions one \
-      --out "$out/$label-one-$weights.glb" > /dev/null
-    score "retarget, 1 region, $weights" "$out/$label-one-$weights.glb"
+    $K retarget "${common[@]}" --examples "$examples" --weights $weights --regions one --out "$out/$label-one-$weights.glb" > /dev/null
+    score "$pair" "retarget, 1 region, $weights" "$out/$label-one-$weights.glb" "$exclude" "$mirrored"
   done
   for count in 18 72; do
-    $K retarget "${common[@]}" --examples "$examples" --region-count $count --soft-border 0 \
-      --out "$out/$label-$count-hard.glb" > /dev/null
-    score "retarget, $count automatic regions, hard borders" "$out/$label-$count-hard.glb"
+    $K retarget "${common[@]}" --examples "$examples" --region-count $count --soft-border 0 --out "$out/$label-$count-hard.glb" > /dev/null
+    score "$pair" "retarget, $count automatic regions, hard borders" "$out/$label-$count-hard.glb" "$exclude" "$mirrored"
   done
-  for weights in bounded clamped; do
-    $K retarget "${common[@]}" --examples "$examples" --weights $weights \
-      --out "$out/$label-default-$weights.glb" > /dev/null
-    score "retarget, 72 regions, soft 0.3, $weights" "$out/$label-default-$weights.glb"
+  $K retarget "${common[@]}" --examples "$examples" --weights clamped --out "$out/$label-default-clamped.glb" > /dev/null
+  score "$pair" "retarget, 72 regions, soft 0.3, clamped" "$out/$label-default-clamped.glb" "$exclude" "$mirrored"
+  for mirror in off blend own; do
+    $K retarget "${common[@]}" --examples "$examples" --mirror $mirror --out "$out/$label-mirror-$mirror.glb" --report "$out/$label-mirror-$mirror.json" > /dev/null
+    score "$pair" "retarget, 72 regions, soft 0.3, bounded, mirror $mirror" "$out/$label-mirror-$mirror.glb" "$exclude" "$mirrored"
+  done
+  echo "# contact gaps of the default (mirror own) against plain transfer, % of the diagonal"
+  $K evaluate --result "$out/$label-mirror-own.glb" --baseline "$out/$label-transfer.glb" --reference "$target" \
+    --pairs "$pairs" --exclude "$exclude" | sed -n '/^contact gaps/,$p'
+  echo "# does the far-from-examples share predict the gain? default / transfer error by share (not mirrored)"
+  $K evaluate --result "$out/$label-mirror-own.glb" --baseline "$out/$label-transfer.glb" --reference "$target" \
+    --pairs "$pairs" --exclude "$exclude${mirrored:+,$mirrored}" --report "$out/$label-own-eval.json" > /dev/null
+  python3 - "$out/$label-mirror-own.json" "$out/$label-own-eval.json" <<'PY'
+import json, sys
+job, ev = (json.load(open(f)) for f in sys.argv[1:3])
+share = {s["name"]: s.get("far_from_examples", {}).get("motion_share", 0.0) for s in job["shapes"]}
+base = {s["name"]: s["mean_percent"] for s in ev["baseline"]["shapes"]}
+for lo, hi in ((0.0, 0.5), (0.5, 0.9), (0.9, 1.01)):
+    r = [s["mean_percent"] / base[s["name"]] for s in ev["result"]["shapes"]
+         if lo <= share[s["name"]] < hi and base[s["name"]] > 0]
+    if r: print(f"far share {lo:.1f}-{min(hi, 1.0):.1f}: {len(r):2d} shapes, mean ratio {sum(r) / len(r):.3f}")
+PY
+  echo
+}
+
+# The five picks of `keysmith suggest` among the expressions the target has
+# (source names), and their target names through the pairs file.
+suggested() { $K suggest --source $D/makehuman/makehuman_head.glb --count 5 --pairs "$pairs" | awk '/^retarget --examples/ {print $3}'; }
+target_names() {  # comma list of source names -> comma list of target names (A+B splits as both)
+  awk -F'\t' -v want="$1" 'BEGIN {n = split(want, w, ","); for (i = 1; i <= n; i++) keep[w[i]] = 1}
+    !/^#/ && ($1 in keep) {gsub(/\+/, ",", $2); out = out (out ? "," : "") $2} END {print out}' "$pairs"
+}
+# Target names of the shapes that mirroring makes from a run's report.
+mirrored_of() { python3 -c 'import json,sys; print(",".join(m["example"] for m in json.load(open(sys.argv[1])).get("mirror", {}).get("examples", [])))' "$1"; }
+
+fidelity_pair() {  # PAIR TARGET MARKERS PAIRS ISSUE_EXAMPLES(source names)
+  pair=$1 target=$2 markers=$3 pairs=$4
+  local picks sorted_issue sorted_picks
+  picks=$(suggested)
+  sorted_issue=$(tr , '\n' <<< "$5" | sort | paste -sd,)
+  sorted_picks=$(tr , '\n' <<< "$picks" | sort | paste -sd,)
+  local sets=("issue:$5")
+  if [ "$sorted_picks" = "$sorted_issue" ]; then
+    echo "# $pair: keysmith suggest picks the issue's own five ($picks)"; echo
+  else
+    sets+=("suggest:$picks")
+  fi
+  for entry in "${sets[@]}"; do
+    local name=${entry%%:*} examples=${entry#*:}
+    local label="$pair-$name"
+    # A first default run tells which shapes mirroring makes.
+    $K retarget --source $D/makehuman/makehuman_head.glb --target "$target" --markers "$markers" --pairs "$pairs" \
+      --correspondence "$out/$pair.corr" --backend cpu --examples "$examples" --regions one \
+      --out "$out/$label-probe.glb" --report "$out/$label-probe.json" > /dev/null
+    run_set "$label" "$examples" "$(target_names "$examples")" "$(mirrored_of "$out/$label-probe.json")"
   done
 }
 
-run_pair mh-ict_face $D/ict/ict_face.glb $D/markers_makehuman_head_to_ict_face.txt $D/pairs_makehuman_head_to_ict.tsv \
-  jawOpen,eyeBlink_L,mouthSmile_L,mouthPucker,browInnerUp
-run_pair mh-godette $D/godette/godette_face.glb $D/markers_makehuman_head_to_godette.txt \
-  $D/pairs_makehuman_head_to_godette.tsv blink_left,ah,ih,uu,ee
+fidelity_pair mh-ict_face $D/ict/ict_face.glb $D/markers_makehuman_head_to_ict_face.txt $D/pairs_makehuman_head_to_ict.tsv \
+  jawOpen,eyeBlinkLeft,mouthSmileLeft,mouthPucker,browInnerUp
+fidelity_pair mh-godette $D/godette/godette_face.glb $D/markers_makehuman_head_to_godette.txt \
+  $D/pairs_makehuman_head_to_godette.tsv eyeBlinkLeft,viseme_aa,viseme_I,viseme_U,viseme_E
