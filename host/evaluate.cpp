@@ -18,10 +18,15 @@
 namespace keysmith {
 
 double Evaluation::mean_of_means() const {
-  if (shapes.empty()) return 0.0;
   double sum = 0;
-  for (const ShapeScore& s : shapes) sum += s.mean;
-  return sum / static_cast<double>(shapes.size());
+  for (const ShapeScore& s : shapes)
+    if (!s.combination) sum += s.mean;
+  const int n = scored_count();
+  return n > 0 ? sum / n : 0.0;
+}
+
+int Evaluation::scored_count() const {
+  return static_cast<int>(std::count_if(shapes.begin(), shapes.end(), [](const ShapeScore& s) { return !s.combination; }));
 }
 
 namespace {
@@ -44,6 +49,22 @@ constexpr size_t kContactMaxPairs = 24;
 // are matched by the substrings in is_closing_name.
 constexpr std::array<std::string_view, 9> kClosedVisemes = {"pp", "mm", "m", "b", "p", "mbp", "bmp", "b_m_p",
                                                            "viseme_pp"};
+
+// ARKit's mouthClose is a corrective made to be added to jawOpen (alone it
+// pushes the lips through each other): its lip gap means something only in
+// the combination, which is scored when both exist.
+std::vector<std::string> default_combinations() { return {"jawOpen+mouthClose"}; }
+
+std::vector<std::string> split_plus(const std::string& combination) {
+  std::vector<std::string> parts;
+  size_t start = 0;
+  while (start <= combination.size()) {
+    const size_t end = std::min(combination.find('+', start), combination.size());
+    if (end > start) parts.push_back(combination.substr(start, end - start));
+    start = end + 1;
+  }
+  return parts;
+}
 
 std::string lower(std::string s) {
   std::transform(s.begin(), s.end(), s.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
@@ -238,6 +259,83 @@ Evaluation evaluate(const BlendshapeSet& result, const std::string& result_path,
   }
   std::set<std::string> contacts_used;
 
+  // Scores one result shape X against the artist's `truth` (the parts
+  // `parts` of the reference).
+  auto score_shape = [&](const std::string& name, const std::vector<std::string>& parts, const Eigen::MatrixXd& X,
+                         const Eigen::MatrixXd& truth, bool combination) {
+      const Eigen::VectorXd moved_result = (X - result.neutral.V).rowwise().norm();
+      const Eigen::VectorXd moved_truth = (truth - reference.neutral.V).rowwise().norm();
+      const Eigen::VectorXd error = (X - truth).rowwise().norm();
+      ShapeScore s;
+      s.name = name;
+      s.combination = combination;
+      s.reference = parts.front();
+      for (size_t p = 1; p < parts.size(); ++p) s.reference += "+" + parts[p];
+
+      std::vector<double> e;
+      std::vector<double> sum(membership.empty() ? 0 : region_sum.size(), 0.0);
+      std::vector<int> count(sum.size(), 0);
+      for (Eigen::Index v = 0; v < error.size(); ++v) {
+        if (!(moved_result(v) > threshold || moved_truth(v) > threshold)) continue;
+        e.push_back(error(v));
+        if (!membership.empty())
+          for (int r : membership[static_cast<size_t>(v)]) {
+            sum[static_cast<size_t>(r)] += error(v);
+            ++count[static_cast<size_t>(r)];
+          }
+      }
+      s.moving = static_cast<int>(e.size());
+      if (!e.empty()) {
+        double total = 0;
+        for (double x : e) total += x;
+        s.mean = total / static_cast<double>(e.size()) * to_percent;
+        std::sort(e.begin(), e.end());
+        s.p95 = e[std::min(e.size() - 1, static_cast<size_t>(std::ceil(0.95 * static_cast<double>(e.size()))) - 1)] * to_percent;
+        s.max = e.back() * to_percent;
+      }
+      for (size_t r = 0; r < sum.size(); ++r) {
+        if (count[r] == 0) continue;
+        const RegionScore rs{static_cast<int>(r), count[r], sum[r] / count[r] * to_percent};
+        s.regions.push_back(rs);
+        if (combination) continue;  // the region summary is over the shapes themselves
+        region_sum[r] += rs.mean;
+        ++region_shapes[r];
+      }
+
+      // Orientation is judged against the reference neutral in both, so the
+      // result's count can be set beside the artist's own (a shape that really
+      // folds skin over has flipped triangles in the reference too).
+      s.flipped = flipped_triangles(reference.neutral.V, X, F);
+      s.reference_flipped = flipped_triangles(reference.neutral.V, truth, F);
+
+      // Contacts: given pairs win; otherwise the shape's kind decides whether
+      // pairs are looked for in the artist's shape.
+      const ContactPairs* given = nullptr;
+      for (const std::string& key : {s.name, s.reference}) {
+        auto it = options.contacts.find(key);
+        if (it != options.contacts.end()) {
+          given = &it->second;
+          contacts_used.insert(key);
+          break;
+        }
+      }
+      const bool blink = options.blink_shapes ? names_shape(*options.blink_shapes, s, parts) : is_blink_name(s.reference);
+      const bool closing =
+          options.closing_shapes ? names_shape(*options.closing_shapes, s, parts) : is_closing_name(s.reference);
+      if (given || (!options.contacts_only && (blink || closing))) {
+        ContactGap c;
+        c.kind = blink ? "blink" : closing ? "closing" : "given";
+        c.pairs = given ? *given : find_contact_pairs(reference.neutral.V, truth, ev.diagonal);
+        c.measured = !c.pairs.empty();
+        if (c.measured) {
+          c.result = mean_pair_distance(X, c.pairs) * to_percent;
+          c.reference = mean_pair_distance(truth, c.pairs) * to_percent;
+        }
+        s.contact = std::move(c);
+      }
+      ev.shapes.push_back(std::move(s));
+  };
+
   for (int k = 0; k < result.shape_count(); ++k) {
     const std::string& name = result.names[static_cast<size_t>(k)];
     if (contains(options.exclude, name)) continue;
@@ -251,76 +349,37 @@ Evaluation evaluate(const BlendshapeSet& result, const std::string& result_path,
     if (all_excluded) continue;
     Eigen::MatrixXd truth = reference.neutral.V;
     for (const std::string& part : parts) truth += reference.shapes[static_cast<size_t>(reference.find(part))] - reference.neutral.V;
-    const Eigen::MatrixXd& X = result.shapes[static_cast<size_t>(k)];
-    const Eigen::VectorXd moved_result = (X - result.neutral.V).rowwise().norm();
-    const Eigen::VectorXd moved_truth = (truth - reference.neutral.V).rowwise().norm();
-    const Eigen::VectorXd error = (X - truth).rowwise().norm();
-    ShapeScore s;
-    s.name = name;
-    s.reference = parts.front();
-    for (size_t p = 1; p < parts.size(); ++p) s.reference += "+" + parts[p];
+    score_shape(name, parts, result.shapes[static_cast<size_t>(k)], truth, false);
+  }
 
-    std::vector<double> e;
-    std::vector<double> sum(membership.empty() ? 0 : region_sum.size(), 0.0);
-    std::vector<int> count(sum.size(), 0);
-    for (Eigen::Index v = 0; v < error.size(); ++v) {
-      if (!(moved_result(v) > threshold || moved_truth(v) > threshold)) continue;
-      e.push_back(error(v));
-      if (!membership.empty())
-        for (int r : membership[static_cast<size_t>(v)]) {
-          sum[static_cast<size_t>(r)] += error(v);
-          ++count[static_cast<size_t>(r)];
-        }
-    }
-    s.moving = static_cast<int>(e.size());
-    if (!e.empty()) {
-      double total = 0;
-      for (double x : e) total += x;
-      s.mean = total / static_cast<double>(e.size()) * to_percent;
-      std::sort(e.begin(), e.end());
-      s.p95 = e[std::min(e.size() - 1, static_cast<size_t>(std::ceil(0.95 * static_cast<double>(e.size()))) - 1)] * to_percent;
-      s.max = e.back() * to_percent;
-    }
-    for (size_t r = 0; r < sum.size(); ++r) {
-      if (count[r] == 0) continue;
-      const RegionScore rs{static_cast<int>(r), count[r], sum[r] / count[r] * to_percent};
-      s.regions.push_back(rs);
-      region_sum[r] += rs.mean;
-      ++region_shapes[r];
-    }
-
-    // Orientation is judged against the reference neutral in both, so the
-    // result's count can be set beside the artist's own (a shape that really
-    // folds skin over has flipped triangles in the reference too).
-    s.flipped = flipped_triangles(reference.neutral.V, X, F);
-    s.reference_flipped = flipped_triangles(reference.neutral.V, truth, F);
-
-    // Contacts: given pairs win; otherwise the shape's kind decides whether
-    // pairs are looked for in the artist's shape.
-    const ContactPairs* given = nullptr;
-    for (const std::string& key : {s.name, s.reference}) {
-      auto it = options.contacts.find(key);
-      if (it != options.contacts.end()) {
-        given = &it->second;
-        contacts_used.insert(key);
+  // Combinations (jawOpen+mouthClose): the sum of the parts' displacements in
+  // the result and in the reference, scored like a shape but kept out of the
+  // mean over shapes.
+  for (const std::string& combination : options.combinations ? *options.combinations : default_combinations()) {
+    std::vector<std::string> names, parts;
+    for (const auto& part : split_plus(combination)) names.push_back(part);
+    bool resolved = names.size() > 1;
+    Eigen::MatrixXd X = result.neutral.V, truth = reference.neutral.V;
+    for (const std::string& part : names) {
+      const int k = result.find(part);
+      const std::vector<std::string> of_part = reference_parts(part, reference, pairs);
+      if (k < 0 || of_part.empty()) {
+        resolved = false;
         break;
       }
-    }
-    const bool blink = options.blink_shapes ? names_shape(*options.blink_shapes, s, parts) : is_blink_name(s.reference);
-    const bool closing =
-        options.closing_shapes ? names_shape(*options.closing_shapes, s, parts) : is_closing_name(s.reference);
-    if (given || (!options.contacts_only && (blink || closing))) {
-      ContactGap c;
-      c.kind = blink ? "blink" : closing ? "closing" : "given";
-      c.pairs = given ? *given : find_contact_pairs(reference.neutral.V, truth, ev.diagonal);
-      c.measured = !c.pairs.empty();
-      if (c.measured) {
-        c.result = mean_pair_distance(X, c.pairs) * to_percent;
-        c.reference = mean_pair_distance(truth, c.pairs) * to_percent;
+      X += result.shapes[static_cast<size_t>(k)] - result.neutral.V;
+      for (const std::string& r : of_part) {
+        truth += reference.shapes[static_cast<size_t>(reference.find(r))] - reference.neutral.V;
+        parts.push_back(r);
       }
-      s.contact = std::move(c);
     }
-    ev.shapes.push_back(std::move(s));
+    const bool all_excluded =
+        std::all_of(names.begin(), names.end(), [&](const std::string& part) { return contains(options.exclude, part); });
+    if (!resolved) {
+      if (options.combinations) ev.unmatched_combinations.push_back(combination);
+      continue;
+    }
+    if (!all_excluded) score_shape(combination, parts, X, truth, true);
   }
 
   for (size_t r = 0; r < region_sum.size(); ++r)

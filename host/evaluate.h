@@ -59,6 +59,9 @@ struct ShapeScore {
   std::vector<RegionScore> regions;
   // Blink and mouth-closing shapes (and those EvaluateOptions::contacts names).
   std::optional<ContactGap> contact;
+  // A combination of result shapes ("jawOpen+mouthClose", EvaluateOptions::
+  // combinations), scored like a shape but not part of mean_of_means().
+  bool combination = false;
 };
 
 struct Evaluation {
@@ -70,7 +73,10 @@ struct Evaluation {
   std::vector<RegionSummary> regions;
   // Keys of EvaluateOptions::contacts that no scored shape used.
   std::vector<std::string> unused_contacts;
-  double mean_of_means() const;        // over shapes, % of the diagonal
+  // Combinations asked for whose parts are not all in the result and the reference.
+  std::vector<std::string> unmatched_combinations;
+  double mean_of_means() const;        // over the shapes that are not combinations, % of the diagonal
+  int scored_count() const;            // shapes that are not combinations
 };
 
 struct EvaluateOptions {
@@ -93,6 +99,11 @@ struct EvaluateOptions {
   // --contacts file), only these shapes are measured.
   ContactMap contacts;
   bool contacts_only = false;
+  // Sums of result shapes scored together ("jawOpen+mouthClose": both
+  // displacements added, in the result and in the reference), after the
+  // shapes. Absent: jawOpen+mouthClose where both exist (ARKit's mouthClose is
+  // a corrective for jawOpen); empty: none.
+  std::optional<std::vector<std::string>> combinations;
 };
 
 // Matches each result shape to the reference by exact name, then through

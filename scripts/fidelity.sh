@@ -60,7 +60,7 @@ share = {s["name"]: s.get("far_from_examples", {}).get("motion_share", 0.0) for 
 base = {s["name"]: s["mean_percent"] for s in ev["baseline"]["shapes"]}
 for lo, hi in ((0.0, 0.5), (0.5, 0.9), (0.9, 1.01)):
     r = [s["mean_percent"] / base[s["name"]] for s in ev["result"]["shapes"]
-         if lo <= share[s["name"]] < hi and base[s["name"]] > 0]
+         if not s.get("combination") and lo <= share[s["name"]] < hi and base[s["name"]] > 0]
     if r: print(f"far share {lo:.1f}-{min(hi, 1.0):.1f}: {len(r):2d} shapes, mean ratio {sum(r) / len(r):.3f}")
 PY
   echo

@@ -348,9 +348,9 @@ TEST(CorrespondenceRealData, MakeHumanToIctFace) {
   ks::EvaluateOptions eval;
   eval.exclude = {"jawOpen", "eyeBlink_L", "mouthSmile_L", "mouthPucker", "browInnerUp_L", "browInnerUp_R"};
   const ks::Evaluation e = ks::evaluate(ks::result_set(target, result), "result", target, target_path, explicit_pairs, eval);
-  EXPECT_EQ(e.shapes.size(), 46u);
+  EXPECT_EQ(e.scored_count(), 46);
   std::cout << "MakeHuman -> ict_face plain transfer, held-out mean error " << e.mean_of_means()
-            << "% of the diagonal over " << e.shapes.size() << " shapes (bar: 0.591%)\n";
+            << "% of the diagonal over " << e.scored_count() << " shapes (bar: 0.591%)\n";
   RecordProperty("held_out_percent", std::to_string(e.mean_of_means()));
   EXPECT_LT(e.mean_of_means(), 0.7);
 }

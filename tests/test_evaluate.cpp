@@ -405,3 +405,41 @@ TEST(Evaluate, CommandWritesRegionsFlipsAndGaps) {
   EXPECT_NE(failed.err.find(bad + ": line 2"), std::string::npos) << failed.err;
   fs::remove_all(dir);
 }
+
+TEST(Evaluate, CombinationsAddDisplacementsAndStayOutOfTheMean) {
+  // jawOpen and a mouthClose corrective; the result's mouthClose is off by a
+  // constant c everywhere, so jawOpen+mouthClose is off by c at every vertex.
+  const ks::Mesh neutral = ks::testing::dome_grid(9);
+  const Eigen::MatrixXd& V = neutral.V;
+  const Eigen::MatrixXd jaw = ks::testing::bump(V, 0.0, -0.6, 0.4, {0.0, -0.2, 0.05});
+  const Eigen::MatrixXd close = ks::testing::bump(V, 0.0, -0.3, 0.3, {0.0, 0.08, 0.0});
+  const ks::BlendshapeSet reference = make_set(neutral, {"jawOpen", "mouthClose"}, {V + jaw, V + close});
+  const Eigen::RowVector3d c(0.01, 0.02, -0.02);  // length 0.03, above the moving threshold everywhere
+  Eigen::MatrixXd off = V + close;
+  off.rowwise() += c;
+  const ks::BlendshapeSet result = make_set(neutral, {"jawOpen", "mouthClose"}, {V + jaw, off});
+  const double diagonal = ks::bounding_box_diagonal(V);
+
+  const ks::Evaluation e = ks::evaluate(result, "r", reference, "ref", std::nullopt, {});
+  ASSERT_EQ(e.shapes.size(), 3u);
+  EXPECT_EQ(e.scored_count(), 2);
+  const ks::ShapeScore& combo = e.shapes.back();
+  EXPECT_EQ(combo.name, "jawOpen+mouthClose");
+  EXPECT_TRUE(combo.combination);
+  EXPECT_EQ(combo.moving, V.rows());
+  EXPECT_NEAR(combo.mean, 100 * c.norm() / diagonal, kRelative * combo.mean);
+  EXPECT_NEAR(combo.max, 100 * c.norm() / diagonal, kRelative * combo.max);
+  // The mean over shapes is jawOpen's (0) and mouthClose's only.
+  EXPECT_NEAR(e.mean_of_means(), e.shapes[1].mean / 2, 1e-12);
+  // A closing shape by name: its contact gap is measured.
+  EXPECT_TRUE(combo.contact.has_value());
+
+  ks::EvaluateOptions none;
+  none.combinations = std::vector<std::string>{};
+  EXPECT_EQ(ks::evaluate(result, "r", reference, "ref", std::nullopt, none).shapes.size(), 2u);
+  ks::EvaluateOptions missing;
+  missing.combinations = std::vector<std::string>{"jawOpen+mouthRoll"};
+  const ks::Evaluation m = ks::evaluate(result, "r", reference, "ref", std::nullopt, missing);
+  EXPECT_EQ(m.shapes.size(), 2u);
+  EXPECT_EQ(m.unmatched_combinations, std::vector<std::string>{"jawOpen+mouthRoll"});
+}

@@ -19,36 +19,19 @@
 
 #include "host/blendshape_io.h"
 #include "host/errors.h"
+#include "test_support.h"
 
 namespace fs = std::filesystem;
 using keysmith::BlendshapeSet;
 using keysmith::InputError;
+using keysmith::testing::error_of;
+using keysmith::testing::TempDir;
 
 namespace {
 
 const std::string kData = KEYSMITH_SOURCE_DIR "/../shared/data";
 const std::string kValidatorDir = KEYSMITH_SOURCE_DIR "/tools/validator";
 
-// A fresh folder per test, removed afterwards.
-class TempDir {
- public:
-  TempDir() {
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    path_ = fs::temp_directory_path() /
-            ("keysmith_" + std::string(info->test_suite_name()) + "_" + info->name() + "_" + std::to_string(::getpid()));
-    fs::remove_all(path_);
-    fs::create_directories(path_);
-  }
-  ~TempDir() {
-    std::error_code ec;
-    fs::remove_all(path_, ec);
-  }
-  std::string file(const std::string& name) const { return (path_ / name).string(); }
-  const fs::path& path() const { return path_; }
-
- private:
-  fs::path path_;
-};
 
 void write_text(const std::string& path, const std::string& text) {
   std::ofstream out(path, std::ios::binary);
@@ -153,15 +136,6 @@ void expect_valid_glb(const std::string& glb) {
 
 bool have_data() { return fs::exists(kData + "/ict/ict_face.glb"); }
 
-template <class F>
-std::string error_of(F&& f) {
-  try {
-    f();
-  } catch (const InputError& e) {
-    return e.what();
-  }
-  return "(no InputError)";
-}
 
 }  // namespace
 

@@ -24,9 +24,11 @@
 #include "host/pairs.h"
 #include "host/similarity.h"
 #include "synthetic_face.h"
+#include "test_support.h"
 
 namespace fs = std::filesystem;
 namespace ks = keysmith;
+using keysmith::testing::error_of;
 
 namespace {
 
@@ -50,16 +52,6 @@ class TempFile {
   std::string path_;
 };
 
-// The InputError message of `fn`, or "" when it throws none.
-template <class Fn>
-std::string input_error(Fn&& fn) {
-  try {
-    fn();
-  } catch (const ks::InputError& e) {
-    return e.what();
-  }
-  return "";
-}
 
 }  // namespace
 
@@ -89,29 +81,29 @@ TEST(Markers, WriteThenReadIsTheSame) {
 }
 
 TEST(Markers, BadFilesGetOneLineErrorsNamingFileAndLine) {
-  const auto error_of = [](const std::string& content) {
+  const auto read_error = [](const std::string& content) {
     const TempFile f(content);
-    const std::string e = input_error([&] { ks::read_markers(f.path(), 100, 200); });
+    const std::string e = error_of([&] { ks::read_markers(f.path(), 100, 200); });
     EXPECT_EQ(e.rfind(f.path() + ": ", 0), 0u) << e;  // starts with the path
     EXPECT_EQ(e.find('\n'), std::string::npos) << e;
     return e;
   };
-  EXPECT_NE(error_of("# c\n1 2 a\n100 3 b\n").find("line 3: marker 'b': source vertex 100 is out of range (the source "
+  EXPECT_NE(read_error("# c\n1 2 a\n100 3 b\n").find("line 3: marker 'b': source vertex 100 is out of range (the source "
                                                    "has 100 vertices)"),
             std::string::npos);
-  EXPECT_NE(error_of("1 200 a\n").find("line 1: marker 'a': target vertex 200 is out of range"), std::string::npos);
-  EXPECT_NE(error_of("-1 2 a\n").find("source vertex -1 is out of range"), std::string::npos);
-  EXPECT_NE(error_of("1 2 a\n1 3 b\n").find("line 2: marker 'b': source vertex 1 is already used by line 1"),
+  EXPECT_NE(read_error("1 200 a\n").find("line 1: marker 'a': target vertex 200 is out of range"), std::string::npos);
+  EXPECT_NE(read_error("-1 2 a\n").find("source vertex -1 is out of range"), std::string::npos);
+  EXPECT_NE(read_error("1 2 a\n1 3 b\n").find("line 2: marker 'b': source vertex 1 is already used by line 1"),
             std::string::npos);
-  EXPECT_NE(error_of("1 2 a\n\n4 2 b\n").find("line 3: marker 'b': target vertex 2 is already used by line 1"),
+  EXPECT_NE(read_error("1 2 a\n\n4 2 b\n").find("line 3: marker 'b': target vertex 2 is already used by line 1"),
             std::string::npos);
-  EXPECT_NE(error_of("1 x a\n").find("line 1: expected 'source_vertex target_vertex label', the target vertex 'x' "
+  EXPECT_NE(read_error("1 x a\n").find("line 1: expected 'source_vertex target_vertex label', the target vertex 'x' "
                                      "is not an integer"),
             std::string::npos);
-  EXPECT_NE(error_of("12\n").find("line 1: expected"), std::string::npos);
-  EXPECT_NE(error_of("1.5 2\n").find("the source vertex '1.5' is not an integer"), std::string::npos);
-  EXPECT_NE(error_of("# only comments\n").find("no marker pairs"), std::string::npos);
-  EXPECT_NE(input_error([] { ks::read_markers("/nonexistent/markers.txt", 1, 1); })
+  EXPECT_NE(read_error("12\n").find("line 1: expected"), std::string::npos);
+  EXPECT_NE(read_error("1.5 2\n").find("the source vertex '1.5' is not an integer"), std::string::npos);
+  EXPECT_NE(read_error("# only comments\n").find("no marker pairs"), std::string::npos);
+  EXPECT_NE(error_of([] { ks::read_markers("/nonexistent/markers.txt", 1, 1); })
                 .find("/nonexistent/markers.txt: cannot open file"),
             std::string::npos);
 }
@@ -142,24 +134,24 @@ TEST(MarkersSimilarity, RecoversAKnownSimilarity) {
 TEST(MarkersSimilarity, TooFewOrCollinearMarkersAreInputErrors) {
   Eigen::MatrixXd two(2, 3);
   two << 0, 0, 0, 1, 0, 0;
-  EXPECT_NE(input_error([&] { ks::fit_similarity(two, two, "m.txt"); })
+  EXPECT_NE(error_of([&] { ks::fit_similarity(two, two, "m.txt"); })
                 .find("m.txt: 2 marker pairs; the alignment needs at least 3 that do not lie on a line"),
             std::string::npos);
   Eigen::MatrixXd line(5, 3);
   for (int r = 0; r < 5; ++r) line.row(r) << r, 2.0 * r, -r;
   Eigen::MatrixXd plane = line;
   plane(2, 2) += 1.0;
-  EXPECT_NE(input_error([&] { ks::fit_similarity(line, plane, "m.txt"); })
+  EXPECT_NE(error_of([&] { ks::fit_similarity(line, plane, "m.txt"); })
                 .find("m.txt: the 5 markers lie (nearly) on a line on the source"),
             std::string::npos);
-  EXPECT_NE(input_error([&] { ks::fit_similarity(plane, line, "m.txt"); }).find("(nearly) on a line on the target"),
+  EXPECT_NE(error_of([&] { ks::fit_similarity(plane, line, "m.txt"); }).find("(nearly) on a line on the target"),
             std::string::npos);
   // Nearly: 1e-4 of the spread off the line.
   Eigen::MatrixXd nearly = line;
   nearly(2, 0) += 4e-4;
-  EXPECT_NE(input_error([&] { ks::fit_similarity(nearly, plane, "m.txt"); }).find("(nearly) on a line"),
+  EXPECT_NE(error_of([&] { ks::fit_similarity(nearly, plane, "m.txt"); }).find("(nearly) on a line"),
             std::string::npos);
-  EXPECT_EQ(input_error([&] { ks::fit_similarity(plane, plane, "m.txt"); }), "");
+  EXPECT_EQ(error_of([&] { ks::fit_similarity(plane, plane, "m.txt"); }), "(no InputError)");
 }
 
 // A marker file that cannot fix the alignment fails the whole correspondence
@@ -167,14 +159,14 @@ TEST(MarkersSimilarity, TooFewOrCollinearMarkersAreInputErrors) {
 TEST(MarkersSimilarity, CorrespondenceRejectsMarkersThatCannotAlign) {
   ks::Mesh source = ks::testing::dome_grid(9), target = ks::testing::dome_grid(7);
   const std::vector<ks::Marker> two = {{0, 0, "a", 1}, {80, 48, "b", 2}};
-  EXPECT_NE(input_error([&] { ks::solve_correspondence(source, target, two, "two.txt"); })
+  EXPECT_NE(error_of([&] { ks::solve_correspondence(source, target, two, "two.txt"); })
                 .find("two.txt: 2 marker pairs; the alignment needs at least 3"),
             std::string::npos);
   // Flat grids, three markers along their first row.
   source.V.col(2).setZero();
   target.V.col(2).setZero();
   const std::vector<ks::Marker> row = {{0, 0, "a", 1}, {4, 3, "b", 2}, {8, 6, "c", 3}};
-  EXPECT_NE(input_error([&] { ks::solve_correspondence(source, target, row, "line.txt"); })
+  EXPECT_NE(error_of([&] { ks::solve_correspondence(source, target, row, "line.txt"); })
                 .find("line.txt: the 3 markers lie (nearly) on a line"),
             std::string::npos);
 }

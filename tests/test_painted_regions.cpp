@@ -14,31 +14,14 @@
 #include "host/errors.h"
 #include "host/gltf_labels.h"
 #include "host/regions.h"
+#include "test_support.h"
 
 namespace fs = std::filesystem;
 using keysmith::InputError;
+using keysmith::testing::error_of;
+using keysmith::testing::TempDir;
 
 namespace {
-
-// A fresh folder under GoogleTest's temporary directory, removed afterwards.
-class TempDir {
- public:
-  TempDir() {
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    path_ = fs::path(::testing::TempDir()) / ("keysmith_painted_" + std::string(info->name()) + "_" +
-                                              std::to_string(::getpid()));
-    fs::remove_all(path_);
-    fs::create_directories(path_);
-  }
-  ~TempDir() {
-    std::error_code ec;
-    fs::remove_all(path_, ec);
-  }
-  std::string file(const std::string& name) const { return (path_ / name).string(); }
-
- private:
-  fs::path path_;
-};
 
 // The strip of test_regions.cpp: four triangles over six vertices.
 Eigen::MatrixXi strip_F() {
@@ -150,15 +133,6 @@ class PaintedGlb {
   tinygltf::Primitive prim_;
 };
 
-template <class F>
-std::string error_of(F&& f) {
-  try {
-    f();
-  } catch (const InputError& e) {
-    return e.what();
-  }
-  return "(no InputError)";
-}
 
 Eigen::VectorXi ints(std::initializer_list<int> values) {
   Eigen::VectorXi v(static_cast<Eigen::Index>(values.size()));

@@ -10,11 +10,13 @@
 #include "host/blendshape_io.h"
 #include "host/errors.h"
 #include "host/pairs.h"
+#include "test_support.h"
 
 namespace fs = std::filesystem;
 using keysmith::canonical_name;
 using keysmith::InputError;
 using keysmith::NamePair;
+using keysmith::testing::error_of;
 
 namespace {
 
@@ -29,15 +31,6 @@ std::string temp_file(const std::string& text) {
   return path.string();
 }
 
-template <class F>
-std::string error_of(F&& f) {
-  try {
-    f();
-  } catch (const InputError& e) {
-    return e.what();
-  }
-  return "(no InputError)";
-}
 
 const NamePair* find_source(const std::vector<NamePair>& pairs, const std::string& source) {
   for (const NamePair& p : pairs)

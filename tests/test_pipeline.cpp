@@ -72,6 +72,19 @@ ks::Regions upper_lower_regions(const ks::Mesh& target) {
   return regions;
 }
 
+// The target of other proportions whose artist made exprA, exprB and exprC in
+// the known style, and the plain transfer of every source expression onto it.
+std::pair<ks::BlendshapeSet, ks::JobResult> styled_scene(const ks::BlendshapeSet& source, ks::KernelBackend& backend) {
+  ks::BlendshapeSet target;
+  target.neutral = ks::testing::proportioned_target(source.neutral);
+  ks::JobResult plain = ks::run_transfer(source, "s", target, "t", {}, nullptr, backend, {});
+  for (const std::string name : {"exprA", "exprB", "exprC"}) {
+    target.names.push_back(name);
+    target.shapes.push_back(apply_style(target.neutral.V, find(plain, name).X));
+  }
+  return {std::move(target), std::move(plain)};
+}
+
 std::vector<ks::NamePair> same_names(const std::vector<std::string>& names) {
   std::vector<ks::NamePair> pairs;
   for (const auto& n : names) pairs.push_back({n, {n}});
@@ -135,14 +148,8 @@ TEST(Pipeline, TrainingExpressionsComeBackExactly) {
 
 TEST(Pipeline, RetargetLearnsAPerRegionStyle) {
   const ks::BlendshapeSet source = make_source(31);
-  ks::BlendshapeSet target;
-  target.neutral = ks::testing::proportioned_target(source.neutral);
   auto backend = ks::make_cpu_backend();
-  const ks::JobResult plain = ks::run_transfer(source, "s", target, "t", {}, nullptr, *backend, {});
-  for (const std::string name : {"exprA", "exprB", "exprC"}) {
-    target.names.push_back(name);
-    target.shapes.push_back(apply_style(target.neutral.V, find(plain, name).X));
-  }
+  const auto [target, plain] = styled_scene(source, *backend);
   const ks::Regions regions = upper_lower_regions(target.neutral);
   for (auto solve : {ks::WeightSolve::bounded, ks::WeightSolve::clamped}) {
     ks::JobOptions options;
@@ -188,14 +195,8 @@ TEST(Pipeline, AShapeUnlikeEveryExampleIsReportedFarFromThem) {
   // and vertically, nothing like it.
   source.names.push_back("cheekOut");
   source.shapes.push_back(source.neutral.V + bump(source.neutral.V, 0.55, -0.3, 0.2, {0.0, 0.0, 0.12}));
-  ks::BlendshapeSet target;
-  target.neutral = ks::testing::proportioned_target(source.neutral);
   auto backend = ks::make_cpu_backend();
-  const ks::JobResult plain = ks::run_transfer(source, "s", target, "t", {}, nullptr, *backend, {});
-  for (const std::string name : {"exprA", "exprB", "exprC"}) {
-    target.names.push_back(name);
-    target.shapes.push_back(apply_style(target.neutral.V, find(plain, name).X));
-  }
+  const auto [target, plain] = styled_scene(source, *backend);
   const ks::Regions regions = upper_lower_regions(target.neutral);
   std::vector<ks::NamePair> names = same_names(target.names);
   const ks::JobResult r = ks::run_retarget(source, "s", target, "t", names, &regions, nullptr, *backend, {});

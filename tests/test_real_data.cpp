@@ -75,7 +75,7 @@ TEST(RealData, IctIdentityToFullHead) {
     return ks::evaluate(ks::result_set(reference, r), "result", reference, target_path, std::nullopt, eval);
   };
   const ks::Evaluation e_plain = score(plain), e_styled = score(styled);
-  ASSERT_EQ(e_plain.shapes.size(), kHeldOut.size());
+  ASSERT_EQ(e_plain.scored_count(), static_cast<int>(kHeldOut.size()));
   ks::BlendshapeSet still = reference;  // "no motion": every shape left at the neutral
   for (auto& X : still.shapes) X = reference.neutral.V;
   const double no_motion = ks::evaluate(still, "neutral", reference, target_path, std::nullopt, eval).mean_of_means();

@@ -23,12 +23,14 @@ nlohmann::json to_json(const ks::Evaluation& e, bool with_regions) {
   j["moving_threshold"] = e.moving_threshold;
   j["mean_of_means_percent"] = e.mean_of_means();
   j["unmatched"] = e.unmatched;
+  j["unmatched_combinations"] = e.unmatched_combinations;
   nlohmann::json shapes = nlohmann::json::array();
   for (const auto& s : e.shapes) {
     nlohmann::json js = {{"name", s.name},         {"reference", s.reference},
                          {"moving", s.moving},     {"mean_percent", s.mean},
                          {"p95_percent", s.p95},   {"max_percent", s.max},
                          {"flipped", s.flipped},   {"reference_flipped", s.reference_flipped}};
+    if (s.combination) js["combination"] = true;
     if (with_regions) {
       nlohmann::json regions = nlohmann::json::array();
       for (const auto& r : s.regions)
@@ -62,7 +64,8 @@ nlohmann::json to_json(const ks::Evaluation& e, bool with_regions) {
 int cmd_evaluate(int argc, char** argv) {
   const Options o =
       parse(argc, argv, 2, {"result", "reference", "baseline", "training", "exclude", "pairs", "report",
-                            "moving-threshold", "regions", "blink-shapes", "closing-shapes", "contacts"});
+                            "moving-threshold", "regions", "blink-shapes", "closing-shapes", "contacts",
+                            "combinations"});
   if (!o.positional.empty()) throw UsageError("evaluate takes no positional argument '" + o.positional[0] + "'");
   const std::string result_path = o.require("result"), reference_path = o.require("reference");
   const ks::BlendshapeSet reference = ks::read_blendshape_set(reference_path);
@@ -80,6 +83,8 @@ int cmd_evaluate(int argc, char** argv) {
   }
   if (auto b = o.get("blink-shapes")) options.blink_shapes = split_list(*b);
   if (auto c = o.get("closing-shapes")) options.closing_shapes = split_list(*c);
+  if (auto c = o.get("combinations"))
+    options.combinations = *c == "none" ? std::vector<std::string>{} : split_list(*c);
   if (auto c = o.get("contacts")) {
     options.contacts = ks::read_contacts(*c, reference.vertex_count());
     options.contacts_only = true;
@@ -107,17 +112,26 @@ int cmd_evaluate(int argc, char** argv) {
               reference_path.c_str(), ev.diagonal, 100 * ev.moving_threshold);
   std::printf("%-24s %7s %8s %8s %8s %7s%s\n", "shape", "moving", "mean", "p95", "max", "flipped",
               base ? "  baseline mean" : "");
-  for (const ks::ShapeScore& s : ev.shapes) {
+  auto print_row = [&](const ks::ShapeScore& s) {
     std::printf("%-24s %7d %8.4f %8.4f %8.4f %7d", s.name.c_str(), s.moving, s.mean, s.p95, s.max, s.flipped);
     if (const ks::ShapeScore* b = baseline_of(s.name)) std::printf("  %13.4f", b->mean);
     std::printf("\n");
-  }
+  };
+  for (const ks::ShapeScore& s : ev.shapes)
+    if (!s.combination) print_row(s);
   // scripts/fidelity.sh reads fields 4 and 5 of this line: keep them the
   // count and the mean.
-  std::printf("%-24s %7zu %8.4f", "mean over shapes", ev.shapes.size(), ev.mean_of_means());
+  std::printf("%-24s %7d %8.4f", "mean over shapes", ev.scored_count(), ev.mean_of_means());
   if (base) std::printf("  %39.4f", base->mean_of_means());
   std::printf("\n");
+  if (ev.scored_count() < static_cast<int>(ev.shapes.size())) {
+    std::printf("combinations (displacements added; not in the mean):\n");
+    for (const ks::ShapeScore& s : ev.shapes)
+      if (s.combination) print_row(s);
+  }
   for (const std::string& name : ev.unmatched) std::printf("  note: no reference shape for '%s'\n", name.c_str());
+  for (const std::string& name : ev.unmatched_combinations)
+    std::printf("  note: combination '%s' has a part missing from the result or the reference\n", name.c_str());
 
   if (regions) {
     std::printf("\nper region (%s): mean over shapes of the mean error over the region's moving vertices\n",
