@@ -91,6 +91,8 @@ Fit refine(Plane plane, const ClosestPointIndex& index, const Eigen::MatrixXd& V
       const Eigen::Vector3d e = P.row(i).transpose() - nearest_corner(h);
       A += e * e.transpose();
     }
+    // Every kept pair on the plane itself: nothing says which way n points.
+    if (!(A.trace() > 1e-24 * diagonal * diagonal)) break;
     Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(A);
     Eigen::Vector3d n = eig.eigenvectors().col(2);
     if (n.dot(plane.n) < 0) n = -n;

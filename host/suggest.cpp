@@ -88,9 +88,9 @@ std::vector<Suggestion> suggest_examples(const BlendshapeSet& source, const std:
     if ((source.shapes[static_cast<size_t>(k)] - source.neutral.V).cwiseAbs().maxCoeff() > 0) moving.push_back(k);
   if (moving.empty()) throw InputError(source_path + ": no expression moves any vertex; nothing to rank");
   const int N = static_cast<int>(moving.size());
-  const auto grams = region_grams(source, moving, regions);
   for (const std::string& c : options.candidates)
     if (source.find(c) < 0) throw InputError(source_path + ": no expression '" + c + "' to suggest");
+  const auto grams = region_grams(source, moving, regions);
   std::vector<bool> candidate(static_cast<size_t>(N), options.candidates.empty());
   for (int k = 0; k < N; ++k)
     for (const std::string& c : options.candidates)

@@ -18,9 +18,34 @@ score() {
   local all rest
   all=$($K evaluate --result "$3" --reference "$target" --pairs "$pairs" --exclude "$4" |
     awk '/mean over shapes/ {printf "%s shapes %s %%", $4, $5}')
-  rest=$($K evaluate --result "$3" --reference "$target" --pairs "$pairs" --exclude "$4,$5" |
-    awk '/mean over shapes/ {printf "%s shapes %s %%", $4, $5}')
+  rest=$($K evaluate --result "$3" --reference "$target" --pairs "$pairs" --exclude "$4,$5" \
+           --report "${3%.glb}-rest.json" | awk '/mean over shapes/ {printf "%s shapes %s %%", $4, $5}')
   printf '%-12s %-50s %-22s %s\n' "$1" "$2" "$all" "$rest"
+  methods+=("$2=${3%.glb}-rest.json")
+}
+
+# Split-half check of the choice: the not-mirrored shapes in name order go
+# alternately to halves A and B; the method best on A is scored on B, beside
+# the default, so choosing on the scored shapes is seen for what it costs.
+split_half() {
+  python3 - "${methods[@]}" <<'PY'
+import json, sys
+runs = {}
+for arg in sys.argv[1:]:
+    method, path = arg.split("=", 1)
+    runs[method] = {s["name"]: s["mean_percent"] for s in json.load(open(path))["result"]["shapes"]
+                    if not s.get("combination")}
+names = sorted(next(iter(runs.values())))
+if len(names) < 4:
+    print(f"  {len(names)} shape(s): too few to split"); sys.exit(0)
+halves = (names[0::2], names[1::2])
+mean = lambda m, half: sum(runs[m][n] for n in half) / len(half)
+default = next(m for m in runs if m.endswith("mirror own"))
+for a, b in ((0, 1), (1, 0)):
+    best = min((m for m in runs if m != "plain transfer"), key=lambda m: mean(m, halves[a]))
+    print(f"  chosen on half {'AB'[a]} ({len(halves[a])} shapes): {best}: {mean(best, halves[b]):.4f} on half "
+          f"{'AB'[b]}; default {mean(default, halves[b]):.4f}; plain transfer {mean('plain transfer', halves[b]):.4f}")
+PY
 }
 
 # run_set LABEL EXAMPLES (source names) EXCLUDE (target names) MIRRORED (target
@@ -29,6 +54,7 @@ run_set() {
   local label=$1 examples=$2 exclude=$3 mirrored=$4
   local common=(--source $D/makehuman/makehuman_head.glb --target "$target" --markers "$markers" --pairs "$pairs"
                 --correspondence "$out/$pair.corr" --backend cpu)
+  methods=()
   echo "# $label: examples $examples; mirrored: ${mirrored:-none}"
   printf '%-12s %-50s %-22s %s\n' pair method "held-out, all" "held-out, not mirrored"
   $K transfer "${common[@]}" --out "$out/$label-transfer.glb" > /dev/null
@@ -47,6 +73,8 @@ run_set() {
     $K retarget "${common[@]}" --examples "$examples" --mirror $mirror --out "$out/$label-mirror-$mirror.glb" --report "$out/$label-mirror-$mirror.json" > /dev/null
     score "$pair" "retarget, 72 regions, soft 0.3, bounded, mirror $mirror" "$out/$label-mirror-$mirror.glb" "$exclude" "$mirrored"
   done
+  echo "# split-half check (shapes not mirrored): the method best on one half, scored on the other"
+  split_half
   echo "# contact gaps of the default (mirror own) against plain transfer, % of the diagonal"
   $K evaluate --result "$out/$label-mirror-own.glb" --baseline "$out/$label-transfer.glb" --reference "$target" \
     --pairs "$pairs" --exclude "$exclude" | sed -n '/^contact gaps/,$p'
