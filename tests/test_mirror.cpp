@@ -181,3 +181,33 @@ TEST(Mirror, BlendedMirroredExampleJoinsOtherShapesBlends) {
   EXPECT_NEAR(blend(0, 0), 1.0, 0.05);
   EXPECT_NEAR(blend(0, 1), 1.0, 0.05);
 }
+
+TEST(Mirror, AnAsymmetricTargetGetsNoMirroredExamples) {
+  // The same scene on a target with a large swelling on one cheek: more than
+  // 5% of its vertices reflect far from the surface, so the reflection of
+  // smileLeft is not this character's right smile and none is made.
+  ks::BlendshapeSet source;
+  source.neutral = ks::testing::dome_grid(21);
+  for (const auto& [name, sx] : {std::pair{"smileLeft", 1.0}, std::pair{"smileRight", -1.0}}) {
+    source.names.push_back(name);
+    source.shapes.push_back(source.neutral.V + bump(source.neutral.V, sx * 0.45, -0.4, 0.3, {sx * 0.08, 0.06, 0.0}));
+  }
+  ks::BlendshapeSet target;
+  target.neutral = symmetric_face(21);
+  for (Eigen::Index v = 0; v < target.neutral.V.rows(); ++v) {
+    const double q = (std::pow(target.neutral.V(v, 0) - 0.8, 2) + std::pow(target.neutral.V(v, 1), 2)) / 0.25;
+    if (q < 1) target.neutral.V(v, 2) += 0.3 * (1 - q) * (1 - q);
+  }
+  target.names = {"smileLeft"};
+  target.shapes = {target.neutral.V + bump(target.neutral.V, 0.63, -0.32, 0.35, {0.13, 0.1, 0.06})};
+  auto backend = ks::make_cpu_backend();
+  const ks::Regions one = ks::single_region(target.triangle_count());
+  const ks::JobResult r = ks::run_retarget(source, "s", target, "t.glb", {{"smileLeft", {"smileLeft"}}}, &one,
+                                           nullptr, *backend, {});
+  EXPECT_GT(r.mirror_residual_p95, 0.01);
+  EXPECT_TRUE(r.mirrored.empty());
+  EXPECT_TRUE(std::any_of(r.notes.begin(), r.notes.end(), [](const std::string& n) {
+    return n.rfind("t.glb: not symmetric enough for mirrored examples", 0) == 0;
+  }));
+  for (const auto& s : r.shapes) EXPECT_TRUE(s.mirrored_from.empty()) << s.name;
+}
