@@ -14,6 +14,12 @@
 
 namespace keysmith {
 
+// The position weight retarget (and suggest) use: position 100 times the
+// examples' motion makes regions compact patches; on MakeHuman -> ICT face
+// with 36 regions, held-out error 0.534% against 0.560% at weight 1
+// (EVALUATION.md).
+inline constexpr double kCompactRegionPositionWeight = 100.0;
+
 struct AutoRegionOptions {
   int count = 18;
   // Relative weight of position against motion in the triangle features. With

@@ -116,6 +116,13 @@ std::optional<std::string> opposite_side_name(const std::string& name) {
   return std::nullopt;
 }
 
+std::string output_name(const std::string& source_name, const std::vector<NamePair>& names) {
+  std::string out = source_name;
+  for (const NamePair& p : names)
+    if (p.source == source_name && p.target.size() == 1) out = p.target.front();
+  return out;
+}
+
 std::vector<NamePair> read_pairs(const std::string& path) {
   std::ifstream in(path);
   if (!in) throw InputError(path + ": cannot open file: " + std::strerror(errno));

@@ -42,6 +42,11 @@ std::string canonical_name(const std::string& name);
 // ("jawOpen", "browInnerUp").
 std::optional<std::string> opposite_side_name(const std::string& name);
 
+// The name a result for source expression `source_name` is written under: the
+// target's where `names` pairs it with one target shape, else the source's
+// (a split `A+B` pair keeps the source's name).
+std::string output_name(const std::string& source_name, const std::vector<NamePair>& names);
+
 // Resolves, for every source name, the target shape(s) it pairs with among
 // `target_names`: from `explicit_pairs` when given (a listed target name that
 // does not exist is an InputError naming `pairs_path`), else by name matching.

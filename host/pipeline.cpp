@@ -18,17 +18,6 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
-// Automatic regions for retarget weigh position 100 times the examples'
-// motion, which makes them compact patches: on MakeHuman -> ICT face with 36
-// regions, held-out error 0.534% against 0.560% at weight 1 (EVALUATION.md).
-constexpr double kAutomaticPositionWeight = 100.0;
-
-// Tikhonov term of the region weight solve, relative to the region's own Gram
-// scale: bounds the condition number of G_r at about 1e4, so float rounding in
-// the GPU's region sums (1e-7) moves a weight by at most about 1e-3 instead of
-// by anything at all when two examples are nearly alike in a region.
-constexpr double kWeightRidge = 1e-4;
-
 // Mirrored examples need a target that is symmetric: when 5% of its vertices
 // reflect to more than 1% of the diagonal from the surface (3 mm on a 30 cm
 // head), the mirror image is not that character's other side.
@@ -216,9 +205,7 @@ Selection select_shapes(const BlendshapeSet& source, const std::vector<NamePair>
     const std::string& name = source.names[static_cast<size_t>(k)];
     if (!options.only.empty() && std::find(options.only.begin(), options.only.end(), name) == options.only.end())
       continue;
-    std::string out = name;
-    for (const NamePair& p : names)
-      if (p.source == name && p.target.size() == 1) out = p.target.front();
+    const std::string out = output_name(name, names);
     if (!used.insert(out).second)
       throw InputError(source_path + ": two source expressions would both be written as '" + out + "'");
     s.source_index.push_back(k);
@@ -466,9 +453,7 @@ JobResult run_retarget(const BlendshapeSet& source, const std::string& source_pa
       } else {
         for (const auto& [e, k] : wanted) {
           const Example& from = examples[e];
-          std::string name = source.names[static_cast<size_t>(k)];
-          for (const NamePair& p : names)
-            if (p.source == name && p.target.size() == 1) name = p.target.front();
+          std::string name = output_name(source.names[static_cast<size_t>(k)], names);
           Eigen::MatrixXd t = target.neutral.V + mirror.mirror_displacement(from.t_file - target.neutral.V, target.neutral.F);
           Eigen::MatrixXd t_welded = tm.weld.to_welded_positions(t);
           // After every artist's example in the blend order.
@@ -495,7 +480,7 @@ JobResult run_retarget(const BlendshapeSet& source, const std::string& source_pa
     // target keeps the file's triangle order, so labels carry over).
     AutoRegionOptions ro;
     ro.count = options.automatic_region_count;
-    ro.position_weight = kAutomaticPositionWeight;
+    ro.position_weight = kCompactRegionPositionWeight;
     std::vector<Eigen::MatrixXd> fields;
     for (const Example& e : examples)
       if (e.mirrored_from.empty() || options.mirror == MirrorUse::blend) fields.push_back(e.t - tm.V0);
@@ -650,7 +635,7 @@ JobResult run_retarget(const BlendshapeSet& source, const std::string& source_pa
             Eigen::VectorXd btv_blended(Pb);
             for (int a = 0; a < Pb; ++a) btv_blended(a) = btv(blended[static_cast<size_t>(a)]);
             const Eigen::VectorXd wb =
-                region_weights(G, btv_blended, options.weight_solve, kWeightRidge * G.diagonal().mean());
+                region_weights(G, btv_blended, options.weight_solve, kRegionWeightRidge * G.diagonal().mean());
             for (int a = 0; a < Pb; ++a) w(blended[static_cast<size_t>(a)]) = wb(a);
           }
           W[b].row(r) = w.transpose();

@@ -25,6 +25,13 @@ const char* to_string(WeightSolve solve);
 // a weight then goes to zero.
 Eigen::VectorXd solve_box_qp(const Eigen::MatrixXd& G, const Eigen::VectorXd& b, double lo = 0.0, double hi = 1.0);
 
+// The Tikhonov term of retarget's region weight solve (and of suggest's
+// scoring of it), relative to the region's own Gram scale (mean diagonal):
+// bounds the condition number of G_r at about 1e4, so float rounding in the
+// GPU's region sums (1e-7) moves a weight by at most about 1e-3 instead of by
+// anything at all when two examples are nearly alike in a region.
+inline constexpr double kRegionWeightRidge = 1e-4;
+
 // The weights of one region by the chosen solve, with a Tikhonov term
 // `ridge` * |w|^2 added (absolute, in the units of G). Where two examples
 // are nearly alike in a region, G is nearly singular and the split of weight

@@ -13,10 +13,6 @@ namespace keysmith {
 
 namespace {
 
-// The same Tikhonov term retarget's weight solve uses (pipeline.cpp), so the
-// ranking scores the blend retarget would make.
-constexpr double kWeightRidge = 1e-4;
-
 // Per region, the Gram matrix of every expression's displacement there:
 // G_r(a, b) = sum over the region's vertices of D_a . D_b.
 std::vector<Eigen::MatrixXd> region_grams(const BlendshapeSet& source, const std::vector<int>& moving,
@@ -58,7 +54,7 @@ double unexplained_share(const std::vector<Eigen::MatrixXd>& grams, const std::v
     Eigen::MatrixXd Gs(P, P);
     for (int a = 0; a < P; ++a)
       for (int b = 0; b < P; ++b) Gs(a, b) = G(chosen[static_cast<size_t>(a)], chosen[static_cast<size_t>(b)]);
-    const double ridge = P > 0 ? kWeightRidge * Gs.diagonal().mean() : 0.0;
+    const double ridge = P > 0 ? kRegionWeightRidge * Gs.diagonal().mean() : 0.0;
     for (int k = 0; k < N; ++k) {
       energy(k) += G(k, k);
       if (is_example[static_cast<size_t>(k)] || G(k, k) == 0.0) continue;

@@ -17,11 +17,10 @@ namespace ks = keysmith;
 namespace {
 
 // Regions over the source's triangles when none are given: the automatic
-// segmentation retarget uses on the target (position weighted 100 times the
-// motion), here over every source expression. 18 regions, the paper's count:
-// the ranking asks which expressions span the set, not how finely to blend.
+// segmentation retarget uses on the target (compact patches), here over every
+// source expression. 18 regions, the paper's count: the ranking asks which
+// expressions span the set, not how finely to blend.
 constexpr int kDefaultRegionCount = 18;
-constexpr double kPositionWeight = 100.0;
 
 }  // namespace
 
@@ -45,7 +44,7 @@ int cmd_suggest(int argc, char** argv) {
     ks::AutoRegionOptions ro;
     ro.count = kDefaultRegionCount;
     if (auto k = o.get_int("region-count", 1)) ro.count = *k;
-    ro.position_weight = kPositionWeight;
+    ro.position_weight = ks::kCompactRegionPositionWeight;
     regions = ks::automatic_regions(source.neutral.V, source.neutral.F,
                                     ks::example_displacements(source, {}), ro);
   }
