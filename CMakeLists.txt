@@ -12,21 +12,17 @@ find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(TinyGLTF REQUIRED)
 find_package(nlohmann_json REQUIRED)
 find_package(Threads REQUIRED)
-find_package(embree 3 REQUIRED)       # closest points (correspondence), ray-traced renders
-# PNG/EXR images of renders and diffs. Through pkg-config: Debian's
-# OpenImageIO CMake package names OpenCV include paths and tool binaries that
-# its -dev package does not pull in.
-find_package(PkgConfig REQUIRED)
-pkg_check_modules(OIIO REQUIRED IMPORTED_TARGET OpenImageIO)
+find_package(embree 3 REQUIRED)       # closest points (correspondence, mirror map), ray-traced renders
 
 set(KEYSMITH_WARNINGS -Wall -Wextra -Wpedantic -Wshadow -Wconversion -Wno-sign-conversion)
 
-# The library: host model, I/O, solves and pipeline (host/), and the
-# per-triangle kernels (compute/). Each folder adds its own sources.
+# The library: the per-triangle kernels (compute/) and the host model, I/O,
+# method and analysis (host/). Each folder adds its own sources; the renderer
+# is a library of its own (host/render).
 add_library(keysmith_core STATIC)
 target_include_directories(keysmith_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(keysmith_core PUBLIC Eigen3::Eigen TinyGLTF::TinyGLTF nlohmann_json::nlohmann_json Threads::Threads
-                      embree PkgConfig::OIIO)
+                      embree)
 target_compile_options(keysmith_core PRIVATE ${KEYSMITH_WARNINGS})
 
 add_subdirectory(shaders)

@@ -2,7 +2,7 @@
 // and the vertex tables of the energy rows. Computed once per mesh on the host.
 #include <algorithm>
 
-#include "compute/cpu/triangle_math.h"
+#include "compute/math/triangle_math.h"
 #include "compute/kernels.h"
 
 namespace keysmith {

@@ -1,10 +1,29 @@
+# GoogleTest under CTest. The folders mirror the code's layout (compute/,
+# core/, io/, method/, analysis/, render/, tools/); support/ holds shared test
+# helpers. The renderer's tests are an executable of their own, as the
+# renderer is a library of its own.
 find_package(GTest REQUIRED)
 include(GoogleTest)
-file(GLOB KEYSMITH_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
+
+set(KEYSMITH_TEST_DEFINITIONS
+    KEYSMITH_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+    KEYSMITH_BINARY="$<TARGET_FILE:keysmith>")
+
+file(GLOB_RECURSE KEYSMITH_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
+list(FILTER KEYSMITH_TEST_SOURCES EXCLUDE REGEX "/render/")
 add_executable(keysmith_tests ${KEYSMITH_TEST_SOURCES})
 target_link_libraries(keysmith_tests PRIVATE keysmith_core GTest::gtest GTest::gtest_main)
-target_compile_definitions(keysmith_tests PRIVATE
-  KEYSMITH_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
-  KEYSMITH_BINARY="$<TARGET_FILE:keysmith>")
+target_compile_definitions(keysmith_tests PRIVATE ${KEYSMITH_TEST_DEFINITIONS})
 add_dependencies(keysmith_tests keysmith)
 gtest_discover_tests(keysmith_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+
+file(GLOB KEYSMITH_RENDER_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/render/*.cpp)
+add_executable(keysmith_render_tests ${KEYSMITH_RENDER_TEST_SOURCES})
+target_link_libraries(keysmith_render_tests PRIVATE keysmith_render GTest::gtest GTest::gtest_main)
+target_compile_definitions(keysmith_render_tests PRIVATE ${KEYSMITH_TEST_DEFINITIONS})
+add_dependencies(keysmith_render_tests keysmith keysmith-render)
+gtest_discover_tests(keysmith_render_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+
+# Includes run downwards only (README, "Architecture").
+add_test(NAME Layering.IncludesRunDownwards
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/layering_check.sh ${PROJECT_SOURCE_DIR})

@@ -1,9 +1,20 @@
 # The `keysmith` command: one file per subcommand (cmd_*.cpp) over shared
-# option parsing (cli.cpp), dispatched from keysmith.cpp's command table.
-file(GLOB KEYSMITH_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cli.cpp ${CMAKE_CURRENT_SOURCE_DIR}/cmd_*.cpp)
-add_executable(keysmith keysmith.cpp ${KEYSMITH_CLI_SOURCES})
+# option parsing (cli.cpp), dispatched from keysmith.cpp's command table. The
+# render commands are a program of their own, keysmith-render, which keysmith
+# runs for them: only it links the renderer and OpenImageIO.
+set(KEYSMITH_RENDER_COMMANDS ${CMAKE_CURRENT_SOURCE_DIR}/cmd_render.cpp ${CMAKE_CURRENT_SOURCE_DIR}/cmd_diff.cpp
+                             ${CMAKE_CURRENT_SOURCE_DIR}/cmd_sheet.cpp)
+file(GLOB KEYSMITH_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cmd_*.cpp)
+list(REMOVE_ITEM KEYSMITH_CLI_SOURCES ${KEYSMITH_RENDER_COMMANDS})
+add_executable(keysmith keysmith.cpp cli.cpp ${KEYSMITH_CLI_SOURCES})
 target_link_libraries(keysmith PRIVATE keysmith_core)
 target_compile_options(keysmith PRIVATE ${KEYSMITH_WARNINGS})
+
+add_executable(keysmith-render keysmith_render.cpp cli.cpp ${KEYSMITH_RENDER_COMMANDS})
+target_link_libraries(keysmith-render PRIVATE keysmith_render)
+target_compile_options(keysmith-render PRIVATE ${KEYSMITH_WARNINGS})
+# `keysmith render` runs it: building keysmith builds it too.
+add_dependencies(keysmith keysmith-render)
 
 # Rebuilds examples/ict_face from ../shared/data (how the bundled files were made).
 add_executable(make_example make_example.cpp)

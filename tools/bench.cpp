@@ -22,11 +22,10 @@
 #include <string>
 #include <vector>
 
-#include "compute/kernels.h"
-#include "compute/vulkan/vulkan_backend.h"
-#include "host/atomic_file.h"
-#include "host/blendshape_io.h"
-#include "host/pipeline.h"
+#include "compute/backend_choice.h"
+#include "host/core/atomic_file.h"
+#include "host/io/blendshape_io.h"
+#include "host/method/pipeline.h"
 #include "tools/cli.h"
 
 namespace ks = keysmith;
@@ -90,8 +89,10 @@ int main(int argc, char** argv) {
     }
     const auto names = ks::match_names(source.names, target.names, std::nullopt);
 
+    std::vector<std::string> notes;
     std::unique_ptr<ks::KernelBackend> backend =
-        backend_name == "vulkan" ? ks::make_vulkan_backend() : ks::make_cpu_backend();
+        ks::select_backend(ks::parse_backend_choice(backend_name), "", notes);
+    for (const std::string& note : notes) std::printf("note: %s\n", note.c_str());
 
     nlohmann::json report;
     report["backend"] = backend->name();

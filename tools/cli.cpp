@@ -1,8 +1,12 @@
 #include "tools/cli.h"
 
+#include <cstdio>
+#include <new>
 #include <sstream>
 
-#include "host/blendshape_io.h"
+#include "host/core/errors.h"
+#include "host/io/blendshape_io.h"
+#include "tools/exit_code.h"
 
 namespace keysmith::cli {
 
@@ -99,6 +103,42 @@ std::vector<std::string> split_list(const std::string& s) {
   for (std::string item; std::getline(ss, item, ',');)
     if (!item.empty()) out.push_back(item);
   return out;
+}
+
+int run_command(int argc, char** argv, const std::vector<Command>& commands, const char* usage) {
+  auto code = [](ExitCode c) { return static_cast<int>(c); };
+  if (argc < 2) {
+    std::fputs(usage, stderr);
+    return code(ExitCode::usage);
+  }
+  const std::string command = argv[1];
+  try {
+    if (command == "--help" || command == "-h" || command == "help") {
+      std::fputs(usage, stdout);
+      return code(ExitCode::success);
+    }
+    for (const Command& c : commands)
+      if (command == c.name) return c.run(argc, argv);
+    throw UsageError("unknown command '" + command + "'");
+  } catch (const UsageError& e) {
+    std::fprintf(stderr, "error: %s\n%s", e.what(), "run `keysmith --help` for usage\n");
+    return code(ExitCode::usage);
+  } catch (const InputError& e) {
+    std::fprintf(stderr, "error: %s\n", e.what());
+    return code(ExitCode::bad_input);
+  } catch (const NumericalError& e) {
+    std::fprintf(stderr, "error: %s\n", e.what());
+    return code(ExitCode::numerical);
+  } catch (const DeviceError& e) {
+    std::fprintf(stderr, "error: %s\n", e.what());
+    return code(ExitCode::device);
+  } catch (const std::bad_alloc&) {
+    std::fprintf(stderr, "error: out of memory\n");
+    return code(ExitCode::numerical);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "error: %s\n", e.what());
+    return code(ExitCode::numerical);
+  }
 }
 
 }  // namespace keysmith::cli

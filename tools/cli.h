@@ -10,8 +10,8 @@
 #include <string>
 #include <vector>
 
-#include "host/mesh.h"
-#include "host/pairs.h"
+#include "host/core/mesh.h"
+#include "host/io/pairs.h"
 
 namespace keysmith::cli {
 
@@ -53,6 +53,18 @@ CharacterPair read_character_pair(const Options& o);
 // "a,b,c" -> {"a", "b", "c"} (empty items dropped).
 std::vector<std::string> split_list(const std::string& s);
 
+// One subcommand: `run` takes the whole argv (argv[1] is its name) and returns
+// the exit code.
+struct Command {
+  const char* name;
+  int (*run)(int argc, char** argv);
+};
+
+// main() of a program made of subcommands: runs the one named by argv[1],
+// prints `usage` for --help (stdout) or no command (stderr), and turns every
+// error into one `error:` line on stderr and its exit code (exit_code.h).
+int run_command(int argc, char** argv, const std::vector<Command>& commands, const char* usage);
+
 // Subcommands: each takes the whole argv (argv[1] is its name) and returns the
 // exit code; errors are thrown and mapped to exit codes by main.
 int cmd_inspect(int argc, char** argv);
@@ -62,6 +74,7 @@ int cmd_evaluate(int argc, char** argv);
 int cmd_markers(int argc, char** argv);
 int cmd_regions(int argc, char** argv);
 int cmd_suggest(int argc, char** argv);
+// In keysmith-render (tools/keysmith_render.cpp), which `keysmith render|diff|sheet` runs.
 int cmd_render(int argc, char** argv);
 int cmd_diff(int argc, char** argv);
 int cmd_sheet(int argc, char** argv);

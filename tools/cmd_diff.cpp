@@ -4,12 +4,13 @@
 #include <cstdio>
 #include <filesystem>
 
-#include "host/blendshape_io.h"
-#include "host/contact_sheet.h"
-#include "host/errors.h"
-#include "host/image_io.h"
-#include "host/render_diff.h"
+#include "host/io/blendshape_io.h"
+#include "host/render/contact_sheet.h"
+#include "host/core/errors.h"
+#include "host/render/image_io.h"
+#include "host/render/render_diff.h"
 #include "tools/cli.h"
+#include "tools/exit_code.h"
 #include "tools/render_cli.h"
 
 namespace keysmith::cli {
@@ -62,7 +63,7 @@ int cmd_diff(int argc, char** argv) {
   for (const std::string& n : diff.only_in_b) std::printf("%-24s only in %s\n", n.c_str(), path_b.c_str());
   std::printf("%d of %zu shapes over the threshold (%.3g%% of pixels changed in a view)\n", diff.over_threshold(),
               diff.shapes.size(), 100 * options.threshold);
-  return diff.differs() ? static_cast<int>(ks::ExitCode::partial) : 0;
+  return diff.differs() ? static_cast<int>(ExitCode::partial) : 0;
 }
 
 }  // namespace keysmith::cli

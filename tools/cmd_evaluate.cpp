@@ -4,11 +4,11 @@
 #include <nlohmann/json.hpp>
 #include <optional>
 
-#include "host/atomic_file.h"
-#include "host/blendshape_io.h"
-#include "host/evaluate.h"
-#include "host/pairs.h"
-#include "host/regions.h"
+#include "host/core/atomic_file.h"
+#include "host/io/blendshape_io.h"
+#include "host/analysis/evaluate.h"
+#include "host/io/pairs.h"
+#include "host/io/regions.h"
 #include "tools/cli.h"
 
 namespace keysmith::cli {

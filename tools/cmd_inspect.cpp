@@ -1,7 +1,7 @@
 // keysmith inspect FILE: what a blendshape file holds.
 #include <cstdio>
 
-#include "host/blendshape_io.h"
+#include "host/io/blendshape_io.h"
 #include "tools/cli.h"
 
 namespace keysmith::cli {

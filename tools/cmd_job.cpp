@@ -5,39 +5,24 @@
 #include <memory>
 #include <optional>
 
-#include "compute/kernels.h"
-#include "compute/vulkan/vulkan_backend.h"
-#include "host/atomic_file.h"
-#include "host/blendshape_io.h"
-#include "host/correspondence_cache.h"
-#include "host/errors.h"
-#include "host/markers.h"
-#include "host/pairs.h"
-#include "host/pipeline.h"
-#include "host/regions.h"
-#include "host/report.h"
+#include "compute/backend_choice.h"
+#include "host/core/atomic_file.h"
+#include "host/io/blendshape_io.h"
+#include "host/method/correspondence/correspondence_cache.h"
+#include "host/core/errors.h"
+#include "host/io/markers.h"
+#include "host/io/pairs.h"
+#include "host/method/pipeline.h"
+#include "host/io/regions.h"
+#include "host/analysis/report.h"
 #include "tools/cli.h"
+#include "tools/exit_code.h"
 
 namespace keysmith::cli {
 
 namespace ks = keysmith;
 
 namespace {
-
-std::unique_ptr<ks::KernelBackend> select_backend(const std::string& choice, const std::string& device,
-                                                  std::vector<std::string>& notes) {
-  if (choice == "cpu") return ks::make_cpu_backend();
-  if (choice != "vulkan" && choice != "auto") throw UsageError("--backend must be auto, cpu or vulkan");
-  try {
-    ks::VulkanOptions vo;
-    vo.device = device;
-    return ks::make_vulkan_backend(vo);
-  } catch (const ks::DeviceError& e) {
-    if (choice == "vulkan") throw;
-    notes.push_back(std::string("no usable Vulkan device, using the CPU backend: ") + e.what());
-    return ks::make_cpu_backend();
-  }
-}
 
 int run_job(const std::string& command, int argc, char** argv) {
   std::set<std::string> allowed = {"source", "target", "out", "pairs", "markers", "correspondence", "only",
@@ -90,7 +75,13 @@ int run_job(const std::string& command, int argc, char** argv) {
   const ks::Correspondence* given = correspondence ? &correspondence->correspondence : nullptr;
 
   std::vector<std::string> backend_notes;
-  auto backend = select_backend(o.get("backend").value_or("auto"), o.get("device").value_or(""), backend_notes);
+  ks::BackendChoice choice;
+  try {
+    choice = ks::parse_backend_choice(o.get("backend").value_or("auto"));
+  } catch (const std::invalid_argument& e) {
+    throw UsageError(e.what());
+  }
+  auto backend = ks::select_backend(choice, o.get("device").value_or(""), backend_notes);
 
   ks::JobResult result;
   if (command == "transfer") {
@@ -126,7 +117,7 @@ int run_job(const std::string& command, int argc, char** argv) {
   std::printf("%s: %zu shapes written to %s (%d failed) with the %s backend\n", command.c_str(),
               result.shapes.size() - static_cast<size_t>(failed), out_path.c_str(), failed, result.backend.c_str());
   for (const std::string& note : result.notes) std::printf("  note: %s\n", note.c_str());
-  return failed > 0 ? static_cast<int>(ks::ExitCode::partial) : 0;
+  return failed > 0 ? static_cast<int>(ExitCode::partial) : 0;
 }
 
 }  // namespace

@@ -4,11 +4,11 @@
 #include <cstdio>
 #include <optional>
 
-#include "host/auto_markers.h"
-#include "host/blendshape_io.h"
-#include "host/correspondence_solve.h"
-#include "host/markers.h"
-#include "host/pairs.h"
+#include "host/method/correspondence/auto_markers.h"
+#include "host/io/blendshape_io.h"
+#include "host/method/correspondence/correspondence_solve.h"
+#include "host/io/markers.h"
+#include "host/io/pairs.h"
 #include "tools/cli.h"
 
 namespace keysmith::cli {

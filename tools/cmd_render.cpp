@@ -5,12 +5,12 @@
 #include <cstdio>
 #include <filesystem>
 
-#include "host/blendshape_io.h"
-#include "host/contact_sheet.h"
-#include "host/errors.h"
-#include "host/heat_map.h"
-#include "host/image_io.h"
-#include "host/render_set.h"
+#include "host/io/blendshape_io.h"
+#include "host/render/contact_sheet.h"
+#include "host/core/errors.h"
+#include "host/render/heat_map.h"
+#include "host/render/image_io.h"
+#include "host/render/render_set.h"
 #include "tools/cli.h"
 #include "tools/render_cli.h"
 

@@ -4,9 +4,9 @@
 #include <algorithm>
 #include <cstdio>
 
-#include "host/blendshape_io.h"
-#include "host/contact_sheet.h"
-#include "host/image_io.h"
+#include "host/io/blendshape_io.h"
+#include "host/render/contact_sheet.h"
+#include "host/render/image_io.h"
 #include "tools/cli.h"
 #include "tools/render_cli.h"
 

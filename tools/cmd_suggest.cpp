@@ -2,12 +2,12 @@
 #include <cstdio>
 #include <nlohmann/json.hpp>
 
-#include "host/atomic_file.h"
-#include "host/auto_regions.h"
-#include "host/blendshape_io.h"
-#include "host/pairs.h"
-#include "host/regions.h"
-#include "host/suggest.h"
+#include "host/core/atomic_file.h"
+#include "host/method/auto_regions.h"
+#include "host/io/blendshape_io.h"
+#include "host/io/pairs.h"
+#include "host/io/regions.h"
+#include "host/analysis/suggest.h"
 #include "tools/cli.h"
 
 namespace keysmith::cli {

@@ -2,14 +2,19 @@
 // that character's style. A thin front over the library: parse, call, report.
 // Every error is one `error:` line naming the file and the cause, and the exit
 // code says what kind it was (README, "Exit codes").
-#include <cstdio>
-#include <new>
-#include <string>
+#include <unistd.h>
 
-#include "host/errors.h"
+#include <cerrno>
+#include <cstring>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "host/core/errors.h"
 #include "tools/cli.h"
 
 namespace ks = keysmith;
+namespace fs = std::filesystem;
 using namespace keysmith::cli;
 
 namespace {
@@ -79,58 +84,32 @@ constexpr const char* kUsage =
     "exit codes: 0 success, 1 usage error, 2 bad input, 3 numerical failure,\n"
     "            4 some shapes failed (the rest written), 5 compute device unavailable or failed\n";
 
-struct Command {
-  const char* name;
-  int (*run)(int argc, char** argv);
-};
+// Runs keysmith-render, which lives beside this program, with the same
+// arguments: the render commands link OpenImageIO (about 265 shared
+// libraries), which the commands that compute blendshapes should not load at
+// start-up. exec replaces this process, so exit codes and output are the
+// renderer's own.
+int run_renderer(int argc, char** argv) {
+  std::error_code ec;
+  const fs::path self = fs::read_symlink("/proc/self/exe", ec);
+  const fs::path renderer = (ec ? fs::path(argv[0]).parent_path() : self.parent_path()) / "keysmith-render";
+  std::vector<char*> args(argv, argv + argc);
+  const std::string program = renderer.string();
+  args[0] = const_cast<char*>(program.c_str());
+  args.push_back(nullptr);
+  execv(program.c_str(), args.data());
+  throw ks::InputError(program + ": cannot run the renderer (" + std::strerror(errno) +
+                       "); it is built beside keysmith");
+}
 
 // One line per subcommand; each lives in tools/cmd_<name>.cpp.
-constexpr Command kCommands[] = {
-    {"inspect", cmd_inspect},
-    {"transfer", cmd_transfer},
-    {"retarget", cmd_retarget},
-    {"evaluate", cmd_evaluate},
-    {"markers", cmd_markers},
-    {"regions", cmd_regions},
-    {"suggest", cmd_suggest},
-    {"render", cmd_render},
-    {"diff", cmd_diff},
-    {"sheet", cmd_sheet},
+const std::vector<Command> kCommands = {
+    {"inspect", cmd_inspect},   {"transfer", cmd_transfer}, {"retarget", cmd_retarget},
+    {"evaluate", cmd_evaluate}, {"markers", cmd_markers},   {"regions", cmd_regions},
+    {"suggest", cmd_suggest},   {"render", run_renderer},   {"diff", run_renderer},
+    {"sheet", run_renderer},
 };
 
 }  // namespace
 
-int main(int argc, char** argv) {
-  if (argc < 2) {
-    std::fputs(kUsage, stderr);
-    return static_cast<int>(ks::ExitCode::usage);
-  }
-  const std::string command = argv[1];
-  try {
-    if (command == "--help" || command == "-h" || command == "help") {
-      std::fputs(kUsage, stdout);
-      return 0;
-    }
-    for (const Command& c : kCommands)
-      if (command == c.name) return c.run(argc, argv);
-    throw UsageError("unknown command '" + command + "'");
-  } catch (const UsageError& e) {
-    std::fprintf(stderr, "error: %s\n%s", e.what(), "run `keysmith --help` for usage\n");
-    return static_cast<int>(ks::ExitCode::usage);
-  } catch (const ks::InputError& e) {
-    std::fprintf(stderr, "error: %s\n", e.what());
-    return static_cast<int>(ks::ExitCode::bad_input);
-  } catch (const ks::NumericalError& e) {
-    std::fprintf(stderr, "error: %s\n", e.what());
-    return static_cast<int>(ks::ExitCode::numerical);
-  } catch (const ks::DeviceError& e) {
-    std::fprintf(stderr, "error: %s\n", e.what());
-    return static_cast<int>(ks::ExitCode::device);
-  } catch (const std::bad_alloc&) {
-    std::fprintf(stderr, "error: out of memory\n");
-    return static_cast<int>(ks::ExitCode::numerical);
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "error: %s\n", e.what());
-    return static_cast<int>(ks::ExitCode::numerical);
-  }
-}
+int main(int argc, char** argv) { return run_command(argc, argv, kCommands, kUsage); }

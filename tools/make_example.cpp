@@ -11,8 +11,8 @@
 #include <string>
 #include <vector>
 
-#include "host/blendshape_io.h"
-#include "host/errors.h"
+#include "host/io/blendshape_io.h"
+#include "host/core/errors.h"
 
 namespace ks = keysmith;
 

@@ -7,7 +7,7 @@
 #include <string>
 #include <vector>
 
-#include "host/render_set.h"
+#include "host/render/render_set.h"
 #include "tools/cli.h"
 
 namespace keysmith::cli {

@@ -3,8 +3,8 @@
 // independent triangles or vertices; each writes only its own output.
 #include <cmath>
 
-#include "compute/cpu/parallel_for.h"
-#include "compute/cpu/triangle_math.h"
+#include "compute/math/parallel_for.h"
+#include "compute/math/triangle_math.h"
 #include "compute/kernels.h"
 
 namespace keysmith {

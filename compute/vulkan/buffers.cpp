@@ -4,7 +4,7 @@
 
 #include <algorithm>
 
-#include "host/errors.h"
+#include "compute/device_error.h"
 
 namespace keysmith::vk {
 

@@ -5,7 +5,7 @@
 
 #include <stdexcept>
 
-#include "host/errors.h"
+#include "compute/device_error.h"
 
 namespace keysmith::vk {
 

@@ -9,7 +9,7 @@
 #include <cstring>
 #include <vector>
 
-#include "host/errors.h"
+#include "compute/device_error.h"
 
 namespace keysmith::vk {
 namespace {

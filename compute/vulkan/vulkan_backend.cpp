@@ -15,12 +15,12 @@
 #include <string>
 #include <utility>
 
-#include "compute/cpu/parallel_for.h"
+#include "compute/math/parallel_for.h"
 #include "compute/vulkan/buffers.h"
 #include "compute/vulkan/chunk_plan.h"
 #include "compute/vulkan/compute_pipeline.h"
 #include "compute/vulkan/context.h"
-#include "host/errors.h"
+#include "compute/device_error.h"
 #include "keysmith_spirv.h"
 
 namespace keysmith {

@@ -2,7 +2,7 @@
 // -DKEYSMITH_WITH_VULKAN=OFF (compute/CMakeLists.txt): no device is ever
 // available, so callers fall back to the CPU backend and the tests skip.
 #include "compute/vulkan/vulkan_backend.h"
-#include "host/errors.h"
+#include "compute/device_error.h"
 
 namespace keysmith {
 

@@ -1,0 +1,393 @@
+#include "host/analysis/evaluate.h"
+
+#include <algorithm>
+#include <cctype>
+#include <cerrno>
+#include <charconv>
+#include <cmath>
+#include <cstring>
+#include <fstream>
+#include <set>
+#include <sstream>
+#include <string_view>
+
+#include <Eigen/Geometry>
+
+#include "host/core/errors.h"
+
+namespace keysmith {
+
+double Evaluation::mean_of_means() const {
+  double sum = 0;
+  for (const ShapeScore& s : shapes)
+    if (!s.combination) sum += s.mean;
+  const int n = scored_count();
+  return n > 0 ? sum / n : 0.0;
+}
+
+int Evaluation::scored_count() const {
+  return static_cast<int>(std::count_if(shapes.begin(), shapes.end(), [](const ShapeScore& s) { return !s.combination; }));
+}
+
+namespace {
+
+// Automatic contact pairs (find_contact_pairs). A vertex is a candidate when
+// the shape moves it by more than this fraction of the shape's largest
+// displacement: the lid or lip that travels, not the skin dragged along.
+constexpr double kContactMovingFraction = 0.2;
+// The artist "brought a and b together" when their neutral distance is at
+// least this many times their distance in the shape.
+constexpr double kContactClosingRatio = 3.0;
+// ...and they were apart to begin with: more than this fraction of the
+// diagonal (0.3 mm on a 30 cm head would be mesh noise, not an open eye).
+constexpr double kContactMinNeutralFraction = 0.01;
+// Pairs kept per shape: enough to span a lid or a lip line, few enough that
+// they stay on the line rather than on skin that merely comes closer.
+constexpr size_t kContactMaxPairs = 24;
+
+// Closed-lips visemes matched whole (lower case); other mouth-closing shapes
+// are matched by the substrings in is_closing_name.
+constexpr std::array<std::string_view, 9> kClosedVisemes = {"pp", "mm", "m", "b", "p", "mbp", "bmp", "b_m_p",
+                                                           "viseme_pp"};
+
+// ARKit's mouthClose is a corrective made to be added to jawOpen (alone it
+// pushes the lips through each other): its lip gap means something only in
+// the combination, which is scored when both exist.
+std::vector<std::string> default_combinations() { return {"jawOpen+mouthClose"}; }
+
+std::vector<std::string> split_plus(const std::string& combination) {
+  std::vector<std::string> parts;
+  size_t start = 0;
+  while (start <= combination.size()) {
+    const size_t end = std::min(combination.find('+', start), combination.size());
+    if (end > start) parts.push_back(combination.substr(start, end - start));
+    start = end + 1;
+  }
+  return parts;
+}
+
+std::string lower(std::string s) {
+  std::transform(s.begin(), s.end(), s.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  return s;
+}
+
+// Reference parts for one result name, empty when there is none.
+std::vector<std::string> reference_parts(const std::string& name, const BlendshapeSet& reference,
+                                         const std::optional<std::vector<NamePair>>& pairs) {
+  if (reference.find(name) >= 0) return {name};
+  if (pairs)
+    for (const NamePair& p : *pairs)
+      if (p.source == name) return p.target;
+  const auto matched = match_names({name}, reference.names, std::nullopt);
+  return matched.empty() ? std::vector<std::string>{} : matched.front().target;
+}
+
+bool contains(const std::vector<std::string>& list, const std::string& name) {
+  return std::find(list.begin(), list.end(), name) != list.end();
+}
+
+// Whether `list` names the shape by its result name, its reference name or
+// one of the reference's parts.
+bool names_shape(const std::vector<std::string>& list, const ShapeScore& s, const std::vector<std::string>& parts) {
+  if (contains(list, s.name) || contains(list, s.reference)) return true;
+  return std::any_of(parts.begin(), parts.end(), [&](const std::string& p) { return contains(list, p); });
+}
+
+// Per-vertex region membership: a vertex belongs to every region one of its
+// triangles is in.
+std::vector<std::vector<int>> vertex_regions(const Regions& regions, const Eigen::MatrixXi& F, int vertex_count,
+                                             const std::string& reference_path) {
+  if (regions.triangle_region.size() != F.rows())
+    throw InputError(regions.source + ": " + std::to_string(regions.triangle_region.size()) +
+                     " triangle labels, but " + reference_path + " has " + std::to_string(F.rows()) + " triangles");
+  std::vector<std::vector<int>> out(static_cast<size_t>(vertex_count));
+  for (Eigen::Index f = 0; f < F.rows(); ++f) {
+    const int r = regions.triangle_region(f);
+    if (r < 0 || r >= regions.count)
+      throw InputError(regions.source + ": triangle " + std::to_string(f) + " has region " + std::to_string(r) +
+                       ", expected 0.." + std::to_string(regions.count - 1));
+    for (int c = 0; c < 3; ++c) {
+      auto& list = out[static_cast<size_t>(F(f, c))];
+      if (std::find(list.begin(), list.end(), r) == list.end()) list.push_back(r);
+    }
+  }
+  return out;
+}
+
+// Mean distance between the pairs' vertices in V.
+double mean_pair_distance(const Eigen::MatrixXd& V, const ContactPairs& pairs) {
+  if (pairs.empty()) return 0.0;
+  double sum = 0;
+  for (const auto& [a, b] : pairs) sum += (V.row(a) - V.row(b)).norm();
+  return sum / static_cast<double>(pairs.size());
+}
+
+}  // namespace
+
+bool is_blink_name(const std::string& name) { return lower(name).find("blink") != std::string::npos; }
+
+bool is_closing_name(const std::string& name) {
+  const std::string n = lower(name);
+  if (n.find("mouthclose") != std::string::npos || n.find("mouthpress") != std::string::npos) return true;
+  return std::find(kClosedVisemes.begin(), kClosedVisemes.end(), n) != kClosedVisemes.end();
+}
+
+ContactPairs find_contact_pairs(const Eigen::MatrixXd& neutral, const Eigen::MatrixXd& shape, double diagonal) {
+  const Eigen::VectorXd moved = (shape - neutral).rowwise().norm();
+  const Eigen::Index n = neutral.rows();
+  if (n == 0 || !(moved.maxCoeff() > 0)) return {};
+  const double moving = kContactMovingFraction * moved.maxCoeff();
+  const double min_neutral2 = std::pow(kContactMinNeutralFraction * diagonal, 2);
+  const double ratio2 = kContactClosingRatio * kContactClosingRatio;
+  struct Candidate {
+    int a, b;
+    double score;  // shape distance over neutral distance
+  };
+  std::vector<Candidate> candidates;
+  for (Eigen::Index a = 0; a < n; ++a) {
+    if (!(moved(a) > moving)) continue;
+    const Eigen::RowVector3d na = neutral.row(a), sa = shape.row(a);
+    Eigen::Index best = -1;
+    double best2 = 0;
+    for (Eigen::Index b = 0; b < n; ++b) {
+      if (b == a) continue;
+      const double s2 = (shape.row(b) - sa).squaredNorm();
+      if (best >= 0 && s2 >= best2) continue;
+      const double n2 = (neutral.row(b) - na).squaredNorm();
+      if (n2 > min_neutral2 && n2 >= ratio2 * s2) {
+        best = b;
+        best2 = s2;
+      }
+    }
+    if (best < 0) continue;
+    const double score = std::sqrt(best2) / (neutral.row(best) - na).norm();
+    candidates.push_back({static_cast<int>(a), static_cast<int>(best), score});
+  }
+  // Most nearly closed first (shape distance over neutral distance): the lid
+  // and lip margins, which meet, before skin beside them that only comes
+  // closer. Ties by vertex index so the choice is reproducible.
+  std::sort(candidates.begin(), candidates.end(), [](const Candidate& x, const Candidate& y) {
+    if (x.score != y.score) return x.score < y.score;
+    return x.a != y.a ? x.a < y.a : x.b < y.b;
+  });
+  ContactPairs pairs;
+  std::set<std::pair<int, int>> used;  // unordered: (a, b) and (b, a) measure one gap
+  for (const Candidate& c : candidates) {
+    if (pairs.size() == kContactMaxPairs) break;
+    if (!used.insert({std::min(c.a, c.b), std::max(c.a, c.b)}).second) continue;
+    pairs.push_back({c.a, c.b});
+  }
+  return pairs;
+}
+
+int flipped_triangles(const Eigen::MatrixXd& V0, const Eigen::MatrixXd& V, const Eigen::MatrixXi& F) {
+  // Degenerate: twice the area below this fraction of the squared diagonal;
+  // a normal of no length has no direction to compare.
+  const double tiny = 1e-14 * std::pow(bounding_box_diagonal(V0), 2);
+  auto normal = [&](const Eigen::MatrixXd& X, Eigen::Index f) -> Eigen::Vector3d {
+    const Eigen::Vector3d p = X.row(F(f, 0)).transpose(), q = X.row(F(f, 1)).transpose(),
+                          r = X.row(F(f, 2)).transpose();
+    return (q - p).cross(r - p);
+  };
+  int count = 0;
+  for (Eigen::Index f = 0; f < F.rows(); ++f) {
+    const Eigen::Vector3d n0 = normal(V0, f), n = normal(V, f);
+    if (n0.norm() <= tiny || n.norm() <= tiny) continue;
+    if (n0.dot(n) < 0) ++count;
+  }
+  return count;
+}
+
+ContactMap read_contacts(const std::string& path, int vertex_count) {
+  std::ifstream in(path);
+  if (!in) throw InputError(path + ": cannot open file: " + std::strerror(errno));
+  ContactMap contacts;
+  std::string raw;
+  int line_number = 0;
+  while (std::getline(in, raw)) {
+    ++line_number;
+    const std::string line = raw.substr(0, raw.find('#'));
+    std::istringstream fields(line);
+    std::vector<std::string> words;
+    for (std::string w; fields >> w;) words.push_back(w);
+    if (words.empty()) continue;
+    const std::string where = path + ": line " + std::to_string(line_number) + ": ";
+    if (words.size() != 3)
+      throw InputError(where + "expected 'shape_name a b' (two vertex indices), got " + std::to_string(words.size()) +
+                       " fields");
+    std::array<int, 2> pair{};
+    for (int i = 0; i < 2; ++i) {
+      const std::string& w = words[static_cast<size_t>(i + 1)];
+      const auto [ptr, ec] = std::from_chars(w.data(), w.data() + w.size(), pair[static_cast<size_t>(i)]);
+      if (ec != std::errc() || ptr != w.data() + w.size())
+        throw InputError(where + "'" + w + "' is not a vertex index");
+      if (pair[static_cast<size_t>(i)] < 0 || pair[static_cast<size_t>(i)] >= vertex_count)
+        throw InputError(where + "vertex " + w + " is outside 0.." + std::to_string(vertex_count - 1));
+    }
+    if (pair[0] == pair[1]) throw InputError(where + "a pair needs two different vertices, got " + words[1] + " twice");
+    contacts[words[0]].push_back(pair);
+  }
+  if (in.bad()) throw InputError(path + ": cannot read file");
+  return contacts;
+}
+
+Evaluation evaluate(const BlendshapeSet& result, const std::string& result_path, const BlendshapeSet& reference,
+                    const std::string& reference_path, const std::optional<std::vector<NamePair>>& pairs,
+                    const EvaluateOptions& options) {
+  if (result.vertex_count() != reference.vertex_count())
+    throw InputError(result_path + ": " + std::to_string(result.vertex_count()) + " vertices, but " +
+                     reference_path + " has " + std::to_string(reference.vertex_count()));
+  Evaluation ev;
+  ev.diagonal = bounding_box_diagonal(reference.neutral.V);
+  ev.moving_threshold = options.moving_threshold;
+  const double threshold = options.moving_threshold * ev.diagonal;
+  const double to_percent = ev.diagonal > 0 ? 100.0 / ev.diagonal : 0.0;
+  const Eigen::MatrixXi& F = reference.neutral.F;
+  for (const auto& [key, list] : options.contacts)
+    for (const auto& [a, b] : list)
+      if (a < 0 || b < 0 || a >= reference.vertex_count() || b >= reference.vertex_count())
+        throw InputError(reference_path + ": contact pair " + std::to_string(a) + " " + std::to_string(b) +
+                         " for '" + key + "' names a vertex outside 0.." + std::to_string(reference.vertex_count() - 1));
+
+  std::vector<std::vector<int>> membership;
+  std::vector<double> region_sum;
+  std::vector<int> region_shapes;
+  if (options.regions) {
+    membership = vertex_regions(*options.regions, F, reference.vertex_count(), reference_path);
+    region_sum.assign(static_cast<size_t>(options.regions->count), 0.0);
+    region_shapes.assign(static_cast<size_t>(options.regions->count), 0);
+  }
+  std::set<std::string> contacts_used;
+
+  // Scores one result shape X against the artist's `truth` (the parts
+  // `parts` of the reference).
+  auto score_shape = [&](const std::string& name, const std::vector<std::string>& parts, const Eigen::MatrixXd& X,
+                         const Eigen::MatrixXd& truth, bool combination) {
+      const Eigen::VectorXd moved_result = (X - result.neutral.V).rowwise().norm();
+      const Eigen::VectorXd moved_truth = (truth - reference.neutral.V).rowwise().norm();
+      const Eigen::VectorXd error = (X - truth).rowwise().norm();
+      ShapeScore s;
+      s.name = name;
+      s.combination = combination;
+      s.reference = parts.front();
+      for (size_t p = 1; p < parts.size(); ++p) s.reference += "+" + parts[p];
+
+      std::vector<double> e;
+      std::vector<double> sum(membership.empty() ? 0 : region_sum.size(), 0.0);
+      std::vector<int> count(sum.size(), 0);
+      for (Eigen::Index v = 0; v < error.size(); ++v) {
+        if (!(moved_result(v) > threshold || moved_truth(v) > threshold)) continue;
+        e.push_back(error(v));
+        if (!membership.empty())
+          for (int r : membership[static_cast<size_t>(v)]) {
+            sum[static_cast<size_t>(r)] += error(v);
+            ++count[static_cast<size_t>(r)];
+          }
+      }
+      s.moving = static_cast<int>(e.size());
+      if (!e.empty()) {
+        double total = 0;
+        for (double x : e) total += x;
+        s.mean = total / static_cast<double>(e.size()) * to_percent;
+        std::sort(e.begin(), e.end());
+        s.p95 = e[std::min(e.size() - 1, static_cast<size_t>(std::ceil(0.95 * static_cast<double>(e.size()))) - 1)] * to_percent;
+        s.max = e.back() * to_percent;
+      }
+      for (size_t r = 0; r < sum.size(); ++r) {
+        if (count[r] == 0) continue;
+        const RegionScore rs{static_cast<int>(r), count[r], sum[r] / count[r] * to_percent};
+        s.regions.push_back(rs);
+        if (combination) continue;  // the region summary is over the shapes themselves
+        region_sum[r] += rs.mean;
+        ++region_shapes[r];
+      }
+
+      // Orientation is judged against the reference neutral in both, so the
+      // result's count can be set beside the artist's own (a shape that really
+      // folds skin over has flipped triangles in the reference too).
+      s.flipped = flipped_triangles(reference.neutral.V, X, F);
+      s.reference_flipped = flipped_triangles(reference.neutral.V, truth, F);
+
+      // Contacts: given pairs win; otherwise the shape's kind decides whether
+      // pairs are looked for in the artist's shape.
+      const ContactPairs* given = nullptr;
+      for (const std::string& key : {s.name, s.reference}) {
+        auto it = options.contacts.find(key);
+        if (it != options.contacts.end()) {
+          given = &it->second;
+          contacts_used.insert(key);
+          break;
+        }
+      }
+      const bool blink = options.blink_shapes ? names_shape(*options.blink_shapes, s, parts) : is_blink_name(s.reference);
+      const bool closing =
+          options.closing_shapes ? names_shape(*options.closing_shapes, s, parts) : is_closing_name(s.reference);
+      if (given || (!options.contacts_only && (blink || closing))) {
+        ContactGap c;
+        c.kind = blink ? "blink" : closing ? "closing" : "given";
+        c.pairs = given ? *given : find_contact_pairs(reference.neutral.V, truth, ev.diagonal);
+        c.measured = !c.pairs.empty();
+        if (c.measured) {
+          c.result = mean_pair_distance(X, c.pairs) * to_percent;
+          c.reference = mean_pair_distance(truth, c.pairs) * to_percent;
+        }
+        s.contact = std::move(c);
+      }
+      ev.shapes.push_back(std::move(s));
+  };
+
+  for (int k = 0; k < result.shape_count(); ++k) {
+    const std::string& name = result.names[static_cast<size_t>(k)];
+    if (contains(options.exclude, name)) continue;
+    const std::vector<std::string> parts = reference_parts(name, reference, pairs);
+    if (parts.empty()) {
+      ev.unmatched.push_back(name);
+      continue;
+    }
+    const bool all_excluded =
+        std::all_of(parts.begin(), parts.end(), [&](const std::string& part) { return contains(options.exclude, part); });
+    if (all_excluded) continue;
+    Eigen::MatrixXd truth = reference.neutral.V;
+    for (const std::string& part : parts) truth += reference.shapes[static_cast<size_t>(reference.find(part))] - reference.neutral.V;
+    score_shape(name, parts, result.shapes[static_cast<size_t>(k)], truth, false);
+  }
+
+  // Combinations (jawOpen+mouthClose): the sum of the parts' displacements in
+  // the result and in the reference, scored like a shape but kept out of the
+  // mean over shapes.
+  for (const std::string& combination : options.combinations ? *options.combinations : default_combinations()) {
+    std::vector<std::string> names, parts;
+    for (const auto& part : split_plus(combination)) names.push_back(part);
+    bool resolved = names.size() > 1;
+    Eigen::MatrixXd X = result.neutral.V, truth = reference.neutral.V;
+    for (const std::string& part : names) {
+      const int k = result.find(part);
+      const std::vector<std::string> of_part = reference_parts(part, reference, pairs);
+      if (k < 0 || of_part.empty()) {
+        resolved = false;
+        break;
+      }
+      X += result.shapes[static_cast<size_t>(k)] - result.neutral.V;
+      for (const std::string& r : of_part) {
+        truth += reference.shapes[static_cast<size_t>(reference.find(r))] - reference.neutral.V;
+        parts.push_back(r);
+      }
+    }
+    const bool all_excluded =
+        std::all_of(names.begin(), names.end(), [&](const std::string& part) { return contains(options.exclude, part); });
+    if (!resolved) {
+      if (options.combinations) ev.unmatched_combinations.push_back(combination);
+      continue;
+    }
+    if (!all_excluded) score_shape(combination, parts, X, truth, true);
+  }
+
+  for (size_t r = 0; r < region_sum.size(); ++r)
+    ev.regions.push_back({static_cast<int>(r), region_shapes[r],
+                          region_shapes[r] > 0 ? region_sum[r] / region_shapes[r] : 0.0});
+  for (const auto& [key, list] : options.contacts)
+    if (!contacts_used.count(key)) ev.unused_contacts.push_back(key);
+  return ev;
+}
+
+}  // namespace keysmith

@@ -1,0 +1,138 @@
+#include "host/analysis/suggest.h"
+
+#include <algorithm>
+#include <limits>
+#include <set>
+
+#include "compute/math/parallel_for.h"
+#include "host/core/errors.h"
+#include "host/io/pairs.h"
+#include "host/method/region_weights.h"
+
+namespace keysmith {
+
+namespace {
+
+// Per region, the Gram matrix of every expression's displacement there:
+// G_r(a, b) = sum over the region's vertices of D_a . D_b.
+std::vector<Eigen::MatrixXd> region_grams(const BlendshapeSet& source, const std::vector<int>& moving,
+                                          const Regions& regions) {
+  const Eigen::MatrixXi& F = source.neutral.F;
+  std::vector<std::set<int>> members(static_cast<size_t>(regions.count));
+  for (Eigen::Index i = 0; i < F.rows(); ++i)
+    for (int c = 0; c < 3; ++c) members[static_cast<size_t>(regions.triangle_region(i))].insert(F(i, c));
+  const int N = static_cast<int>(moving.size());
+  std::vector<Eigen::MatrixXd> grams(static_cast<size_t>(regions.count));
+  parallel_for(
+      regions.count,
+      [&](long r) {
+        const auto& vertices = members[static_cast<size_t>(r)];
+        Eigen::MatrixXd M(3 * static_cast<Eigen::Index>(vertices.size()), N);
+        for (int k = 0; k < N; ++k) {
+          const Eigen::MatrixXd& S = source.shapes[static_cast<size_t>(moving[static_cast<size_t>(k)])];
+          Eigen::Index row = 0;
+          for (int v : vertices)
+            for (int c = 0; c < 3; ++c) M(row++, k) = S(v, c) - source.neutral.V(v, c);
+        }
+        grams[static_cast<size_t>(r)] = M.transpose() * M;
+      },
+      1);
+  return grams;
+}
+
+// Share of each expression's displacement energy left unexplained by the
+// examples `chosen` (indices into the moving expressions), averaged over the
+// expressions: zero for an example itself, else the residual of retarget's
+// bounded blend summed over regions, relative to the expression's own energy.
+// Relative, so that a blink (small, local) counts as much as jawOpen (large).
+double unexplained_share(const std::vector<Eigen::MatrixXd>& grams, const std::vector<int>& chosen, int N) {
+  const int P = static_cast<int>(chosen.size());
+  std::vector<bool> is_example(static_cast<size_t>(N), false);
+  for (int m : chosen) is_example[static_cast<size_t>(m)] = true;
+  Eigen::VectorXd left = Eigen::VectorXd::Zero(N), energy = Eigen::VectorXd::Zero(N);
+  for (const Eigen::MatrixXd& G : grams) {
+    Eigen::MatrixXd Gs(P, P);
+    for (int a = 0; a < P; ++a)
+      for (int b = 0; b < P; ++b) Gs(a, b) = G(chosen[static_cast<size_t>(a)], chosen[static_cast<size_t>(b)]);
+    const double ridge = P > 0 ? kRegionWeightRidge * Gs.diagonal().mean() : 0.0;
+    for (int k = 0; k < N; ++k) {
+      energy(k) += G(k, k);
+      if (is_example[static_cast<size_t>(k)] || G(k, k) == 0.0) continue;
+      if (P == 0) {
+        left(k) += G(k, k);
+        continue;
+      }
+      Eigen::VectorXd btv(P);
+      for (int a = 0; a < P; ++a) btv(a) = G(chosen[static_cast<size_t>(a)], k);
+      const Eigen::VectorXd w = region_weights(Gs, btv, WeightSolve::bounded, ridge);
+      left(k) += fit_residual(Gs, btv, G(k, k), w) * G(k, k);
+    }
+  }
+  return (left.array() / energy.array()).mean();  // every expression here moves: energy > 0
+}
+
+}  // namespace
+
+std::vector<Suggestion> suggest_examples(const BlendshapeSet& source, const std::string& source_path,
+                                         const Regions& regions, const SuggestOptions& options) {
+  if (regions.triangle_region.size() != source.triangle_count())
+    throw InputError(regions.source + ": " + std::to_string(regions.triangle_region.size()) + " region labels for " +
+                     std::to_string(source.triangle_count()) + " source triangles");
+  // Expressions that move at all; one that does not needs no example.
+  std::vector<int> moving;
+  for (int k = 0; k < source.shape_count(); ++k)
+    if ((source.shapes[static_cast<size_t>(k)] - source.neutral.V).cwiseAbs().maxCoeff() > 0) moving.push_back(k);
+  if (moving.empty()) throw InputError(source_path + ": no expression moves any vertex; nothing to rank");
+  const int N = static_cast<int>(moving.size());
+  for (const std::string& c : options.candidates)
+    if (source.find(c) < 0) throw InputError(source_path + ": no expression '" + c + "' to suggest");
+  const auto grams = region_grams(source, moving, regions);
+  std::vector<bool> candidate(static_cast<size_t>(N), options.candidates.empty());
+  for (int k = 0; k < N; ++k)
+    for (const std::string& c : options.candidates)
+      if (source.names[static_cast<size_t>(moving[static_cast<size_t>(k)])] == c) candidate[static_cast<size_t>(k)] = true;
+
+  // The opposite-side partner of each moving expression (index into moving).
+  std::vector<int> partner(static_cast<size_t>(N), -1);
+  if (options.mirror)
+    for (int k = 0; k < N; ++k)
+      if (const auto other = opposite_side_name(source.names[static_cast<size_t>(moving[static_cast<size_t>(k)])]))
+        for (int j = 0; j < N; ++j)
+          if (source.names[static_cast<size_t>(moving[static_cast<size_t>(j)])] == *other) partner[static_cast<size_t>(k)] = j;
+
+  std::vector<int> chosen;
+  std::vector<Suggestion> ranking;
+  std::vector<bool> covered(static_cast<size_t>(N), false);
+  while (static_cast<int>(ranking.size()) < std::min(options.count, N)) {
+    std::vector<double> score(static_cast<size_t>(N), std::numeric_limits<double>::infinity());
+    parallel_for(
+        N,
+        [&](long c) {
+          if (covered[static_cast<size_t>(c)] || !candidate[static_cast<size_t>(c)]) return;
+          std::vector<int> with = chosen;
+          with.push_back(static_cast<int>(c));
+          const int p = partner[static_cast<size_t>(c)];
+          if (p >= 0 && !covered[static_cast<size_t>(p)]) with.push_back(p);
+          score[static_cast<size_t>(c)] = unexplained_share(grams, with, N);
+        },
+        1);
+    // Ties go to the earlier expression, so the ranking is deterministic.
+    const int best = static_cast<int>(std::min_element(score.begin(), score.end()) - score.begin());
+    if (!std::isfinite(score[static_cast<size_t>(best)])) break;  // every expression is covered
+    Suggestion s;
+    s.name = source.names[static_cast<size_t>(moving[static_cast<size_t>(best)])];
+    chosen.push_back(best);
+    covered[static_cast<size_t>(best)] = true;
+    const int p = partner[static_cast<size_t>(best)];
+    if (p >= 0 && !covered[static_cast<size_t>(p)]) {
+      s.mirrored = source.names[static_cast<size_t>(moving[static_cast<size_t>(p)])];
+      chosen.push_back(p);
+      covered[static_cast<size_t>(p)] = true;
+    }
+    s.unexplained = score[static_cast<size_t>(best)];
+    ranking.push_back(s);
+  }
+  return ranking;
+}
+
+}  // namespace keysmith

@@ -1,0 +1,243 @@
+#include "host/core/closest_point.h"
+
+#include <embree3/rtcore.h>
+
+#include <Eigen/Geometry>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <mutex>
+#include <string>
+#include <unordered_map>
+
+#include "compute/math/parallel_for.h"
+#include "host/core/errors.h"
+
+namespace keysmith {
+
+struct ClosestPointIndex::Impl {
+  Eigen::MatrixXd V;
+  Eigen::MatrixXi F;
+  Eigen::MatrixXd normal;                // #F x 3
+  std::vector<int> triangles;            // Embree primitive -> mesh triangle
+  std::vector<uint8_t> boundary_edge;    // 3 per primitive: edge (corner c, corner c+1) is open
+  std::vector<uint8_t> boundary_vertex;  // #V
+  RTCDevice device = nullptr;
+  RTCScene scene = nullptr;
+  // First error Embree reported; its callback may run on any query thread.
+  std::mutex mutex;
+  std::string error;
+
+  ~Impl() {
+    if (scene) rtcReleaseScene(scene);
+    if (device) rtcReleaseDevice(device);
+  }
+  void check(const char* step) {
+    const std::lock_guard<std::mutex> lock(mutex);
+    if (!error.empty()) throw NumericalError(std::string("closest-point index (Embree), ") + step + ": " + error);
+  }
+  ClosestHit query(const Eigen::Vector3d& p, const Eigen::Vector3d& n, double radius, double min_cos) const;
+};
+
+namespace {
+
+// Embree's error callback only records the first error; the wrapper throws
+// after the call that caused it returned (STYLE.md).
+void record_error(void* user, RTCError code, const char* message) {
+  auto* ix = static_cast<ClosestPointIndex::Impl*>(user);
+  const std::lock_guard<std::mutex> lock(ix->mutex);
+  if (ix->error.empty()) ix->error = "error " + std::to_string(static_cast<int>(code)) + ": " + (message ? message : "");
+}
+
+struct Query {
+  const ClosestPointIndex::Impl* index;
+  Eigen::Vector3d p, n;
+  bool test_normal;
+  double min_cos;
+  ClosestHit best;
+  int primitive = -1;
+};
+
+bool visit(RTCPointQueryFunctionArguments* args) {
+  auto* q = static_cast<Query*>(args->userPtr);
+  const auto* ix = q->index;
+  const int t = ix->triangles[args->primID];
+  if (q->test_normal && !(ix->normal.row(t).dot(q->n) > q->min_cos)) return false;
+  const Eigen::Vector3d a = ix->V.row(ix->F(t, 0)), b = ix->V.row(ix->F(t, 1)), c = ix->V.row(ix->F(t, 2));
+  const Eigen::Vector3d w = closest_on_triangle(q->p, a, b, c);
+  const Eigen::Vector3d x = w(0) * a + w(1) * b + w(2) * c;
+  const double d = (x - q->p).norm();
+  if (!(d < q->best.distance)) return false;
+  q->best.triangle = t;
+  q->best.point = x;
+  q->best.barycentric = w;
+  q->best.distance = d;
+  q->primitive = static_cast<int>(args->primID);
+  args->query->radius = static_cast<float>(d);
+  return true;
+}
+
+}  // namespace
+
+Eigen::Vector3d closest_on_triangle(const Eigen::Vector3d& p, const Eigen::Vector3d& a, const Eigen::Vector3d& b,
+                                    const Eigen::Vector3d& c) {
+  const Eigen::Vector3d ab = b - a, ac = c - a, ap = p - a;
+  const double d1 = ab.dot(ap), d2 = ac.dot(ap);
+  if (d1 <= 0 && d2 <= 0) return {1, 0, 0};
+  const Eigen::Vector3d bp = p - b;
+  const double d3 = ab.dot(bp), d4 = ac.dot(bp);
+  if (d3 >= 0 && d4 <= d3) return {0, 1, 0};
+  const double vc = d1 * d4 - d3 * d2;
+  if (vc <= 0 && d1 >= 0 && d3 <= 0) {
+    const double v = d1 / (d1 - d3);
+    return {1 - v, v, 0};
+  }
+  const Eigen::Vector3d cp = p - c;
+  const double d5 = ab.dot(cp), d6 = ac.dot(cp);
+  if (d6 >= 0 && d5 <= d6) return {0, 0, 1};
+  const double vb = d5 * d2 - d1 * d6;
+  if (vb <= 0 && d2 >= 0 && d6 <= 0) {
+    const double w = d2 / (d2 - d6);
+    return {1 - w, 0, w};
+  }
+  const double va = d3 * d6 - d5 * d4;
+  if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0) {
+    const double w = (d4 - d3) / ((d4 - d3) + (d5 - d6));
+    return {0, 1 - w, w};
+  }
+  const double denom = va + vb + vc;
+  if (!(denom > 0)) return {1, 0, 0};  // a degenerate triangle: its corner a
+  const double v = vb / denom, w = vc / denom;
+  return {1 - v - w, v, w};
+}
+
+Eigen::MatrixXd vertex_normals(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F) {
+  Eigen::MatrixXd N = Eigen::MatrixXd::Zero(V.rows(), 3);
+  for (Eigen::Index t = 0; t < F.rows(); ++t) {
+    const Eigen::Vector3d a = V.row(F(t, 0)), b = V.row(F(t, 1)), c = V.row(F(t, 2));
+    const Eigen::RowVector3d n = (b - a).cross(c - a).transpose();  // length = twice the area
+    for (int k = 0; k < 3; ++k) N.row(F(t, k)) += n;
+  }
+  for (Eigen::Index v = 0; v < N.rows(); ++v) {
+    const double len = N.row(v).norm();
+    if (len > 0) N.row(v) /= len;
+  }
+  return N;
+}
+
+ClosestPointIndex::ClosestPointIndex(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F,
+                                     const std::vector<int>& triangles)
+    : impl_(std::make_unique<Impl>()) {
+  Impl& ix = *impl_;
+  ix.V = V;
+  ix.F = F;
+  ix.normal.setZero(F.rows(), 3);
+  for (Eigen::Index t = 0; t < F.rows(); ++t) {
+    const Eigen::Vector3d a = V.row(F(t, 0)), b = V.row(F(t, 1)), c = V.row(F(t, 2));
+    const Eigen::Vector3d n = (b - a).cross(c - a);
+    if (n.norm() > 0) ix.normal.row(t) = n.normalized().transpose();
+  }
+  if (triangles.empty())
+    for (int t = 0; t < F.rows(); ++t) ix.triangles.push_back(t);
+  else
+    ix.triangles = triangles;
+
+  // Open edges of the subset: used by exactly one of its triangles.
+  std::unordered_map<uint64_t, int> edge_uses;
+  const auto key = [](int a, int b) {
+    return (static_cast<uint64_t>(std::min(a, b)) << 32) | static_cast<uint32_t>(std::max(a, b));
+  };
+  for (int t : ix.triangles)
+    for (int c = 0; c < 3; ++c) ++edge_uses[key(F(t, c), F(t, (c + 1) % 3))];
+  ix.boundary_edge.assign(3 * ix.triangles.size(), 0);
+  ix.boundary_vertex.assign(static_cast<size_t>(V.rows()), 0);
+  for (size_t p = 0; p < ix.triangles.size(); ++p) {
+    const int t = ix.triangles[p];
+    for (int c = 0; c < 3; ++c) {
+      const int a = F(t, c), b = F(t, (c + 1) % 3);
+      if (edge_uses[key(a, b)] == 1) {
+        ix.boundary_edge[3 * p + static_cast<size_t>(c)] = 1;
+        ix.boundary_vertex[static_cast<size_t>(a)] = ix.boundary_vertex[static_cast<size_t>(b)] = 1;
+      }
+    }
+  }
+
+  ix.device = rtcNewDevice("verbose=0");
+  if (!ix.device)
+    throw NumericalError("closest-point index (Embree): no device: error " +
+                         std::to_string(static_cast<int>(rtcGetDeviceError(nullptr))));
+  rtcSetDeviceErrorFunction(ix.device, record_error, &ix);
+  ix.scene = rtcNewScene(ix.device);
+  RTCGeometry geometry = rtcNewGeometry(ix.device, RTC_GEOMETRY_TYPE_TRIANGLE);
+  ix.check("creating the geometry");
+  auto* vertices = static_cast<float*>(rtcSetNewGeometryBuffer(geometry, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
+                                                               3 * sizeof(float), static_cast<size_t>(V.rows())));
+  auto* indices = static_cast<unsigned*>(rtcSetNewGeometryBuffer(geometry, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3,
+                                                                 3 * sizeof(unsigned), ix.triangles.size()));
+  ix.check("allocating buffers");
+  for (Eigen::Index v = 0; v < V.rows(); ++v)
+    for (int k = 0; k < 3; ++k) vertices[3 * v + k] = static_cast<float>(V(v, k));
+  for (size_t p = 0; p < ix.triangles.size(); ++p)
+    for (int k = 0; k < 3; ++k) indices[3 * p + static_cast<size_t>(k)] = static_cast<unsigned>(F(ix.triangles[p], k));
+  rtcCommitGeometry(geometry);
+  rtcAttachGeometry(ix.scene, geometry);
+  rtcReleaseGeometry(geometry);
+  rtcCommitScene(ix.scene);
+  ix.check("building the BVH");
+}
+
+ClosestPointIndex::~ClosestPointIndex() = default;
+
+const Eigen::MatrixXd& ClosestPointIndex::triangle_normals() const { return impl_->normal; }
+
+ClosestHit ClosestPointIndex::Impl::query(const Eigen::Vector3d& p, const Eigen::Vector3d& n, double radius,
+                                          double min_cos) const {
+  Query q{this, p, n, n.squaredNorm() > 0, min_cos, {}, -1};
+  q.best.distance = radius;
+  if (triangles.empty()) return ClosestHit{};
+  RTCPointQuery query;
+  query.x = static_cast<float>(p(0));
+  query.y = static_cast<float>(p(1));
+  query.z = static_cast<float>(p(2));
+  query.time = 0.f;
+  // Rounded up so that float rounding never drops a point at exactly `radius`.
+  query.radius = std::nextafter(static_cast<float>(radius), std::numeric_limits<float>::infinity());
+  RTCPointQueryContext context;
+  rtcInitPointQueryContext(&context);
+  rtcPointQuery(scene, &query, &context, visit, &q);
+  if (q.primitive < 0) return ClosestHit{};
+  // On the boundary: the point sits on an open edge (its opposite corner's
+  // weight is 0) or on a corner that is a boundary vertex.
+  const Eigen::Vector3d& w = q.best.barycentric;
+  const int t = q.best.triangle;
+  for (int c = 0; c < 3; ++c) {
+    const int opposite = (c + 2) % 3;  // edge (c, c+1) has weight 0 at corner c+2
+    if (w(opposite) == 0.0 && boundary_edge[3 * static_cast<size_t>(q.primitive) + static_cast<size_t>(c)])
+      q.best.on_boundary = true;
+    if (w(c) == 1.0 && boundary_vertex[static_cast<size_t>(F(t, c))]) q.best.on_boundary = true;
+  }
+  return q.best;
+}
+
+ClosestHit ClosestPointIndex::closest(const Eigen::Vector3d& p, const Eigen::Vector3d& normal, double radius,
+                                      double min_cos) const {
+  const ClosestHit hit = impl_->query(p, normal, radius, min_cos);
+  impl_->check("point query");
+  return hit;
+}
+
+std::vector<ClosestHit> ClosestPointIndex::closest_rows(const Eigen::MatrixXd& P, const Eigen::MatrixXd& N, double radius,
+                                                   double min_cos) const {
+  std::vector<ClosestHit> hits(static_cast<size_t>(P.rows()));
+  parallel_for(
+      P.rows(),
+      [&](long i) {
+        hits[static_cast<size_t>(i)] = impl_->query(P.row(i).transpose(), N.row(i).transpose(), radius, min_cos);
+      },
+      64);
+  impl_->check("point queries");
+  return hits;
+}
+
+}  // namespace keysmith

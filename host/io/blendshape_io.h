@@ -1,0 +1,41 @@
+// Reading and writing blendshape sets: glTF 2.0 (.glb/.gltf) and OBJ folders.
+// All readers validate what they return (finite coordinates, indices in range,
+// every shape with the neutral's vertex count, unique names) and throw
+// InputError with "<file>: <cause>" otherwise.
+#pragma once
+
+#include <string>
+
+#include "host/core/mesh.h"
+
+namespace keysmith {
+
+// glTF 2.0 binary or JSON. Reads the first mesh: its primitives (mode 4) are
+// concatenated; morph target POSITION deltas (dense or sparse accessors) are
+// added to the neutral. Names come from mesh.extras.targetNames, else the
+// first primitive's extras.targetNames, else "target_<k>".
+BlendshapeSet read_gltf(const std::string& path);
+
+// Writes a GLB: the neutral and one morph target per shape, named in
+// mesh.extras.targetNames. Each delta is stored as a sparse accessor where that
+// is smaller than dense. Written to a temporary file beside `path` and renamed,
+// so a failure never leaves a half-written file. Throws InputError when the
+// file cannot be written.
+void write_glb(const BlendshapeSet& set, const std::string& path);
+
+// An OBJ folder: `Neutral.obj` and one `<name>.obj` per expression with the
+// same vertex order. Quads and n-gons are triangulated as a fan (a,b,c),(a,c,d)...
+BlendshapeSet read_obj_folder(const std::string& folder);
+// Writes `Neutral.obj` and `<name>.obj` per shape into `folder` (created).
+void write_obj_folder(const BlendshapeSet& set, const std::string& folder);
+
+// Dispatches on the path: a directory is an OBJ folder, `.glb`/`.gltf` glTF.
+BlendshapeSet read_blendshape_set(const std::string& path);
+
+// The checks every reader applies before returning: at least one triangle,
+// triangle indices in range, finite coordinates, every shape with the
+// neutral's vertex count, names unique and non-empty. Throws InputError
+// "<path>: <cause>" on the first violation.
+void validate_blendshape_set(const BlendshapeSet& set, const std::string& path);
+
+}  // namespace keysmith

@@ -1,0 +1,196 @@
+// OBJ folders: `Neutral.obj` plus one `<name>.obj` per expression, all with the
+// same vertex order. Only `v` and `f` records matter; texture coordinates,
+// normals, groups and materials are ignored.
+#include <algorithm>
+#include <cctype>
+#include <cerrno>
+#include <charconv>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "host/io/blendshape_io.h"
+#include "host/core/errors.h"
+
+namespace keysmith {
+
+namespace {
+
+namespace fs = std::filesystem;
+
+constexpr const char* kNeutralFile = "Neutral.obj";
+
+[[noreturn]] void fail(const std::string& path, const std::string& cause) { throw InputError(path + ": " + cause); }
+
+bool is_space(char c) { return c == ' ' || c == '\t' || c == '\r' || c == '\v' || c == '\f'; }
+
+std::vector<std::string_view> split_words(std::string_view line) {
+  std::vector<std::string_view> words;
+  size_t i = 0;
+  while (i < line.size()) {
+    while (i < line.size() && is_space(line[i])) ++i;
+    const size_t start = i;
+    while (i < line.size() && !is_space(line[i])) ++i;
+    if (i > start) words.push_back(line.substr(start, i - start));
+  }
+  return words;
+}
+
+template <class T>
+bool parse_number(std::string_view word, T& value) {
+  // from_chars rejects a leading '+', which some exporters write.
+  if (!word.empty() && word.front() == '+') word.remove_prefix(1);
+  const char* end = word.data() + word.size();
+  const auto [ptr, ec] = std::from_chars(word.data(), end, value);
+  return ec == std::errc() && ptr == end;
+}
+
+Mesh parse_obj(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) fail(path, std::string("cannot open file: ") + std::strerror(errno));
+  const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  if (in.bad()) fail(path, "cannot read file");
+
+  std::vector<double> coords;
+  std::vector<int> triangles;
+  std::vector<int> polygon;
+  size_t line_number = 0;
+  for (size_t pos = 0; pos < text.size();) {
+    size_t end = text.find('\n', pos);
+    if (end == std::string::npos) end = text.size();
+    const std::string_view line(text.data() + pos, end - pos);
+    pos = end + 1;
+    ++line_number;
+    const auto words = split_words(line);
+    if (words.empty()) continue;
+    const auto at_line = [&](const std::string& cause) { fail(path, "line " + std::to_string(line_number) + ": " + cause); };
+
+    if (words[0] == "v") {
+      if (words.size() < 4) at_line("vertex needs 3 coordinates");
+      for (size_t c = 1; c <= 3; ++c) {
+        double x = 0;
+        if (!parse_number(words[c], x)) at_line("bad coordinate '" + std::string(words[c]) + "'");
+        coords.push_back(x);
+      }
+    } else if (words[0] == "f") {
+      if (words.size() < 4) at_line("face needs at least 3 vertices");
+      const auto defined = static_cast<long>(coords.size() / 3);
+      polygon.clear();
+      for (size_t k = 1; k < words.size(); ++k) {
+        // a, a/b, a//c, a/b/c: only the position index matters here.
+        const std::string_view word = words[k].substr(0, words[k].find('/'));
+        long index = 0;
+        if (!parse_number(word, index) || index == 0) at_line("bad face index '" + std::string(words[k]) + "'");
+        // Negative indices count back from the last vertex defined so far.
+        const long resolved = index > 0 ? index - 1 : defined + index;
+        if (resolved < 0 || resolved >= defined)
+          at_line("face index " + std::to_string(index) + " refers to a vertex not defined before it (" +
+                  std::to_string(defined) + " so far)");
+        polygon.push_back(static_cast<int>(resolved));
+      }
+      for (size_t k = 1; k + 1 < polygon.size(); ++k)
+        triangles.insert(triangles.end(), {polygon[0], polygon[k], polygon[k + 1]});
+    }
+  }
+
+  Mesh mesh;
+  mesh.V = Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>>(
+      coords.data(), static_cast<Eigen::Index>(coords.size() / 3), 3);
+  mesh.F = Eigen::Map<const Eigen::Matrix<int, Eigen::Dynamic, 3, Eigen::RowMajor>>(
+      triangles.data(), static_cast<Eigen::Index>(triangles.size() / 3), 3);
+  return mesh;
+}
+
+bool has_obj_extension(const fs::path& p) {
+  std::string ext = p.extension().string();
+  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
+  return ext == ".obj";
+}
+
+void append_number(std::string& out, double value) {
+  // Shortest representation that reads back to the same double.
+  char buffer[32];
+  const auto result = std::to_chars(buffer, buffer + sizeof buffer, value);
+  out.append(buffer, result.ptr);
+}
+
+void write_obj(const std::string& path, const Eigen::MatrixXd& V, const Eigen::MatrixXi& F) {
+  std::string text;
+  text.reserve(static_cast<size_t>(V.rows()) * 40 + static_cast<size_t>(F.rows()) * 24);
+  for (Eigen::Index i = 0; i < V.rows(); ++i) {
+    text += 'v';
+    for (Eigen::Index c = 0; c < 3; ++c) {
+      text += ' ';
+      append_number(text, V(i, c));
+    }
+    text += '\n';
+  }
+  for (Eigen::Index f = 0; f < F.rows(); ++f) {
+    text += 'f';
+    for (Eigen::Index c = 0; c < 3; ++c) text += ' ' + std::to_string(F(f, c) + 1);
+    text += '\n';
+  }
+  std::ofstream out(path, std::ios::binary | std::ios::trunc);
+  if (!out) fail(path, std::string("cannot write: ") + std::strerror(errno));
+  out.write(text.data(), static_cast<std::streamsize>(text.size()));
+  out.close();
+  if (out.fail()) fail(path, std::string("cannot write: ") + std::strerror(errno));
+}
+
+}  // namespace
+
+BlendshapeSet read_obj_folder(const std::string& folder) {
+  std::error_code ec;
+  if (!fs::is_directory(folder, ec)) fail(folder, "not a folder");
+  const fs::path neutral_path = fs::path(folder) / kNeutralFile;
+  if (!fs::exists(neutral_path, ec)) fail(folder, std::string("no ") + kNeutralFile + " in the folder");
+
+  std::vector<fs::path> expressions;
+  for (fs::directory_iterator it(folder, ec), end; !ec && it != end; it.increment(ec)) {
+    std::error_code type_ec;
+    if (it->is_regular_file(type_ec) && has_obj_extension(it->path()) && it->path().filename() != kNeutralFile)
+      expressions.push_back(it->path());
+  }
+  if (ec) fail(folder, "cannot list folder: " + ec.message());
+  std::sort(expressions.begin(), expressions.end(),
+            [](const fs::path& a, const fs::path& b) { return a.filename().string() < b.filename().string(); });
+
+  BlendshapeSet set;
+  set.neutral = parse_obj(neutral_path.string());
+  for (const fs::path& p : expressions) {
+    const std::string file = p.string();
+    Mesh expression = parse_obj(file);
+    if (expression.V.rows() != set.neutral.V.rows())
+      fail(file, "has " + std::to_string(expression.V.rows()) + " vertices, " + kNeutralFile + " has " +
+                     std::to_string(set.neutral.V.rows()));
+    // Faces of an expression are redundant, but a different face list means
+    // the file is not a blendshape of this neutral.
+    if (expression.F.rows() > 0 && expression.F != set.neutral.F)
+      fail(file, std::string("faces differ from those of ") + kNeutralFile);
+    set.names.push_back(p.stem().string());
+    set.shapes.push_back(std::move(expression.V));
+  }
+  validate_blendshape_set(set, folder);
+  return set;
+}
+
+void write_obj_folder(const BlendshapeSet& set, const std::string& folder) {
+  validate_blendshape_set(set, folder);
+  for (const std::string& name : set.names)
+    if (name == "." || name == ".." || name.find_first_of(std::string("/\\\0", 3)) != std::string::npos ||
+        name + ".obj" == kNeutralFile)
+      fail(folder, "cannot write: shape name '" + name + "' is not usable as a file name");
+  std::error_code ec;
+  fs::create_directories(folder, ec);
+  if (ec) fail(folder, "cannot write: " + ec.message());
+
+  write_obj((fs::path(folder) / kNeutralFile).string(), set.neutral.V, set.neutral.F);
+  for (size_t k = 0; k < set.shapes.size(); ++k)
+    write_obj((fs::path(folder) / (set.names[k] + ".obj")).string(), set.shapes[k], set.neutral.F);
+}
+
+}  // namespace keysmith

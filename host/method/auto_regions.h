@@ -1,0 +1,49 @@
+// Automatic regions (the paper paints 18 by hand and names automatic
+// segmentation as future work): triangles that move together belong together.
+// Each triangle is described by where it is and how it moves in the given
+// displacement fields (the artist's examples, and optionally transferred
+// expressions); k-means groups them, and mesh adjacency keeps every region one
+// connected patch.
+#pragma once
+
+#include <Eigen/Core>
+#include <vector>
+
+#include "host/core/mesh.h"
+#include "host/io/regions.h"
+
+namespace keysmith {
+
+// The position weight retarget (and suggest) use: position 100 times the
+// examples' motion makes regions compact patches; on MakeHuman -> ICT face
+// with 36 regions, held-out error 0.534% against 0.560% at weight 1
+// (EVALUATION.md).
+inline constexpr double kCompactRegionPositionWeight = 100.0;
+
+struct AutoRegionOptions {
+  int count = 18;
+  // Relative weight of position against motion in the triangle features. With
+  // 1, a region spans about as far as it moves coherently; 0 clusters by motion
+  // alone (patches may then be far apart and get split by the connectivity step).
+  double position_weight = 1.0;
+  // Components smaller than this share of the mean region size are merged into
+  // the neighbour they share most edges with.
+  double min_component_share = 0.2;
+  unsigned seed = 1;
+  int restarts = 8;  // k-means runs from different seeds; the tightest is kept
+};
+
+// `V`, `F` the target neutral; `displacements` fields #V x 3 (e.g. t_M - T0).
+// Deterministic for a given seed.
+Regions automatic_regions(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F,
+                          const std::vector<Eigen::MatrixXd>& displacements, const AutoRegionOptions& options);
+
+// The fields that drive automatic regions: displacement from the neutral of
+// the target's shapes named in `examples`, or of all of them.
+std::vector<Eigen::MatrixXd> example_displacements(const BlendshapeSet& target,
+                                                   const std::vector<std::string>& examples);
+
+// Writes one label per triangle, one per line (the format read_regions reads).
+void write_regions(const Regions& regions, const std::string& path);
+
+}  // namespace keysmith

@@ -1,0 +1,132 @@
+// The whole method driven over a kernel backend: plain deformation transfer
+// (METHOD.md §1) and the retarget with a character's style (§2-§5).
+//
+// Data flow: files -> BlendshapeSet -> TargetModel / SourceModel (rest data,
+// weld, factored systems, once) -> batches of shapes through the backend's
+// kernels -> host solves -> results in the target file's vertex order.
+#pragma once
+
+#include <Eigen/Core>
+#include <limits>
+#include <map>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "compute/kernels.h"
+#include "host/method/correspondence/correspondence.h"
+#include "host/core/mesh.h"
+#include "host/io/pairs.h"
+#include "host/method/poisson_system.h"
+#include "host/method/region_weights.h"
+#include "host/io/regions.h"
+#include "host/core/weld.h"
+
+namespace keysmith {
+
+// What a mirrored example is used for.
+enum class MirrorUse {
+  off,        // no mirrored examples
+  own_shape,  // only as its own expression's result (the default: it cannot
+              // change any other shape's blend, EVALUATION.md)
+  blend,      // also as one more example in every other shape's blend
+};
+MirrorUse parse_mirror_use(const std::string& name);  // "off" | "own" | "blend"; throws std::invalid_argument
+const char* to_string(MirrorUse use);
+
+struct JobOptions {
+  // Shapes per batch through the kernels: bounds memory (a batch holds about
+  // 150 bytes per triangle per shape) while giving the kernels enough work.
+  int batch_size = 32;
+  WeightSolve weight_solve = WeightSolve::bounded;
+  // Soft region borders: each triangle blends the weights of nearby regions
+  // with a Gaussian of this standard deviation, as a fraction of the target's
+  // bounding-box diagonal; 0 keeps hard borders. The default and the automatic
+  // region count below were chosen by held-out error on MakeHuman -> ICT
+  // (EVALUATION.md).
+  double soft_border = 0.3;
+  // Regions when none are given: this many automatic regions over the
+  // triangles' positions, from the training examples.
+  int automatic_region_count = 72;
+  // Source expressions to produce (source names); empty: all.
+  std::vector<std::string> only;
+  // Retarget: the target shapes that are training examples (target or source
+  // names); empty: every target shape that pairs with a source expression.
+  std::vector<std::string> examples;
+  // Retarget: a one-sided example (eyeBlinkLeft) also becomes, through the
+  // target's mirror map, the example of the opposite-side source expression
+  // (eyeBlinkRight) when that one has no example of its own.
+  MirrorUse mirror = MirrorUse::own_shape;
+};
+
+enum class ShapeStatus { ok, failed };
+
+struct ShapeResult {
+  std::string name;         // output name: the target's where a pair exists, else the source's
+  std::string source_name;
+  ShapeStatus status = ShapeStatus::ok;
+  std::string error;        // why it failed
+  bool training = false;    // an artist-made example (output is the artist's shape)
+  std::string mirrored_from;  // non-empty: a mirrored example, made from this example (output is the mirror image)
+  Eigen::MatrixXd X;        // #V(target file) x 3 result positions
+  double solve_residual = 0;  // relative residual of the final Poisson solve
+  Eigen::MatrixXd weights;    // #regions x P blend weights (retarget only)
+  Eigen::VectorXd fit_residual;  // #regions relative residual of the weight fit (retarget only)
+  // Retarget: regions where the fit residual exceeds one half (the shape is
+  // unlike every example there), and the share of the shape's motion (squared
+  // displacement) they hold.
+  std::vector<int> far_regions;
+  double far_motion_share = 0;
+  // Training shapes: max distance between the chain's result (f_M applied to
+  // s_M, solved) and the artist's shape, in units of the target's bounding-box
+  // diagonal. It checks the chain; the artist's own shape is what is written.
+  double training_error = std::numeric_limits<double>::quiet_NaN();
+};
+
+struct JobResult {
+  std::string command;  // "transfer" or "retarget"
+  std::string backend;
+  std::vector<ShapeResult> shapes;
+  // Examples in blend order (output names; the columns of the weights): the
+  // artist's, then the mirrored ones.
+  std::vector<std::string> example_names;
+  std::vector<std::pair<std::string, double>> timings;  // stage -> seconds
+  std::vector<std::string> notes;            // facts a user should know (one line each)
+  // Retarget with mirrored examples: the mirror map's residual (fractions of
+  // the diagonal; NaN when no mirror map was needed) and each mirrored pair.
+  double mirror_residual_mean = std::numeric_limits<double>::quiet_NaN();
+  double mirror_residual_p95 = std::numeric_limits<double>::quiet_NaN();
+  std::vector<std::pair<std::string, std::string>> mirrored;  // example -> mirrored example (output names)
+  int region_count = 1;
+  int failed_count() const;
+};
+
+// Rest-pose data of the target, computed once per target.
+struct TargetModel {
+  const BlendshapeSet* set = nullptr;
+  Weld weld;
+  Eigen::MatrixXd V0;  // welded rest positions
+  RestFrames rest;     // on welded vertices, triangles in file order
+  TrianglePairs identity_rows;
+  std::unique_ptr<PoissonSystem> identity_system;
+  double diagonal = 0;
+};
+TargetModel prepare_target(const BlendshapeSet& target);
+
+// Plain deformation transfer of the source's expressions onto the target
+// neutral. `correspondence` null: the identity (same topology required).
+JobResult run_transfer(const BlendshapeSet& source, const std::string& source_path, const BlendshapeSet& target,
+                       const std::string& target_path, const std::vector<NamePair>& names,
+                       const Correspondence* correspondence, KernelBackend& backend, const JobOptions& options);
+
+// The full method: the target's own shapes matched in `names` are the training
+// examples. `regions` null: automatic regions (options.automatic_region_count).
+JobResult run_retarget(const BlendshapeSet& source, const std::string& source_path, const BlendshapeSet& target,
+                       const std::string& target_path, const std::vector<NamePair>& names, const Regions* regions,
+                       const Correspondence* correspondence, KernelBackend& backend, const JobOptions& options);
+
+// The output set: target neutral plus one shape per successful result.
+BlendshapeSet result_set(const BlendshapeSet& target, const JobResult& result);
+
+}  // namespace keysmith

@@ -1,0 +1,95 @@
+#include "host/render/heat_map.h"
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdio>
+
+namespace keysmith {
+
+Eigen::VectorXd vertex_distance_percent(const Eigen::MatrixXd& X, const Eigen::MatrixXd& R, double diagonal) {
+  return (X - R).rowwise().norm() * (100.0 / diagonal);
+}
+
+Rgba heat_color(double t) {
+  struct Stop {
+    double t;
+    std::array<float, 3> rgb;
+  };
+  static constexpr Stop stops[] = {{0.00, {0.72f, 0.69f, 0.65f}},
+                                   {0.20, {0.98f, 0.88f, 0.42f}},
+                                   {0.45, {0.98f, 0.58f, 0.16f}},
+                                   {0.72, {0.84f, 0.18f, 0.13f}},
+                                   {1.00, {0.48f, 0.04f, 0.36f}}};
+  t = std::clamp(t, 0.0, 1.0);
+  size_t k = 1;
+  while (k + 1 < std::size(stops) && stops[k].t < t) ++k;
+  const Stop &a = stops[k - 1], &b = stops[k];
+  const float s = static_cast<float>((t - a.t) / (b.t - a.t));
+  Rgba c{0, 0, 0, 1};
+  for (size_t i = 0; i < 3; ++i) c[i] = (1 - s) * a.rgb[i] + s * b.rgb[i];
+  return c;
+}
+
+Eigen::MatrixXf heat_colors(const Eigen::VectorXd& percent, double max_percent) {
+  Eigen::MatrixXf C(percent.size(), 3);
+  for (Eigen::Index v = 0; v < percent.size(); ++v) {
+    const Rgba c = heat_color(max_percent > 0 ? percent(v) / max_percent : 0.0);
+    C.row(v) << c[0], c[1], c[2];
+  }
+  return C;
+}
+
+double nice_ceiling(double x) {
+  if (!(x > 0)) return 0;
+  const double decade = std::pow(10.0, std::floor(std::log10(x)));
+  for (double m : {1.0, 2.0, 2.5, 5.0, 10.0})
+    if (m * decade >= x * (1 - 1e-12)) return m * decade;
+  return 10 * decade;
+}
+
+namespace {
+
+std::string percent_label(double value) {
+  char buffer[32];
+  std::snprintf(buffer, sizeof buffer, "%g%%", std::round(value * 1e4) / 1e4);
+  return buffer;
+}
+
+// How many intervals to divide 0..max into so that every tick is a short
+// number: 4 for 1 or 2 (0.25, 0.5), 5 for 0.25 or 5 (0.05, 1), 3 for 0.3.
+int tick_intervals(double max_percent) {
+  for (int n : {4, 5, 3, 2}) {
+    const double step = max_percent / n;
+    const double mantissa = step / std::pow(10.0, std::floor(std::log10(step)));
+    for (double nice : {1.0, 1.5, 2.0, 2.5, 5.0})
+      if (std::abs(mantissa - nice) < 1e-9) return n;
+  }
+  return 4;
+}
+
+}  // namespace
+
+Image color_bar(int width, double max_percent, const std::string& what, const Rgba& background) {
+  const TextStyle label{12, false, {0.85f, 0.85f, 0.85f, 1.0f}, TextAlign::center};
+  const int height = 54, bar_top = 8, bar_height = 12;
+  const int margin = std::max(24, text_width(percent_label(max_percent), label) / 2 + 6);
+  const int x0 = margin, x1 = width - margin;
+  Image bar(width, height, background);
+  for (int x = x0; x < x1; ++x) {
+    const Rgba c = heat_color(static_cast<double>(x - x0) / std::max(1, x1 - x0 - 1));
+    for (int y = bar_top; y < bar_top + bar_height; ++y) std::copy_n(c.data(), 4, bar.pixel(x, y));
+  }
+  const int ticks = tick_intervals(max_percent);
+  for (int k = 0; k <= ticks; ++k) {
+    const int x = x0 + (x1 - 1 - x0) * k / ticks;
+    for (int y = bar_top + bar_height; y < bar_top + bar_height + 4; ++y) std::copy_n(label.color.data(), 4, bar.pixel(x, y));
+    draw_text(bar, x, bar_top + bar_height + 16, percent_label(max_percent * k / ticks), label);
+  }
+  TextStyle caption = label;
+  caption.color = {0.65f, 0.65f, 0.65f, 1.0f};
+  draw_text(bar, width / 2, height - 4, "distance to " + what + ", % of bounding-box diagonal", caption);
+  return bar;
+}
+
+}  // namespace keysmith

@@ -1,0 +1,40 @@
+#include "host/render/render_set.h"
+
+#include "host/core/errors.h"
+#include "host/render/heat_map.h"
+
+namespace keysmith {
+
+const Eigen::MatrixXd& shape_positions(const BlendshapeSet& set, const std::string& path, const std::string& name) {
+  const int k = set.find(name);
+  if (k >= 0) return set.shapes[static_cast<size_t>(k)];
+  if (name == kNeutralName) return set.neutral.V;
+  std::string known;
+  for (size_t i = 0; i < set.names.size() && i < 12; ++i) known += (i ? ", " : "") + set.names[i];
+  if (set.names.size() > 12) known += ", ... (" + std::to_string(set.names.size()) + " shapes)";
+  throw InputError(path + ": no shape '" + name + "' (it has: " + (known.empty() ? "no shapes" : known) + ")");
+}
+
+SetCameras frame_set(const Mesh& neutral, const SetRenderOptions& options) {
+  SetCameras out;
+  out.views = options.views;
+  const double aspect = static_cast<double>(options.render.width) / options.render.height;
+  for (View view : options.views) out.cameras.push_back(frame_view(neutral.V, view, aspect, options.framing));
+  return out;
+}
+
+std::vector<Image> render_shape(const BlendshapeSet& set, const std::string& path, const std::string& name,
+                                const SetCameras& cameras, const RenderOptions& options, const Eigen::MatrixXf* colors) {
+  return render_views(shape_positions(set, path, name), set.neutral.F, cameras.cameras, options, colors);
+}
+
+Eigen::VectorXd distance_to_reference(const BlendshapeSet& set, const std::string& path, const std::string& name,
+                                      const BlendshapeSet& reference, const std::string& reference_path) {
+  if (reference.vertex_count() != set.vertex_count())
+    throw InputError(reference_path + ": has " + std::to_string(reference.vertex_count()) + " vertices, " + path +
+                     " has " + std::to_string(set.vertex_count()) + "; heat maps need the same vertices");
+  return vertex_distance_percent(shape_positions(set, path, name), shape_positions(reference, reference_path, name),
+                                 bounding_box_diagonal(reference.neutral.V));
+}
+
+}  // namespace keysmith

@@ -1,0 +1,47 @@
+// Rendering the shapes of a blendshape set: shapes picked by name, cameras
+// framed once from the set's neutral (so every shape's images line up), and
+// per-vertex distances to a reference set for heat maps.
+#pragma once
+
+#include <Eigen/Core>
+#include <string>
+#include <vector>
+
+#include "host/core/mesh.h"
+#include "host/render/render.h"
+
+namespace keysmith {
+
+// The name that selects a set's neutral, unless one of its shapes has it.
+inline constexpr const char* kNeutralName = "neutral";
+
+// The vertex positions of shape `name` of `set`, or of the neutral for
+// "neutral". Throws InputError("<path>: no shape 'x' (it has: a, b, ...)").
+const Eigen::MatrixXd& shape_positions(const BlendshapeSet& set, const std::string& path, const std::string& name);
+
+struct SetRenderOptions {
+  RenderOptions render;
+  FramingOptions framing;
+  std::vector<View> views = {View::front};
+};
+
+struct SetCameras {
+  std::vector<View> views;
+  std::vector<Camera> cameras;     // one per view, framed from the neutral
+};
+
+SetCameras frame_set(const Mesh& neutral, const SetRenderOptions& options);
+
+// Images of shape `name` (one per camera); `colors` as in render_views.
+std::vector<Image> render_shape(const BlendshapeSet& set, const std::string& path, const std::string& name,
+                                const SetCameras& cameras, const RenderOptions& options,
+                                const Eigen::MatrixXf* colors = nullptr);
+
+// Per-vertex distance (#V) of shape `name` of `set` to the shape of the same
+// name in `reference` (neutral to neutral for "neutral"), in % of the
+// reference neutral's bounding-box diagonal. Throws InputError when the
+// reference lacks the shape or the vertex counts differ.
+Eigen::VectorXd distance_to_reference(const BlendshapeSet& set, const std::string& path, const std::string& name,
+                                      const BlendshapeSet& reference, const std::string& reference_path);
+
+}  // namespace keysmith

@@ -1,0 +1,195 @@
+// The `keysmith` command as users' scripts see it: the bundled example runs,
+// and bad input gets exit code 2, one `error:` line naming the file, and no
+// output file (nothing half-written).
+#include <gtest/gtest.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+
+#include "tests/support/cli_runner.h"
+#include "host/io/blendshape_io.h"
+
+namespace fs = std::filesystem;
+
+namespace {
+
+const std::string kRoot = KEYSMITH_SOURCE_DIR;
+const std::string kExample = kRoot + "/examples/ict_face";
+
+using keysmith::testing::CliRun;
+using keysmith::testing::slurp;
+
+
+class Cli : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() / ("keysmith_cli_" + std::to_string(::testing::UnitTest::GetInstance()->random_seed()) +
+                                        "_" + ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+
+  CliRun run(const std::string& args) const { return keysmith::testing::run_keysmith(args, dir_); }
+  std::string path(const std::string& name) const { return (dir_ / name).string(); }
+  // Files in the test folder other than the captured output.
+  int stray_files() const {
+    int n = 0;
+    for (const auto& e : fs::directory_iterator(dir_)) {
+      const std::string name = e.path().filename().string();
+      if (name != "stdout.txt" && name != "stderr.txt" && name.rfind("input", 0) != 0) ++n;
+    }
+    return n;
+  }
+  // Expects a bad-input failure: exit 2, one error line naming `file`, no output.
+  void expect_bad_input(const CliRun& r, const std::string& file) const {
+    EXPECT_EQ(r.code, 2) << r.err;
+    EXPECT_EQ(r.err.rfind("error: ", 0), 0u) << r.err;
+    EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+    EXPECT_NE(r.err.find(file), std::string::npos) << r.err;
+    EXPECT_EQ(stray_files(), 0);
+  }
+  std::string job(const std::string& source, const std::string& target) const {
+    return "retarget --source " + source + " --target " + target + " --out " + path("out.glb");
+  }
+
+  fs::path dir_;
+};
+
+void write_obj(const std::string& file, const std::vector<std::string>& vertices) {
+  std::ofstream out(file);
+  for (const auto& v : vertices) out << "v " << v << "\n";
+  out << "f 1 2 3\nf 1 3 4\n";
+}
+
+}  // namespace
+
+TEST_F(Cli, BundledExampleRuns) {
+  const CliRun r = run("retarget --source " + kExample + "/source.glb --target " + kExample + "/target.glb --out " +
+                    path("out.glb") + " --report " + path("report.json") + " --backend cpu");
+  ASSERT_EQ(r.code, 0) << r.err;
+  const keysmith::BlendshapeSet out = keysmith::read_gltf(path("out.glb"));
+  EXPECT_EQ(out.shape_count(), keysmith::read_gltf(kExample + "/source.glb").shape_count());
+  EXPECT_TRUE(fs::exists(path("report.json")));
+  const CliRun t = run("transfer --source " + kExample + "/source.glb --target " + kExample + "/target.glb --out " +
+                    path("transfer.glb") + " --backend cpu");
+  EXPECT_EQ(t.code, 0) << t.err;
+  const CliRun e = run("evaluate --result " + path("out.glb") + " --baseline " + path("transfer.glb") + " --reference " +
+                    kExample + "/reference.glb --training " + kExample + "/target.glb");
+  EXPECT_EQ(e.code, 0) << e.err;
+  EXPECT_NE(e.out.find("mean over shapes"), std::string::npos);
+}
+
+TEST_F(Cli, InspectPrintsCounts) {
+  const CliRun r = run("inspect " + kExample + "/target.glb");
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.out.find("vertices   6706"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("triangles  13120"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("jawOpen"), std::string::npos) << r.out;
+}
+
+TEST_F(Cli, MissingFile) {
+  expect_bad_input(run(job(path("nowhere.glb"), kExample + "/target.glb")), "nowhere.glb");
+}
+
+TEST_F(Cli, TruncatedGlb) {
+  const std::string bytes = slurp(kExample + "/target.glb");
+  std::ofstream(path("input_truncated.glb"), std::ios::binary) << bytes.substr(0, bytes.size() / 2);
+  expect_bad_input(run(job(kExample + "/source.glb", path("input_truncated.glb"))), "input_truncated.glb");
+}
+
+TEST_F(Cli, VertexCountMismatch) {
+  fs::create_directories(path("input_obj"));
+  write_obj(path("input_obj/Neutral.obj"), {"0 0 0", "1 0 0", "1 1 0", "0 1 0"});
+  std::ofstream(path("input_obj/smile.obj")) << "v 0 0 0\nv 1 0 0\nv 1 1 0\n";
+  expect_bad_input(run(job(path("input_obj"), path("input_obj"))), "smile");
+}
+
+TEST_F(Cli, NaNCoordinate) {
+  fs::create_directories(path("input_nan"));
+  write_obj(path("input_nan/Neutral.obj"), {"0 0 0", "1 0 0", "1 1 nan", "0 1 0"});
+  expect_bad_input(run(job(path("input_nan"), path("input_nan"))), "input_nan");
+}
+
+TEST_F(Cli, DuplicateTargetNames) {
+  // A minimal .gltf with an external buffer: one quad, two morph targets
+  // both called "smile".
+  std::ofstream bin(path("input_dup.bin"), std::ios::binary);
+  const float positions[12] = {0, 0, 0, 1, 0, 0, 1, 1, 0, 0, 1, 0};
+  const uint32_t indices[6] = {0, 1, 2, 0, 2, 3};
+  const float delta[12] = {0, 0, 0.1f, 0, 0, 0, 0, 0, 0, 0, 0, 0};
+  bin.write(reinterpret_cast<const char*>(positions), sizeof positions);
+  bin.write(reinterpret_cast<const char*>(indices), sizeof indices);
+  bin.write(reinterpret_cast<const char*>(delta), sizeof delta);
+  bin.write(reinterpret_cast<const char*>(delta), sizeof delta);
+  bin.close();
+  std::ofstream(path("input_dup.gltf")) << R"({"asset":{"version":"2.0"},"scene":0,"scenes":[{"nodes":[0]}],
+    "nodes":[{"mesh":0}],"buffers":[{"uri":"input_dup.bin","byteLength":168}],
+    "bufferViews":[{"buffer":0,"byteOffset":0,"byteLength":48},{"buffer":0,"byteOffset":48,"byteLength":24},
+                   {"buffer":0,"byteOffset":72,"byteLength":48},{"buffer":0,"byteOffset":120,"byteLength":48}],
+    "accessors":[{"bufferView":0,"componentType":5126,"count":4,"type":"VEC3","min":[0,0,0],"max":[1,1,0]},
+                 {"bufferView":1,"componentType":5125,"count":6,"type":"SCALAR"},
+                 {"bufferView":2,"componentType":5126,"count":4,"type":"VEC3","min":[0,0,0],"max":[0,0,0.1]},
+                 {"bufferView":3,"componentType":5126,"count":4,"type":"VEC3","min":[0,0,0],"max":[0,0,0.1]}],
+    "meshes":[{"primitives":[{"attributes":{"POSITION":0},"indices":1,"mode":4,
+                              "targets":[{"POSITION":2},{"POSITION":3}]}],
+               "weights":[0,0],"extras":{"targetNames":["smile","smile"]}}]})";
+  const CliRun r = run(job(kExample + "/source.glb", path("input_dup.gltf")));
+  expect_bad_input(r, "input_dup.gltf");
+  EXPECT_NE(r.err.find("smile"), std::string::npos) << r.err;
+}
+
+TEST_F(Cli, UnknownOptionIsAUsageError) {
+  // Exit code 1 is the documented code for a usage error; bad files are 2.
+  const CliRun r = run(job(kExample + "/source.glb", kExample + "/target.glb") + " --colour red");
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("--colour"), std::string::npos) << r.err;
+  EXPECT_EQ(stray_files(), 0);
+}
+
+TEST_F(Cli, UnwritableOutputLeavesNothing) {
+  const CliRun r = run("transfer --source " + kExample + "/source.glb --target " + kExample +
+                    "/target.glb --backend cpu --out " + path("no/such/folder/out.glb"));
+  EXPECT_EQ(r.code, 2) << r.err;
+  EXPECT_NE(r.err.find("out.glb"), std::string::npos) << r.err;
+  EXPECT_EQ(stray_files(), 0);
+}
+
+TEST_F(Cli, DifferentTopologyNeedsMarkers) {
+  fs::create_directories(path("input_quad"));
+  write_obj(path("input_quad/Neutral.obj"), {"0 0 0", "1 0 0", "1 1 0", "0 1 0"});
+  expect_bad_input(run(job(path("input_quad"), kExample + "/target.glb")), "input_quad");
+}
+
+TEST_F(Cli, SuggestRanksTheBundledSource) {
+  const CliRun r = run("suggest --source " + kExample + "/source.glb --count 3 --report " + path("suggest.json"));
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.out.find("retarget --examples "), std::string::npos) << r.out;
+  const std::string report = slurp(path("suggest.json"));
+  EXPECT_NE(report.find("\"ranking\""), std::string::npos) << report;
+  EXPECT_NE(report.find("\"unexplained\""), std::string::npos) << report;
+  // A count below one is a usage error, and nothing is written.
+  fs::remove(path("suggest.json"));
+  const CliRun bad = run("suggest --source " + kExample + "/source.glb --count 0 --report " + path("suggest.json"));
+  EXPECT_EQ(bad.code, 1) << bad.err;
+  EXPECT_EQ(stray_files(), 0);
+}
+
+TEST_F(Cli, MirrorOptionsAreChecked) {
+  const std::string retarget = job(kExample + "/source.glb", kExample + "/target.glb") + " --backend cpu";
+  const CliRun unknown = run(retarget + " --mirror sideways");
+  EXPECT_EQ(unknown.code, 1) << unknown.err;
+  EXPECT_NE(unknown.err.find("--mirror"), std::string::npos) << unknown.err;
+  const CliRun both = run(retarget + " --mirror own --no-mirror");
+  EXPECT_EQ(both.code, 1) << both.err;
+  EXPECT_EQ(stray_files(), 0);
+  // The bundled target's examples are one-sided (eyeBlink_L, mouthSmile_L):
+  // their mirror images become eyeBlink_R's and mouthSmile_R's examples.
+  const CliRun r = run(retarget + " --report " + path("report.json"));
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.out.find("mirrored example: 'eyeBlink_R' from 'eyeBlink_L'"), std::string::npos) << r.out;
+  EXPECT_NE(slurp(path("report.json")).find("\"mirrored_from\": \"mouthSmile_L\""), std::string::npos);
+}
