@@ -105,11 +105,13 @@ class KernelBackend {
       const RegionVertices& regions, const std::vector<Eigen::MatrixXd>& example_displacements,
       const std::vector<Eigen::MatrixXd>& displacements) = 0;
 
-  // §4-5: the corrected gradient Blend_i * J_i of each shape, where triangle i
-  // uses the weights of its region: weights[k] is #regions x P for shape k.
-  virtual std::vector<Eigen::MatrixXd> blend_gradients(
-      const MappingDecomposition& maps, const Eigen::VectorXi& triangle_region,
-      const std::vector<Eigen::MatrixXd>& weights, const std::vector<Eigen::MatrixXd>& J) = 0;
+  // §4-5: the corrected gradient Blend_i * J_i of each shape, triangle i
+  // blending the P examples with weights triangle_weights[k].row(i)
+  // (#F x P for shape k: its region's weights, or with soft borders a mix of
+  // the regions around it).
+  virtual std::vector<Eigen::MatrixXd> blend_gradients(const MappingDecomposition& maps,
+                                                       const std::vector<Eigen::MatrixXd>& triangle_weights,
+                                                       const std::vector<Eigen::MatrixXd>& J) = 0;
 };
 
 // The double-precision reference backend.

@@ -1,5 +1,6 @@
 # The host library, one folder per layer; includes only run downwards:
-#   core/     mesh model, errors, mesh operations, closest points (Embree), atomic files
+#   core/     mesh model, errors, mesh operations (mesh_ops), the Embree scene and closest
+#             points, welding, text-line files, atomic files
 #   io/       file formats: glTF, OBJ, pairs, markers, region labels      (core)
 #   method/   the stages of docs/method.md and the batch loop that calls them;
 #             correspondence/ for characters of different topology        (core, io, compute)

@@ -2,7 +2,7 @@
 // The corrected gradient Blend_i * J_i of every triangle for every shape of a
 // chunk (METHOD.md §4-5): Rot = product over m, in example order, of
 // slerp(1, q_m, w_m) = q_m^w_m; Sym = exp(sum over m of w_m log Y_m);
-// Blend = Rot * Sym, with the weights w of the triangle's region. Mirrors
+// Blend = Rot * Sym, with the triangle's own weights w. Mirrors
 // CpuBackend::blend_gradients (compute/cpu/cpu_backend.cpp) with
 // tri::blend_mapping.
 //
@@ -10,35 +10,30 @@
 // triangles and `shapes` shapes):
 //   0 readonly  vec4  quat[examples][triangles]          (w, x, y, z)
 //   1 readonly  float log_sym[examples][6 * triangles]   (xx, yy, zz, xy, xz, yz)
-//   2 readonly  int   region[triangles]
-//   3 readonly  float weights[shapes][regions][examples]
-//   4 readonly  float J[shapes][9 * triangles]           row-major
-//   5 writeonly float blended[shapes][9 * triangles]     row-major
+//   2 readonly  float weights[shapes][triangles][examples]
+//   3 readonly  float J[shapes][9 * triangles]           row-major
+//   4 writeonly float blended[shapes][9 * triangles]     row-major
 // Dispatch: x over triangles, y over shapes.
 #extension GL_GOOGLE_include_directive : require
+#include "push_constants.h"
 #include "mat3.glsl"
 #include "quaternion.glsl"
 #include "symmetric.glsl"
 
 layout(local_size_x_id = 0) in;
-layout(push_constant) uniform Counts {
-  uint triangles;
-  uint examples;
-  uint regions;
-  uint shapes;
-} counts;
+#define KEYSMITH_UINT_MEMBER(name) uint name;
+layout(push_constant) uniform Counts { KEYSMITH_BLEND_COUNTS(KEYSMITH_UINT_MEMBER) } counts;
 
 layout(std430, set = 0, binding = 0) readonly buffer QuatBuffer { vec4 quat[]; };
 layout(std430, set = 0, binding = 1) readonly buffer LogBuffer { float log_sym[]; };
-layout(std430, set = 0, binding = 2) readonly buffer RegionBuffer { int region[]; };
-layout(std430, set = 0, binding = 3) readonly buffer WeightBuffer { float weights[]; };
-layout(std430, set = 0, binding = 4) readonly buffer JBuffer { float J[]; };
-layout(std430, set = 0, binding = 5) writeonly buffer BlendBuffer { float blended[]; };
+layout(std430, set = 0, binding = 2) readonly buffer WeightBuffer { float weights[]; };
+layout(std430, set = 0, binding = 3) readonly buffer JBuffer { float J[]; };
+layout(std430, set = 0, binding = 4) writeonly buffer BlendBuffer { float blended[]; };
 
 void main() {
   const uint i = gl_GlobalInvocationID.x, k = gl_GlobalInvocationID.y;
   if (i >= counts.triangles || k >= counts.shapes) return;
-  const uint w_at = (k * counts.regions + uint(region[i])) * counts.examples;
+  const uint w_at = (k * counts.triangles + i) * counts.examples;
   vec4 rot = vec4(0.0, 0.0, 0.0, 1.0);
   Sym L = Sym(vec3(0.0), vec3(0.0));
   for (uint m = 0u; m < counts.examples; ++m) {

@@ -15,16 +15,15 @@
 //   4 writeonly uint  flagged[examples][triangles]
 // Dispatch: x over triangles, y over examples.
 #extension GL_GOOGLE_include_directive : require
+#include "push_constants.h"
 #include "mat3.glsl"
 #include "polar.glsl"
 #include "quaternion.glsl"
 #include "symmetric.glsl"
 
 layout(local_size_x_id = 0) in;
-layout(push_constant) uniform Counts {
-  uint triangles;
-  uint examples;
-} counts;
+#define KEYSMITH_UINT_MEMBER(name) uint name;
+layout(push_constant) uniform Counts { KEYSMITH_DECOMPOSE_COUNTS(KEYSMITH_UINT_MEMBER) } counts;
 
 layout(std430, set = 0, binding = 0) readonly buffer SBuffer { float S[]; };
 layout(std430, set = 0, binding = 1) readonly buffer TBuffer { float T[]; };

@@ -12,14 +12,12 @@
 //   4 writeonly float J[shapes][9 * triangles]    row-major gradients
 // Dispatch: x over triangles, y over shapes.
 #extension GL_GOOGLE_include_directive : require
+#include "push_constants.h"
 #include "mat3.glsl"
 
 layout(local_size_x_id = 0) in;
-layout(push_constant) uniform Counts {
-  uint triangles;
-  uint vertices;
-  uint shapes;
-} counts;
+#define KEYSMITH_UINT_MEMBER(name) uint name;
+layout(push_constant) uniform Counts { KEYSMITH_GRADIENT_COUNTS(KEYSMITH_UINT_MEMBER) } counts;
 
 layout(std430, set = 0, binding = 0) readonly buffer FBuffer { int F[]; };
 layout(std430, set = 0, binding = 1) readonly buffer VinvBuffer { float Vinv[]; };

@@ -15,14 +15,12 @@
 //   5 writeonly float rhs[shapes][3 * vertices]
 // Dispatch: x over vertices, y over shapes.
 #extension GL_GOOGLE_include_directive : require
+#include "push_constants.h"
 #include "mat3.glsl"
 
 layout(local_size_x_id = 0) in;
-layout(push_constant) uniform Counts {
-  uint vertices;
-  uint sources;  // rows of each gradient field
-  uint shapes;
-} counts;
+#define KEYSMITH_UINT_MEMBER(name) uint name;
+layout(push_constant) uniform Counts { KEYSMITH_RHS_COUNTS(KEYSMITH_UINT_MEMBER) } counts;
 
 layout(std430, set = 0, binding = 0) readonly buffer GBuffer { float G[]; };
 layout(std430, set = 0, binding = 1) readonly buffer PairBuffer { int pairs[]; };

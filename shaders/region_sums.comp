@@ -16,13 +16,12 @@
 // Dispatch: x over regions, y over shapes; the group size is a power of two
 // and at least kColumns.
 
+#extension GL_GOOGLE_include_directive : require
+#include "push_constants.h"
+
 layout(local_size_x_id = 0) in;
-layout(push_constant) uniform Counts {
-  uint vertices;
-  uint regions;
-  uint examples;
-  uint shapes;
-} counts;
+#define KEYSMITH_UINT_MEMBER(name) uint name;
+layout(push_constant) uniform Counts { KEYSMITH_SUM_COUNTS(KEYSMITH_UINT_MEMBER) } counts;
 
 layout(std430, set = 0, binding = 0) readonly buffer OffsetBuffer { int offset[]; };
 layout(std430, set = 0, binding = 1) readonly buffer VertexBuffer { int vertex[]; };

@@ -8,7 +8,7 @@ cd "${1:-$(dirname "$0")/..}"
 
 # folder -> the folders its files may include (besides their own).
 declare -A allowed=(
-  [compute]="compute"
+  [compute]="compute shaders"
   [host/core]="compute host/core"
   [host/io]="compute host/core"
   [host/method]="compute host/core host/io"

@@ -26,6 +26,7 @@
 #include "host/core/atomic_file.h"
 #include "host/io/blendshape_io.h"
 #include "host/method/pipeline.h"
+#include "host/method/target_model.h"
 #include "tools/cli.h"
 
 namespace ks = keysmith;

@@ -1,6 +1,7 @@
 #include "tools/cli.h"
 
 #include <cstdio>
+#include <limits>
 #include <new>
 #include <sstream>
 
@@ -22,36 +23,60 @@ std::string Options::require(const std::string& name) const {
   return *v;
 }
 
-std::optional<int> Options::get_int(const std::string& name, int min) const {
+std::optional<int> Options::get_int(const std::string& name, int min, int max) const {
   const auto v = get(name);
   if (!v) return std::nullopt;
+  return parse_int(name, *v, min, max);
+}
+
+std::optional<double> Options::get_number(const std::string& name, double min, double max) const {
+  const auto v = get(name);
+  if (!v) return std::nullopt;
+  return parse_number(name, *v, min, max);
+}
+
+namespace {
+
+// "--option needs <what> from lo to hi, got 'text'", or "of at least lo"
+// when there is no upper bound.
+template <class T>
+UsageError out_of_range(const std::string& option, const std::string& text, const char* what, T lo, T hi,
+                        bool bounded) {
+  std::ostringstream message;
+  message << "--" << option << " needs " << what;
+  if (bounded)
+    message << " from " << lo << " to " << hi;
+  else
+    message << " of at least " << lo;
+  message << ", got '" << text << "'";
+  return UsageError(message.str());
+}
+
+}  // namespace
+
+int parse_int(const std::string& option, const std::string& text, int lo, int hi) {
   size_t used = 0;
   int x = 0;
   try {
-    x = std::stoi(*v, &used);
+    x = std::stoi(text, &used);
   } catch (const std::exception&) {
     used = 0;
   }
-  if (used == 0 || used != v->size() || x < min)
-    throw UsageError("--" + name + " needs a whole number of at least " + std::to_string(min));
+  if (used == 0 || used != text.size() || x < lo || x > hi)
+    throw out_of_range(option, text, "a whole number", lo, hi, hi < std::numeric_limits<int>::max());
   return x;
 }
 
-std::optional<double> Options::get_number(const std::string& name, double min) const {
-  const auto v = get(name);
-  if (!v) return std::nullopt;
+double parse_number(const std::string& option, const std::string& text, double lo, double hi) {
   size_t used = 0;
   double x = 0;
   try {
-    x = std::stod(*v, &used);
+    x = std::stod(text, &used);
   } catch (const std::exception&) {
     used = 0;
   }
-  if (used == 0 || used != v->size() || !(x >= min)) {
-    std::ostringstream message;
-    message << "--" << name << " needs a number of at least " << min;
-    throw UsageError(message.str());
-  }
+  if (used == 0 || used != text.size() || !(x >= lo && x <= hi))
+    throw out_of_range(option, text, "a number", lo, hi, hi < std::numeric_limits<double>::infinity());
   return x;
 }
 

@@ -3,6 +3,7 @@
 // keysmith.cpp's command table.
 #pragma once
 
+#include <limits>
 #include <map>
 #include <optional>
 #include <set>
@@ -30,11 +31,20 @@ struct Options {
 
   std::optional<std::string> get(const std::string& name) const;
   std::string require(const std::string& name) const;  // throws UsageError when absent
-  // A numeric option, absent: nullopt. Not a whole number / number, or below
-  // `min`: UsageError naming the option. The whole text must be the number.
-  std::optional<int> get_int(const std::string& name, int min) const;
-  std::optional<double> get_number(const std::string& name, double min) const;
+  // A numeric option, absent: nullopt; else parse_int / parse_number of its
+  // value in min..max.
+  std::optional<int> get_int(const std::string& name, int min, int max = std::numeric_limits<int>::max()) const;
+  std::optional<double> get_number(const std::string& name, double min,
+                                   double max = std::numeric_limits<double>::infinity()) const;
 };
+
+// `text`, the value (or a part of the value) of --`option`, as a whole number /
+// a number in lo..hi; the whole text must be the number. Otherwise a
+// UsageError naming the option, the range and the text: "--samples needs a
+// whole number from 1 to 8, got '9'" ("of at least lo" without an upper bound).
+int parse_int(const std::string& option, const std::string& text, int lo, int hi = std::numeric_limits<int>::max());
+double parse_number(const std::string& option, const std::string& text, double lo,
+                    double hi = std::numeric_limits<double>::infinity());
 
 // Parses argv[first..]; an option in neither `allowed` (takes a value) nor
 // `allowed_flags` (takes none) is a UsageError.

@@ -26,8 +26,8 @@ int cmd_diff(int argc, char** argv) {
   const std::string path_a = o.positional[0], path_b = o.positional[1];
   ks::SetDiffOptions options;
   options.render = render_options(o, 256, "front,three-quarter");
-  options.threshold = percent_option(o, "threshold", 100 * options.threshold) / 100;
-  options.image.tolerance = percent_option(o, "tolerance", 255 * options.image.tolerance) / 255;
+  options.threshold = o.get_number("threshold", 0).value_or(100 * options.threshold) / 100;
+  options.image.tolerance = o.get_number("tolerance", 0).value_or(255 * options.image.tolerance) / 255;
   if (auto s = o.get("shapes")) options.names = split_list(*s);
 
   const ks::BlendshapeSet a = ks::read_blendshape_set(path_a), b = ks::read_blendshape_set(path_b);

@@ -1,12 +1,12 @@
 // keysmith evaluate: error of a result against the artist's shapes.
 #include <algorithm>
 #include <cstdio>
-#include <nlohmann/json.hpp>
 #include <optional>
 
 #include "host/core/atomic_file.h"
 #include "host/io/blendshape_io.h"
 #include "host/analysis/evaluate.h"
+#include "host/analysis/report.h"
 #include "host/io/pairs.h"
 #include "host/io/regions.h"
 #include "tools/cli.h"
@@ -14,52 +14,6 @@
 namespace keysmith::cli {
 
 namespace ks = keysmith;
-
-namespace {
-
-nlohmann::json to_json(const ks::Evaluation& e, bool with_regions) {
-  nlohmann::json j;
-  j["diagonal"] = e.diagonal;
-  j["moving_threshold"] = e.moving_threshold;
-  j["mean_of_means_percent"] = e.mean_of_means();
-  j["unmatched"] = e.unmatched;
-  j["unmatched_combinations"] = e.unmatched_combinations;
-  nlohmann::json shapes = nlohmann::json::array();
-  for (const auto& s : e.shapes) {
-    nlohmann::json js = {{"name", s.name},         {"reference", s.reference},
-                         {"moving", s.moving},     {"mean_percent", s.mean},
-                         {"p95_percent", s.p95},   {"max_percent", s.max},
-                         {"flipped", s.flipped},   {"reference_flipped", s.reference_flipped}};
-    if (s.combination) js["combination"] = true;
-    if (with_regions) {
-      nlohmann::json regions = nlohmann::json::array();
-      for (const auto& r : s.regions)
-        regions.push_back({{"region", r.region}, {"moving", r.moving}, {"mean_percent", r.mean}});
-      js["regions"] = regions;
-    }
-    if (s.contact) {
-      const ks::ContactGap& c = *s.contact;
-      nlohmann::json pairs = nlohmann::json::array();
-      for (const auto& p : c.pairs) pairs.push_back({p[0], p[1]});
-      js["contact"] = {{"kind", c.kind},
-                       {"measured", c.measured},
-                       {"pairs", pairs},
-                       {"result_distance_percent", c.result},
-                       {"reference_distance_percent", c.reference},
-                       {"gap_percent", c.gap()}};
-    }
-    shapes.push_back(js);
-  }
-  j["shapes"] = shapes;
-  if (with_regions) {
-    nlohmann::json regions = nlohmann::json::array();
-    for (const auto& r : e.regions) regions.push_back({{"region", r.region}, {"shapes", r.shapes}, {"mean_percent", r.mean}});
-    j["regions"] = regions;
-  }
-  return j;
-}
-
-}  // namespace
 
 int cmd_evaluate(int argc, char** argv) {
   const Options o =
@@ -168,13 +122,8 @@ int cmd_evaluate(int argc, char** argv) {
   for (const std::string& key : ev.unused_contacts)
     std::printf("  note: contact pairs for '%s' match no scored shape\n", key.c_str());
 
-  if (auto report = o.get("report")) {
-    nlohmann::json j;
-    j["result"] = to_json(ev, regions.has_value());
-    if (base) j["baseline"] = to_json(*base, regions.has_value());
-    if (regions) j["regions_source"] = regions->source;
-    ks::write_text_atomically(*report, j.dump(2) + "\n");
-  }
+  if (auto report = o.get("report"))
+    ks::write_text_atomically(*report, ks::evaluation_json(ev, base ? &*base : nullptr, regions ? &*regions : nullptr));
   return 0;
 }
 

@@ -71,7 +71,7 @@ int cmd_render(int argc, char** argv) {
       distance.push_back(ks::distance_to_reference(set, in_path, name, reference, *reference_path));
       largest = std::max(largest, distance.back().maxCoeff());
     }
-    scale = percent_option(o, "heat-max", 0);
+    scale = o.get_number("heat-max", 0).value_or(0);
     if (scale == 0) scale = ks::nice_ceiling(largest);
     if (scale == 0) scale = 1;  // identical sets: any scale shows all clay
   } else if (o.get("heat-max")) {

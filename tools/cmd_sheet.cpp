@@ -45,7 +45,7 @@ int cmd_sheet(int argc, char** argv) {
   if (options.heat_against &&
       std::none_of(columns.begin(), columns.end(), [&](const ks::SheetColumn& c) { return c.label == *options.heat_against; }))
     throw UsageError("--heat " + *options.heat_against + ": no column has that label");
-  options.heat_max_percent = percent_option(o, "heat-max", 0);
+  options.heat_max_percent = o.get_number("heat-max", 0).value_or(0);
 
   options.title = o.get("title").value_or("");
   const ks::Image sheet = ks::comparison_sheet(columns, options);

@@ -1,28 +1,18 @@
 // keysmith suggest: which source expressions to sculpt first as examples.
 #include <cstdio>
-#include <nlohmann/json.hpp>
 
 #include "host/core/atomic_file.h"
 #include "host/method/auto_regions.h"
 #include "host/io/blendshape_io.h"
 #include "host/io/pairs.h"
 #include "host/io/regions.h"
+#include "host/analysis/report.h"
 #include "host/analysis/suggest.h"
 #include "tools/cli.h"
 
 namespace keysmith::cli {
 
 namespace ks = keysmith;
-
-namespace {
-
-// Regions over the source's triangles when none are given: the automatic
-// segmentation retarget uses on the target (compact patches), here over every
-// source expression. 18 regions, the paper's count: the ranking asks which
-// expressions span the set, not how finely to blend.
-constexpr int kDefaultRegionCount = 18;
-
-}  // namespace
 
 int cmd_suggest(int argc, char** argv) {
   const Options o = parse(argc, argv, 2, {"source", "count", "regions", "region-count", "pairs", "report"}, {"no-mirror"});
@@ -41,10 +31,11 @@ int cmd_suggest(int argc, char** argv) {
     regions = *r == "one" ? ks::single_region(source.triangle_count())
                           : ks::read_regions(*r, source.neutral.F, source.vertex_count());
   } else {
+    // The automatic-region policy of retarget, over every source expression,
+    // at suggest's own count.
     ks::AutoRegionOptions ro;
-    ro.count = kDefaultRegionCount;
+    ro.count = ks::kSuggestRegionCount;
     if (auto k = o.get_int("region-count", 1)) ro.count = *k;
-    ro.position_weight = ks::kCompactRegionPositionWeight;
     regions = ks::automatic_regions(source.neutral.V, source.neutral.F,
                                     ks::example_displacements(source, {}), ro);
   }
@@ -63,17 +54,8 @@ int cmd_suggest(int argc, char** argv) {
               "that retarget's bounded per-region blend of the picks so far leaves (a pick itself: 0)\n");
   std::printf("retarget --examples %s\n", list.c_str());
 
-  if (auto report = o.get("report")) {
-    nlohmann::json j;
-    j["source"] = source_path;
-    j["regions"] = regions.count;
-    j["mirror"] = options.mirror;
-    nlohmann::json picks = nlohmann::json::array();
-    for (const ks::Suggestion& s : ranking)
-      picks.push_back({{"name", s.name}, {"mirrored", s.mirrored}, {"unexplained", s.unexplained}});
-    j["ranking"] = picks;
-    ks::write_text_atomically(*report, j.dump(2) + "\n");
-  }
+  if (auto report = o.get("report"))
+    ks::write_text_atomically(*report, ks::suggestion_json(source_path, regions.count, options.mirror, ranking));
   return 0;
 }
 

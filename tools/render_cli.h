@@ -15,20 +15,6 @@ namespace keysmith::cli {
 // The option names render_options() reads.
 inline const std::set<std::string> kRenderOptionNames = {"size", "views", "facing", "samples", "threads"};
 
-inline int positive_int(const std::string& option, const std::string& text, int lo, int hi) {
-  size_t used = 0;
-  int value = 0;
-  try {
-    value = std::stoi(text, &used);
-  } catch (const std::exception&) {
-    used = 0;
-  }
-  if (used != text.size() || value < lo || value > hi)
-    throw UsageError("--" + option + " needs an integer from " + std::to_string(lo) + " to " + std::to_string(hi) +
-                     ", got '" + text + "'");
-  return value;
-}
-
 // --size WxH (default `default_size`), --views a,b (default `default_views`),
 // --facing +z|-z|+x|-x (default +z, glTF's convention), --samples N (N x N primary
 // rays per pixel), --threads N.
@@ -37,8 +23,8 @@ inline SetRenderOptions render_options(const Options& o, int default_size, const
   const std::string size = o.get("size").value_or(std::to_string(default_size) + "x" + std::to_string(default_size));
   const auto x = size.find('x');
   if (x == std::string::npos) throw UsageError("--size needs WIDTHxHEIGHT, e.g. 512x512, got '" + size + "'");
-  r.render.width = positive_int("size", size.substr(0, x), 8, 8192);
-  r.render.height = positive_int("size", size.substr(x + 1), 8, 8192);
+  r.render.width = parse_int("size", size.substr(0, x), 8, 8192);
+  r.render.height = parse_int("size", size.substr(x + 1), 8, 8192);
   r.views.clear();
   for (const std::string& name : split_list(o.get("views").value_or(default_views))) {
     const auto view = view_from_name(name);
@@ -51,8 +37,8 @@ inline SetRenderOptions render_options(const Options& o, int default_size, const
     if (!facing) throw UsageError("--facing must be +z, -z, +x or -x, got '" + *f + "'");
     r.framing.facing = *facing;
   }
-  if (auto s = o.get("samples")) r.render.pixel_samples = positive_int("samples", *s, 1, 8);
-  if (auto t = o.get("threads")) r.render.threads = positive_int("threads", *t, 1, 1024);
+  if (auto s = o.get_int("samples", 1, 8)) r.render.pixel_samples = *s;
+  if (auto t = o.get_int("threads", 1, 1024)) r.render.threads = *t;
   return r;
 }
 
@@ -71,18 +57,6 @@ inline std::string file_stem(const std::string& name) {
   for (char& c : s)
     if (!std::isalnum(static_cast<unsigned char>(c)) && c != '-' && c != '_' && c != '.') c = '_';
   return s;
-}
-
-inline double percent_option(const Options& o, const std::string& name, double fallback) {
-  const auto v = o.get(name);
-  if (!v) return fallback;
-  try {
-    size_t used = 0;
-    const double d = std::stod(*v, &used);
-    if (used == v->size() && d >= 0) return d;
-  } catch (const std::exception&) {
-  }
-  throw UsageError("--" + name + " needs a non-negative number, got '" + *v + "'");
 }
 
 }  // namespace keysmith::cli

@@ -103,7 +103,7 @@ class CpuBackend final : public KernelBackend {
     return out;
   }
 
-  std::vector<Eigen::MatrixXd> blend_gradients(const MappingDecomposition& maps, const Eigen::VectorXi& triangle_region,
+  std::vector<Eigen::MatrixXd> blend_gradients(const MappingDecomposition& maps,
                                                const std::vector<Eigen::MatrixXd>& weights,
                                                const std::vector<Eigen::MatrixXd>& J) override {
     const int P = maps.examples();
@@ -111,12 +111,11 @@ class CpuBackend final : public KernelBackend {
     for (size_t k = 0; k < J.size(); ++k) {
       Eigen::MatrixXd corrected(J[k].rows(), 9);
       parallel_for(J[k].rows(), [&](long i) {
-        const int r = triangle_region(i);
         tri::BlendAccumulator blend;
         for (int m = 0; m < P; ++m) {
           const Eigen::MatrixXd& q = maps.quat[static_cast<size_t>(m)];
           blend.add(tri::Quat(q(i, 0), q(i, 1), q(i, 2), q(i, 3)),
-                    maps.log_sym[static_cast<size_t>(m)].row(i).transpose(), weights[k](r, m));
+                    maps.log_sym[static_cast<size_t>(m)].row(i).transpose(), weights[k](i, m));
         }
         tri::pack(blend.mapping() * tri::unpack(J[k].row(i)), corrected.row(i));
       });

@@ -22,6 +22,7 @@
 #include "compute/vulkan/context.h"
 #include "compute/device_error.h"
 #include "keysmith_spirv.h"
+#include "shaders/include/push_constants.h"
 
 namespace keysmith {
 namespace {
@@ -293,34 +294,30 @@ class VulkanBackend final : public KernelBackend {
     });
   }
 
-  std::vector<Eigen::MatrixXd> blend_gradients(const MappingDecomposition& maps, const Eigen::VectorXi& triangle_region,
+  std::vector<Eigen::MatrixXd> blend_gradients(const MappingDecomposition& maps,
                                                const std::vector<Eigen::MatrixXd>& weights,
                                                const std::vector<Eigen::MatrixXd>& J) override {
     return reported("blend_gradients", [&] {
       const Eigen::Index P = maps.examples(), m = J.empty() ? 0 : J[0].rows();
-      const Eigen::Index R = weights.empty() ? 0 : weights[0].rows();
       require(same_shape(J, m, 9), "blend_gradients: every J must be #F x 9 with the same #F");
       require(maps.log_sym.size() == maps.quat.size() && same_shape(maps.quat, m, 4) && same_shape(maps.log_sym, m, 6),
               "blend_gradients: the mappings need a #F x 4 quat and a #F x 6 log_sym per example");
-      require(weights.size() == J.size() && same_shape(weights, R, P),
-              "blend_gradients: one #regions x P weight matrix per shape");
-      require(triangle_region.size() == m, "blend_gradients: triangle_region needs one label per triangle");
+      require(weights.size() == J.size() && same_shape(weights, m, P),
+              "blend_gradients: one #F x P weight matrix per shape");
       std::vector<Eigen::MatrixXd> out(J.size(), Eigen::MatrixXd(m, 9));
       if (J.empty() || m == 0) return out;
-      require(all_in_range(triangle_region, R), "blend_gradients: a triangle's region has no weights");
 
-      const size_t weight_bytes = static_cast<size_t>(R * P) * sizeof(float);
-      const ChunkPlan plan = vk::plan_chunks({{0, static_cast<size_t>(P) * 4 * sizeof(float), false},
-                                              {0, static_cast<size_t>(P) * 6 * sizeof(float), false},
-                                              {0, sizeof(int32_t), false},
-                                              {weight_bytes, 0, true},
+      const size_t Pn = static_cast<size_t>(P);
+      const ChunkPlan plan = vk::plan_chunks({{0, Pn * 4 * sizeof(float), false},
+                                              {0, Pn * 6 * sizeof(float), false},
+                                              {0, Pn * sizeof(float), true},
                                               {0, 9 * sizeof(float), true},
                                               {0, 9 * sizeof(float), true}},
                                              static_cast<size_t>(m), J.size(), limits(per_item_groups()), true);
-      const size_t Pn = static_cast<size_t>(P);
       Buffer quat(context_, Pn * plan.items * 4 * sizeof(float)),
-          log_sym(context_, Pn * plan.items * 6 * sizeof(float)), region(context_, plan.items * sizeof(int32_t)),
-          W(context_, plan.shapes * weight_bytes), Jb(context_, plan.shapes * plan.items * 9 * sizeof(float)),
+          log_sym(context_, Pn * plan.items * 6 * sizeof(float)),
+          W(context_, std::max<size_t>(1, plan.shapes * plan.items * Pn) * sizeof(float)),
+          Jb(context_, plan.shapes * plan.items * 9 * sizeof(float)),
           blended(context_, plan.shapes * plan.items * 9 * sizeof(float));
       for (Eigen::Index t0 = 0; t0 < m; t0 += static_cast<Eigen::Index>(plan.items)) {
         const Eigen::Index tc = std::min<Eigen::Index>(static_cast<Eigen::Index>(plan.items), m - t0);
@@ -328,16 +325,14 @@ class VulkanBackend final : public KernelBackend {
           upload_rows(maps.quat[e], t0, tc, quat.data<float>() + e * 4 * tc);
           upload_rows(maps.log_sym[e], t0, tc, log_sym.data<float>() + e * 6 * tc);
         }
-        std::copy_n(triangle_region.data() + t0, tc, region.data<int32_t>());
         for (size_t k0 = 0; k0 < J.size(); k0 += plan.shapes) {
           const size_t kc = std::min(plan.shapes, J.size() - k0);
           for_each_shape(kc, [&](size_t j) {
-            upload_rows(weights[k0 + j], 0, R, W.data<float>() + j * R * P);
+            if (P > 0) upload_rows(weights[k0 + j], t0, tc, W.data<float>() + j * tc * P);
             upload_rows(J[k0 + j], t0, tc, Jb.data<float>() + j * 9 * tc);
           });
-          const BlendCounts counts{u32(tc), u32(P), u32(R), u32(kc)};
-          blend_.dispatch({&quat, &log_sym, &region, &W, &Jb, &blended}, &counts, groups(static_cast<size_t>(tc)),
-                          u32(kc));
+          const BlendCounts counts{u32(tc), u32(P), u32(kc)};
+          blend_.dispatch({&quat, &log_sym, &W, &Jb, &blended}, &counts, groups(static_cast<size_t>(tc)), u32(kc));
           for_each_shape(kc, [&](size_t j) { download_rows(blended.data<float>() + j * 9 * tc, tc, out[k0 + j], t0); });
         }
       }
@@ -359,24 +354,26 @@ class VulkanBackend final : public KernelBackend {
         decompose_(context_, spirv::decompose_mappings.words, spirv::decompose_mappings.bytes, 5,
                    sizeof(DecomposeCounts)),
         sums_(context_, spirv::region_sums.words, spirv::region_sums.bytes, 5, sizeof(SumCounts)),
-        blend_(context_, spirv::blend_gradients.words, spirv::blend_gradients.bytes, 6, sizeof(BlendCounts)) {}
+        blend_(context_, spirv::blend_gradients.words, spirv::blend_gradients.bytes, 5, sizeof(BlendCounts)) {}
 
-  // Push constants, laid out as the shaders' `Counts` blocks.
-  struct GradientCounts {
-    uint32_t triangles, vertices, shapes;
-  };
-  struct RhsCounts {
-    uint32_t vertices, sources, shapes;
-  };
-  struct DecomposeCounts {
-    uint32_t triangles, examples;
-  };
-  struct SumCounts {
-    uint32_t vertices, regions, examples, shapes;
-  };
-  struct BlendCounts {
-    uint32_t triangles, examples, regions, shapes;
-  };
+  // Push constants: the shaders' `Counts` blocks, from the same member lists
+  // (shaders/include/push_constants.h).
+#define KEYSMITH_U32_MEMBER(name) uint32_t name;
+#define KEYSMITH_ONE_MORE(name) +1
+#define KEYSMITH_COUNTS_STRUCT(Name, LIST)                                                     \
+  struct Name {                                                                               \
+    LIST(KEYSMITH_U32_MEMBER)                                                                 \
+  };                                                                                          \
+  static_assert(sizeof(Name) == (0 LIST(KEYSMITH_ONE_MORE)) * sizeof(uint32_t),                \
+                #Name " must be laid out as its shader's block: 32-bit members, no padding");
+  KEYSMITH_COUNTS_STRUCT(GradientCounts, KEYSMITH_GRADIENT_COUNTS)
+  KEYSMITH_COUNTS_STRUCT(RhsCounts, KEYSMITH_RHS_COUNTS)
+  KEYSMITH_COUNTS_STRUCT(DecomposeCounts, KEYSMITH_DECOMPOSE_COUNTS)
+  KEYSMITH_COUNTS_STRUCT(SumCounts, KEYSMITH_SUM_COUNTS)
+  KEYSMITH_COUNTS_STRUCT(BlendCounts, KEYSMITH_BLEND_COUNTS)
+#undef KEYSMITH_COUNTS_STRUCT
+#undef KEYSMITH_ONE_MORE
+#undef KEYSMITH_U32_MEMBER
 
   // Runs one kernel call: a DeviceError from it names the kernel and the
   // device, e.g. "blend_gradients on <device>: vkAllocateMemory failed: ...".

@@ -2,11 +2,8 @@
 
 #include <algorithm>
 #include <cctype>
-#include <cerrno>
 #include <charconv>
 #include <cmath>
-#include <cstring>
-#include <fstream>
 #include <set>
 #include <sstream>
 #include <string_view>
@@ -14,6 +11,8 @@
 #include <Eigen/Geometry>
 
 #include "host/core/errors.h"
+#include "host/core/text_lines.h"
+#include "host/method/region_model.h"
 
 namespace keysmith {
 
@@ -97,20 +96,11 @@ bool names_shape(const std::vector<std::string>& list, const ShapeScore& s, cons
 // triangles is in.
 std::vector<std::vector<int>> vertex_regions(const Regions& regions, const Eigen::MatrixXi& F, int vertex_count,
                                              const std::string& reference_path) {
-  if (regions.triangle_region.size() != F.rows())
-    throw InputError(regions.source + ": " + std::to_string(regions.triangle_region.size()) +
-                     " triangle labels, but " + reference_path + " has " + std::to_string(F.rows()) + " triangles");
+  check_region_count(regions, F.rows(), reference_path);
+  const RegionVertices rv = region_vertices(regions, F);
   std::vector<std::vector<int>> out(static_cast<size_t>(vertex_count));
-  for (Eigen::Index f = 0; f < F.rows(); ++f) {
-    const int r = regions.triangle_region(f);
-    if (r < 0 || r >= regions.count)
-      throw InputError(regions.source + ": triangle " + std::to_string(f) + " has region " + std::to_string(r) +
-                       ", expected 0.." + std::to_string(regions.count - 1));
-    for (int c = 0; c < 3; ++c) {
-      auto& list = out[static_cast<size_t>(F(f, c))];
-      if (std::find(list.begin(), list.end(), r) == list.end()) list.push_back(r);
-    }
-  }
+  for (int r = 0; r < rv.regions(); ++r)
+    for (int e = rv.offset[r]; e < rv.offset[r + 1]; ++e) out[static_cast<size_t>(rv.vertex[e])].push_back(r);
   return out;
 }
 
@@ -199,18 +189,11 @@ int flipped_triangles(const Eigen::MatrixXd& V0, const Eigen::MatrixXd& V, const
 }
 
 ContactMap read_contacts(const std::string& path, int vertex_count) {
-  std::ifstream in(path);
-  if (!in) throw InputError(path + ": cannot open file: " + std::strerror(errno));
   ContactMap contacts;
-  std::string raw;
-  int line_number = 0;
-  while (std::getline(in, raw)) {
-    ++line_number;
-    const std::string line = raw.substr(0, raw.find('#'));
-    std::istringstream fields(line);
+  read_text_lines(path, Comments::trailing, [&](int line_number, std::string_view line) {
+    std::istringstream fields{std::string(line)};
     std::vector<std::string> words;
     for (std::string w; fields >> w;) words.push_back(w);
-    if (words.empty()) continue;
     const std::string where = path + ": line " + std::to_string(line_number) + ": ";
     if (words.size() != 3)
       throw InputError(where + "expected 'shape_name a b' (two vertex indices), got " + std::to_string(words.size()) +
@@ -226,8 +209,7 @@ ContactMap read_contacts(const std::string& path, int vertex_count) {
     }
     if (pair[0] == pair[1]) throw InputError(where + "a pair needs two different vertices, got " + words[1] + " twice");
     contacts[words[0]].push_back(pair);
-  }
-  if (in.bad()) throw InputError(path + ": cannot read file");
+  });
   return contacts;
 }
 

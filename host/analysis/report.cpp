@@ -5,6 +5,52 @@
 
 namespace keysmith {
 
+namespace {
+
+nlohmann::json to_json(const Evaluation& e, bool with_regions) {
+  nlohmann::json j;
+  j["diagonal"] = e.diagonal;
+  j["moving_threshold"] = e.moving_threshold;
+  j["mean_of_means_percent"] = e.mean_of_means();
+  j["unmatched"] = e.unmatched;
+  j["unmatched_combinations"] = e.unmatched_combinations;
+  nlohmann::json shapes = nlohmann::json::array();
+  for (const auto& s : e.shapes) {
+    nlohmann::json js = {{"name", s.name},         {"reference", s.reference},
+                         {"moving", s.moving},     {"mean_percent", s.mean},
+                         {"p95_percent", s.p95},   {"max_percent", s.max},
+                         {"flipped", s.flipped},   {"reference_flipped", s.reference_flipped}};
+    if (s.combination) js["combination"] = true;
+    if (with_regions) {
+      nlohmann::json regions = nlohmann::json::array();
+      for (const auto& r : s.regions)
+        regions.push_back({{"region", r.region}, {"moving", r.moving}, {"mean_percent", r.mean}});
+      js["regions"] = regions;
+    }
+    if (s.contact) {
+      const ContactGap& c = *s.contact;
+      nlohmann::json pairs = nlohmann::json::array();
+      for (const auto& p : c.pairs) pairs.push_back({p[0], p[1]});
+      js["contact"] = {{"kind", c.kind},
+                       {"measured", c.measured},
+                       {"pairs", pairs},
+                       {"result_distance_percent", c.result},
+                       {"reference_distance_percent", c.reference},
+                       {"gap_percent", c.gap()}};
+    }
+    shapes.push_back(js);
+  }
+  j["shapes"] = shapes;
+  if (with_regions) {
+    nlohmann::json regions = nlohmann::json::array();
+    for (const auto& r : e.regions) regions.push_back({{"region", r.region}, {"shapes", r.shapes}, {"mean_percent", r.mean}});
+    j["regions"] = regions;
+  }
+  return j;
+}
+
+}  // namespace
+
 std::string report_json(const JobResult& result) {
   using nlohmann::json;
   json j;
@@ -60,6 +106,27 @@ std::string report_json(const JobResult& result) {
   }
   j["shapes"] = shapes;
   j["failed"] = result.failed_count();
+  return j.dump(2) + "\n";
+}
+
+std::string evaluation_json(const Evaluation& result, const Evaluation* baseline, const Regions* regions) {
+  nlohmann::json j;
+  j["result"] = to_json(result, regions != nullptr);
+  if (baseline) j["baseline"] = to_json(*baseline, regions != nullptr);
+  if (regions) j["regions_source"] = regions->source;
+  return j.dump(2) + "\n";
+}
+
+std::string suggestion_json(const std::string& source_path, int region_count, bool mirror,
+                            const std::vector<Suggestion>& ranking) {
+  nlohmann::json j;
+  j["source"] = source_path;
+  j["regions"] = region_count;
+  j["mirror"] = mirror;
+  nlohmann::json picks = nlohmann::json::array();
+  for (const Suggestion& s : ranking)
+    picks.push_back({{"name", s.name}, {"mirrored", s.mirrored}, {"unexplained", s.unexplained}});
+  j["ranking"] = picks;
   return j.dump(2) + "\n";
 }
 

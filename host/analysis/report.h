@@ -1,13 +1,29 @@
-// The JSON report of a job (`--report R.json`): per shape its name, status,
-// solve residual and per-region weights; timings per stage; notes.
+// Every JSON report keysmith writes, built in one place: the job report of
+// transfer and retarget (`--report`), the evaluation report (`evaluate
+// --report`) and the suggestion report (`suggest --report`). Each returns the
+// document as text, ending in a newline; writing it is the caller's.
 #pragma once
 
 #include <string>
+#include <vector>
 
+#include "host/analysis/evaluate.h"
+#include "host/analysis/suggest.h"
+#include "host/io/regions.h"
 #include "host/method/pipeline.h"
 
 namespace keysmith {
 
+// Per shape its name, status, solve residual and per-region weights; timings
+// per stage; notes; the mirror map's residual.
 std::string report_json(const JobResult& result);
+
+// The scores of `result` (and of `baseline` when given); with `regions`, the
+// per-region scores and the labels' source.
+std::string evaluation_json(const Evaluation& result, const Evaluation* baseline, const Regions* regions);
+
+// The ranking of `suggest` for the source at `source_path`.
+std::string suggestion_json(const std::string& source_path, int region_count, bool mirror,
+                            const std::vector<Suggestion>& ranking);
 
 }  // namespace keysmith

@@ -7,6 +7,7 @@
 #include "compute/math/parallel_for.h"
 #include "host/core/errors.h"
 #include "host/io/pairs.h"
+#include "host/method/region_model.h"
 #include "host/method/region_weights.h"
 
 namespace keysmith {
@@ -17,22 +18,20 @@ namespace {
 // G_r(a, b) = sum over the region's vertices of D_a . D_b.
 std::vector<Eigen::MatrixXd> region_grams(const BlendshapeSet& source, const std::vector<int>& moving,
                                           const Regions& regions) {
-  const Eigen::MatrixXi& F = source.neutral.F;
-  std::vector<std::set<int>> members(static_cast<size_t>(regions.count));
-  for (Eigen::Index i = 0; i < F.rows(); ++i)
-    for (int c = 0; c < 3; ++c) members[static_cast<size_t>(regions.triangle_region(i))].insert(F(i, c));
+  const RegionVertices members = region_vertices(regions, source.neutral.F);
   const int N = static_cast<int>(moving.size());
   std::vector<Eigen::MatrixXd> grams(static_cast<size_t>(regions.count));
   parallel_for(
       regions.count,
       [&](long r) {
-        const auto& vertices = members[static_cast<size_t>(r)];
-        Eigen::MatrixXd M(3 * static_cast<Eigen::Index>(vertices.size()), N);
+        const int first = members.offset[r], last = members.offset[r + 1];
+        Eigen::MatrixXd M(3 * static_cast<Eigen::Index>(last - first), N);
         for (int k = 0; k < N; ++k) {
           const Eigen::MatrixXd& S = source.shapes[static_cast<size_t>(moving[static_cast<size_t>(k)])];
           Eigen::Index row = 0;
-          for (int v : vertices)
-            for (int c = 0; c < 3; ++c) M(row++, k) = S(v, c) - source.neutral.V(v, c);
+          for (int e = first; e < last; ++e)
+            for (int c = 0; c < 3; ++c)
+              M(row++, k) = S(members.vertex[e], c) - source.neutral.V(members.vertex[e], c);
         }
         grams[static_cast<size_t>(r)] = M.transpose() * M;
       },
@@ -75,9 +74,7 @@ double unexplained_share(const std::vector<Eigen::MatrixXd>& grams, const std::v
 
 std::vector<Suggestion> suggest_examples(const BlendshapeSet& source, const std::string& source_path,
                                          const Regions& regions, const SuggestOptions& options) {
-  if (regions.triangle_region.size() != source.triangle_count())
-    throw InputError(regions.source + ": " + std::to_string(regions.triangle_region.size()) + " region labels for " +
-                     std::to_string(source.triangle_count()) + " source triangles");
+  check_region_count(regions, source.triangle_count(), "source");
   // Expressions that move at all; one that does not needs no example.
   std::vector<int> moving;
   for (int k = 0; k < source.shape_count(); ++k)

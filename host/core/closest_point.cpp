@@ -7,12 +7,12 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
-#include <mutex>
-#include <string>
+#include <optional>
 #include <unordered_map>
 
 #include "compute/math/parallel_for.h"
-#include "host/core/errors.h"
+#include "host/core/embree_scene.h"
+#include "host/core/mesh_ops.h"
 
 namespace keysmith {
 
@@ -23,32 +23,11 @@ struct ClosestPointIndex::Impl {
   std::vector<int> triangles;            // Embree primitive -> mesh triangle
   std::vector<uint8_t> boundary_edge;    // 3 per primitive: edge (corner c, corner c+1) is open
   std::vector<uint8_t> boundary_vertex;  // #V
-  RTCDevice device = nullptr;
-  RTCScene scene = nullptr;
-  // First error Embree reported; its callback may run on any query thread.
-  std::mutex mutex;
-  std::string error;
-
-  ~Impl() {
-    if (scene) rtcReleaseScene(scene);
-    if (device) rtcReleaseDevice(device);
-  }
-  void check(const char* step) {
-    const std::lock_guard<std::mutex> lock(mutex);
-    if (!error.empty()) throw NumericalError(std::string("closest-point index (Embree), ") + step + ": " + error);
-  }
+  std::optional<EmbreeScene> embree;     // made last, once the subset is known
   ClosestHit query(const Eigen::Vector3d& p, const Eigen::Vector3d& n, double radius, double min_cos) const;
 };
 
 namespace {
-
-// Embree's error callback only records the first error; the wrapper throws
-// after the call that caused it returned (STYLE.md).
-void record_error(void* user, RTCError code, const char* message) {
-  auto* ix = static_cast<ClosestPointIndex::Impl*>(user);
-  const std::lock_guard<std::mutex> lock(ix->mutex);
-  if (ix->error.empty()) ix->error = "error " + std::to_string(static_cast<int>(code)) + ": " + (message ? message : "");
-}
 
 struct Query {
   const ClosestPointIndex::Impl* index;
@@ -112,20 +91,6 @@ Eigen::Vector3d closest_on_triangle(const Eigen::Vector3d& p, const Eigen::Vecto
   return {1 - v - w, v, w};
 }
 
-Eigen::MatrixXd vertex_normals(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F) {
-  Eigen::MatrixXd N = Eigen::MatrixXd::Zero(V.rows(), 3);
-  for (Eigen::Index t = 0; t < F.rows(); ++t) {
-    const Eigen::Vector3d a = V.row(F(t, 0)), b = V.row(F(t, 1)), c = V.row(F(t, 2));
-    const Eigen::RowVector3d n = (b - a).cross(c - a).transpose();  // length = twice the area
-    for (int k = 0; k < 3; ++k) N.row(F(t, k)) += n;
-  }
-  for (Eigen::Index v = 0; v < N.rows(); ++v) {
-    const double len = N.row(v).norm();
-    if (len > 0) N.row(v) /= len;
-  }
-  return N;
-}
-
 ClosestPointIndex::ClosestPointIndex(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F,
                                      const std::vector<int>& triangles)
     : impl_(std::make_unique<Impl>()) {
@@ -145,46 +110,24 @@ ClosestPointIndex::ClosestPointIndex(const Eigen::MatrixXd& V, const Eigen::Matr
 
   // Open edges of the subset: used by exactly one of its triangles.
   std::unordered_map<uint64_t, int> edge_uses;
-  const auto key = [](int a, int b) {
-    return (static_cast<uint64_t>(std::min(a, b)) << 32) | static_cast<uint32_t>(std::max(a, b));
-  };
   for (int t : ix.triangles)
-    for (int c = 0; c < 3; ++c) ++edge_uses[key(F(t, c), F(t, (c + 1) % 3))];
+    for (int c = 0; c < 3; ++c) ++edge_uses[undirected_edge_key(F(t, c), F(t, (c + 1) % 3))];
   ix.boundary_edge.assign(3 * ix.triangles.size(), 0);
   ix.boundary_vertex.assign(static_cast<size_t>(V.rows()), 0);
   for (size_t p = 0; p < ix.triangles.size(); ++p) {
     const int t = ix.triangles[p];
     for (int c = 0; c < 3; ++c) {
       const int a = F(t, c), b = F(t, (c + 1) % 3);
-      if (edge_uses[key(a, b)] == 1) {
+      if (edge_uses[undirected_edge_key(a, b)] == 1) {
         ix.boundary_edge[3 * p + static_cast<size_t>(c)] = 1;
         ix.boundary_vertex[static_cast<size_t>(a)] = ix.boundary_vertex[static_cast<size_t>(b)] = 1;
       }
     }
   }
 
-  ix.device = rtcNewDevice("verbose=0");
-  if (!ix.device)
-    throw NumericalError("closest-point index (Embree): no device: error " +
-                         std::to_string(static_cast<int>(rtcGetDeviceError(nullptr))));
-  rtcSetDeviceErrorFunction(ix.device, record_error, &ix);
-  ix.scene = rtcNewScene(ix.device);
-  RTCGeometry geometry = rtcNewGeometry(ix.device, RTC_GEOMETRY_TYPE_TRIANGLE);
-  ix.check("creating the geometry");
-  auto* vertices = static_cast<float*>(rtcSetNewGeometryBuffer(geometry, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
-                                                               3 * sizeof(float), static_cast<size_t>(V.rows())));
-  auto* indices = static_cast<unsigned*>(rtcSetNewGeometryBuffer(geometry, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3,
-                                                                 3 * sizeof(unsigned), ix.triangles.size()));
-  ix.check("allocating buffers");
-  for (Eigen::Index v = 0; v < V.rows(); ++v)
-    for (int k = 0; k < 3; ++k) vertices[3 * v + k] = static_cast<float>(V(v, k));
-  for (size_t p = 0; p < ix.triangles.size(); ++p)
-    for (int k = 0; k < 3; ++k) indices[3 * p + static_cast<size_t>(k)] = static_cast<unsigned>(F(ix.triangles[p], k));
-  rtcCommitGeometry(geometry);
-  rtcAttachGeometry(ix.scene, geometry);
-  rtcReleaseGeometry(geometry);
-  rtcCommitScene(ix.scene);
-  ix.check("building the BVH");
+  ix.embree.emplace("closest-point index", "verbose=0");
+  ix.embree->add_triangles(V, F, ix.triangles);
+  ix.embree->commit();
 }
 
 ClosestPointIndex::~ClosestPointIndex() = default;
@@ -205,7 +148,7 @@ ClosestHit ClosestPointIndex::Impl::query(const Eigen::Vector3d& p, const Eigen:
   query.radius = std::nextafter(static_cast<float>(radius), std::numeric_limits<float>::infinity());
   RTCPointQueryContext context;
   rtcInitPointQueryContext(&context);
-  rtcPointQuery(scene, &query, &context, visit, &q);
+  rtcPointQuery(embree->scene(), &query, &context, visit, &q);
   if (q.primitive < 0) return ClosestHit{};
   // On the boundary: the point sits on an open edge (its opposite corner's
   // weight is 0) or on a corner that is a boundary vertex.
@@ -223,7 +166,7 @@ ClosestHit ClosestPointIndex::Impl::query(const Eigen::Vector3d& p, const Eigen:
 ClosestHit ClosestPointIndex::closest(const Eigen::Vector3d& p, const Eigen::Vector3d& normal, double radius,
                                       double min_cos) const {
   const ClosestHit hit = impl_->query(p, normal, radius, min_cos);
-  impl_->check("point query");
+  impl_->embree->check("point query");
   return hit;
 }
 
@@ -236,7 +179,7 @@ std::vector<ClosestHit> ClosestPointIndex::closest_rows(const Eigen::MatrixXd& P
         hits[static_cast<size_t>(i)] = impl_->query(P.row(i).transpose(), N.row(i).transpose(), radius, min_cos);
       },
       64);
-  impl_->check("point queries");
+  impl_->embree->check("point queries");
   return hits;
 }
 

@@ -56,7 +56,4 @@ class ClosestPointIndex {
 Eigen::Vector3d closest_on_triangle(const Eigen::Vector3d& p, const Eigen::Vector3d& a, const Eigen::Vector3d& b,
                                     const Eigen::Vector3d& c);
 
-// Area-weighted unit vertex normals of (V, F) (#V x 3; zero for an isolated vertex).
-Eigen::MatrixXd vertex_normals(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F);
-
 }  // namespace keysmith

@@ -1,15 +1,13 @@
 #include "host/io/markers.h"
 
-#include <cerrno>
 #include <charconv>
-#include <cstring>
-#include <fstream>
 #include <sstream>
 #include <string_view>
 #include <unordered_map>
 
 #include "host/core/atomic_file.h"
 #include "host/core/errors.h"
+#include "host/core/text_lines.h"
 
 namespace keysmith {
 namespace {
@@ -31,17 +29,11 @@ std::string where(const std::string& path, int line) {
 }  // namespace
 
 std::vector<Marker> read_markers(const std::string& path, int source_vertex_count, int target_vertex_count) {
-  std::ifstream in(path);
-  if (!in) throw InputError(path + ": cannot open file: " + std::strerror(errno));
   std::vector<Marker> markers;
-  std::string raw;
-  int line_number = 0;
-  while (std::getline(in, raw)) {
-    ++line_number;
-    const std::string_view line(raw);
+  // A '#' after the first field belongs to the label.
+  read_text_lines(path, Comments::whole_line, [&](int line_number, std::string_view line) {
     size_t pos = 0;
     const std::string_view first = next_field(line, pos);
-    if (first.empty() || first.front() == '#') continue;
     const std::string_view second = next_field(line, pos);
     Marker m;
     m.line = line_number;
@@ -53,12 +45,9 @@ std::vector<Marker> read_markers(const std::string& path, int source_vertex_coun
     };
     parse_index(first, m.source_vertex, "source");
     parse_index(second, m.target_vertex, "target");
-    while (pos < line.size() && is_blank(line[pos])) ++pos;
-    size_t end = line.size();
-    while (end > pos && is_blank(line[end - 1])) --end;
-    m.label = std::string(line.substr(pos, end - pos));
+    m.label = std::string(trim_blanks(line.substr(pos)));
     markers.push_back(std::move(m));
-  }
+  });
   if (markers.empty()) throw InputError(path + ": no marker pairs (expected 'source_vertex target_vertex label' lines)");
   check_markers(markers, path, source_vertex_count, target_vertex_count);
   return markers;

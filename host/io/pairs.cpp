@@ -3,15 +3,13 @@
 
 #include <algorithm>
 #include <cctype>
-#include <cerrno>
-#include <cstring>
-#include <fstream>
 #include <map>
 #include <string_view>
 #include <unordered_map>
 #include <unordered_set>
 
 #include "host/core/errors.h"
+#include "host/core/text_lines.h"
 
 namespace keysmith {
 
@@ -21,14 +19,6 @@ std::string lower(std::string_view s) {
   std::string out(s);
   std::transform(out.begin(), out.end(), out.begin(), [](unsigned char c) { return std::tolower(c); });
   return out;
-}
-
-bool is_blank(char c) { return c == ' ' || c == '\t' || c == '\r' || c == '\v' || c == '\f'; }
-
-std::string_view trim(std::string_view s) {
-  while (!s.empty() && is_blank(s.front())) s.remove_prefix(1);
-  while (!s.empty() && is_blank(s.back())) s.remove_suffix(1);
-  return s;
 }
 
 // Non-empty pieces of `s` between runs of characters in `separators`.
@@ -124,16 +114,10 @@ std::string output_name(const std::string& source_name, const std::vector<NamePa
 }
 
 std::vector<NamePair> read_pairs(const std::string& path) {
-  std::ifstream in(path);
-  if (!in) throw InputError(path + ": cannot open file: " + std::strerror(errno));
   std::vector<NamePair> pairs;
   std::unordered_map<std::string, int> first_line;
-  std::string raw;
-  int line_number = 0;
-  while (std::getline(in, raw)) {
-    ++line_number;
-    const std::string_view line = trim(raw);
-    if (line.empty() || line.front() == '#') continue;
+  // Names may hold a '#': only a line that starts with one is a comment.
+  read_text_lines(path, Comments::whole_line, [&](int line_number, std::string_view line) {
     const auto at_line = [&](const std::string& cause) {
       throw InputError(path + ": line " + std::to_string(line_number) + ": " + cause);
     };
@@ -143,12 +127,13 @@ std::vector<NamePair> read_pairs(const std::string& path) {
     if (fields.size() != 2) at_line("expected 'source<TAB>target', got " + std::to_string(fields.size()) + " fields");
 
     NamePair pair;
-    pair.source = std::string(trim(fields[0]));
+    pair.source = std::string(trim_blanks(fields[0]));
     pair.line = line_number;
-    const std::string_view target = trim(fields[1]);
+    const std::string_view target = trim_blanks(fields[1]);
     for (size_t start = 0;;) {
       const size_t plus = target.find('+', start);
-      const std::string_view part = trim(target.substr(start, plus == std::string_view::npos ? plus : plus - start));
+      const std::string_view part =
+          trim_blanks(target.substr(start, plus == std::string_view::npos ? plus : plus - start));
       if (part.empty()) at_line("empty part in target '" + std::string(target) + "'");
       pair.target.emplace_back(part);
       if (plus == std::string_view::npos) break;
@@ -157,8 +142,7 @@ std::vector<NamePair> read_pairs(const std::string& path) {
     if (const auto [it, inserted] = first_line.emplace(pair.source, line_number); !inserted)
       at_line("source name '" + pair.source + "' given twice (first on line " + std::to_string(it->second) + ")");
     pairs.push_back(std::move(pair));
-  }
-  if (in.bad()) throw InputError(path + ": cannot read file");
+  });
   return pairs;
 }
 

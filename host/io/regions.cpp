@@ -3,29 +3,20 @@
 #include "host/io/regions.h"
 
 #include <algorithm>
-#include <cerrno>
 #include <cctype>
 #include <charconv>
-#include <cstring>
 #include <filesystem>
-#include <fstream>
 #include <optional>
 #include <string_view>
 #include <vector>
 
 #include "host/core/errors.h"
+#include "host/core/text_lines.h"
 #include "host/io/gltf_labels.h"
 
 namespace keysmith {
 
 namespace {
-
-std::string_view trim(std::string_view s) {
-  const auto blank = [](char c) { return c == ' ' || c == '\t' || c == '\r' || c == '\v' || c == '\f'; };
-  while (!s.empty() && blank(s.front())) s.remove_prefix(1);
-  while (!s.empty() && blank(s.back())) s.remove_suffix(1);
-  return s;
-}
 
 // Label of a triangle from its vertices' labels: the majority, else (all three
 // differ) the first vertex's.
@@ -75,6 +66,17 @@ Regions read_painted_regions(const std::string& path, const Eigen::MatrixXi& F, 
 
 }  // namespace
 
+void check_region_count(const Regions& regions, Eigen::Index triangle_count, const std::string& mesh) {
+  if (regions.triangle_region.size() != triangle_count)
+    throw InputError(regions.source + ": " + std::to_string(regions.triangle_region.size()) + " region labels for " +
+                     std::to_string(triangle_count) + " " + mesh + " triangles");
+  for (Eigen::Index i = 0; i < triangle_count; ++i)
+    if (regions.triangle_region(i) < 0 || regions.triangle_region(i) >= regions.count)
+      throw InputError(regions.source + ": triangle " + std::to_string(i) + " has region " +
+                       std::to_string(regions.triangle_region(i)) + ", expected 0.." +
+                       std::to_string(regions.count - 1));
+}
+
 Regions single_region(int triangle_count) {
   Regions regions;
   regions.triangle_region = Eigen::VectorXi::Zero(triangle_count);
@@ -86,23 +88,15 @@ Regions single_region(int triangle_count) {
 Regions read_regions(const std::string& path, const Eigen::MatrixXi& F, int vertex_count) {
   if (is_gltf_path(path)) return read_painted_regions(path, F, vertex_count);
 
-  std::ifstream in(path);
-  if (!in) throw InputError(path + ": cannot open file: " + std::strerror(errno));
   std::vector<int> labels;
-  std::string raw;
-  int line_number = 0;
-  while (std::getline(in, raw)) {
-    ++line_number;
-    const std::string_view line = trim(std::string_view(raw).substr(0, raw.find('#')));
-    if (line.empty()) continue;
+  read_text_lines(path, Comments::trailing, [&](int line_number, std::string_view line) {
     int label = 0;
     const auto [ptr, ec] = std::from_chars(line.data(), line.data() + line.size(), label);
     if (ec != std::errc() || ptr != line.data() + line.size())
       throw InputError(path + ": line " + std::to_string(line_number) + ": '" + std::string(line) +
                        "' is not an integer label");
     labels.push_back(label);
-  }
-  if (in.bad()) throw InputError(path + ": cannot read file");
+  });
 
   const auto triangle_count = static_cast<size_t>(F.rows());
   const Eigen::Map<const Eigen::VectorXi> read(labels.data(), static_cast<Eigen::Index>(labels.size()));

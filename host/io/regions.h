@@ -17,6 +17,11 @@ struct Regions {
 // attribute names starting with `_` to applications).
 inline constexpr std::string_view kPaintedRegionAttribute = "_REGION";
 
+// Throws InputError "<regions.source>: N region labels for M <mesh> triangles"
+// unless `regions` labels exactly `triangle_count` triangles, each with a
+// label in 0..count-1. `mesh` names the labelled mesh ("target", "source").
+void check_region_count(const Regions& regions, Eigen::Index triangle_count, const std::string& mesh);
+
 // One region holding every triangle ("whole mesh, one region").
 Regions single_region(int triangle_count);
 

@@ -9,25 +9,10 @@
 
 #include "host/core/atomic_file.h"
 #include "host/core/mesh.h"
+#include "host/core/mesh_ops.h"
 
 namespace keysmith {
 namespace {
-
-// Triangles sharing an edge, as adjacency lists.
-std::vector<std::vector<int>> triangle_adjacency(const Eigen::MatrixXi& F) {
-  std::map<std::pair<int, int>, std::vector<int>> edge_faces;
-  for (int i = 0; i < F.rows(); ++i)
-    for (int c = 0; c < 3; ++c) {
-      const int a = F(i, c), b = F(i, (c + 1) % 3);
-      edge_faces[{std::min(a, b), std::max(a, b)}].push_back(i);
-    }
-  std::vector<std::vector<int>> adj(static_cast<size_t>(F.rows()));
-  for (const auto& [edge, faces] : edge_faces)
-    for (int x : faces)
-      for (int y : faces)
-        if (x != y) adj[static_cast<size_t>(x)].push_back(y);
-  return adj;
-}
 
 // Lloyd's k-means with k-means++ seeding on the rows of X; `inertia` gets the
 // sum of squared distances to the assigned centres.
@@ -146,10 +131,8 @@ Regions automatic_regions(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F,
   // divided by that field's largest displacement, so every example counts
   // alike whatever its amplitude.
   Eigen::MatrixXd X(m, 3 + 3 * fields);
-  for (Eigen::Index i = 0; i < m; ++i) {
-    const Eigen::RowVector3d c = (V.row(F(i, 0)) + V.row(F(i, 1)) + V.row(F(i, 2))) / 3.0;
-    X.block<1, 3>(i, 0) = options.position_weight * c / diag;
-  }
+  const Eigen::MatrixXd centroid = triangle_centroids(V, F);
+  for (Eigen::Index i = 0; i < m; ++i) X.block<1, 3>(i, 0) = options.position_weight * centroid.row(i) / diag;
   for (Eigen::Index f = 0; f < fields; ++f) {
     const Eigen::MatrixXd& D = displacements[static_cast<size_t>(f)];
     const double scale = std::max(D.rowwise().norm().maxCoeff(), 1e-300);

@@ -14,18 +14,27 @@
 
 namespace keysmith {
 
-// The position weight retarget (and suggest) use: position 100 times the
-// examples' motion makes regions compact patches; on MakeHuman -> ICT face
-// with 36 regions, held-out error 0.534% against 0.560% at weight 1
-// (EVALUATION.md).
+// The automatic-region policy, one for every command: the defaults below are
+// what `retarget` uses when no regions are given and what `keysmith regions`
+// writes, and `suggest` segments the source with them at its own count.
+//
+// 72 regions: chosen, with soft borders 0.3, by held-out error on MakeHuman ->
+// ICT face (EVALUATION.md).
+inline constexpr int kRetargetRegionCount = 72;
+// Position 100 times the examples' motion makes regions compact patches; on
+// MakeHuman -> ICT face with 36 regions, held-out error 0.534% against 0.560%
+// at weight 1 (EVALUATION.md).
 inline constexpr double kCompactRegionPositionWeight = 100.0;
+// `suggest` asks which expressions span the set, not how finely to blend: the
+// paper's 18 regions.
+inline constexpr int kSuggestRegionCount = 18;
 
 struct AutoRegionOptions {
-  int count = 18;
+  int count = kRetargetRegionCount;
   // Relative weight of position against motion in the triangle features. With
   // 1, a region spans about as far as it moves coherently; 0 clusters by motion
   // alone (patches may then be far apart and get split by the connectivity step).
-  double position_weight = 1.0;
+  double position_weight = kCompactRegionPositionWeight;
   // Components smaller than this share of the mean region size are merged into
   // the neighbour they share most edges with.
   double min_component_share = 0.2;

@@ -8,6 +8,7 @@
 #include "host/core/closest_point.h"
 #include "host/core/errors.h"
 #include "host/core/mesh.h"
+#include "host/core/mesh_ops.h"
 
 namespace keysmith {
 
@@ -134,7 +135,8 @@ MirrorMap find_mirror_map(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F) {
   if (V.rows() == 0 || F.rows() == 0) throw NumericalError("mirror map: the mesh is empty");
   const double diagonal = bounding_box_diagonal(V);
   const ClosestPointIndex index(V, F);
-  const Eigen::MatrixXd normals = vertex_normals(V, F);
+  // Seams::separate keeps the fitted map as it was: shared normals differ at seam copies (240 of Godette's vertices).
+  const Eigen::MatrixXd normals = vertex_normals(V, F, Seams::separate);
 
   const Eigen::Index step = std::max<Eigen::Index>(1, V.rows() / kFitSamples);
   const Eigen::Index samples = (V.rows() + step - 1) / step;

@@ -1,9 +1,13 @@
-// The whole method driven over a kernel backend: plain deformation transfer
-// (METHOD.md §1) and the retarget with a character's style (§2-§5).
+// The two jobs, as batch loops over the method's stages (docs/method.md):
+// plain deformation transfer (§1, transfer.h) and the retarget with a
+// character's style: the training set (§2, training_set.h), the region model
+// (§3, region_model.h), the blend (§4, the backend's blend_gradients) and the
+// keyshape solve (§5, keyshape_solve.h).
 //
-// Data flow: files -> BlendshapeSet -> TargetModel / SourceModel (rest data,
-// weld, factored systems, once) -> batches of shapes through the backend's
-// kernels -> host solves -> results in the target file's vertex order.
+// Data flow: BlendshapeSet -> TargetModel and DeformationTransfer (weld, rest
+// frames, factored systems, once) -> batches of shapes through the backend's
+// kernels -> host solves (a batch's solves overlap the next batch's kernels)
+// -> results in the target file's vertex order.
 #pragma once
 
 #include <Eigen/Core>
@@ -15,25 +19,15 @@
 #include <vector>
 
 #include "compute/kernels.h"
-#include "host/method/correspondence/correspondence.h"
 #include "host/core/mesh.h"
 #include "host/io/pairs.h"
-#include "host/method/poisson_system.h"
-#include "host/method/region_weights.h"
 #include "host/io/regions.h"
-#include "host/core/weld.h"
+#include "host/method/auto_regions.h"
+#include "host/method/correspondence/correspondence.h"
+#include "host/method/region_weights.h"
+#include "host/method/training_set.h"
 
 namespace keysmith {
-
-// What a mirrored example is used for.
-enum class MirrorUse {
-  off,        // no mirrored examples
-  own_shape,  // only as its own expression's result (the default: it cannot
-              // change any other shape's blend, EVALUATION.md)
-  blend,      // also as one more example in every other shape's blend
-};
-MirrorUse parse_mirror_use(const std::string& name);  // "off" | "own" | "blend"; throws std::invalid_argument
-const char* to_string(MirrorUse use);
 
 struct JobOptions {
   // Shapes per batch through the kernels: bounds memory (a batch holds about
@@ -47,8 +41,8 @@ struct JobOptions {
   // (EVALUATION.md).
   double soft_border = 0.3;
   // Regions when none are given: this many automatic regions over the
-  // triangles' positions, from the training examples.
-  int automatic_region_count = 72;
+  // triangles' positions, from the training examples (auto_regions.h).
+  int automatic_region_count = kRetargetRegionCount;
   // Source expressions to produce (source names); empty: all.
   std::vector<std::string> only;
   // Retarget: the target shapes that are training examples (target or source
@@ -101,18 +95,6 @@ struct JobResult {
   int region_count = 1;
   int failed_count() const;
 };
-
-// Rest-pose data of the target, computed once per target.
-struct TargetModel {
-  const BlendshapeSet* set = nullptr;
-  Weld weld;
-  Eigen::MatrixXd V0;  // welded rest positions
-  RestFrames rest;     // on welded vertices, triangles in file order
-  TrianglePairs identity_rows;
-  std::unique_ptr<PoissonSystem> identity_system;
-  double diagonal = 0;
-};
-TargetModel prepare_target(const BlendshapeSet& target);
 
 // Plain deformation transfer of the source's expressions onto the target
 // neutral. `correspondence` null: the identity (same topology required).

@@ -2,36 +2,19 @@
 
 #include <Eigen/SparseCore>
 #include <algorithm>
-#include <numeric>
 #include <string>
 
 #include "compute/math/triangle_math.h"
 #include "host/core/errors.h"
+#include "host/core/mesh_ops.h"
 
 namespace keysmith {
-namespace {
-
-// Union-find over vertices, joined along the energy's triangles.
-struct Pieces {
-  std::vector<int> parent;
-  explicit Pieces(int n) : parent(static_cast<size_t>(n)) { std::iota(parent.begin(), parent.end(), 0); }
-  int find(int v) {
-    while (parent[static_cast<size_t>(v)] != v) v = parent[static_cast<size_t>(v)] = parent[static_cast<size_t>(parent[static_cast<size_t>(v)])];
-    return v;
-  }
-  void join(int a, int b) {
-    a = find(a), b = find(b);
-    if (a != b) parent[static_cast<size_t>(std::max(a, b))] = std::min(a, b);
-  }
-};
-
-}  // namespace
 
 PoissonSystem::PoissonSystem(const Eigen::MatrixXd& V0, const RestFrames& rest, const TrianglePairs& pairs) : V0_(V0) {
   const int n = static_cast<int>(V0.rows());
   const Eigen::MatrixXi& F = rest.F;
 
-  Pieces pieces(n);
+  DisjointSets pieces(n);  // joined along the energy's triangles
   std::vector<uint8_t> touched(static_cast<size_t>(n), 0);
   for (int p = 0; p < pairs.rows(); ++p) {
     const int i = pairs.target[p];

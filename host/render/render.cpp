@@ -9,12 +9,12 @@
 #include <cmath>
 #include <cstdint>
 #include <limits>
-#include <map>
-#include <memory>
-#include <mutex>
 #include <numbers>
 #include <stdexcept>
 #include <thread>
+
+#include "host/core/embree_scene.h"
+#include "host/core/mesh_ops.h"
 
 namespace keysmith {
 
@@ -101,31 +101,6 @@ Camera frame_view(const Eigen::MatrixXd& V, View view, double aspect, const Fram
   return cam;
 }
 
-Eigen::MatrixXd smooth_vertex_normals(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F) {
-  Eigen::MatrixXd N = Eigen::MatrixXd::Zero(V.rows(), 3);
-  for (Eigen::Index f = 0; f < F.rows(); ++f) {
-    const Eigen::Vector3d a = V.row(F(f, 0)), b = V.row(F(f, 1)), c = V.row(F(f, 2));
-    const Eigen::RowVector3d n = (b - a).cross(c - a).transpose();  // length = twice the area: area weighting
-    for (int k = 0; k < 3; ++k) N.row(F(f, k)) += n;
-  }
-  // Vertices duplicated at one position (UV seams) share their normal when it
-  // agrees; exact equality, since a seam's copies are bit-identical.
-  std::map<std::array<double, 3>, std::vector<Eigen::Index>> at;
-  for (Eigen::Index v = 0; v < V.rows(); ++v) at[{V(v, 0), V(v, 1), V(v, 2)}].push_back(v);
-  Eigen::MatrixXd S = N;
-  for (const auto& [position, group] : at) {
-    if (group.size() < 2) continue;
-    for (Eigen::Index v : group)
-      for (Eigen::Index w : group)
-        if (w != v && N.row(v).dot(N.row(w)) > 0) S.row(v) += N.row(w);
-  }
-  for (Eigen::Index v = 0; v < S.rows(); ++v) {
-    const double len = S.row(v).norm();
-    if (len > 0) S.row(v) /= len;
-  }
-  return S;
-}
-
 namespace {
 
 // A filmic shoulder, 1 - exp(-x), on the shaded surface (not the background):
@@ -164,62 +139,6 @@ void basis(const Vec3& n, Vec3& t, Vec3& b) {
   t.normalize();
   b = n.cross(t);
 }
-
-// The first error Embree reports. Its callback only records (it may run on
-// any thread, hence the lock); the wrapper throws once the call has returned.
-struct EmbreeErrors {
-  std::mutex lock;
-  std::string first;
-
-  static void record(void* user, RTCError code, const char* message) {
-    auto* self = static_cast<EmbreeErrors*>(user);
-    const std::lock_guard<std::mutex> guard(self->lock);
-    if (self->first.empty())
-      self->first = "Embree error " + std::to_string(static_cast<int>(code)) + ": " + (message ? message : "");
-  }
-  void check() {
-    const std::lock_guard<std::mutex> guard(lock);
-    if (!first.empty()) throw std::runtime_error(first);
-  }
-};
-
-struct EmbreeScene {
-  // Declared in this order so that the scene goes before the device and the
-  // device before the error log its callback writes to, also when the
-  // constructor throws half-way.
-  EmbreeErrors errors;
-  std::unique_ptr<RTCDeviceTy, decltype(&rtcReleaseDevice)> device{nullptr, rtcReleaseDevice};
-  std::unique_ptr<RTCSceneTy, decltype(&rtcReleaseScene)> scene{nullptr, rtcReleaseScene};
-
-  EmbreeScene(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F) {
-    // One build thread: a BVH built the same way every time, so ties between
-    // triangles that share an edge resolve the same way every time.
-    device.reset(rtcNewDevice("threads=1"));
-    if (!device)
-      throw std::runtime_error("Embree: cannot create a device (error " +
-                               std::to_string(static_cast<int>(rtcGetDeviceError(nullptr))) + ")");
-    rtcSetDeviceErrorFunction(device.get(), EmbreeErrors::record, &errors);
-    scene.reset(rtcNewScene(device.get()));
-    errors.check();
-    rtcSetSceneBuildQuality(scene.get(), RTC_BUILD_QUALITY_HIGH);
-    const std::unique_ptr<RTCGeometryTy, decltype(&rtcReleaseGeometry)> geometry(
-        rtcNewGeometry(device.get(), RTC_GEOMETRY_TYPE_TRIANGLE), rtcReleaseGeometry);
-    errors.check();
-    auto* vertices = static_cast<float*>(rtcSetNewGeometryBuffer(geometry.get(), RTC_BUFFER_TYPE_VERTEX, 0,
-                                                                 RTC_FORMAT_FLOAT3, 3 * sizeof(float), V.rows()));
-    auto* indices = static_cast<unsigned*>(rtcSetNewGeometryBuffer(geometry.get(), RTC_BUFFER_TYPE_INDEX, 0,
-                                                                   RTC_FORMAT_UINT3, 3 * sizeof(unsigned), F.rows()));
-    errors.check();
-    for (Eigen::Index v = 0; v < V.rows(); ++v)
-      for (int k = 0; k < 3; ++k) vertices[3 * v + k] = static_cast<float>(V(v, k));
-    for (Eigen::Index f = 0; f < F.rows(); ++f)
-      for (int k = 0; k < 3; ++k) indices[3 * f + k] = static_cast<unsigned>(F(f, k));
-    rtcCommitGeometry(geometry.get());
-    rtcAttachGeometry(scene.get(), geometry.get());  // the scene holds its own reference
-    rtcCommitScene(scene.get());
-    errors.check();
-  }
-};
 
 // Everything a worker needs to shade one pixel; read-only while rendering.
 struct Shader {
@@ -371,8 +290,14 @@ std::vector<Image> render_views(const Eigen::MatrixXd& V, const Eigen::MatrixXi&
       options.occlusion_samples < 0)
     throw std::invalid_argument("render: bad image size or sample counts");
 
-  EmbreeScene embree(V, F);
-  Shader shader{embree.scene.get(), V, F, smooth_vertex_normals(V, F).cast<float>(), Eigen::MatrixXf(), Vec3(), options};
+  // One build thread: a BVH built the same way every time, so ties between
+  // triangles that share an edge resolve the same way every time.
+  EmbreeScene embree("render", "threads=1");
+  rtcSetSceneBuildQuality(embree.scene(), RTC_BUILD_QUALITY_HIGH);
+  embree.add_triangles(V, F);
+  embree.commit();
+  Shader shader{embree.scene(), V, F, vertex_normals(V, F, Seams::shared).cast<float>(), Eigen::MatrixXf(), Vec3(),
+                options};
   for (int k = 0; k < 3; ++k) shader.clay[k] = srgb_to_linear(options.albedo[static_cast<size_t>(k)]);
   if (colors) shader.albedo = colors->unaryExpr([](float c) { return srgb_to_linear(c); });
 
@@ -409,7 +334,7 @@ std::vector<Image> render_views(const Eigen::MatrixXd& V, const Eigen::MatrixXi&
     for (int i = 1; i < threads; ++i) pool.emplace_back(work);
     work();
     for (std::thread& th : pool) th.join();
-    embree.errors.check();
+    embree.check("tracing rays");
     images.push_back(std::move(image));
   }
   return images;

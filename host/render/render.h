@@ -80,14 +80,10 @@ struct RenderOptions {
 // Renders the triangles F of V from each camera. `colors` (#V x 3, sRGB in
 // [0, 1]), when given, replaces the albedo per vertex (heat maps). Throws
 // std::invalid_argument for an empty mesh, bad sizes or indices out of range,
-// and std::runtime_error carrying Embree's message when Embree fails (its error
-// callback only records; the error is thrown after the call returns).
+// and NumericalError carrying Embree's message when Embree fails (its error
+// callback only records; the error is thrown after the call returns). Shading
+// normals are vertex_normals(V, F, Seams::shared) (host/core/mesh_ops.h).
 std::vector<Image> render_views(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F, const std::vector<Camera>& cameras,
                                 const RenderOptions& options, const Eigen::MatrixXf* colors = nullptr);
-
-// Area-weighted vertex normals (#V x 3, unit). Vertices at the same position
-// whose own normals agree within 90 degrees share their normal, so a UV seam
-// (duplicated vertices) shades smoothly while lips that touch do not merge.
-Eigen::MatrixXd smooth_vertex_normals(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F);
 
 }  // namespace keysmith

@@ -225,6 +225,19 @@ RegionVertices region_vertices(const Eigen::MatrixXi& F, const Eigen::VectorXi& 
   return rv;
 }
 
+// Region weights (#regions x P per shape) as the weights each triangle blends
+// with (#F x P per shape): its region's row, the hard-border case.
+std::vector<Eigen::MatrixXd> per_triangle(const std::vector<Eigen::MatrixXd>& weights,
+                                          const Eigen::VectorXi& triangle_region) {
+  std::vector<Eigen::MatrixXd> out;
+  for (const Eigen::MatrixXd& W : weights) {
+    Eigen::MatrixXd Wt(triangle_region.size(), W.cols());
+    for (Eigen::Index i = 0; i < triangle_region.size(); ++i) Wt.row(i) = W.row(triangle_region(i));
+    out.push_back(std::move(Wt));
+  }
+  return out;
+}
+
 std::vector<Eigen::MatrixXd> random_weights(int count, int regions, int P, unsigned seed) {
   std::mt19937 rng(seed);
   std::uniform_real_distribution<double> w(0.0, 1.0);
@@ -432,8 +445,8 @@ TEST(VulkanKernels, BlendGradientsMatchCpuOnRandomMappings) {
     for (int i = 0; i < m; ++i) Jk.push_back(random_mapping(rng, std::numbers::pi));
     J.push_back(pack_rows(Jk));
   }
-  const auto expected = cpu().blend_gradients(maps, triangle_region, weights, J);
-  const auto got = gpu().blend_gradients(maps, triangle_region, weights, J);
+  const auto expected = cpu().blend_gradients(maps, per_triangle(weights, triangle_region), J);
+  const auto got = gpu().blend_gradients(maps, per_triangle(weights, triangle_region), J);
   const double error = blend_error(maps, triangle_region, weights, J, got, expected);
   RecordProperty("max_scaled_error", sci(error));
   EXPECT_LT(error, kBlendTol);
@@ -449,7 +462,7 @@ TEST(VulkanKernels, EmptyBatchesAndNoExamplesMatchCpu) {
   const auto J = cpu().deformation_gradients(rest, s.X);
   const Eigen::VectorXi triangle_region = Eigen::VectorXi::Zero(s.F.rows());
   const std::vector<Eigen::MatrixXd> no_weights(2, Eigen::MatrixXd(1, 0));
-  const auto blended = gpu().blend_gradients(MappingDecomposition{}, triangle_region, no_weights, J);
+  const auto blended = gpu().blend_gradients(MappingDecomposition{}, per_triangle(no_weights, triangle_region), J);
   for (size_t k = 0; k < J.size(); ++k) EXPECT_LT(max_abs_error(blended[k], J[k]), 1e-6);
   const RegionVertices regions = region_vertices(s.F, triangle_region, 1);
   const std::vector<Eigen::MatrixXd> D{s.X[0] - s.V};
@@ -465,10 +478,9 @@ TEST(VulkanKernels, OutOfRangeIndicesAreRefused) {
   const Shapes s = random_shapes(5, 4, 1, 15);
   RestFrames rest = compute_rest_frames(s.V, s.F);
   const auto J = cpu().deformation_gradients(rest, s.X);
-  const std::vector<Eigen::MatrixXd> weights{Eigen::MatrixXd::Zero(1, 0)};
-  Eigen::VectorXi triangle_region = Eigen::VectorXi::Zero(s.F.rows());
-  triangle_region(3) = 1;  // only region 0 has weights
-  EXPECT_THROW(gpu().blend_gradients(MappingDecomposition{}, triangle_region, weights, J), std::invalid_argument);
+  // Weights for one triangle fewer than there are.
+  const std::vector<Eigen::MatrixXd> weights{Eigen::MatrixXd::Zero(s.F.rows() - 1, 0)};
+  EXPECT_THROW(gpu().blend_gradients(MappingDecomposition{}, weights, J), std::invalid_argument);
   rest.F(2, 1) = static_cast<int>(s.V.rows());
   EXPECT_THROW(gpu().deformation_gradients(rest, s.X), std::invalid_argument);
   RegionVertices regions{{0, 2}, {0, static_cast<int>(s.V.rows())}};
@@ -546,8 +558,8 @@ TEST(VulkanKernelsRealData, EveryKernelMatchesCpuOnIctFace) {
   // §4-5 over all expressions with random weights per region.
   const auto weights = random_weights(K, R, P, 9);
   const double blend =
-      blend_error(maps, triangle_region, weights, J, gpu().blend_gradients(maps, triangle_region, weights, J),
-                  cpu().blend_gradients(maps, triangle_region, weights, J));
+      blend_error(maps, triangle_region, weights, J, gpu().blend_gradients(maps, per_triangle(weights, triangle_region), J),
+                  cpu().blend_gradients(maps, per_triangle(weights, triangle_region), J));
   RecordProperty("blend_error", sci(blend));
   EXPECT_LT(blend, kBlendTol);
 }
@@ -591,8 +603,8 @@ TEST(VulkanKernelsBatching, ShapesBeyondOneBufferGiveTheSameResults) {
                                   {maps.log_sym.begin(), maps.log_sym.begin() + 5},
                                   {maps.flagged.begin(), maps.flagged.begin() + 5}};
   const auto weights = random_weights(48, 2, 5, 11);
-  const auto blended = gpu().blend_gradients(five, triangle_region, weights, J);
-  const auto blended_small = small->blend_gradients(five, triangle_region, weights, J);
+  const auto blended = gpu().blend_gradients(five, per_triangle(weights, triangle_region), J);
+  const auto blended_small = small->blend_gradients(five, per_triangle(weights, triangle_region), J);
   for (size_t k = 0; k < J.size(); ++k) ASSERT_EQ(blended_small[k], blended[k]) << "shape " << k;
 
   const RegionVertices regions = region_vertices(s.F, triangle_region, 2);
@@ -627,8 +639,8 @@ TEST(VulkanKernelsBatching, TrianglesBeyondOneBufferGiveTheSameResults) {
   }
   const Eigen::VectorXi triangle_region = Eigen::VectorXi::Zero(s.F.rows());
   const auto weights = random_weights(3, 1, 2, 13);
-  ASSERT_EQ(tiny->blend_gradients(maps, triangle_region, weights, J)[2],
-            gpu().blend_gradients(maps, triangle_region, weights, J)[2]);
+  ASSERT_EQ(tiny->blend_gradients(maps, per_triangle(weights, triangle_region), J)[2],
+            gpu().blend_gradients(maps, per_triangle(weights, triangle_region), J)[2]);
 
   const TrianglePairs pairs = identity_pairs(rest, static_cast<int>(s.V.rows()));
   try {

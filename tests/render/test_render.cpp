@@ -25,6 +25,7 @@
 #include "host/io/blendshape_io.h"
 #include "host/render/contact_sheet.h"
 #include "host/core/errors.h"
+#include "host/core/mesh_ops.h"
 #include "host/render/heat_map.h"
 #include "host/render/image_diff.h"
 #include "host/render/image_io.h"
@@ -281,19 +282,20 @@ TEST(Render, FramingKeepsTheNeutralInsideTheMarginFromEveryView) {
 }
 
 TEST(Render, SeamVerticesShareTheirNormal) {
-  // A flat square cut along x = 0 with the seam's vertices duplicated: every
-  // normal is +Z, as for the uncut square.
+  // The render's shading normals (mesh_ops' Seams::shared). A flat square cut
+  // along x = 0 with the seam's vertices duplicated: every normal is +Z, as for
+  // the uncut square.
   ks::Mesh m;
   m.V.resize(8, 3);
   m.V << -1, -1, 0, 0, -1, 0, 0, 1, 0, -1, 1, 0,  // left half
       0, -1, 0, 1, -1, 0, 1, 1, 0, 0, 1, 0;        // right half, seam copies first and last
   m.F.resize(4, 3);
   m.F << 0, 1, 2, 0, 2, 3, 4, 5, 6, 4, 6, 7;
-  const Eigen::MatrixXd N = ks::smooth_vertex_normals(m.V, m.F);
+  const Eigen::MatrixXd N = ks::vertex_normals(m.V, m.F, ks::Seams::shared);
   for (Eigen::Index v = 0; v < 8; ++v) EXPECT_NEAR((N.row(v) - Eigen::RowVector3d(0, 0, 1)).norm(), 0, 1e-12);
   // Sphere: area-weighted normals are radial to O(h^2).
   const ks::Mesh s = uv_sphere({0, 0, 0}, 1, 24, 48);
-  const Eigen::MatrixXd NS = ks::smooth_vertex_normals(s.V, s.F);
+  const Eigen::MatrixXd NS = ks::vertex_normals(s.V, s.F, ks::Seams::shared);
   for (Eigen::Index v = 0; v < s.V.rows(); ++v) EXPECT_GT(NS.row(v).dot(s.V.row(v)), 0.999);
 }
 

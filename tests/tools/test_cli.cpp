@@ -193,3 +193,42 @@ TEST_F(Cli, MirrorOptionsAreChecked) {
   EXPECT_NE(r.out.find("mirrored example: 'eyeBlink_R' from 'eyeBlink_L'"), std::string::npos) << r.out;
   EXPECT_NE(slurp(path("report.json")).find("\"mirrored_from\": \"mouthSmile_L\""), std::string::npos);
 }
+
+TEST_F(Cli, NumericOptionsNameTheRangeAndTheValue) {
+  // One checked parser (cli::parse_int / parse_number) behind every numeric
+  // option: exit code 1, and the message names the option, the range and what was given.
+  const std::string regions = "regions --target " + kExample + "/target.glb --out " + path("regions.txt");
+  const CliRun zero = run(regions + " --count 0");
+  EXPECT_EQ(zero.code, 1) << zero.err;
+  EXPECT_NE(zero.err.find("--count needs a whole number of at least 1, got '0'"), std::string::npos) << zero.err;
+  const CliRun trailing = run(regions + " --count 3x");
+  EXPECT_EQ(trailing.code, 1) << trailing.err;
+  EXPECT_NE(trailing.err.find("got '3x'"), std::string::npos) << trailing.err;
+  const CliRun weight = run(regions + " --position-weight -1");
+  EXPECT_EQ(weight.code, 1) << weight.err;
+  EXPECT_NE(weight.err.find("--position-weight needs a number of at least 0, got '-1'"), std::string::npos)
+      << weight.err;
+  // A bounded range, in the render commands.
+  const std::string render = "render " + kExample + "/target.glb --out " + path("images");
+  const CliRun samples = run(render + " --samples 9");
+  EXPECT_EQ(samples.code, 1) << samples.err;
+  EXPECT_NE(samples.err.find("--samples needs a whole number from 1 to 8, got '9'"), std::string::npos) << samples.err;
+  const CliRun size = run(render + " --size 4x64");
+  EXPECT_EQ(size.code, 1) << size.err;
+  EXPECT_NE(size.err.find("--size needs a whole number from 8 to 8192, got '4'"), std::string::npos) << size.err;
+  EXPECT_EQ(stray_files(), 0);
+}
+
+// One automatic-region policy: the regions `keysmith regions` writes for a
+// target are the ones retarget makes for itself, so retargeting with that file
+// gives the same bytes as retargeting without one.
+TEST_F(Cli, RegionsCommandWritesTheRegionsRetargetUses) {
+  const std::string pair = "--source " + kExample + "/source.glb --target " + kExample + "/target.glb --backend cpu";
+  const CliRun regions = run("regions --target " + kExample + "/target.glb --out " + path("regions.txt"));
+  ASSERT_EQ(regions.code, 0) << regions.err;
+  const CliRun automatic = run("retarget " + pair + " --out " + path("automatic.glb"));
+  ASSERT_EQ(automatic.code, 0) << automatic.err;
+  const CliRun given = run("retarget " + pair + " --regions " + path("regions.txt") + " --out " + path("given.glb"));
+  ASSERT_EQ(given.code, 0) << given.err;
+  EXPECT_EQ(slurp(path("automatic.glb")), slurp(path("given.glb")));
+}

@@ -4,9 +4,9 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
-#include <unordered_map>
 
 #include "host/core/errors.h"
+#include "host/core/mesh_ops.h"
 
 namespace keysmith {
 namespace {
@@ -77,21 +77,6 @@ CueKind kind_of(const std::string& name) {
   k.upper = has("eye") || has("blink") || has("brow");
   k.lower = !k.upper && (has("mouth") || has("jaw") || has("viseme") || has("lip"));
   return k;
-}
-
-// Vertices on an open boundary (a rim is no place for an extreme: it is
-// where the mesh was cut, not a feature).
-std::vector<uint8_t> boundary_vertices(const Eigen::MatrixXi& F, int n) {
-  std::unordered_map<uint64_t, int> uses;
-  for (Eigen::Index t = 0; t < F.rows(); ++t)
-    for (int c = 0; c < 3; ++c) {
-      const int a = F(t, c), b = F(t, (c + 1) % 3);
-      ++uses[(static_cast<uint64_t>(std::min(a, b)) << 32) | static_cast<uint32_t>(std::max(a, b))];
-    }
-  std::vector<uint8_t> out(static_cast<size_t>(n), 0);
-  for (const auto& [key, count] : uses)
-    if (count == 1) out[key >> 32] = out[key & 0xffffffffu] = 1;
-  return out;
 }
 
 // The face's frame on one mesh, from its cue points (in the target's frame).

@@ -15,13 +15,16 @@
 #include "compute/kernels.h"
 #include "host/core/closest_point.h"
 #include "host/core/errors.h"
-#include "host/method/correspondence/similarity.h"
+#include "host/core/mesh_ops.h"
 #include "host/core/weld.h"
+#include "host/method/correspondence/similarity.h"
 
 namespace keysmith {
 namespace {
 
 using SpMat = Eigen::SparseMatrix<double>;
+// Query normals from each vertex's own triangles: both meshes are welded first, so no seam copies are left to share.
+constexpr Seams kQuerySeams = Seams::separate;
 // C = D V^-1 (4 x 3) of one triangle: its gradient is T = [x1 x2 x3 x4] C, with
 // x4 Sumner's fourth vertex and D the 4 x 3 map from corners to frame edges.
 using Coefficients = Eigen::Matrix<double, 4, 3>;
@@ -34,47 +37,6 @@ Coefficients coefficients(const Eigen::Ref<const Eigen::RowVectorXd>& Vinv_row) 
   C.row(2) = Vinv.row(1);
   C.row(3) = Vinv.row(2);
   return C;
-}
-
-// Connected pieces of the vertices through the triangles (union-find).
-Eigen::VectorXi connected_pieces(const Eigen::MatrixXi& F, int vertex_count, int& piece_count) {
-  std::vector<int> parent(static_cast<size_t>(vertex_count));
-  std::iota(parent.begin(), parent.end(), 0);
-  const auto find = [&](int v) {
-    while (parent[static_cast<size_t>(v)] != v)
-      v = parent[static_cast<size_t>(v)] = parent[static_cast<size_t>(parent[static_cast<size_t>(v)])];
-    return v;
-  };
-  for (Eigen::Index t = 0; t < F.rows(); ++t)
-    for (int c = 1; c < 3; ++c) {
-      const int a = find(F(t, 0)), b = find(F(t, c));
-      if (a != b) parent[static_cast<size_t>(std::max(a, b))] = std::min(a, b);
-    }
-  Eigen::VectorXi piece(vertex_count);
-  std::vector<int> id(static_cast<size_t>(vertex_count), -1);
-  piece_count = 0;
-  for (int v = 0; v < vertex_count; ++v) {
-    int& p = id[static_cast<size_t>(find(v))];
-    if (p < 0) p = piece_count++;
-    piece(v) = p;
-  }
-  return piece;
-}
-
-// Pairs of valid triangles that share an edge: the terms of E_smooth.
-std::vector<std::array<int, 2>> adjacent_triangles(const Eigen::MatrixXi& F, const std::vector<uint8_t>& valid) {
-  std::unordered_map<uint64_t, int> first;
-  std::vector<std::array<int, 2>> pairs;
-  for (int t = 0; t < F.rows(); ++t) {
-    if (!valid[static_cast<size_t>(t)]) continue;
-    for (int c = 0; c < 3; ++c) {
-      const int a = F(t, c), b = F(t, (c + 1) % 3);
-      const uint64_t key = (static_cast<uint64_t>(std::min(a, b)) << 32) | static_cast<uint32_t>(std::max(a, b));
-      const auto [it, fresh] = first.emplace(key, t);
-      if (!fresh) pairs.push_back({it->second, t});
-    }
-  }
-  return pairs;
 }
 
 double mean_edge_length(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F) {
@@ -161,8 +123,9 @@ class Deformer {
         if (free_[static_cast<size_t>(u[a])] >= 0) b_.row(free_[static_cast<size_t>(u[a])]) += o.identity_weight * Ct.row(a);
       }
     }
-    // E_smooth = sum over adjacent (s, t) of ||T_s - T_t||^2.
-    for (const auto& [s, t] : adjacent_triangles(F, rest.valid)) {
+    // E_smooth = sum over adjacent (s, t) of ||T_s - T_t||^2 (every pair of
+    // valid triangles on an edge, also where more than two share it).
+    for (const auto& [s, t] : adjacent_triangle_pairs(F, rest.valid)) {
       Eigen::Matrix<double, 8, 3> A;
       A << C[static_cast<size_t>(s)], -C[static_cast<size_t>(t)];
       const Eigen::Matrix<double, 8, 8> block = o.smoothness_weight * A * A.transpose();
@@ -248,17 +211,6 @@ std::string percent(double value) {
   return text;
 }
 
-Eigen::MatrixXd triangle_centroids(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F) {
-  Eigen::MatrixXd C(F.rows(), 3);
-  for (Eigen::Index t = 0; t < F.rows(); ++t) C.row(t) = (V.row(F(t, 0)) + V.row(F(t, 1)) + V.row(F(t, 2))) / 3.0;
-  return C;
-}
-
-double triangle_area(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F, Eigen::Index t) {
-  const Eigen::Vector3d a = V.row(F(t, 0)), b = V.row(F(t, 1)), c = V.row(F(t, 2));
-  return 0.5 * (b - a).cross(c - a).norm();
-}
-
 // Centroids and unit normals of triangles `subset` of (V, F), for batched queries.
 void centroid_queries(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F, const Eigen::MatrixXd& normals,
                       const std::vector<int>& subset, Eigen::MatrixXd& P, Eigen::MatrixXd& N) {
@@ -276,6 +228,7 @@ struct TargetPieces {
   Weld weld;
   Eigen::MatrixXd V;       // welded positions
   Eigen::MatrixXi F;       // file triangles on welded vertices
+  Eigen::VectorXd area;    // per triangle
   Eigen::VectorXi piece;   // per welded vertex
   int count = 0;
   std::vector<uint8_t> corresponded;  // per piece
@@ -284,7 +237,7 @@ struct TargetPieces {
   std::vector<int> triangles() const {
     std::vector<int> out;
     for (int t = 0; t < F.rows(); ++t)
-      if (corresponded[static_cast<size_t>(of_triangle(t))] && triangle_area(V, F, t) > 0) out.push_back(t);
+      if (corresponded[static_cast<size_t>(of_triangle(t))] && area(t) > 0) out.push_back(t);
     return out;
   }
 };
@@ -316,7 +269,7 @@ Fit fit_source(const Eigen::MatrixXd& S0, const Eigen::MatrixXi& SF, const std::
   fit.X = deformer.solve(fit.closest);  // wC = 0: a smooth interpolation of the markers
   for (double wC : o.closest_weights)
     for (int it = 0; it < std::max(1, o.iterations_per_step); ++it) {
-      const auto hits = target_index.closest_rows(fit.X, vertex_normals(fit.X, SF), radius, min_cos);
+      const auto hits = target_index.closest_rows(fit.X, vertex_normals(fit.X, SF, kQuerySeams), radius, min_cos);
       for (Eigen::Index v = 0; v < n; ++v) {
         const ClosestHit& h = hits[static_cast<size_t>(v)];
         const bool match = h.found() && !(o.reject_boundary && h.on_boundary);
@@ -364,7 +317,10 @@ CorrespondenceSolve solve_correspondence(const Mesh& source, const Mesh& target,
   tp.weld = weld_coincident_vertices(target.V, {}, 0.0);
   tp.V = tp.weld.to_welded_positions(target.V);
   tp.F = tp.weld.to_welded_faces(target.F);
-  tp.piece = connected_pieces(tp.F, tp.weld.welded_count(), tp.count);
+  tp.area = triangle_areas(tp.V, tp.F);
+  const ConnectedPieces pieces = connected_pieces(tp.F, tp.weld.welded_count());
+  tp.piece = pieces.piece;
+  tp.count = pieces.count;
   // Parts: the pieces a marker lands on are the fit's only closest-point candidates.
   tp.corresponded.assign(static_cast<size_t>(tp.count), 0);
   for (const Marker& m : markers) tp.corresponded[static_cast<size_t>(tp.piece(tp.weld.to_welded(m.target_vertex)))] = 1;
@@ -390,7 +346,7 @@ CorrespondenceSolve solve_correspondence(const Mesh& source, const Mesh& target,
   // Fit residual: where the vertices matched in the last step landed, as
   // their distance to the closest compatible target point.
   {
-    const auto hits = marked_index.closest_rows(X, vertex_normals(X, SF), radius, min_cos);
+    const auto hits = marked_index.closest_rows(X, vertex_normals(X, SF, kQuerySeams), radius, min_cos);
     std::vector<double> d;
     for (Eigen::Index v = 0; v < X.rows(); ++v) {
       if (!fit.matched[static_cast<size_t>(v)]) continue;
@@ -431,7 +387,7 @@ CorrespondenceSolve solve_correspondence(const Mesh& source, const Mesh& target,
     std::vector<double> area(static_cast<size_t>(tp.count), 0.0), covered(area.size(), 0.0);
     for (size_t k = 0; k < loose.size(); ++k) {
       const int p = tp.of_triangle(loose[k]);
-      const double a = triangle_area(tp.V, tp.F, loose[k]);
+      const double a = tp.area(loose[k]);
       area[static_cast<size_t>(p)] += a;
       if (hits[k].found()) covered[static_cast<size_t>(p)] += a;
     }
@@ -483,7 +439,7 @@ CorrespondenceSolve solve_correspondence(const Mesh& source, const Mesh& target,
   {
     Eigen::MatrixXi candidate_F(static_cast<Eigen::Index>(candidates.size()), 3);
     for (size_t k = 0; k < candidates.size(); ++k) candidate_F.row(static_cast<Eigen::Index>(k)) = tp.F.row(candidates[k]);
-    const Eigen::MatrixXd TN = vertex_normals(tp.V, candidate_F);
+    const Eigen::MatrixXd TN = vertex_normals(tp.V, candidate_F, kQuerySeams);
     const Eigen::Index tv = target.V.rows();
     Eigen::MatrixXd P(tv, 3), N(tv, 3);
     for (Eigen::Index v = 0; v < tv; ++v) {

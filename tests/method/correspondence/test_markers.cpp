@@ -55,6 +55,17 @@ class TempFile {
 
 }  // namespace
 
+TEST(Markers, OnlyALeadingHashIsAComment) {
+  // A '#' later in the line is part of the label (read_text_lines' whole-line comments).
+  const TempFile f("  # 1 2 commented out\n3 4 lip#upper\r\n");
+  const auto m = ks::read_markers(f.path(), 10, 10);
+  ASSERT_EQ(m.size(), 1u);
+  EXPECT_EQ(m[0].source_vertex, 3);
+  EXPECT_EQ(m[0].target_vertex, 4);
+  EXPECT_EQ(m[0].label, "lip#upper");
+  EXPECT_EQ(m[0].line, 2);
+}
+
 TEST(Markers, ReadsTheSharedFormat) {
   const TempFile f("# a comment\n\n297 4841 nose_tip\n  164\t979   nose bridge  \n5 6\n");
   const auto m = ks::read_markers(f.path(), 300, 5000);

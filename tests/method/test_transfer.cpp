@@ -1,0 +1,118 @@
+// Deformation transfer as a stage (docs/method.md §1) and the training set
+// (§2): the solver object on its own, the one-call form, example selection
+// with mirrored examples, and the mappings of examples that equal their
+// transfer.
+#include <gtest/gtest.h>
+
+#include "compute/kernels.h"
+#include "host/core/errors.h"
+#include "host/method/target_model.h"
+#include "host/method/training_set.h"
+#include "host/method/transfer.h"
+#include "tests/support/synthetic_face.h"
+#include "tests/support/test_support.h"
+
+namespace ks = keysmith;
+
+namespace {
+
+ks::BlendshapeSet expressions(const ks::Mesh& neutral) {
+  ks::BlendshapeSet s;
+  s.neutral = neutral;
+  const Eigen::MatrixXd& V = neutral.V;
+  s.names = {"jawOpen", "smile_L", "smile_R"};
+  s.shapes = {V + ks::testing::bump(V, 0.0, -0.5, 0.4, {0, -0.15, 0.05}),
+              V + ks::testing::bump(V, 0.5, -0.3, 0.3, {0.06, 0.05, 0}),
+              V + ks::testing::bump(V, -0.5, -0.3, 0.3, {-0.06, 0.05, 0})};
+  return s;
+}
+
+// Gradients reproduce a shape of the same mesh exactly; double rounding of the
+// solve is about 1e-13 of the mesh size.
+constexpr double kExact = 1e-10;
+
+}  // namespace
+
+TEST(Transfer, OntoItselfEveryExpressionComesBackExactly) {
+  const ks::BlendshapeSet s = expressions(ks::testing::dome_grid(11));
+  auto cpu = ks::make_cpu_backend();
+  const auto out = ks::transfer_shapes(s, s, *cpu);
+  ASSERT_EQ(out.size(), s.shapes.size());
+  for (size_t k = 0; k < out.size(); ++k) EXPECT_LT((out[k] - s.shapes[k]).cwiseAbs().maxCoeff(), kExact) << k;
+}
+
+TEST(Transfer, TheIdentityCorrespondenceReusesTheTargetsSystem) {
+  const ks::BlendshapeSet s = expressions(ks::testing::dome_grid(7));
+  ks::BlendshapeSet t;
+  t.neutral = ks::testing::proportioned_target(s.neutral);
+  const ks::TargetModel tm = ks::prepare_target(t);
+  ks::StageClock clock;
+  const ks::DeformationTransfer transfer(s, "s.glb", tm, "t.glb", nullptr, clock);
+  EXPECT_EQ(&transfer.system(), tm.identity_system.get());
+  EXPECT_EQ(transfer.rows().rows(), tm.identity_rows.rows());
+  // A transferred neutral is the target's neutral.
+  ks::BlendshapeSet rest = s;
+  rest.shapes = {s.neutral.V};
+  ks::StageClock clock2;
+  const ks::DeformationTransfer again(rest, "s.glb", tm, "t.glb", nullptr, clock2);
+  auto cpu = ks::make_cpu_backend();
+  EXPECT_LT((again.run(*cpu, {0}).shapes[0].X - tm.V0).cwiseAbs().maxCoeff(), kExact);
+}
+
+TEST(Transfer, DifferentTopologyWithoutACorrespondenceIsRefused) {
+  const ks::BlendshapeSet s = expressions(ks::testing::dome_grid(7));
+  ks::BlendshapeSet t;
+  t.neutral = ks::testing::dome_grid(8);
+  const ks::TargetModel tm = ks::prepare_target(t);
+  ks::StageClock clock;
+  const std::string error = ks::testing::error_of([&] { ks::DeformationTransfer(s, "s.glb", tm, "t.glb", nullptr, clock); });
+  EXPECT_NE(error.find("s.glb: topology differs from t.glb"), std::string::npos) << error;
+}
+
+TEST(TrainingSet, ExamplesFollowTheTargetFileOrderAndMirroredOnesComeLast) {
+  const ks::BlendshapeSet s = expressions(ks::testing::dome_grid(9));
+  ks::BlendshapeSet t = s;  // the target's own shapes, in another order
+  t.names = {"smile_L", "jawOpen"};
+  t.shapes = {s.shapes[1], s.shapes[0]};
+  const ks::TargetModel tm = ks::prepare_target(t);
+  const auto names = ks::match_names(s.names, t.names, std::nullopt);
+  ks::StageClock clock;
+  const ks::TrainingSet own =
+      ks::select_training_set(s, t, "t.glb", names, tm, {}, ks::MirrorUse::own_shape, clock);
+  ASSERT_EQ(own.size(), 3);
+  EXPECT_EQ(own.names(), (std::vector<std::string>{"smile_L", "jawOpen", "smile_R"}));
+  EXPECT_EQ(own.examples[2].mirrored_from, "smile_L");
+  EXPECT_EQ(own.example_of(2), 2);  // source smile_R
+  EXPECT_EQ(own.blended, (std::vector<int>{0, 1}));  // own shape only: not blended
+  ASSERT_EQ(own.mirrored.size(), 1u);
+  // The grid is symmetric in x: the mirrored smile_L is smile_R.
+  EXPECT_LT((own.examples[2].t_file - s.shapes[2]).cwiseAbs().maxCoeff(), 1e-9);
+  const ks::TrainingSet blend = ks::select_training_set(s, t, "t.glb", names, tm, {}, ks::MirrorUse::blend, clock);
+  EXPECT_EQ(blend.blended, (std::vector<int>{0, 1, 2}));
+  const ks::TrainingSet off = ks::select_training_set(s, t, "t.glb", names, tm, {"jawOpen"}, ks::MirrorUse::off, clock);
+  EXPECT_EQ(off.names(), (std::vector<std::string>{"jawOpen"}));
+  EXPECT_EQ(ks::testing::error_of([&] {
+              ks::select_training_set(s, t, "t.glb", names, tm, {"browUp"}, ks::MirrorUse::off, clock);
+            }),
+            "t.glb: --examples names 'browUp', which is no target shape paired with a source expression");
+}
+
+TEST(TrainingSet, AnExampleEqualToItsTransferHasTheIdentityMapping) {
+  const ks::BlendshapeSet s = expressions(ks::testing::dome_grid(9));
+  const ks::BlendshapeSet& t = s;  // same mesh: the transfer of each expression is the artist's shape
+  const ks::TargetModel tm = ks::prepare_target(t);
+  const auto names = ks::match_names(s.names, t.names, std::nullopt);
+  ks::StageClock clock;
+  const ks::DeformationTransfer transfer(s, "s.glb", tm, "t.glb", nullptr, clock);
+  const ks::TrainingSet set = ks::select_training_set(s, t, "t.glb", names, tm, {}, ks::MirrorUse::off, clock);
+  auto cpu = ks::make_cpu_backend();
+  const ks::TrainedMappings trained = ks::train_mappings(set, transfer, tm, *cpu, clock);
+  ASSERT_EQ(trained.maps.examples(), 3);
+  for (int m = 0; m < 3; ++m) {
+    EXPECT_LT((trained.E[m]).cwiseAbs().maxCoeff(), kExact);
+    EXPECT_LT((trained.maps.quat[m].col(0).array() - 1.0).abs().maxCoeff(), 1e-9);
+    EXPECT_LT(trained.maps.quat[m].rightCols(3).cwiseAbs().maxCoeff(), 1e-9);
+    EXPECT_LT(trained.maps.log_sym[m].cwiseAbs().maxCoeff(), 1e-9);
+  }
+  EXPECT_TRUE(trained.notes.empty());
+}
