@@ -3,7 +3,7 @@ file(GLOB KEYSMITH_CPU_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.c
 target_sources(keysmith_core PRIVATE ${KEYSMITH_CPU_SOURCES})
 
 # The Vulkan backend runs the per-triangle kernels as compute shaders
-# (METHOD.md, "Where the work runs"). With the option OFF a stub keeps the
+# (docs/method.md, "Where the work runs"). With the option OFF a stub keeps the
 # interface: make_vulkan_backend() throws DeviceError and vulkan_compiled_in()
 # is false, so callers fall back to the CPU backend and the tests skip.
 option(KEYSMITH_WITH_VULKAN "Build the Vulkan compute backend (needs libvulkan-dev and glslang-tools)" ON)

@@ -25,10 +25,10 @@ struct RestFrames {
   int degenerate_count = 0;
 };
 
-// METHOD.md §0: frames of the rest triangles of (V, F).
+// docs/method.md §0: frames of the rest triangles of (V, F).
 RestFrames compute_rest_frames(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F);
 
-// Rows of the deformation-transfer energy (METHOD.md §1): row p asks target
+// Rows of the deformation-transfer energy (docs/method.md §1): row p asks target
 // triangle target[p] to take the gradient of source triangle source[p]. For
 // the retarget solve (§5) source == target (the identity on the target).
 // `vertex_rows` lets a kernel gather A^T F per vertex without atomics: for
@@ -36,8 +36,8 @@ RestFrames compute_rest_frames(const Eigen::MatrixXd& V, const Eigen::MatrixXi& 
 // vertex_rows_row / vertex_rows_corner name the rows touching v and v's corner
 // (0, 1, 2) in that row's target triangle.
 struct TrianglePairs {
-  Eigen::VectorXi source;  // #rows
-  Eigen::VectorXi target;  // #rows
+  Eigen::VectorXi source;               // #rows
+  Eigen::VectorXi target;               // #rows
   std::vector<int> vertex_rows_offset;  // #V + 1
   std::vector<int> vertex_rows_row;
   std::vector<uint8_t> vertex_rows_corner;
@@ -50,13 +50,13 @@ void index_pair_vertices(TrianglePairs& pairs, const Eigen::MatrixXi& target_F, 
 // Rows (i, i) for every valid target triangle.
 TrianglePairs identity_pairs(const RestFrames& target, int vertex_count);
 
-// Per-example decomposition of the training mappings (METHOD.md §2, §4):
+// Per-example decomposition of the training mappings (docs/method.md §2, §4):
 // f = T S^-1 = R Y, stored as q(R) and log Y. A triangle whose mapping cannot be
 // decomposed (det f <= 0, a degenerate S, a non-finite value) gets the identity
 // (q = 1, log Y = 0) and is flagged, so it is reported and never passed to log.
 struct MappingDecomposition {
-  std::vector<Eigen::MatrixXd> quat;    // P entries, #F x 4
-  std::vector<Eigen::MatrixXd> log_sym; // P entries, #F x 6
+  std::vector<Eigen::MatrixXd> quat;          // P entries, #F x 4
+  std::vector<Eigen::MatrixXd> log_sym;       // P entries, #F x 6
   std::vector<std::vector<uint8_t>> flagged;  // P entries, #F: 1 = replaced by identity
   int examples() const { return static_cast<int>(quat.size()); }
 };
@@ -84,26 +84,25 @@ class KernelBackend {
 
   // §0: J(rest -> shape) per triangle for each shape (#V x 3 absolute
   // positions). Degenerate rest triangles give a zero row.
-  virtual std::vector<Eigen::MatrixXd> deformation_gradients(
-      const RestFrames& rest, const std::vector<Eigen::MatrixXd>& shapes) = 0;
+  virtual std::vector<Eigen::MatrixXd> deformation_gradients(const RestFrames& rest,
+                                                             const std::vector<Eigen::MatrixXd>& shapes) = 0;
 
   // §1 right-hand side A^T F of the normal equations, #V x 3 per shape: row p of
   // F is gradients[k].row(pairs.source[p]), row p of A the gradient operator of
   // target triangle pairs.target[p] (from `target`).
-  virtual std::vector<Eigen::MatrixXd> gradient_rhs(
-      const RestFrames& target, const TrianglePairs& pairs,
-      const std::vector<Eigen::MatrixXd>& gradients) = 0;
+  virtual std::vector<Eigen::MatrixXd> gradient_rhs(const RestFrames& target, const TrianglePairs& pairs,
+                                                    const std::vector<Eigen::MatrixXd>& gradients) = 0;
 
   // §2 and §4, once per training set: S[m], T[m] are #F x 9 gradients of the
   // transferred and the artist's example m.
-  virtual MappingDecomposition decompose_mappings(
-      const std::vector<Eigen::MatrixXd>& S, const std::vector<Eigen::MatrixXd>& T) = 0;
+  virtual MappingDecomposition decompose_mappings(const std::vector<Eigen::MatrixXd>& S,
+                                                  const std::vector<Eigen::MatrixXd>& T) = 0;
 
   // §3 sums for each displacement field (#V x 3) against the P example
   // displacement fields.
-  virtual std::vector<RegionSums> region_sums(
-      const RegionVertices& regions, const std::vector<Eigen::MatrixXd>& example_displacements,
-      const std::vector<Eigen::MatrixXd>& displacements) = 0;
+  virtual std::vector<RegionSums> region_sums(const RegionVertices& regions,
+                                              const std::vector<Eigen::MatrixXd>& example_displacements,
+                                              const std::vector<Eigen::MatrixXd>& displacements) = 0;
 
   // §4-5: the corrected gradient Blend_i * J_i of each shape, triangle i
   // blending the P examples with weights triangle_weights[k].row(i)

@@ -2,8 +2,8 @@
 // and the vertex tables of the energy rows. Computed once per mesh on the host.
 #include <algorithm>
 
-#include "compute/math/triangle_math.h"
 #include "compute/kernels.h"
+#include "compute/math/triangle_math.h"
 
 namespace keysmith {
 

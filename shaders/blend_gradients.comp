@@ -1,6 +1,6 @@
 #version 450
 // The corrected gradient Blend_i * J_i of every triangle for every shape of a
-// chunk (METHOD.md §4-5): Rot = product over m, in example order, of
+// chunk (docs/method.md §4-5): Rot = product over m, in example order, of
 // slerp(1, q_m, w_m) = q_m^w_m; Sym = exp(sum over m of w_m log Y_m);
 // Blend = Rot * Sym, with the triangle's own weights w. Mirrors
 // CpuBackend::blend_gradients (compute/cpu/cpu_backend.cpp) with

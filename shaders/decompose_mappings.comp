@@ -1,5 +1,5 @@
 #version 450
-// Training mappings f = T S^-1 (METHOD.md §2), their polar decomposition
+// Training mappings f = T S^-1 (docs/method.md §2), their polar decomposition
 // f = R Y, the quaternion of R (real part >= 0) and log Y (§4), for every
 // triangle of every example of a chunk. A triangle whose mapping cannot be
 // decomposed (det S = 0, det f <= 0, a non-finite value) gets the identity

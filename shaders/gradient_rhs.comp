@@ -1,6 +1,6 @@
 #version 450
 // Right-hand side A^T F of the deformation-transfer normal equations
-// (METHOD.md §1, §5) for every shape of a chunk, gathered per vertex through
+// (docs/method.md §1, §5) for every shape of a chunk, gathered per vertex through
 // the vertex_rows table of TrianglePairs: each invocation owns one output row
 // and sums its rows in table order, so no floating-point atomics are needed and
 // the result is deterministic. Mirrors CpuBackend::gradient_rhs

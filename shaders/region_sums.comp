@@ -1,5 +1,5 @@
 #version 450
-// The sums of the region blend-weight solve (METHOD.md §3) for every shape of
+// The sums of the region blend-weight solve (docs/method.md §3) for every shape of
 // a chunk: for region r, Btv[r][m] = <B_r column m, v_r> over the region's
 // vertices and vtv[r] = <v_r, v_r>, v the shape's displacement and B the
 // examples'. One workgroup per (region, shape): each invocation sums a fixed,

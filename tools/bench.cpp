@@ -91,8 +91,7 @@ int main(int argc, char** argv) {
     const auto names = ks::match_names(source.names, target.names, std::nullopt);
 
     std::vector<std::string> notes;
-    std::unique_ptr<ks::KernelBackend> backend =
-        ks::select_backend(ks::parse_backend_choice(backend_name), "", notes);
+    std::unique_ptr<ks::KernelBackend> backend = ks::select_backend(ks::parse_backend_choice(backend_name), "", notes);
     for (const std::string& note : notes) std::printf("note: %s\n", note.c_str());
 
     nlohmann::json report;
@@ -109,8 +108,7 @@ int main(int argc, char** argv) {
       const ks::JobResult r =
           command == std::string("transfer")
               ? ks::run_transfer(source, source_path, target, target_path, names, nullptr, *backend, job)
-              : ks::run_retarget(source, source_path, target, target_path, names,
-                                 nullptr, nullptr, *backend, job);
+              : ks::run_retarget(source, source_path, target, target_path, names, nullptr, nullptr, *backend, job);
       const double seconds = std::chrono::duration<double>(Clock::now() - start).count();
       std::printf("%s: %.3f s, %.1f shapes/s, %d failed\n", command.c_str(), seconds, source.shape_count() / seconds,
                   r.failed_count());
@@ -119,7 +117,8 @@ int main(int argc, char** argv) {
         std::printf("  %-18s %8.3f s  %6.2f ms/shape\n", stage.c_str(), s, 1000.0 * s / source.shape_count());
         stages[stage] = s;
       }
-      report[command] = {{"seconds", seconds}, {"shapes_per_second", source.shape_count() / seconds}, {"stages", stages}};
+      report[command] = {
+          {"seconds", seconds}, {"shapes_per_second", source.shape_count() / seconds}, {"stages", stages}};
     }
 
     // The floor: two back-substitutions per shape on the factored target system.

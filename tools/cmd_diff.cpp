@@ -4,9 +4,9 @@
 #include <cstdio>
 #include <filesystem>
 
+#include "host/core/errors.h"
 #include "host/io/blendshape_io.h"
 #include "host/render/contact_sheet.h"
-#include "host/core/errors.h"
 #include "host/render/image_io.h"
 #include "host/render/render_diff.h"
 #include "tools/cli.h"
@@ -52,9 +52,10 @@ int cmd_diff(int argc, char** argv) {
   };
   const ks::SetDiff diff = ks::diff_sets(a, path_a, b, path_b, options, write_images);
 
-  std::printf("diff %s %s: %zu views at %dx%d; changed = share of pixels whose largest RGB difference is over %.3g/255\n",
-              path_a.c_str(), path_b.c_str(), options.render.views.size(), options.render.render.width,
-              options.render.render.height, 255 * options.image.tolerance);
+  std::printf(
+      "diff %s %s: %zu views at %dx%d; changed = share of pixels whose largest RGB difference is over %.3g/255\n",
+      path_a.c_str(), path_b.c_str(), options.render.views.size(), options.render.render.width,
+      options.render.render.height, 255 * options.image.tolerance);
   std::printf("%-24s %10s %10s %14s %10s  %s\n", "shape", "changed %", "RMSE", "max vertex d", "% diag", "verdict");
   for (const ks::ShapeDiff& s : diff.shapes)
     std::printf("%-24s %10.4f %10.6f %14.6g %10.5f  %s\n", s.name.c_str(), 100 * s.changed_share, s.rmse,

@@ -3,10 +3,10 @@
 #include <cstdio>
 #include <optional>
 
-#include "host/core/atomic_file.h"
-#include "host/io/blendshape_io.h"
 #include "host/analysis/evaluate.h"
 #include "host/analysis/report.h"
+#include "host/core/atomic_file.h"
+#include "host/io/blendshape_io.h"
 #include "host/io/pairs.h"
 #include "host/io/regions.h"
 #include "tools/cli.h"
@@ -17,9 +17,9 @@ namespace ks = keysmith;
 
 int cmd_evaluate(int argc, char** argv) {
   const Options o =
-      parse(argc, argv, 2, {"result", "reference", "baseline", "training", "exclude", "pairs", "report",
-                            "moving-threshold", "regions", "blink-shapes", "closing-shapes", "contacts",
-                            "combinations"});
+      parse(argc, argv, 2,
+            {"result", "reference", "baseline", "training", "exclude", "pairs", "report", "moving-threshold", "regions",
+             "blink-shapes", "closing-shapes", "contacts", "combinations"});
   if (!o.positional.empty()) throw UsageError("evaluate takes no positional argument '" + o.positional[0] + "'");
   const std::string result_path = o.require("result"), reference_path = o.require("reference");
   const ks::BlendshapeSet reference = ks::read_blendshape_set(reference_path);
@@ -37,8 +37,7 @@ int cmd_evaluate(int argc, char** argv) {
   }
   if (auto b = o.get("blink-shapes")) options.blink_shapes = split_list(*b);
   if (auto c = o.get("closing-shapes")) options.closing_shapes = split_list(*c);
-  if (auto c = o.get("combinations"))
-    options.combinations = *c == "none" ? std::vector<std::string>{} : split_list(*c);
+  if (auto c = o.get("combinations")) options.combinations = *c == "none" ? std::vector<std::string>{} : split_list(*c);
   if (auto c = o.get("contacts")) {
     options.contacts = ks::read_contacts(*c, reference.vertex_count());
     options.contacts_only = true;
@@ -101,8 +100,9 @@ int cmd_evaluate(int argc, char** argv) {
   const bool any_contact =
       std::any_of(ev.shapes.begin(), ev.shapes.end(), [](const ks::ShapeScore& s) { return s.contact.has_value(); });
   if (any_contact) {
-    std::printf("\ncontact gaps: mean distance between the contact pairs, %% of the diagonal "
-                "(difference > 0: open where the artist closed)\n");
+    std::printf(
+        "\ncontact gaps: mean distance between the contact pairs, %% of the diagonal "
+        "(difference > 0: open where the artist closed)\n");
     std::printf("%-24s %-8s %5s %8s %9s %10s%s\n", "shape", "kind", "pairs", "result", "reference", "difference",
                 base ? "  baseline difference" : "");
     for (const ks::ShapeScore& s : ev.shapes) {

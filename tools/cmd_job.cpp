@@ -6,15 +6,15 @@
 #include <optional>
 
 #include "compute/backend_choice.h"
+#include "host/analysis/report.h"
 #include "host/core/atomic_file.h"
-#include "host/io/blendshape_io.h"
-#include "host/method/correspondence/correspondence_cache.h"
 #include "host/core/errors.h"
+#include "host/io/blendshape_io.h"
 #include "host/io/markers.h"
 #include "host/io/pairs.h"
-#include "host/method/pipeline.h"
 #include "host/io/regions.h"
-#include "host/analysis/report.h"
+#include "host/method/correspondence/correspondence_cache.h"
+#include "host/method/pipeline.h"
 #include "tools/cli.h"
 #include "tools/exit_code.h"
 
@@ -25,12 +25,12 @@ namespace ks = keysmith;
 namespace {
 
 int run_job(const std::string& command, int argc, char** argv) {
-  std::set<std::string> allowed = {"source", "target", "out", "pairs", "markers", "correspondence", "only",
-                                   "backend", "device", "report", "batch"};
+  std::set<std::string> allowed = {"source", "target",  "out",    "pairs",  "markers", "correspondence",
+                                   "only",   "backend", "device", "report", "batch"};
   if (command == "retarget")
     allowed.insert({"regions", "region-count", "weights", "examples", "soft-border", "mirror"});
-  const Options o = parse(argc, argv, 2, allowed, command == "retarget" ? std::set<std::string>{"no-mirror"}
-                                                                        : std::set<std::string>{});
+  const Options o = parse(argc, argv, 2, allowed,
+                          command == "retarget" ? std::set<std::string>{"no-mirror"} : std::set<std::string>{});
   if (!o.positional.empty()) throw UsageError(command + " takes no positional argument '" + o.positional[0] + "'");
   const std::string source_path = o.require("source"), target_path = o.require("target"), out_path = o.require("out");
   if (std::filesystem::path(out_path).extension() != ".glb") throw UsageError("--out must name a .glb file");

@@ -4,11 +4,11 @@
 #include <cstdio>
 #include <optional>
 
-#include "host/method/correspondence/auto_markers.h"
 #include "host/io/blendshape_io.h"
-#include "host/method/correspondence/correspondence_solve.h"
 #include "host/io/markers.h"
 #include "host/io/pairs.h"
+#include "host/method/correspondence/auto_markers.h"
+#include "host/method/correspondence/correspondence_solve.h"
 #include "tools/cli.h"
 
 namespace keysmith::cli {
@@ -24,7 +24,8 @@ int cmd_markers(int argc, char** argv) {
   const ks::BlendshapeSet &source = pair.source, &target = pair.target;
   const auto& names = pair.names;
   std::vector<ks::Marker> seeds;
-  if (auto seed_path = o.get("markers")) seeds = ks::read_markers(*seed_path, source.vertex_count(), target.vertex_count());
+  if (auto seed_path = o.get("markers"))
+    seeds = ks::read_markers(*seed_path, source.vertex_count(), target.vertex_count());
 
   const ks::ProposedMarkers proposed = ks::propose_markers(source, target, names, seeds, target_path);
   std::vector<std::string> header = {

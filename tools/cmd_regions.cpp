@@ -1,8 +1,8 @@
 // keysmith regions: automatic regions of a target from its artist examples.
 #include <cstdio>
 
-#include "host/method/auto_regions.h"
 #include "host/io/blendshape_io.h"
+#include "host/method/auto_regions.h"
 #include "tools/cli.h"
 
 namespace keysmith::cli {

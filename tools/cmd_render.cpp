@@ -5,9 +5,9 @@
 #include <cstdio>
 #include <filesystem>
 
+#include "host/core/errors.h"
 #include "host/io/blendshape_io.h"
 #include "host/render/contact_sheet.h"
-#include "host/core/errors.h"
 #include "host/render/heat_map.h"
 #include "host/render/image_io.h"
 #include "host/render/render_set.h"
@@ -80,10 +80,13 @@ int cmd_render(int argc, char** argv) {
   make_output_folder(out_dir);
 
   const ks::SetCameras cameras = ks::frame_set(set.neutral, options);
-  const ks::Image bar = reference_path ? ks::color_bar(options.render.width, scale, fs::path(*reference_path).filename().string(), ks::kSheetBackground)
-                                       : ks::Image();
+  const ks::Image bar = reference_path
+                            ? ks::color_bar(options.render.width, scale, fs::path(*reference_path).filename().string(),
+                                            ks::kSheetBackground)
+                            : ks::Image();
   const int cell_w = std::min(options.render.width, 256);
-  const int cell_h = static_cast<int>(std::lround(static_cast<double>(cell_w) * options.render.height / options.render.width));
+  const int cell_h =
+      static_cast<int>(std::lround(static_cast<double>(cell_w) * options.render.height / options.render.width));
   std::vector<ks::RenderedShape> cells;
   const auto start = std::chrono::steady_clock::now();
   int written = 0;
@@ -100,7 +103,8 @@ int cmd_render(int argc, char** argv) {
     }
     for (size_t v = 0; v < views.size(); ++v) {
       const std::string stem = (fs::path(out_dir) / (file_stem(names[k]) + "_" + ks::view_name(cameras.views[v]) +
-                                                     (reference_path ? "_heat" : ""))).string();
+                                                     (reference_path ? "_heat" : "")))
+                                   .string();
       ks::write_png(reference_path ? stack(views[v], bar) : views[v], stem + ".png");
       if (exr) ks::write_exr(views[v], stem + ".exr");
       written += exr ? 2 : 1;
@@ -111,17 +115,18 @@ int cmd_render(int argc, char** argv) {
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   std::printf("render: %zu shapes x %zu views at %dx%d (facing %s) in %.2f s, %.3f s per image; %d files in %s\n",
               names.size(), cameras.views.size(), options.render.width, options.render.height,
-              ks::facing_name(options.framing.facing), seconds, seconds / static_cast<double>(names.size() * cameras.views.size()),
-              written, out_dir.c_str());
+              ks::facing_name(options.framing.facing), seconds,
+              seconds / static_cast<double>(names.size() * cameras.views.size()), written, out_dir.c_str());
   if (reference_path)
     std::printf("heat maps: distance to %s, colour scale 0..%g%% of its bounding-box diagonal\n",
                 reference_path->c_str(), scale);
   if (sheet) {
     const int n = static_cast<int>(cells.size());
     const int columns = std::min(n, static_cast<int>(std::ceil(std::sqrt(n * 4.0 / 3.0))));
-    const ks::Image footer =
-        reference_path ? ks::color_bar(std::min(520, columns * (cell_w + 8)), scale, fs::path(*reference_path).filename().string(), ks::kSheetBackground)
-                       : ks::Image();
+    const ks::Image footer = reference_path
+                                 ? ks::color_bar(std::min(520, columns * (cell_w + 8)), scale,
+                                                 fs::path(*reference_path).filename().string(), ks::kSheetBackground)
+                                 : ks::Image();
     const std::string title = reference_path ? in_path + " against " + *reference_path : in_path;
     const std::string sheet_path = (fs::path(out_dir) / "sheet.png").string();
     ks::write_png(ks::contact_sheet(cells, cameras.views, title, columns, footer), sheet_path);

@@ -42,8 +42,8 @@ int cmd_sheet(int argc, char** argv) {
   }
   if (options.rows.empty()) throw UsageError("--rows: no expressions to show");
   options.heat_against = o.get("heat");
-  if (options.heat_against &&
-      std::none_of(columns.begin(), columns.end(), [&](const ks::SheetColumn& c) { return c.label == *options.heat_against; }))
+  if (options.heat_against && std::none_of(columns.begin(), columns.end(),
+                                           [&](const ks::SheetColumn& c) { return c.label == *options.heat_against; }))
     throw UsageError("--heat " + *options.heat_against + ": no column has that label");
   options.heat_max_percent = o.get_number("heat-max", 0).value_or(0);
 

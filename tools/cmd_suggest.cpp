@@ -1,13 +1,13 @@
 // keysmith suggest: which source expressions to sculpt first as examples.
 #include <cstdio>
 
+#include "host/analysis/report.h"
+#include "host/analysis/suggest.h"
 #include "host/core/atomic_file.h"
-#include "host/method/auto_regions.h"
 #include "host/io/blendshape_io.h"
 #include "host/io/pairs.h"
 #include "host/io/regions.h"
-#include "host/analysis/report.h"
-#include "host/analysis/suggest.h"
+#include "host/method/auto_regions.h"
 #include "tools/cli.h"
 
 namespace keysmith::cli {
@@ -15,7 +15,8 @@ namespace keysmith::cli {
 namespace ks = keysmith;
 
 int cmd_suggest(int argc, char** argv) {
-  const Options o = parse(argc, argv, 2, {"source", "count", "regions", "region-count", "pairs", "report"}, {"no-mirror"});
+  const Options o =
+      parse(argc, argv, 2, {"source", "count", "regions", "region-count", "pairs", "report"}, {"no-mirror"});
   if (!o.positional.empty()) throw UsageError("suggest takes no positional argument '" + o.positional[0] + "'");
   const std::string source_path = o.require("source");
   ks::SuggestOptions options;
@@ -36,8 +37,7 @@ int cmd_suggest(int argc, char** argv) {
     ks::AutoRegionOptions ro;
     ro.count = ks::kSuggestRegionCount;
     if (auto k = o.get_int("region-count", 1)) ro.count = *k;
-    regions = ks::automatic_regions(source.neutral.V, source.neutral.F,
-                                    ks::example_displacements(source, {}), ro);
+    regions = ks::automatic_regions(source.neutral.V, source.neutral.F, ks::example_displacements(source, {}), ro);
   }
   const auto ranking = ks::suggest_examples(source, source_path, regions, options);
 
@@ -50,8 +50,9 @@ int cmd_suggest(int argc, char** argv) {
     std::printf("%4zu  %-28s %-28s %10.2f%%\n", k + 1, s.name.c_str(), s.mirrored.c_str(), 100 * s.unexplained);
     list += (k ? "," : "") + s.name;
   }
-  std::printf("unexplained: mean over the expressions of the share of each one's displacement energy\n"
-              "that retarget's bounded per-region blend of the picks so far leaves (a pick itself: 0)\n");
+  std::printf(
+      "unexplained: mean over the expressions of the share of each one's displacement energy\n"
+      "that retarget's bounded per-region blend of the picks so far leaves (a pick itself: 0)\n");
   std::printf("retarget --examples %s\n", list.c_str());
 
   if (auto report = o.get("report"))

@@ -105,10 +105,9 @@ int run_renderer(int argc, char** argv) {
 
 // One line per subcommand; each lives in tools/cmd_<name>.cpp.
 const std::vector<Command> kCommands = {
-    {"inspect", cmd_inspect},   {"transfer", cmd_transfer}, {"retarget", cmd_retarget},
-    {"evaluate", cmd_evaluate}, {"markers", cmd_markers},   {"regions", cmd_regions},
-    {"suggest", cmd_suggest},   {"render", run_renderer},   {"diff", run_renderer},
-    {"sheet", run_renderer},
+    {"inspect", cmd_inspect}, {"transfer", cmd_transfer}, {"retarget", cmd_retarget}, {"evaluate", cmd_evaluate},
+    {"markers", cmd_markers}, {"regions", cmd_regions},   {"suggest", cmd_suggest},   {"render", run_renderer},
+    {"diff", run_renderer},   {"sheet", run_renderer},
 };
 
 }  // namespace

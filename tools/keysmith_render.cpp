@@ -7,8 +7,7 @@ using namespace keysmith::cli;
 
 namespace {
 
-constexpr const char* kUsage =
-    "usage: keysmith render|diff|sheet [options]   (see `keysmith --help`)\n";
+constexpr const char* kUsage = "usage: keysmith render|diff|sheet [options]   (see `keysmith --help`)\n";
 
 const std::vector<Command> kCommands = {{"render", cmd_render}, {"diff", cmd_diff}, {"sheet", cmd_sheet}};
 

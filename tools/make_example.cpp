@@ -11,8 +11,8 @@
 #include <string>
 #include <vector>
 
-#include "host/io/blendshape_io.h"
 #include "host/core/errors.h"
+#include "host/io/blendshape_io.h"
 
 namespace ks = keysmith;
 
@@ -21,10 +21,10 @@ namespace {
 constexpr int kFaceVertices = 6706;  // ICT's narrow face area, README of the data
 
 const std::vector<std::string> kTraining = {"jawOpen", "eyeBlink_L", "mouthSmile_L", "mouthPucker", "browInnerUp_L"};
-const std::vector<std::string> kHeldOut = {"browDown_L",   "browOuterUp_R",  "cheekSquint_L",  "eyeBlink_R",
-                                           "eyeSquint_L",  "eyeWide_R",      "jawLeft",        "mouthClose",
-                                           "mouthFrown_L", "mouthFunnel",    "mouthLowerDown_R", "mouthSmile_R",
-                                           "mouthStretch_L", "noseSneer_L",  "mouthRollLower"};
+const std::vector<std::string> kHeldOut = {"browDown_L",     "browOuterUp_R", "cheekSquint_L",    "eyeBlink_R",
+                                           "eyeSquint_L",    "eyeWide_R",     "jawLeft",          "mouthClose",
+                                           "mouthFrown_L",   "mouthFunnel",   "mouthLowerDown_R", "mouthSmile_R",
+                                           "mouthStretch_L", "noseSneer_L",   "mouthRollLower"};
 
 ks::BlendshapeSet cut(const ks::BlendshapeSet& full, const std::vector<std::string>& names) {
   ks::BlendshapeSet out;
@@ -33,7 +33,8 @@ ks::BlendshapeSet cut(const ks::BlendshapeSet& full, const std::vector<std::stri
   for (int i = 0; i < full.triangle_count(); ++i)
     if (full.neutral.F.row(i).maxCoeff() < kFaceVertices) keep.push_back(i);
   out.neutral.F.resize(static_cast<Eigen::Index>(keep.size()), 3);
-  for (size_t r = 0; r < keep.size(); ++r) out.neutral.F.row(static_cast<Eigen::Index>(r)) = full.neutral.F.row(keep[r]);
+  for (size_t r = 0; r < keep.size(); ++r)
+    out.neutral.F.row(static_cast<Eigen::Index>(r)) = full.neutral.F.row(keep[r]);
   for (const std::string& name : names) {
     const int k = full.find(name);
     if (k < 0) throw ks::InputError("no shape '" + name + "'");

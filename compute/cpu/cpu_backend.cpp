@@ -3,9 +3,9 @@
 // independent triangles or vertices; each writes only its own output.
 #include <cmath>
 
+#include "compute/kernels.h"
 #include "compute/math/parallel_for.h"
 #include "compute/math/triangle_math.h"
-#include "compute/kernels.h"
 
 namespace keysmith {
 namespace {
@@ -23,8 +23,8 @@ class CpuBackend final : public KernelBackend {
       Eigen::MatrixXd J = Eigen::MatrixXd::Zero(F.rows(), 9);
       parallel_for(F.rows(), [&](long i) {
         if (!rest.valid[static_cast<size_t>(i)]) return;
-        const tri::Mat3 frame = tri::triangle_frame(X.row(F(i, 0)).transpose(), X.row(F(i, 1)).transpose(),
-                                                    X.row(F(i, 2)).transpose());
+        const tri::Mat3 frame =
+            tri::triangle_frame(X.row(F(i, 0)).transpose(), X.row(F(i, 1)).transpose(), X.row(F(i, 2)).transpose());
         tri::pack(frame * tri::unpack(rest.Vinv.row(i)), J.row(i));
       });
       out.push_back(std::move(J));
@@ -91,13 +91,16 @@ class CpuBackend final : public KernelBackend {
     std::vector<RegionSums> out;
     for (const Eigen::MatrixXd& d : displacements) {
       RegionSums sums{Eigen::MatrixXd::Zero(R, P), Eigen::VectorXd::Zero(R)};
-      parallel_for(R, [&](long r) {
-        for (int e = regions.offset[r]; e < regions.offset[r + 1]; ++e) {
-          const int v = regions.vertex[static_cast<size_t>(e)];
-          for (int m = 0; m < P; ++m) sums.Btv(r, m) += example_displacements[m].row(v).dot(d.row(v));
-          sums.vtv(r) += d.row(v).squaredNorm();
-        }
-      }, 1);
+      parallel_for(
+          R,
+          [&](long r) {
+            for (int e = regions.offset[r]; e < regions.offset[r + 1]; ++e) {
+              const int v = regions.vertex[static_cast<size_t>(e)];
+              for (int m = 0; m < P; ++m) sums.Btv(r, m) += example_displacements[m].row(v).dot(d.row(v));
+              sums.vtv(r) += d.row(v).squaredNorm();
+            }
+          },
+          1);
       out.push_back(std::move(sums));
     }
     return out;

@@ -1,6 +1,6 @@
 // Per-triangle mathematics in double precision: the CPU reference that the
 // GPU shaders (shaders/include/*.glsl) mirror. Each function is one equation of
-// ../shared/METHOD.md; the tests check their mathematical identities.
+// docs/method.md; the tests check their mathematical identities.
 #pragma once
 
 #include <Eigen/Core>
@@ -21,7 +21,7 @@ using Quat = Eigen::Quaterniond;
 // above double rounding of the cross product.
 inline constexpr double kDegenerateRatio = 1e-12;
 
-// Sumner's frame of a triangle (METHOD.md §0): columns v2-v1, v3-v1 and the
+// Sumner's frame of a triangle (docs/method.md §0): columns v2-v1, v3-v1 and the
 // normal edge (v2-v1)x(v3-v1)/sqrt(|(v2-v1)x(v3-v1)|), which scales like the
 // in-plane edges. `degenerate` is set when the triangle has (almost) no area; the
 // normal column is then zero, so a collapsed deformed triangle gives a finite
@@ -66,7 +66,7 @@ inline void gradient_operator(const Mat3& Vinv, Vec3& g1, Vec3& g2, Vec3& g3) {
 }
 
 // Polar decomposition A = R Y, R a rotation (det +1), Y symmetric positive
-// definite (METHOD.md §4). Returns false when det A <= 0 (an inverted or
+// definite (docs/method.md §4). Returns false when det A <= 0 (an inverted or
 // collapsed mapping, which has no such decomposition); R, Y are then untouched.
 inline bool polar_decomposition(const Mat3& A, Mat3& R, Mat3& Y) {
   if (!(A.determinant() > 0.0)) return false;
@@ -132,7 +132,7 @@ inline Mat3 sym_exp(const Mat3& L) {
   return es.eigenvectors() * e.asDiagonal() * es.eigenvectors().transpose();
 }
 
-// The blended mapping of METHOD.md §4 for one triangle, accumulated one
+// The blended mapping of docs/method.md §4 for one triangle, accumulated one
 // example at a time (in the training order: the product does not commute):
 //   Rot = prod over m of q_m^{w_m},  Sym = exp(sum over m of w_m log Y_m),
 //   Blend = Rot * Sym.

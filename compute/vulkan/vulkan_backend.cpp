@@ -15,12 +15,12 @@
 #include <string>
 #include <utility>
 
+#include "compute/device_error.h"
 #include "compute/math/parallel_for.h"
 #include "compute/vulkan/buffers.h"
 #include "compute/vulkan/chunk_plan.h"
 #include "compute/vulkan/compute_pipeline.h"
 #include "compute/vulkan/context.h"
-#include "compute/device_error.h"
 #include "keysmith_spirv.h"
 #include "shaders/include/push_constants.h"
 
@@ -51,7 +51,7 @@ void download_rows(const float* src, Eigen::Index count, Eigen::MatrixXd& M, Eig
 }
 
 // Positions minus the centroid of their finite rows, as floats. J depends on
-// edge vectors only (METHOD.md §0), and float positions far from the origin
+// edge vectors only (docs/method.md §0), and float positions far from the origin
 // lose the low bits of short edges: centring keeps them.
 void upload_centred(const Eigen::MatrixXd& X, float* dst) {
   Eigen::RowVector3d sum = Eigen::RowVector3d::Zero();
@@ -360,11 +360,11 @@ class VulkanBackend final : public KernelBackend {
   // (shaders/include/push_constants.h).
 #define KEYSMITH_U32_MEMBER(name) uint32_t name;
 #define KEYSMITH_ONE_MORE(name) +1
-#define KEYSMITH_COUNTS_STRUCT(Name, LIST)                                                     \
-  struct Name {                                                                               \
-    LIST(KEYSMITH_U32_MEMBER)                                                                 \
-  };                                                                                          \
-  static_assert(sizeof(Name) == (0 LIST(KEYSMITH_ONE_MORE)) * sizeof(uint32_t),                \
+#define KEYSMITH_COUNTS_STRUCT(Name, LIST)                                      \
+  struct Name {                                                                 \
+    LIST(KEYSMITH_U32_MEMBER)                                                   \
+  };                                                                            \
+  static_assert(sizeof(Name) == (0 LIST(KEYSMITH_ONE_MORE)) * sizeof(uint32_t), \
                 #Name " must be laid out as its shader's block: 32-bit members, no padding");
   KEYSMITH_COUNTS_STRUCT(GradientCounts, KEYSMITH_GRADIENT_COUNTS)
   KEYSMITH_COUNTS_STRUCT(RhsCounts, KEYSMITH_RHS_COUNTS)

@@ -1,6 +1,6 @@
 // The Vulkan compute backend of the kernels in compute/kernels.h: each kernel
 // is one compute shader (shaders/*.comp) over all triangles (or vertices, or
-// regions) x all shapes of a batch (METHOD.md, "Where the work runs"). Host
+// regions) x all shapes of a batch (docs/method.md, "Where the work runs"). Host
 // data is double; it is converted to float at upload and back at download, and
 // the results match the CPU reference to the float tolerances stated in
 // tests/test_vulkan_kernels.cpp. Batches of any size stream through in chunks

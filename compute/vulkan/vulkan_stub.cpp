@@ -1,8 +1,8 @@
 // The Vulkan backend's interface when keysmith is configured with
 // -DKEYSMITH_WITH_VULKAN=OFF (compute/CMakeLists.txt): no device is ever
 // available, so callers fall back to the CPU backend and the tests skip.
-#include "compute/vulkan/vulkan_backend.h"
 #include "compute/device_error.h"
+#include "compute/vulkan/vulkan_backend.h"
 
 namespace keysmith {
 

@@ -25,7 +25,8 @@ double Evaluation::mean_of_means() const {
 }
 
 int Evaluation::scored_count() const {
-  return static_cast<int>(std::count_if(shapes.begin(), shapes.end(), [](const ShapeScore& s) { return !s.combination; }));
+  return static_cast<int>(
+      std::count_if(shapes.begin(), shapes.end(), [](const ShapeScore& s) { return !s.combination; }));
 }
 
 namespace {
@@ -46,8 +47,8 @@ constexpr size_t kContactMaxPairs = 24;
 
 // Closed-lips visemes matched whole (lower case); other mouth-closing shapes
 // are matched by the substrings in is_closing_name.
-constexpr std::array<std::string_view, 9> kClosedVisemes = {"pp", "mm", "m", "b", "p", "mbp", "bmp", "b_m_p",
-                                                           "viseme_pp"};
+constexpr std::array<std::string_view, 9> kClosedVisemes = {"pp",  "mm",  "m",     "b",        "p",
+                                                            "mbp", "bmp", "b_m_p", "viseme_pp"};
 
 // ARKit's mouthClose is a corrective made to be added to jawOpen (alone it
 // pushes the lips through each other): its lip gap means something only in
@@ -217,8 +218,8 @@ Evaluation evaluate(const BlendshapeSet& result, const std::string& result_path,
                     const std::string& reference_path, const std::optional<std::vector<NamePair>>& pairs,
                     const EvaluateOptions& options) {
   if (result.vertex_count() != reference.vertex_count())
-    throw InputError(result_path + ": " + std::to_string(result.vertex_count()) + " vertices, but " +
-                     reference_path + " has " + std::to_string(reference.vertex_count()));
+    throw InputError(result_path + ": " + std::to_string(result.vertex_count()) + " vertices, but " + reference_path +
+                     " has " + std::to_string(reference.vertex_count()));
   Evaluation ev;
   ev.diagonal = bounding_box_diagonal(reference.neutral.V);
   ev.moving_threshold = options.moving_threshold;
@@ -228,8 +229,8 @@ Evaluation evaluate(const BlendshapeSet& result, const std::string& result_path,
   for (const auto& [key, list] : options.contacts)
     for (const auto& [a, b] : list)
       if (a < 0 || b < 0 || a >= reference.vertex_count() || b >= reference.vertex_count())
-        throw InputError(reference_path + ": contact pair " + std::to_string(a) + " " + std::to_string(b) +
-                         " for '" + key + "' names a vertex outside 0.." + std::to_string(reference.vertex_count() - 1));
+        throw InputError(reference_path + ": contact pair " + std::to_string(a) + " " + std::to_string(b) + " for '" +
+                         key + "' names a vertex outside 0.." + std::to_string(reference.vertex_count() - 1));
 
   std::vector<std::vector<int>> membership;
   std::vector<double> region_sum;
@@ -245,77 +246,78 @@ Evaluation evaluate(const BlendshapeSet& result, const std::string& result_path,
   // `parts` of the reference).
   auto score_shape = [&](const std::string& name, const std::vector<std::string>& parts, const Eigen::MatrixXd& X,
                          const Eigen::MatrixXd& truth, bool combination) {
-      const Eigen::VectorXd moved_result = (X - result.neutral.V).rowwise().norm();
-      const Eigen::VectorXd moved_truth = (truth - reference.neutral.V).rowwise().norm();
-      const Eigen::VectorXd error = (X - truth).rowwise().norm();
-      ShapeScore s;
-      s.name = name;
-      s.combination = combination;
-      s.reference = parts.front();
-      for (size_t p = 1; p < parts.size(); ++p) s.reference += "+" + parts[p];
+    const Eigen::VectorXd moved_result = (X - result.neutral.V).rowwise().norm();
+    const Eigen::VectorXd moved_truth = (truth - reference.neutral.V).rowwise().norm();
+    const Eigen::VectorXd error = (X - truth).rowwise().norm();
+    ShapeScore s;
+    s.name = name;
+    s.combination = combination;
+    s.reference = parts.front();
+    for (size_t p = 1; p < parts.size(); ++p) s.reference += "+" + parts[p];
 
-      std::vector<double> e;
-      std::vector<double> sum(membership.empty() ? 0 : region_sum.size(), 0.0);
-      std::vector<int> count(sum.size(), 0);
-      for (Eigen::Index v = 0; v < error.size(); ++v) {
-        if (!(moved_result(v) > threshold || moved_truth(v) > threshold)) continue;
-        e.push_back(error(v));
-        if (!membership.empty())
-          for (int r : membership[static_cast<size_t>(v)]) {
-            sum[static_cast<size_t>(r)] += error(v);
-            ++count[static_cast<size_t>(r)];
-          }
-      }
-      s.moving = static_cast<int>(e.size());
-      if (!e.empty()) {
-        double total = 0;
-        for (double x : e) total += x;
-        s.mean = total / static_cast<double>(e.size()) * to_percent;
-        std::sort(e.begin(), e.end());
-        s.p95 = e[std::min(e.size() - 1, static_cast<size_t>(std::ceil(0.95 * static_cast<double>(e.size()))) - 1)] * to_percent;
-        s.max = e.back() * to_percent;
-      }
-      for (size_t r = 0; r < sum.size(); ++r) {
-        if (count[r] == 0) continue;
-        const RegionScore rs{static_cast<int>(r), count[r], sum[r] / count[r] * to_percent};
-        s.regions.push_back(rs);
-        if (combination) continue;  // the region summary is over the shapes themselves
-        region_sum[r] += rs.mean;
-        ++region_shapes[r];
-      }
-
-      // Orientation is judged against the reference neutral in both, so the
-      // result's count can be set beside the artist's own (a shape that really
-      // folds skin over has flipped triangles in the reference too).
-      s.flipped = flipped_triangles(reference.neutral.V, X, F);
-      s.reference_flipped = flipped_triangles(reference.neutral.V, truth, F);
-
-      // Contacts: given pairs win; otherwise the shape's kind decides whether
-      // pairs are looked for in the artist's shape.
-      const ContactPairs* given = nullptr;
-      for (const std::string& key : {s.name, s.reference}) {
-        auto it = options.contacts.find(key);
-        if (it != options.contacts.end()) {
-          given = &it->second;
-          contacts_used.insert(key);
-          break;
+    std::vector<double> e;
+    std::vector<double> sum(membership.empty() ? 0 : region_sum.size(), 0.0);
+    std::vector<int> count(sum.size(), 0);
+    for (Eigen::Index v = 0; v < error.size(); ++v) {
+      if (!(moved_result(v) > threshold || moved_truth(v) > threshold)) continue;
+      e.push_back(error(v));
+      if (!membership.empty())
+        for (int r : membership[static_cast<size_t>(v)]) {
+          sum[static_cast<size_t>(r)] += error(v);
+          ++count[static_cast<size_t>(r)];
         }
+    }
+    s.moving = static_cast<int>(e.size());
+    if (!e.empty()) {
+      double total = 0;
+      for (double x : e) total += x;
+      s.mean = total / static_cast<double>(e.size()) * to_percent;
+      std::sort(e.begin(), e.end());
+      s.p95 = e[std::min(e.size() - 1, static_cast<size_t>(std::ceil(0.95 * static_cast<double>(e.size()))) - 1)] *
+              to_percent;
+      s.max = e.back() * to_percent;
+    }
+    for (size_t r = 0; r < sum.size(); ++r) {
+      if (count[r] == 0) continue;
+      const RegionScore rs{static_cast<int>(r), count[r], sum[r] / count[r] * to_percent};
+      s.regions.push_back(rs);
+      if (combination) continue;  // the region summary is over the shapes themselves
+      region_sum[r] += rs.mean;
+      ++region_shapes[r];
+    }
+
+    // Orientation is judged against the reference neutral in both, so the
+    // result's count can be set beside the artist's own (a shape that really
+    // folds skin over has flipped triangles in the reference too).
+    s.flipped = flipped_triangles(reference.neutral.V, X, F);
+    s.reference_flipped = flipped_triangles(reference.neutral.V, truth, F);
+
+    // Contacts: given pairs win; otherwise the shape's kind decides whether
+    // pairs are looked for in the artist's shape.
+    const ContactPairs* given = nullptr;
+    for (const std::string& key : {s.name, s.reference}) {
+      auto it = options.contacts.find(key);
+      if (it != options.contacts.end()) {
+        given = &it->second;
+        contacts_used.insert(key);
+        break;
       }
-      const bool blink = options.blink_shapes ? names_shape(*options.blink_shapes, s, parts) : is_blink_name(s.reference);
-      const bool closing =
-          options.closing_shapes ? names_shape(*options.closing_shapes, s, parts) : is_closing_name(s.reference);
-      if (given || (!options.contacts_only && (blink || closing))) {
-        ContactGap c;
-        c.kind = blink ? "blink" : closing ? "closing" : "given";
-        c.pairs = given ? *given : find_contact_pairs(reference.neutral.V, truth, ev.diagonal);
-        c.measured = !c.pairs.empty();
-        if (c.measured) {
-          c.result = mean_pair_distance(X, c.pairs) * to_percent;
-          c.reference = mean_pair_distance(truth, c.pairs) * to_percent;
-        }
-        s.contact = std::move(c);
+    }
+    const bool blink = options.blink_shapes ? names_shape(*options.blink_shapes, s, parts) : is_blink_name(s.reference);
+    const bool closing =
+        options.closing_shapes ? names_shape(*options.closing_shapes, s, parts) : is_closing_name(s.reference);
+    if (given || (!options.contacts_only && (blink || closing))) {
+      ContactGap c;
+      c.kind = blink ? "blink" : closing ? "closing" : "given";
+      c.pairs = given ? *given : find_contact_pairs(reference.neutral.V, truth, ev.diagonal);
+      c.measured = !c.pairs.empty();
+      if (c.measured) {
+        c.result = mean_pair_distance(X, c.pairs) * to_percent;
+        c.reference = mean_pair_distance(truth, c.pairs) * to_percent;
       }
-      ev.shapes.push_back(std::move(s));
+      s.contact = std::move(c);
+    }
+    ev.shapes.push_back(std::move(s));
   };
 
   for (int k = 0; k < result.shape_count(); ++k) {
@@ -326,11 +328,12 @@ Evaluation evaluate(const BlendshapeSet& result, const std::string& result_path,
       ev.unmatched.push_back(name);
       continue;
     }
-    const bool all_excluded =
-        std::all_of(parts.begin(), parts.end(), [&](const std::string& part) { return contains(options.exclude, part); });
+    const bool all_excluded = std::all_of(parts.begin(), parts.end(),
+                                          [&](const std::string& part) { return contains(options.exclude, part); });
     if (all_excluded) continue;
     Eigen::MatrixXd truth = reference.neutral.V;
-    for (const std::string& part : parts) truth += reference.shapes[static_cast<size_t>(reference.find(part))] - reference.neutral.V;
+    for (const std::string& part : parts)
+      truth += reference.shapes[static_cast<size_t>(reference.find(part))] - reference.neutral.V;
     score_shape(name, parts, result.shapes[static_cast<size_t>(k)], truth, false);
   }
 
@@ -355,8 +358,8 @@ Evaluation evaluate(const BlendshapeSet& result, const std::string& result_path,
         parts.push_back(r);
       }
     }
-    const bool all_excluded =
-        std::all_of(names.begin(), names.end(), [&](const std::string& part) { return contains(options.exclude, part); });
+    const bool all_excluded = std::all_of(names.begin(), names.end(),
+                                          [&](const std::string& part) { return contains(options.exclude, part); });
     if (!resolved) {
       if (options.combinations) ev.unmatched_combinations.push_back(combination);
       continue;
@@ -365,8 +368,8 @@ Evaluation evaluate(const BlendshapeSet& result, const std::string& result_path,
   }
 
   for (size_t r = 0; r < region_sum.size(); ++r)
-    ev.regions.push_back({static_cast<int>(r), region_shapes[r],
-                          region_shapes[r] > 0 ? region_sum[r] / region_shapes[r] : 0.0});
+    ev.regions.push_back(
+        {static_cast<int>(r), region_shapes[r], region_shapes[r] > 0 ? region_sum[r] / region_shapes[r] : 0.0});
   for (const auto& [key, list] : options.contacts)
     if (!contacts_used.count(key)) ev.unused_contacts.push_back(key);
   return ev;

@@ -43,14 +43,14 @@ struct ContactGap {
   // artist's shape closes nothing); the distances are then 0.
   bool measured = false;
   ContactPairs pairs;
-  double result = 0, reference = 0;  // mean pair distance, % of the diagonal
+  double result = 0, reference = 0;                  // mean pair distance, % of the diagonal
   double gap() const { return result - reference; }  // > 0: open where the artist closed
 };
 
 struct ShapeScore {
-  std::string name;       // result shape
-  std::string reference;  // reference shape(s), "A+B" for a split one
-  int moving = 0;         // vertices that move in the result or the reference
+  std::string name;                   // result shape
+  std::string reference;              // reference shape(s), "A+B" for a split one
+  int moving = 0;                     // vertices that move in the result or the reference
   double mean = 0, p95 = 0, max = 0;  // % of the diagonal, over the moving vertices
   // Triangles whose normal points against the reference neutral's normal of
   // the same triangle, in the result and in the reference shape.
@@ -75,8 +75,8 @@ struct Evaluation {
   std::vector<std::string> unused_contacts;
   // Combinations asked for whose parts are not all in the result and the reference.
   std::vector<std::string> unmatched_combinations;
-  double mean_of_means() const;        // over the shapes that are not combinations, % of the diagonal
-  int scored_count() const;            // shapes that are not combinations
+  double mean_of_means() const;  // over the shapes that are not combinations, % of the diagonal
+  int scored_count() const;      // shapes that are not combinations
 };
 
 struct EvaluateOptions {

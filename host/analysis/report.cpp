@@ -16,10 +16,10 @@ nlohmann::json to_json(const Evaluation& e, bool with_regions) {
   j["unmatched_combinations"] = e.unmatched_combinations;
   nlohmann::json shapes = nlohmann::json::array();
   for (const auto& s : e.shapes) {
-    nlohmann::json js = {{"name", s.name},         {"reference", s.reference},
-                         {"moving", s.moving},     {"mean_percent", s.mean},
-                         {"p95_percent", s.p95},   {"max_percent", s.max},
-                         {"flipped", s.flipped},   {"reference_flipped", s.reference_flipped}};
+    nlohmann::json js = {{"name", s.name},       {"reference", s.reference},
+                         {"moving", s.moving},   {"mean_percent", s.mean},
+                         {"p95_percent", s.p95}, {"max_percent", s.max},
+                         {"flipped", s.flipped}, {"reference_flipped", s.reference_flipped}};
     if (s.combination) js["combination"] = true;
     if (with_regions) {
       nlohmann::json regions = nlohmann::json::array();
@@ -43,7 +43,8 @@ nlohmann::json to_json(const Evaluation& e, bool with_regions) {
   j["shapes"] = shapes;
   if (with_regions) {
     nlohmann::json regions = nlohmann::json::array();
-    for (const auto& r : e.regions) regions.push_back({{"region", r.region}, {"shapes", r.shapes}, {"mean_percent", r.mean}});
+    for (const auto& r : e.regions)
+      regions.push_back({{"region", r.region}, {"shapes", r.shapes}, {"mean_percent", r.mean}});
     j["regions"] = regions;
   }
   return j;

@@ -30,8 +30,7 @@ std::vector<Eigen::MatrixXd> region_grams(const BlendshapeSet& source, const std
           const Eigen::MatrixXd& S = source.shapes[static_cast<size_t>(moving[static_cast<size_t>(k)])];
           Eigen::Index row = 0;
           for (int e = first; e < last; ++e)
-            for (int c = 0; c < 3; ++c)
-              M(row++, k) = S(members.vertex[e], c) - source.neutral.V(members.vertex[e], c);
+            for (int c = 0; c < 3; ++c) M(row++, k) = S(members.vertex[e], c) - source.neutral.V(members.vertex[e], c);
         }
         grams[static_cast<size_t>(r)] = M.transpose() * M;
       },
@@ -87,7 +86,8 @@ std::vector<Suggestion> suggest_examples(const BlendshapeSet& source, const std:
   std::vector<bool> candidate(static_cast<size_t>(N), options.candidates.empty());
   for (int k = 0; k < N; ++k)
     for (const std::string& c : options.candidates)
-      if (source.names[static_cast<size_t>(moving[static_cast<size_t>(k)])] == c) candidate[static_cast<size_t>(k)] = true;
+      if (source.names[static_cast<size_t>(moving[static_cast<size_t>(k)])] == c)
+        candidate[static_cast<size_t>(k)] = true;
 
   // The opposite-side partner of each moving expression (index into moving).
   std::vector<int> partner(static_cast<size_t>(N), -1);
@@ -95,7 +95,8 @@ std::vector<Suggestion> suggest_examples(const BlendshapeSet& source, const std:
     for (int k = 0; k < N; ++k)
       if (const auto other = opposite_side_name(source.names[static_cast<size_t>(moving[static_cast<size_t>(k)])]))
         for (int j = 0; j < N; ++j)
-          if (source.names[static_cast<size_t>(moving[static_cast<size_t>(j)])] == *other) partner[static_cast<size_t>(k)] = j;
+          if (source.names[static_cast<size_t>(moving[static_cast<size_t>(j)])] == *other)
+            partner[static_cast<size_t>(k)] = j;
 
   std::vector<int> chosen;
   std::vector<Suggestion> ranking;

@@ -3,7 +3,7 @@
 // they would explain as training examples.
 //
 // Retarget blends each region of an expression from the examples' motion in
-// that region (METHOD.md §3), so a set of examples serves an expression well
+// that region (docs/method.md §3), so a set of examples serves an expression well
 // where its displacement lies close to the examples' (bounded) blend, region
 // by region. The ranking adds, one at a time, the expression that leaves the
 // smallest share of each expression's displacement unexplained, averaged over
@@ -29,8 +29,8 @@ struct SuggestOptions {
 };
 
 struct Suggestion {
-  std::string name;           // source expression
-  std::string mirrored;       // its opposite side brought in by mirroring, or empty
+  std::string name;      // source expression
+  std::string mirrored;  // its opposite side brought in by mirroring, or empty
   // Mean over the source's moving expressions of the share of each one's
   // displacement energy that the picks so far leave unexplained (0: all).
   double unexplained = 1.0;

@@ -170,8 +170,8 @@ ClosestHit ClosestPointIndex::closest(const Eigen::Vector3d& p, const Eigen::Vec
   return hit;
 }
 
-std::vector<ClosestHit> ClosestPointIndex::closest_rows(const Eigen::MatrixXd& P, const Eigen::MatrixXd& N, double radius,
-                                                   double min_cos) const {
+std::vector<ClosestHit> ClosestPointIndex::closest_rows(const Eigen::MatrixXd& P, const Eigen::MatrixXd& N,
+                                                        double radius, double min_cos) const {
   std::vector<ClosestHit> hits(static_cast<size_t>(P.rows()));
   parallel_for(
       P.rows(),

@@ -1,5 +1,5 @@
 // Closest compatible points on a triangle mesh through Embree 3 point queries
-// (METHOD.md §1: "closest points with compatible normals ... Embree's point
+// (docs/method.md §1: "closest points with compatible normals ... Embree's point
 // queries"). The BVH holds a chosen subset of the mesh's triangles (the
 // corresponded pieces of a target); a query returns the closest point on a
 // triangle whose normal lies within a given angle of the query's normal, inside
@@ -14,11 +14,11 @@
 namespace keysmith {
 
 struct ClosestHit {
-  int triangle = -1;                    // mesh triangle index; -1: nothing compatible within the radius
+  int triangle = -1;  // mesh triangle index; -1: nothing compatible within the radius
   Eigen::Vector3d point = Eigen::Vector3d::Zero();
   Eigen::Vector3d barycentric = Eigen::Vector3d::Zero();  // weights of the triangle's corners F(t, 0..2)
   double distance = 0;
-  bool on_boundary = false;             // the point lies on a boundary edge or vertex of the subset
+  bool on_boundary = false;  // the point lies on a boundary edge or vertex of the subset
   bool found() const { return triangle >= 0; }
 };
 
@@ -39,7 +39,7 @@ class ClosestPointIndex {
 
   // The same for every row of P (normals N, rows zero for "any"), in parallel.
   std::vector<ClosestHit> closest_rows(const Eigen::MatrixXd& P, const Eigen::MatrixXd& N, double radius,
-                                  double min_cos) const;
+                                       double min_cos) const;
 
   // Unit normals of the mesh's triangles (#F x 3, zero for a degenerate one).
   const Eigen::MatrixXd& triangle_normals() const;

@@ -33,11 +33,10 @@ void EmbreeScene::add_triangles(const Eigen::MatrixXd& V, const Eigen::MatrixXi&
   const std::unique_ptr<RTCGeometryTy, decltype(&rtcReleaseGeometry)> geometry(
       rtcNewGeometry(device(), RTC_GEOMETRY_TYPE_TRIANGLE), rtcReleaseGeometry);
   check("creating the geometry");
-  auto* vertices = static_cast<float*>(rtcSetNewGeometryBuffer(geometry.get(), RTC_BUFFER_TYPE_VERTEX, 0,
-                                                               RTC_FORMAT_FLOAT3, 3 * sizeof(float),
-                                                               static_cast<size_t>(V.rows())));
-  auto* indices = static_cast<unsigned*>(rtcSetNewGeometryBuffer(geometry.get(), RTC_BUFFER_TYPE_INDEX, 0,
-                                                                 RTC_FORMAT_UINT3, 3 * sizeof(unsigned), count));
+  auto* vertices = static_cast<float*>(rtcSetNewGeometryBuffer(
+      geometry.get(), RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, 3 * sizeof(float), static_cast<size_t>(V.rows())));
+  auto* indices = static_cast<unsigned*>(
+      rtcSetNewGeometryBuffer(geometry.get(), RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, 3 * sizeof(unsigned), count));
   check("allocating buffers");
   for (Eigen::Index v = 0; v < V.rows(); ++v)
     for (int k = 0; k < 3; ++k) vertices[3 * v + k] = static_cast<float>(V(v, k));

@@ -18,8 +18,8 @@ struct Mesh {
 
 struct BlendshapeSet {
   Mesh neutral;
-  std::vector<std::string> names;      // one per shape, unique
-  std::vector<Eigen::MatrixXd> shapes; // absolute positions, each #V x 3
+  std::vector<std::string> names;       // one per shape, unique
+  std::vector<Eigen::MatrixXd> shapes;  // absolute positions, each #V x 3
 
   int vertex_count() const { return static_cast<int>(neutral.V.rows()); }
   int triangle_count() const { return static_cast<int>(neutral.F.rows()); }

@@ -39,8 +39,14 @@ Weld weld_coincident_vertices(const Eigen::MatrixXd& neutral, const std::vector<
       const int r = representative[static_cast<size_t>(w)];
       bool same = true;
       for (const Eigen::MatrixXd& X : shapes)
-        if ((X.row(v) - X.row(r)).cwiseAbs().maxCoeff() > tolerance) { same = false; break; }
-      if (same) { found = w; break; }
+        if ((X.row(v) - X.row(r)).cwiseAbs().maxCoeff() > tolerance) {
+          same = false;
+          break;
+        }
+      if (same) {
+        found = w;
+        break;
+      }
     }
     if (found < 0) {
       found = static_cast<int>(representative.size());
@@ -49,7 +55,8 @@ Weld weld_coincident_vertices(const Eigen::MatrixXd& neutral, const std::vector<
     }
     weld.to_welded(v) = found;
   }
-  weld.representative = Eigen::Map<Eigen::VectorXi>(representative.data(), static_cast<Eigen::Index>(representative.size()));
+  weld.representative =
+      Eigen::Map<Eigen::VectorXi>(representative.data(), static_cast<Eigen::Index>(representative.size()));
   return weld;
 }
 

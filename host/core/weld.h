@@ -1,5 +1,5 @@
-// Welding of coincident vertices for the solve (METHOD.md, "Inputs and
-// outputs"): game and scan assets duplicate vertices along UV seams, which cuts
+// Welding of coincident vertices for the solve (docs/method.md,
+// "Welding of seams"): game and scan assets duplicate vertices along UV seams, which cuts
 // the mesh into pieces that the Poisson solve would let drift apart. Vertices are
 // welded when they coincide in the neutral AND in every shape of the set, so a
 // seam is closed but a mouth slit whose lips touch at rest and part in jawOpen

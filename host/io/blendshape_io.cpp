@@ -5,8 +5,8 @@
 #include <string>
 #include <unordered_map>
 
-#include "host/io/blendshape_io.h"
 #include "host/core/errors.h"
+#include "host/io/blendshape_io.h"
 
 namespace keysmith {
 

@@ -21,8 +21,8 @@
 #include <vector>
 
 #include "host/core/atomic_file.h"
-#include "host/io/blendshape_io.h"
 #include "host/core/errors.h"
+#include "host/io/blendshape_io.h"
 #include "host/io/gltf_labels.h"
 
 namespace keysmith {
@@ -100,9 +100,9 @@ void decode_elements(const tinygltf::Model& model, int view, size_t offset, int 
   if (component_size <= 0 || component_type == TINYGLTF_COMPONENT_TYPE_DOUBLE)
     fail(path, what + " has unsupported componentType " + std::to_string(component_type));
   const size_t element_size = static_cast<size_t>(component_size) * static_cast<size_t>(components);
-  const tinygltf::BufferView* bv =
-      (view >= 0 && static_cast<size_t>(view) < model.bufferViews.size()) ? &model.bufferViews[static_cast<size_t>(view)]
-                                                                         : nullptr;
+  const tinygltf::BufferView* bv = (view >= 0 && static_cast<size_t>(view) < model.bufferViews.size())
+                                       ? &model.bufferViews[static_cast<size_t>(view)]
+                                       : nullptr;
   // Sparse index and value views are tightly packed by definition; only
   // vertex-attribute views may be interleaved.
   const size_t stride = (honour_stride && bv && bv->byteStride != 0) ? bv->byteStride : element_size;
@@ -137,22 +137,21 @@ std::vector<double> read_accessor(const tinygltf::Model& model, int index, const
 
   std::vector<double> values(a.count * static_cast<size_t>(components), 0.0);
   if (a.bufferView >= 0)
-    decode_elements(model, a.bufferView, a.byteOffset, a.componentType, components, a.count, true, path, what,
-                    values);
+    decode_elements(model, a.bufferView, a.byteOffset, a.componentType, components, a.count, true, path, what, values);
 
   if (a.sparse.isSparse) {
     if (a.sparse.count < 0) fail(path, what + " has a negative sparse count");
     const size_t n = static_cast<size_t>(a.sparse.count);
     if (!is_index_type(a.sparse.indices.componentType))
-      fail(path, what + " has sparse indices of unsupported componentType " +
-                     std::to_string(a.sparse.indices.componentType));
+      fail(path,
+           what + " has sparse indices of unsupported componentType " + std::to_string(a.sparse.indices.componentType));
     if (a.sparse.indices.byteOffset < 0 || a.sparse.values.byteOffset < 0)
       fail(path, what + " has a negative sparse byteOffset");
     std::vector<double> sparse_indices, sparse_values;
     decode_elements(model, a.sparse.indices.bufferView, static_cast<size_t>(a.sparse.indices.byteOffset),
                     a.sparse.indices.componentType, 1, n, false, path, what + " sparse indices", sparse_indices);
-    decode_elements(model, a.sparse.values.bufferView, static_cast<size_t>(a.sparse.values.byteOffset),
-                    a.componentType, components, n, false, path, what + " sparse values", sparse_values);
+    decode_elements(model, a.sparse.values.bufferView, static_cast<size_t>(a.sparse.values.byteOffset), a.componentType,
+                    components, n, false, path, what + " sparse values", sparse_values);
     for (size_t j = 0; j < n; ++j) {
       const auto element = static_cast<size_t>(sparse_indices[j]);
       if (element >= a.count)
@@ -238,8 +237,8 @@ tinygltf::Model load_model(const std::string& path) {
   const auto length = static_cast<unsigned int>(bytes.size());
   const bool binary = bytes.size() >= 4 && std::memcmp(bytes.data(), "glTF", 4) == 0;
   const bool ok = binary ? loader.LoadBinaryFromMemory(&model, &err, &warn, bytes.data(), length, base_dir)
-                         : loader.LoadASCIIFromString(&model, &err, &warn,
-                                                      reinterpret_cast<const char*>(bytes.data()), length, base_dir);
+                         : loader.LoadASCIIFromString(&model, &err, &warn, reinterpret_cast<const char*>(bytes.data()),
+                                                      length, base_dir);
   if (!ok) fail(path, (binary ? "invalid GLB: " : "invalid glTF: ") + one_line(err));
   return model;
 }
@@ -366,7 +365,8 @@ tinygltf::Model build_model(const BlendshapeSet& set, const std::string& path) {
 
   std::vector<std::uint32_t> indices(static_cast<size_t>(neutral.F.rows()) * 3);
   for (Eigen::Index f = 0; f < neutral.F.rows(); ++f)
-    for (Eigen::Index c = 0; c < 3; ++c) indices[static_cast<size_t>(f * 3 + c)] = static_cast<std::uint32_t>(neutral.F(f, c));
+    for (Eigen::Index c = 0; c < 3; ++c)
+      indices[static_cast<size_t>(f * 3 + c)] = static_cast<std::uint32_t>(neutral.F(f, c));
   tinygltf::Accessor idx;
   idx.componentType = TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT;
   idx.type = TINYGLTF_TYPE_SCALAR;

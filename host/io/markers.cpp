@@ -48,7 +48,8 @@ std::vector<Marker> read_markers(const std::string& path, int source_vertex_coun
     m.label = std::string(trim_blanks(line.substr(pos)));
     markers.push_back(std::move(m));
   });
-  if (markers.empty()) throw InputError(path + ": no marker pairs (expected 'source_vertex target_vertex label' lines)");
+  if (markers.empty())
+    throw InputError(path + ": no marker pairs (expected 'source_vertex target_vertex label' lines)");
   check_markers(markers, path, source_vertex_count, target_vertex_count);
   return markers;
 }

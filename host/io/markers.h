@@ -1,4 +1,4 @@
-// Marker pairs for characters of different topology (METHOD.md §1, Sumner §5):
+// Marker pairs for characters of different topology (docs/method.md §1, Sumner §5):
 // a source vertex and the target vertex at the same facial feature.
 //
 // File format (the one of ../shared/data/markers_*.txt): `#` comment lines and
@@ -33,7 +33,6 @@ void check_markers(const std::vector<Marker>& markers, const std::string& path, 
 
 // Writes `markers` in the format above, `header` lines first as `# ` comments.
 // Atomic (host/atomic_file.h); throws InputError when the file cannot be written.
-void write_markers(const std::string& path, const std::vector<Marker>& markers,
-                   const std::vector<std::string>& header);
+void write_markers(const std::string& path, const std::vector<Marker>& markers, const std::vector<std::string>& header);
 
 }  // namespace keysmith

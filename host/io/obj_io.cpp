@@ -13,8 +13,8 @@
 #include <string_view>
 #include <vector>
 
-#include "host/io/blendshape_io.h"
 #include "host/core/errors.h"
+#include "host/io/blendshape_io.h"
 
 namespace keysmith {
 
@@ -67,7 +67,9 @@ Mesh parse_obj(const std::string& path) {
     ++line_number;
     const auto words = split_words(line);
     if (words.empty()) continue;
-    const auto at_line = [&](const std::string& cause) { fail(path, "line " + std::to_string(line_number) + ": " + cause); };
+    const auto at_line = [&](const std::string& cause) {
+      fail(path, "line " + std::to_string(line_number) + ": " + cause);
+    };
 
     if (words[0] == "v") {
       if (words.size() < 4) at_line("vertex needs 3 coordinates");

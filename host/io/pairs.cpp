@@ -46,7 +46,8 @@ struct SideSplit {
 // Splits off a trailing side marker: camel-case `Left`/`Right`, or a separator
 // (`_`, `.`, `-`, space) followed by `L`/`R` or `left`/`right` in any case.
 SideSplit split_side(std::string_view name) {
-  for (const auto& [word, side] : {std::pair{std::string_view("Left"), 'l'}, std::pair{std::string_view("Right"), 'r'}}) {
+  for (const auto& [word, side] :
+       {std::pair{std::string_view("Left"), 'l'}, std::pair{std::string_view("Right"), 'r'}}) {
     // Camel case needs something before it, so a bare "Left" stays a name.
     if (name.size() > word.size() && name.ends_with(word) && !is_separator(name[name.size() - word.size() - 1]))
       return {name.substr(0, name.size() - word.size()), side};
@@ -89,14 +90,15 @@ std::optional<std::string> opposite_side_name(const std::string& name) {
   // The marker as written, swapped letter for letter in its own case:
   // "Left" -> "Right", "_L" -> "_R", "_left" -> "_right", ".l" -> ".r".
   std::string swapped;
-  for (const std::string_view word : {std::string_view("left"), std::string_view("right"), std::string_view("l"),
-                                      std::string_view("r")}) {
+  for (const std::string_view word :
+       {std::string_view("left"), std::string_view("right"), std::string_view("l"), std::string_view("r")}) {
     const std::string tail = lower(marker.substr(marker.size() >= word.size() ? marker.size() - word.size() : 0));
     if (tail != word || marker.size() < word.size()) continue;
     const std::string_view written = marker.substr(marker.size() - word.size());
     const std::string_view other = word == "left" ? "right" : word == "right" ? "left" : word == "l" ? "r" : "l";
     const bool upper_first = std::isupper(static_cast<unsigned char>(written.front()));
-    const bool all_upper = std::all_of(written.begin(), written.end(), [](char c) { return std::isupper(static_cast<unsigned char>(c)); });
+    const bool all_upper =
+        std::all_of(written.begin(), written.end(), [](char c) { return std::isupper(static_cast<unsigned char>(c)); });
     for (size_t k = 0; k < other.size(); ++k)
       swapped += (all_upper && written.size() > 1) || (k == 0 && upper_first)
                      ? static_cast<char>(std::toupper(static_cast<unsigned char>(other[k])))

@@ -104,9 +104,8 @@ Regions read_regions(const std::string& path, const Eigen::MatrixXi& F, int vert
   // The source is the bare path: callers prefix their own errors with it.
   if (labels.size() == triangle_count) return renumbered(read, path);
   if (labels.size() == static_cast<size_t>(vertex_count)) return renumbered(triangle_majority(read, F), path);
-  throw InputError(path + ": " + std::to_string(labels.size()) + " labels, expected " +
-                   std::to_string(triangle_count) + " (one per triangle) or " + std::to_string(vertex_count) +
-                   " (one per vertex)");
+  throw InputError(path + ": " + std::to_string(labels.size()) + " labels, expected " + std::to_string(triangle_count) +
+                   " (one per triangle) or " + std::to_string(vertex_count) + " (one per vertex)");
 }
 
 }  // namespace keysmith

@@ -1,4 +1,4 @@
-// Region labels on the target: which blend weights (METHOD.md §3) a triangle uses.
+// Region labels on the target: which blend weights (docs/method.md §3) a triangle uses.
 #pragma once
 
 #include <Eigen/Core>

@@ -110,8 +110,9 @@ void make_connected(Eigen::VectorXi& label, const std::vector<std::vector<int>>&
         for (int u : adj[static_cast<size_t>(t)])
           if (label(u) != own) ++shared[label(u)];
       if (shared.empty()) continue;  // an isolated piece of the mesh keeps its label
-      const int to = std::max_element(shared.begin(), shared.end(),
-                                      [](const auto& a, const auto& b) { return a.second < b.second; })->first;
+      const int to = std::max_element(shared.begin(), shared.end(), [](const auto& a, const auto& b) {
+                       return a.second < b.second;
+                     })->first;
       for (int t : m) label(t) = to;
       changed = true;
     }

@@ -14,7 +14,7 @@
 namespace keysmith {
 
 struct Keyshape {
-  Eigen::MatrixXd X;  // #V x 3 welded positions
+  Eigen::MatrixXd X;    // #V x 3 welded positions
   double residual = 0;  // ||A X - F|| / ||F||, F projected on the triangles' planes
 };
 

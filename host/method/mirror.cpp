@@ -70,8 +70,8 @@ Fit refine(Plane plane, const ClosestPointIndex& index, const Eigen::MatrixXd& V
   };
   Fit fit;
   for (int it = 0; it < iterations; ++it) {
-    const auto hits = index.closest_rows(reflect_rows(plane, P, false), reflect_rows(plane, N, true),
-                                         kSearchRadius * diagonal, 0.0);
+    const auto hits =
+        index.closest_rows(reflect_rows(plane, P, false), reflect_rows(plane, N, true), kSearchRadius * diagonal, 0.0);
     std::vector<double> residual;
     for (const ClosestHit& h : hits)
       if (h.found()) residual.push_back(h.distance);
@@ -81,8 +81,8 @@ Fit refine(Plane plane, const ClosestPointIndex& index, const Eigen::MatrixXd& V
     // lopsided smirk sculpted into the neutral) keeps its left-right plane
     // rather than losing to a plane that fits everything a little badly.
     const double typical = median(residual);
-    fit.score = typical + kSearchRadius * diagonal *
-                (1.0 - static_cast<double>(residual.size()) / static_cast<double>(P.rows()));
+    fit.score = typical +
+                kSearchRadius * diagonal * (1.0 - static_cast<double>(residual.size()) / static_cast<double>(P.rows()));
     fit.plane = plane;
     const double keep = std::max(typical, 1e-12 * diagonal);
     Eigen::Matrix3d A = Eigen::Matrix3d::Zero();
@@ -150,7 +150,7 @@ MirrorMap find_mirror_map(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F) {
   Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> pca(centred.transpose() * centred);
   std::vector<Eigen::Vector3d> starts = {pca.eigenvectors().col(0), pca.eigenvectors().col(1),
                                          pca.eigenvectors().col(2), Eigen::Vector3d::UnitX(),
-                                         Eigen::Vector3d::UnitY(), Eigen::Vector3d::UnitZ()};
+                                         Eigen::Vector3d::UnitY(),  Eigen::Vector3d::UnitZ()};
   Fit best;
   for (const Eigen::Vector3d& n : starts) {
     const Fit fit = refine({n, n.dot(centroid)}, index, V, F, P, N, diagonal, kStartIterations);
@@ -189,7 +189,8 @@ MirrorMap find_mirror_map(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F) {
   std::vector<double> sorted(map.residual.data(), map.residual.data() + map.residual.size());
   std::sort(sorted.begin(), sorted.end());
   map.residual_mean = map.residual.mean();
-  map.residual_p95 = sorted[std::min(sorted.size() - 1, static_cast<size_t>(std::ceil(0.95 * static_cast<double>(sorted.size()))) - 1)];
+  map.residual_p95 = sorted[std::min(sorted.size() - 1,
+                                     static_cast<size_t>(std::ceil(0.95 * static_cast<double>(sorted.size()))) - 1)];
   map.residual_max = sorted.back();
   return map;
 }

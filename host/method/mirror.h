@@ -1,6 +1,6 @@
 // The target's mirror map: each vertex to the point of the surface that is its
-// mirror image across the face's plane of symmetry (METHOD.md, "beyond the
-// paper"). It turns a one-sided example (eyeBlinkLeft) into an example for the
+// mirror image across the face's plane of symmetry (docs/method.md,
+// "Mirrored examples"). It turns a one-sided example (eyeBlinkLeft) into an example for the
 // opposite side's expression (eyeBlinkRight).
 //
 // The plane is found from the geometry: starting from each of the mesh's

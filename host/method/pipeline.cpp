@@ -221,19 +221,20 @@ JobResult run_retarget(const BlendshapeSet& source, const std::string& source_pa
     for (Keyshape& k : transfer.run(backend, batch).shapes) s_X.push_back(std::move(k.X));
     const auto J = clock.time("target gradients", [&] { return backend.deformation_gradients(tm.rest, s_X); });
     for (const auto& X : s_X) stage->D.push_back(X - tm.V0);
-    const auto sums = clock.time("region sums", [&] { return backend.region_sums(model.vertices, trained.B, stage->D); });
+    const auto sums =
+        clock.time("region sums", [&] { return backend.region_sums(model.vertices, trained.B, stage->D); });
     std::vector<Eigen::MatrixXd> W_triangle;
     clock.time("weights", [&] {
       for (size_t b = 0; b < batch.size(); ++b) {
-        stage->weights.push_back(fit_shape_weights(model, sums[b], training.example_of(batch[b]), options.weight_solve));
+        stage->weights.push_back(
+            fit_shape_weights(model, sums[b], training.example_of(batch[b]), options.weight_solve));
         W_triangle.push_back(stage->weights.back().W_triangle);
       }
       return 0;
     });
     stage->corrected = clock.time("blend", [&] { return backend.blend_gradients(trained.maps, W_triangle, J); });
-    stage->rhs = clock.time("retarget rhs", [&] {
-      return backend.gradient_rhs(tm.rest, tm.identity_rows, stage->corrected);
-    });
+    stage->rhs =
+        clock.time("retarget rhs", [&] { return backend.gradient_rhs(tm.rest, tm.identity_rows, stage->corrected); });
     host.then([&, begin, batch, stage] {
       clock.time("retarget solve", [&] {
         for (size_t b = 0; b < batch.size(); ++b) {
@@ -245,9 +246,9 @@ JobResult run_retarget(const BlendshapeSet& source, const std::string& source_pa
           shape.fit_residual = w.fit;
           shape.far_regions = w.far_regions;
           shape.far_motion_share = w.far_motion_share;
-          const Keyshape k = solve_keyshape(
-              *tm.identity_system, tm.V0, tm.rest, tm.identity_rows, stage->rhs[b], stage->corrected[b],
-              blended_reference(stage->D[b], model.vertex_share * w.W_triangle, trained.E));
+          const Keyshape k =
+              solve_keyshape(*tm.identity_system, tm.V0, tm.rest, tm.identity_rows, stage->rhs[b], stage->corrected[b],
+                             blended_reference(stage->D[b], model.vertex_share * w.W_triangle, trained.E));
           shape.solve_residual = k.residual;
           const int m = training.example_of(batch[b]);
           if (m >= 0) {

@@ -57,15 +57,15 @@ struct JobOptions {
 enum class ShapeStatus { ok, failed };
 
 struct ShapeResult {
-  std::string name;         // output name: the target's where a pair exists, else the source's
+  std::string name;  // output name: the target's where a pair exists, else the source's
   std::string source_name;
   ShapeStatus status = ShapeStatus::ok;
-  std::string error;        // why it failed
-  bool training = false;    // an artist-made example (output is the artist's shape)
-  std::string mirrored_from;  // non-empty: a mirrored example, made from this example (output is the mirror image)
-  Eigen::MatrixXd X;        // #V(target file) x 3 result positions
-  double solve_residual = 0;  // relative residual of the final Poisson solve
-  Eigen::MatrixXd weights;    // #regions x P blend weights (retarget only)
+  std::string error;             // why it failed
+  bool training = false;         // an artist-made example (output is the artist's shape)
+  std::string mirrored_from;     // non-empty: a mirrored example, made from this example (output is the mirror image)
+  Eigen::MatrixXd X;             // #V(target file) x 3 result positions
+  double solve_residual = 0;     // relative residual of the final Poisson solve
+  Eigen::MatrixXd weights;       // #regions x P blend weights (retarget only)
   Eigen::VectorXd fit_residual;  // #regions relative residual of the weight fit (retarget only)
   // Retarget: regions where the fit residual exceeds one half (the shape is
   // unlike every example there), and the share of the shape's motion (squared
@@ -86,7 +86,7 @@ struct JobResult {
   // artist's, then the mirrored ones.
   std::vector<std::string> example_names;
   std::vector<std::pair<std::string, double>> timings;  // stage -> seconds
-  std::vector<std::string> notes;            // facts a user should know (one line each)
+  std::vector<std::string> notes;                       // facts a user should know (one line each)
   // Retarget with mirrored examples: the mirror map's residual (fractions of
   // the diagonal; NaN when no mirror map was needed) and each mirrored pair.
   double mirror_residual_mean = std::numeric_limits<double>::quiet_NaN();

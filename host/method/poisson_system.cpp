@@ -32,8 +32,10 @@ PoissonSystem::PoissonSystem(const Eigen::MatrixXd& V0, const RestFrames& rest, 
     const int root = pieces.find(v);
     if (piece_of_root[static_cast<size_t>(root)] < 0) piece_of_root[static_cast<size_t>(root)] = piece_count_++;
     piece_(v) = piece_of_root[static_cast<size_t>(root)];
-    if (root == v || !touched[static_cast<size_t>(v)]) held_.push_back(v);
-    else free_index_[static_cast<size_t>(v)] = unknowns++;
+    if (root == v || !touched[static_cast<size_t>(v)])
+      held_.push_back(v);
+    else
+      free_index_[static_cast<size_t>(v)] = unknowns++;
   }
   std::vector<int> held_index(static_cast<size_t>(n), -1);
   for (size_t h = 0; h < held_.size(); ++h) held_index[static_cast<size_t>(held_[h])] = static_cast<int>(h);
@@ -52,8 +54,10 @@ PoissonSystem::PoissonSystem(const Eigen::MatrixXd& V0, const RestFrames& rest, 
       for (int b = 0; b < 3; ++b) {
         const double k = g[a].dot(g[b]);
         const int vb = F(i, b);
-        if (free_index_[static_cast<size_t>(vb)] >= 0) free_free.emplace_back(ra, free_index_[static_cast<size_t>(vb)], k);
-        else free_held.emplace_back(ra, held_index[static_cast<size_t>(vb)], k);
+        if (free_index_[static_cast<size_t>(vb)] >= 0)
+          free_free.emplace_back(ra, free_index_[static_cast<size_t>(vb)], k);
+        else
+          free_held.emplace_back(ra, held_index[static_cast<size_t>(vb)], k);
       }
     }
   }
@@ -81,8 +85,10 @@ Eigen::MatrixXd PoissonSystem::solve(const Eigen::MatrixXd& rhs) const {
   Eigen::MatrixXd X(n, 3);
   for (Eigen::Index v = 0; v < n; ++v) {
     const int f = free_index_[static_cast<size_t>(v)];
-    if (f >= 0) X.row(v) = x.row(f);
-    else X.row(v) = V0_.row(v);
+    if (f >= 0)
+      X.row(v) = x.row(f);
+    else
+      X.row(v) = V0_.row(v);
   }
   return X;
 }
@@ -120,7 +126,8 @@ void anchor_translation(Eigen::MatrixXd& X, const Eigen::MatrixXd& V0, const Eig
       const size_t mid = values.size() / 2;
       std::nth_element(values.begin(), values.begin() + static_cast<long>(mid), values.end());
       double shift = values[mid];
-      if (values.size() % 2 == 0) shift = 0.5 * (shift + *std::max_element(values.begin(), values.begin() + static_cast<long>(mid)));
+      if (values.size() % 2 == 0)
+        shift = 0.5 * (shift + *std::max_element(values.begin(), values.begin() + static_cast<long>(mid)));
       for (int v : verts) X(v, a) += shift;
     }
   }

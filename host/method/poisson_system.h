@@ -1,4 +1,4 @@
-// The Poisson-style normal equations of deformation transfer (METHOD.md §1, §5):
+// The Poisson-style normal equations of deformation transfer (docs/method.md §1, §5):
 //   A^T A X' = A^T F,
 // where row p of A is the gradient operator of target triangle pairs.target[p].
 // A^T A depends only on the target's rest shape and the triangle pairs, never
@@ -43,8 +43,8 @@ class PoissonSystem {
   Eigen::MatrixXd V0_;
   Eigen::VectorXi piece_;
   int piece_count_ = 0;
-  std::vector<int> free_index_;  // #V: index among the unknowns, or -1 when held at rest
-  std::vector<int> held_;        // held vertices
+  std::vector<int> free_index_;              // #V: index among the unknowns, or -1 when held at rest
+  std::vector<int> held_;                    // held vertices
   Eigen::SparseMatrix<double> K_free_held_;  // coupling of unknowns to held vertices
   Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> ldlt_;
 };

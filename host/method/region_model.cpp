@@ -40,16 +40,16 @@ RegionModel build_region_model(const Regions& regions, const TargetModel& target
   RegionModel model;
   model.regions = regions;
   model.vertices = region_vertices(regions, target.rest.F);
-  model.mixing = clock.time("regions", [&] {
-    return region_mixing(target.V0, target.rest.F, regions, soft_border * target.diagonal);
-  });
+  model.mixing = clock.time(
+      "regions", [&] { return region_mixing(target.V0, target.rest.F, regions, soft_border * target.diagonal); });
   model.vertex_share = vertex_triangle_share(target.rest.F, target.weld.welded_count());
 
   const int P = static_cast<int>(B.size());
   model.gram.assign(static_cast<size_t>(regions.count), Eigen::MatrixXd(P, P));
   const auto sums = clock.time("region sums", [&] { return backend.region_sums(model.vertices, B, B); });
   for (int r = 0; r < regions.count; ++r)
-    for (int m = 0; m < P; ++m) model.gram[static_cast<size_t>(r)].col(m) = sums[static_cast<size_t>(m)].Btv.row(r).transpose();
+    for (int m = 0; m < P; ++m)
+      model.gram[static_cast<size_t>(r)].col(m) = sums[static_cast<size_t>(m)].Btv.row(r).transpose();
 
   model.blended = blended;
   const int Pb = static_cast<int>(blended.size());

@@ -33,9 +33,9 @@ struct RegionModel {
   // #F x #regions, rows summing to 1: triangle i blends with mixing.row(i) * W.
   Eigen::SparseMatrix<double, Eigen::RowMajor> mixing;
   Eigen::SparseMatrix<double, Eigen::RowMajor> vertex_share;  // vertex_triangle_share of the target
-  std::vector<Eigen::MatrixXd> gram;          // per region, P x P over every example
-  std::vector<int> blended;                   // the examples a shape's blend may use
-  std::vector<Eigen::MatrixXd> blended_gram;  // per region, the Gram matrix restricted to them
+  std::vector<Eigen::MatrixXd> gram;                          // per region, P x P over every example
+  std::vector<int> blended;                                   // the examples a shape's blend may use
+  std::vector<Eigen::MatrixXd> blended_gram;                  // per region, the Gram matrix restricted to them
   int examples() const { return gram.empty() ? 0 : static_cast<int>(gram.front().rows()); }
 };
 
@@ -57,10 +57,10 @@ inline constexpr double kFarFitResidual = 0.5;
 inline constexpr double kFarMotionShare = 0.25;
 
 struct ShapeWeights {
-  Eigen::MatrixXd W;           // #regions x P
-  Eigen::MatrixXd W_triangle;  // #F x P: the weights each triangle blends with
-  Eigen::VectorXd fit;         // #regions: relative residual of the fit
-  Eigen::VectorXd motion;      // #regions: squared displacement v_r . v_r
+  Eigen::MatrixXd W;             // #regions x P
+  Eigen::MatrixXd W_triangle;    // #F x P: the weights each triangle blends with
+  Eigen::VectorXd fit;           // #regions: relative residual of the fit
+  Eigen::VectorXd motion;        // #regions: squared displacement v_r . v_r
   std::vector<int> far_regions;  // regions whose fit residual exceeds kFarFitResidual
   double far_motion_share = 0;   // share of the motion in them
 };

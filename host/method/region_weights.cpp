@@ -85,20 +85,20 @@ Eigen::VectorXd solve_box_qp(const Eigen::MatrixXd& G_in, const Eigen::VectorXd&
     for (Eigen::Index i : F) {
       w(i) += alpha * (target(i) - w(i));
       const double tol = 1e-12 * (hi - lo);
-      if (w(i) <= lo + tol && target(i) < lo) w(i) = lo, state[static_cast<size_t>(i)] = at_lo;
-      else if (w(i) >= hi - tol && target(i) > hi) w(i) = hi, state[static_cast<size_t>(i)] = at_hi;
+      if (w(i) <= lo + tol && target(i) < lo)
+        w(i) = lo, state[static_cast<size_t>(i)] = at_lo;
+      else if (w(i) >= hi - tol && target(i) > hi)
+        w(i) = hi, state[static_cast<size_t>(i)] = at_hi;
     }
   }
   return w;
 }
 
-Eigen::VectorXd region_weights(const Eigen::MatrixXd& G_in, const Eigen::VectorXd& b, WeightSolve solve,
-                               double ridge) {
+Eigen::VectorXd region_weights(const Eigen::MatrixXd& G_in, const Eigen::VectorXd& b, WeightSolve solve, double ridge) {
   const Eigen::MatrixXd G = G_in + ridge * Eigen::MatrixXd::Identity(G_in.rows(), G_in.cols());
   if (solve == WeightSolve::bounded) return solve_box_qp(G, b, 0.0, 1.0);
   return ridged(G).ldlt().solve(b).cwiseMax(0.0).cwiseMin(1.0);
 }
-
 
 double fit_residual(const Eigen::MatrixXd& G, const Eigen::VectorXd& b, double vtv, const Eigen::VectorXd& w) {
   if (!(vtv > 0)) return 0.0;

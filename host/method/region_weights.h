@@ -1,4 +1,4 @@
-// Region blend weights (METHOD.md §3): per region r, the weights w_r of the
+// Region blend weights (docs/method.md §3): per region r, the weights w_r of the
 // training examples that best reproduce an expression's displacement there,
 //   min over w  || v_r - B_r w ||^2  =  min  w^T G w - 2 b^T w + v^T v,
 // with the Gram matrix G = B_r^T B_r (P x P, precomputed once per training set)
@@ -43,8 +43,8 @@ Eigen::VectorXd region_weights(const Eigen::MatrixXd& G, const Eigen::VectorXd& 
                                double ridge = 0.0);
 
 // Relative residual of the fit, ||v - B w||^2 / ||v||^2 (0 when v = 0): near 1
-// means the expression is unlike every example in that region (METHOD.md,
-// "Expressions far from every example").
+// means the expression is unlike every example in that region (docs/method.md,
+// "Far-from-examples report").
 double fit_residual(const Eigen::MatrixXd& G, const Eigen::VectorXd& b, double vtv, const Eigen::VectorXd& w);
 
 }  // namespace keysmith

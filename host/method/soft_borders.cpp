@@ -43,8 +43,10 @@ Eigen::SparseMatrix<double, Eigen::RowMajor> region_mixing(const Eigen::MatrixXd
       dense(i, regions.triangle_region(j)) += g;
       total += g;
     }
-    if (total > 0) dense.row(i) /= total;
-    else dense(i, regions.triangle_region(i)) = 1.0;  // nothing sampled nearby: keep its own region
+    if (total > 0)
+      dense.row(i) /= total;
+    else
+      dense(i, regions.triangle_region(i)) = 1.0;  // nothing sampled nearby: keep its own region
   });
   for (Eigen::Index i = 0; i < m; ++i)
     for (int r = 0; r < regions.count; ++r)

@@ -1,4 +1,4 @@
-// Soft region borders (METHOD.md, "What the paper leaves open"): instead of
+// Soft region borders (docs/method.md, "Soft region borders"): instead of
 // every triangle taking its own region's weights, which can leave a visible
 // crease where two regions' corrections differ, a triangle takes a Gaussian
 // blend of the weights of the regions around it.
@@ -18,7 +18,6 @@ namespace keysmith {
 // centroid, evaluated on a deterministic subsample of about `samples`
 // triangles, which bounds the cost on large meshes.
 Eigen::SparseMatrix<double, Eigen::RowMajor> region_mixing(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F,
-                                                           const Regions& regions, double radius,
-                                                           int samples = 1500);
+                                                           const Regions& regions, double radius, int samples = 1500);
 
 }  // namespace keysmith

@@ -53,7 +53,8 @@ void add_mirrored_examples(std::vector<TrainingExample>& examples, std::vector<i
                            StageClock& clock) {
   std::vector<std::pair<size_t, int>> wanted;  // example, opposite source expression
   auto has_example = [&](int k) {
-    return std::any_of(examples.begin(), examples.end(), [&](const TrainingExample& e) { return e.source_index == k; }) ||
+    return std::any_of(examples.begin(), examples.end(),
+                       [&](const TrainingExample& e) { return e.source_index == k; }) ||
            std::any_of(wanted.begin(), wanted.end(), [&](const auto& w) { return w.second == k; });
   };
   for (size_t e = 0; e < examples.size(); ++e) {
@@ -123,7 +124,8 @@ TrainingSet select_training_set(const BlendshapeSet& source, const BlendshapeSet
     examples.push_back({k, std::move(name), std::move(t), std::move(t_welded), ""});
   }
   if (examples.empty())
-    throw InputError(target_path + ": no morph target matches a source expression; name the artist's examples "
+    throw InputError(target_path +
+                     ": no morph target matches a source expression; name the artist's examples "
                      "like the source's, or give --pairs");
   if (mirror != MirrorUse::off)
     add_mirrored_examples(examples, order, set, source, target, target_path, names, model, mirror, clock);

@@ -33,11 +33,11 @@ MirrorUse parse_mirror_use(const std::string& name);  // "off" | "own" | "blend"
 const char* to_string(MirrorUse use);
 
 struct TrainingExample {
-  int source_index = -1;     // the source expression it is an example of
-  std::string name;          // output name: the target's, or for a split pair (A+B) the source's
-  Eigen::MatrixXd t_file;    // the artist's shape t_M in the target file's vertex order
-  Eigen::MatrixXd t;         // the same on welded vertices
-  std::string mirrored_from; // a mirrored example: the example it reflects; empty for the artist's own
+  int source_index = -1;      // the source expression it is an example of
+  std::string name;           // output name: the target's, or for a split pair (A+B) the source's
+  Eigen::MatrixXd t_file;     // the artist's shape t_M in the target file's vertex order
+  Eigen::MatrixXd t;          // the same on welded vertices
+  std::string mirrored_from;  // a mirrored example: the example it reflects; empty for the artist's own
   bool mirrored() const { return !mirrored_from.empty(); }
 };
 

@@ -28,8 +28,8 @@ DeformationTransfer::DeformationTransfer(const BlendshapeSet& source, const std:
                      " degenerate source triangles carry no gradient and were left out of the energy");
   if (given) notes_.push_back("correspondence: " + given->kind);
   const TrianglePairs& identity = target.identity_rows;
-  const bool same_rows = rows_.rows() == identity.rows() && rows_.source == identity.source &&
-                         rows_.target == identity.target;
+  const bool same_rows =
+      rows_.rows() == identity.rows() && rows_.source == identity.source && rows_.target == identity.target;
   if (!same_rows)
     own_system_ = clock.time("factor", [&] { return std::make_unique<PoissonSystem>(target.V0, target.rest, rows_); });
 }

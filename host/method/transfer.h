@@ -69,7 +69,7 @@ class DeformationTransfer {
   const TargetModel& target_;
   StageClock& clock_;
   Correspondence correspondence_;
-  Eigen::MatrixXd S0_;    // aligned source neutral
+  Eigen::MatrixXd S0_;  // aligned source neutral
   RestFrames source_rest_;
   TrianglePairs rows_;
   Eigen::MatrixXi welded_source_;  // correspondence_.vertex_source on welded target vertices

@@ -35,7 +35,8 @@ Image compose_sheet(const SheetLayout& layout) {
   const int header_h = layout.column_headers.empty() ? 0 : 24;
   const int caption_h = layout.captions.empty() ? 0 : 18;
   int row_header_w = 0;
-  for (const std::string& h : layout.row_headers) row_header_w = std::max(row_header_w, text_width(h, row_header) + 2 * kPad);
+  for (const std::string& h : layout.row_headers)
+    row_header_w = std::max(row_header_w, text_width(h, row_header) + 2 * kPad);
 
   const int grid_x = kPad + row_header_w, grid_y = kPad + title_h + header_h;
   const int pitch_x = cell_w + kPad, pitch_y = cell_h + caption_h + kPad;
@@ -50,7 +51,8 @@ Image compose_sheet(const SheetLayout& layout) {
     draw_text(sheet, grid_x - kPad, grid_y + static_cast<int>(r) * pitch_y + cell_h / 2 + 5, layout.row_headers[r],
               row_header);
   for (size_t i = 0; i < layout.cells.size(); ++i) {
-    const int x = grid_x + static_cast<int>(i % columns) * pitch_x, y = grid_y + static_cast<int>(i / columns) * pitch_y;
+    const int x = grid_x + static_cast<int>(i % columns) * pitch_x,
+              y = grid_y + static_cast<int>(i / columns) * pitch_y;
     if (layout.cells[i].empty()) {
       Image placeholder(cell_w, cell_h, kPlaceholder);  // its own image: the text is clipped to the cell
       draw_text(placeholder, cell_w / 2, cell_h / 2 + 4, "not in this set", caption);
@@ -61,7 +63,8 @@ Image compose_sheet(const SheetLayout& layout) {
     if (caption_h && i < layout.captions.size())
       draw_text(sheet, x + cell_w / 2, y + cell_h + caption_h - 5, layout.captions[i], caption);
   }
-  if (!layout.footer.empty()) paste(sheet, layout.footer, (width - layout.footer.width) / 2, height - layout.footer.height - kPad / 2);
+  if (!layout.footer.empty())
+    paste(sheet, layout.footer, (width - layout.footer.width) / 2, height - layout.footer.height - kPad / 2);
   return sheet;
 }
 
@@ -116,7 +119,9 @@ Image comparison_sheet(const std::vector<SheetColumn>& columns, const Comparison
       if (c.label == *options.heat_against) reference = &c;
     if (!reference) throw std::invalid_argument("comparison_sheet: no column '" + *options.heat_against + "'");
   }
-  auto has = [](const SheetColumn& c, const std::string& name) { return c.set.find(name) >= 0 || name == kNeutralName; };
+  auto has = [](const SheetColumn& c, const std::string& name) {
+    return c.set.find(name) >= 0 || name == kNeutralName;
+  };
   for (const std::string& row : options.rows) {
     bool anywhere = false;
     for (const SheetColumn& c : columns) anywhere = anywhere || has(c, row);
@@ -153,7 +158,8 @@ Image comparison_sheet(const std::vector<SheetColumn>& columns, const Comparison
   // Cells column by column (each set framed and its scene built once per
   // shape), then placed row-major.
   std::vector<std::vector<Image>> grid(options.rows.size(), std::vector<Image>(layout.column_headers.size()));
-  std::vector<std::vector<std::string>> captions(options.rows.size(), std::vector<std::string>(layout.column_headers.size()));
+  std::vector<std::vector<std::string>> captions(options.rows.size(),
+                                                 std::vector<std::string>(layout.column_headers.size()));
   size_t g = 0;
   for (size_t c = 0; c < columns.size(); ++c) {
     const SetCameras cameras = frame_set(columns[c].set.neutral, render);

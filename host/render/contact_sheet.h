@@ -9,8 +9,8 @@
 #include <string>
 #include <vector>
 
-#include "host/render/image.h"
 #include "host/core/mesh.h"
+#include "host/render/image.h"
 #include "host/render/render_set.h"
 
 namespace keysmith {
@@ -24,8 +24,8 @@ struct SheetLayout {
   std::vector<std::string> column_headers;  // empty, or one per column
   std::vector<std::string> row_headers;     // empty, or one per row
   int columns = 1;
-  std::vector<Image> cells;                 // row-major; all non-empty ones of one size
-  std::vector<std::string> captions;        // empty, or one per cell
+  std::vector<Image> cells;           // row-major; all non-empty ones of one size
+  std::vector<std::string> captions;  // empty, or one per cell
   Image footer;
 };
 
@@ -48,20 +48,20 @@ Image contact_sheet(const std::vector<RenderedShape>& shapes, const std::vector<
                     int columns, const Image& footer = {});
 
 struct SheetColumn {
-  std::string label;   // e.g. "source", "transfer", "retarget", "artist"
+  std::string label;  // e.g. "source", "transfer", "retarget", "artist"
   std::string path;
   BlendshapeSet set;
 };
 
 struct ComparisonOptions {
-  std::string title;                   // above the sheet; may be empty
-  SetRenderOptions render;             // its views: the first is used
-  std::vector<std::string> rows;       // expression names
+  std::string title;              // above the sheet; may be empty
+  SetRenderOptions render;        // its views: the first is used
+  std::vector<std::string> rows;  // expression names
   // The label of the reference column. When set: after each column of the
   // same character (same vertices, same neutral), a heat-map column of its
   // distance to the reference's shapes.
   std::optional<std::string> heat_against;
-  double heat_max_percent = 0;         // scale top; 0: nice_ceiling of the largest distance shown
+  double heat_max_percent = 0;  // scale top; 0: nice_ceiling of the largest distance shown
 };
 
 // One row per expression, one column per set (each framed from its own

@@ -83,7 +83,8 @@ Image color_bar(int width, double max_percent, const std::string& what, const Rg
   const int ticks = tick_intervals(max_percent);
   for (int k = 0; k <= ticks; ++k) {
     const int x = x0 + (x1 - 1 - x0) * k / ticks;
-    for (int y = bar_top + bar_height; y < bar_top + bar_height + 4; ++y) std::copy_n(label.color.data(), 4, bar.pixel(x, y));
+    for (int y = bar_top + bar_height; y < bar_top + bar_height + 4; ++y)
+      std::copy_n(label.color.data(), 4, bar.pixel(x, y));
     draw_text(bar, x, bar_top + bar_height + 16, percent_label(max_percent * k / ticks), label);
   }
   TextStyle caption = label;

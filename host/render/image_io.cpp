@@ -23,8 +23,8 @@ namespace fs = std::filesystem;
 void write_atomically(const std::string& path, int width, int height, int channels, const std::vector<float>& data,
                       OIIO::TypeDesc format) {
   const fs::path dest(path);
-  const fs::path temp = dest.parent_path() / ("." + dest.stem().string() + ".tmp-" + std::to_string(::getpid()) +
-                                              dest.extension().string());
+  const fs::path temp = dest.parent_path() /
+                        ("." + dest.stem().string() + ".tmp-" + std::to_string(::getpid()) + dest.extension().string());
   auto fail = [&](const std::string& reason) {
     std::error_code ignored;
     fs::remove(temp, ignored);

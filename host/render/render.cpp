@@ -94,7 +94,8 @@ Camera frame_view(const Eigen::MatrixXd& V, View view, double aspect, const Fram
   const double tan_y = cam.tan_half_height * (1 - options.margin), tan_x = tan_y * aspect;
   double distance = 0;
   for (Eigen::Index v = 0; v < Q.rows(); ++v)
-    distance = std::max(distance, Q(v, 2) + std::max(std::abs(Q(v, 0) - mid_x) / tan_x, std::abs(Q(v, 1) - mid_y) / tan_y));
+    distance =
+        std::max(distance, Q(v, 2) + std::max(std::abs(Q(v, 0) - mid_x) / tan_x, std::abs(Q(v, 1) - mid_y) / tan_y));
   // A single point or a flat mesh seen edge-on still needs a positive distance.
   distance = std::max(distance, 1e-6 * std::max(cam.scene_diagonal, 1.0));
   cam.eye = target + distance * back;
@@ -160,7 +161,8 @@ struct Shader {
   Vec3 background(float t) const {
     Vec3 c;
     for (int k = 0; k < 3; ++k)
-      c[k] = srgb_to_linear((1 - t) * o.background_top[static_cast<size_t>(k)] + t * o.background_bottom[static_cast<size_t>(k)]);
+      c[k] = srgb_to_linear((1 - t) * o.background_top[static_cast<size_t>(k)] +
+                            t * o.background_bottom[static_cast<size_t>(k)]);
     return c;
   }
 
@@ -214,9 +216,10 @@ struct Shader {
     if (ns.squaredNorm() == 0) ns = ng;
     ns.normalize();
     if (ns.dot(ng) < 0) ns = -ns;
-    const Vec3 a = albedo.rows() ? Vec3(w * albedo.row(i0).transpose() + u * albedo.row(i1).transpose() +
-                                        v * albedo.row(i2).transpose())
-                                 : clay;
+    const Vec3 a =
+        albedo.rows()
+            ? Vec3(w * albedo.row(i0).transpose() + u * albedo.row(i1).transpose() + v * albedo.row(i2).transpose())
+            : clay;
 
     const Vec3 toward_eye = -dir;
     const Vec3 back = -forward;
@@ -255,7 +258,8 @@ struct Shader {
         const float u1 = fract((static_cast<float>(m) + 0.5f) / static_cast<float>(total) + rot1);
         const float u2 = fract(radical_inverse(m) + rot2);
         const float r = std::sqrt(u1), phi = 2 * std::numbers::pi_v<float> * u2;
-        const Vec3 d = (r * std::cos(phi) * t + r * std::sin(phi) * b + std::sqrt(std::max(0.0f, 1 - u1)) * ns).normalized();
+        const Vec3 d =
+            (r * std::cos(phi) * t + r * std::sin(phi) * b + std::sqrt(std::max(0.0f, 1 - u1)) * ns).normalized();
         if (d.dot(ng) <= 0) {
           ++blocked;  // below the true surface: the shading normal bent past it
           continue;
@@ -296,8 +300,8 @@ std::vector<Image> render_views(const Eigen::MatrixXd& V, const Eigen::MatrixXi&
   rtcSetSceneBuildQuality(embree.scene(), RTC_BUILD_QUALITY_HIGH);
   embree.add_triangles(V, F);
   embree.commit();
-  Shader shader{embree.scene(), V, F, vertex_normals(V, F, Seams::shared).cast<float>(), Eigen::MatrixXf(), Vec3(),
-                options};
+  Shader shader{embree.scene(),    V,      F,      vertex_normals(V, F, Seams::shared).cast<float>(),
+                Eigen::MatrixXf(), Vec3(), options};
   for (int k = 0; k < 3; ++k) shader.clay[k] = srgb_to_linear(options.albedo[static_cast<size_t>(k)]);
   if (colors) shader.albedo = colors->unaryExpr([](float c) { return srgb_to_linear(c); });
 

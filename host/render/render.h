@@ -67,12 +67,12 @@ Camera frame_view(const Eigen::MatrixXd& V, View view, double aspect, const Fram
 
 struct RenderOptions {
   int width = 512, height = 512;
-  int threads = 0;               // worker threads; 0: std::thread::hardware_concurrency()
-  int pixel_samples = 3;         // n: an n x n jittered grid of primary rays per pixel (antialiasing)
-  int occlusion_samples = 4;     // ambient-occlusion rays per primary ray hit (0: no occlusion)
+  int threads = 0;                 // worker threads; 0: std::thread::hardware_concurrency()
+  int pixel_samples = 3;           // n: an n x n jittered grid of primary rays per pixel (antialiasing)
+  int occlusion_samples = 4;       // ambient-occlusion rays per primary ray hit (0: no occlusion)
   double occlusion_radius = 0.08;  // fraction of Camera::scene_diagonal: creases and sockets, not the whole head
-  bool shadows = true;           // soft shadow of the key light
-  Rgba background_top = {0.26f, 0.27f, 0.29f, 0.0f};     // sRGB, a vertical gradient behind the subject
+  bool shadows = true;             // soft shadow of the key light
+  Rgba background_top = {0.26f, 0.27f, 0.29f, 0.0f};  // sRGB, a vertical gradient behind the subject
   Rgba background_bottom = {0.13f, 0.135f, 0.145f, 0.0f};
   Rgba albedo = {0.72f, 0.69f, 0.65f, 1.0f};  // sRGB; a warm clay grey, when no vertex colours are given
 };

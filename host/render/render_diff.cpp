@@ -7,7 +7,8 @@
 namespace keysmith {
 
 int SetDiff::over_threshold() const {
-  return static_cast<int>(std::count_if(shapes.begin(), shapes.end(), [](const ShapeDiff& s) { return s.over_threshold; }));
+  return static_cast<int>(
+      std::count_if(shapes.begin(), shapes.end(), [](const ShapeDiff& s) { return s.over_threshold; }));
 }
 
 SetDiff diff_sets(const BlendshapeSet& a, const std::string& path_a, const BlendshapeSet& b, const std::string& path_b,

@@ -8,26 +8,26 @@
 #include <string>
 #include <vector>
 
-#include "host/render/image_diff.h"
 #include "host/core/mesh.h"
+#include "host/render/image_diff.h"
 #include "host/render/render_set.h"
 
 namespace keysmith {
 
 struct ShapeDiff {
-  std::string name;                 // kNeutralName for the neutrals
-  double rmse = 0;                  // largest over the views
-  double changed_share = 0;         // largest over the views
-  double max_vertex_distance = 0;   // in the files' units
-  double max_vertex_percent = 0;    // % of A's neutral bounding-box diagonal
-  bool over_threshold = false;      // changed_share > SetDiffOptions::threshold in some view
+  std::string name;                // kNeutralName for the neutrals
+  double rmse = 0;                 // largest over the views
+  double changed_share = 0;        // largest over the views
+  double max_vertex_distance = 0;  // in the files' units
+  double max_vertex_percent = 0;   // % of A's neutral bounding-box diagonal
+  bool over_threshold = false;     // changed_share > SetDiffOptions::threshold in some view
 };
 
 struct SetDiff {
-  std::vector<ShapeDiff> shapes;         // the neutral, then A's shapes that B has too, in A's order
+  std::vector<ShapeDiff> shapes;  // the neutral, then A's shapes that B has too, in A's order
   std::vector<std::string> only_in_a, only_in_b;
-  double diagonal = 0;                   // of A's neutral
-  int over_threshold() const;            // shapes over the threshold
+  double diagonal = 0;         // of A's neutral
+  int over_threshold() const;  // shapes over the threshold
   bool differs() const { return over_threshold() > 0 || !only_in_a.empty() || !only_in_b.empty(); }
 };
 
@@ -40,7 +40,7 @@ struct SetDiffOptions {
   // while any visible change of a shape, even a small local one such as a
   // blink, covers far more pixels.
   double threshold = 0.001;
-  std::vector<std::string> names;        // compare only these (empty: every shape both sets have)
+  std::vector<std::string> names;  // compare only these (empty: every shape both sets have)
 };
 
 // Receives each compared view: the two renders and their difference.

@@ -24,7 +24,8 @@ SetCameras frame_set(const Mesh& neutral, const SetRenderOptions& options) {
 }
 
 std::vector<Image> render_shape(const BlendshapeSet& set, const std::string& path, const std::string& name,
-                                const SetCameras& cameras, const RenderOptions& options, const Eigen::MatrixXf* colors) {
+                                const SetCameras& cameras, const RenderOptions& options,
+                                const Eigen::MatrixXf* colors) {
   return render_views(shape_positions(set, path, name), set.neutral.F, cameras.cameras, options, colors);
 }
 

@@ -27,7 +27,7 @@ struct SetRenderOptions {
 
 struct SetCameras {
   std::vector<View> views;
-  std::vector<Camera> cameras;     // one per view, framed from the neutral
+  std::vector<Camera> cameras;  // one per view, framed from the neutral
 };
 
 SetCameras frame_set(const Mesh& neutral, const SetRenderOptions& options);

@@ -22,9 +22,10 @@ void draw_text(Image& image, int x, int y, const std::string& text, const TextSt
   if (text.empty() || image.empty()) return;
   // The ImageBuf wraps the image's own pixels: the text is drawn in place.
   OIIO::ImageBuf buffer(OIIO::ImageSpec(image.width, image.height, 4, OIIO::TypeDesc::FLOAT), image.rgba.data());
-  const OIIO::ImageBufAlgo::TextAlignX align = style.align == TextAlign::left     ? OIIO::ImageBufAlgo::TextAlignX::Left
-                                               : style.align == TextAlign::center ? OIIO::ImageBufAlgo::TextAlignX::Center
-                                                                                  : OIIO::ImageBufAlgo::TextAlignX::Right;
+  const OIIO::ImageBufAlgo::TextAlignX align = style.align == TextAlign::left ? OIIO::ImageBufAlgo::TextAlignX::Left
+                                               : style.align == TextAlign::center
+                                                   ? OIIO::ImageBufAlgo::TextAlignX::Center
+                                                   : OIIO::ImageBufAlgo::TextAlignX::Right;
   if (!OIIO::ImageBufAlgo::render_text(buffer, x, y, text, style.size, font(style), style.color, align,
                                        OIIO::ImageBufAlgo::TextAlignY::Baseline))
     no_font(style, buffer.geterror());

@@ -1,6 +1,6 @@
-// Polar decomposition A = R Y of a 3x3 mapping (METHOD.md §4): R a rotation,
+// Polar decomposition A = R Y of a 3x3 mapping (docs/method.md §4): R a rotation,
 // Y symmetric positive definite. Mirrors tri::polar_decomposition of
-// compute/cpu/triangle_math.h, which uses Eigen's JacobiSVD in double.
+// compute/math/triangle_math.h, which uses Eigen's JacobiSVD in double.
 //
 // Here R comes from Higham's scaled Newton iteration X <- (g X + X^-T / g) / 2
 // (Higham 1986, "Computing the polar decomposition with applications"), which

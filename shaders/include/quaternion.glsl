@@ -1,7 +1,7 @@
-// Unit quaternions for the rotation part of the blend (METHOD.md §4). In
+// Unit quaternions for the rotation part of the blend (docs/method.md §4). In
 // registers a quaternion is vec4(x, y, z, w); in storage it is (w, x, y, z)
 // (compute/kernels.h). Mirrors tri::rotation_quaternion and
-// tri::quaternion_power of compute/cpu/triangle_math.h, and Eigen's
+// tri::quaternion_power of compute/math/triangle_math.h, and Eigen's
 // Quaternion product and toRotationMatrix.
 #ifndef KEYSMITH_QUATERNION_GLSL
 #define KEYSMITH_QUATERNION_GLSL

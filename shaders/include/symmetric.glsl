@@ -1,7 +1,7 @@
 // Symmetric 3x3 matrices: storage as 6 numbers (xx, yy, zz, xy, xz, yz), a
 // cyclic Jacobi eigen-solver, and the matrix log and exp through the
-// eigen-decomposition (METHOD.md §4). Mirrors tri::sym_pack, tri::sym_unpack,
-// tri::sym_log and tri::sym_exp of compute/cpu/triangle_math.h, which use
+// eigen-decomposition (docs/method.md §4). Mirrors tri::sym_pack, tri::sym_unpack,
+// tri::sym_log and tri::sym_exp of compute/math/triangle_math.h, which use
 // Eigen's SelfAdjointEigenSolver; Jacobi is chosen here because it is
 // backward stable in float: the eigenvectors stay orthonormal and
 // V diag(lambda) V^T reproduces the matrix to rounding, also for nearly equal

@@ -1,4 +1,4 @@
-// keysmith evaluate (host/evaluate.h) on constructed sets whose scores are
+// keysmith evaluate (host/analysis/evaluate.h) on constructed sets whose scores are
 // known in closed form: a set against itself scores zero; a constant offset
 // of length L on the moving vertices scores 100 L / diagonal; per-region means
 // see only their region; a triangle turned over is counted; and the contact
@@ -14,10 +14,10 @@
 
 #include <unistd.h>
 
-#include "tests/support/cli_runner.h"
-#include "host/io/blendshape_io.h"
-#include "host/core/errors.h"
 #include "host/analysis/evaluate.h"
+#include "host/core/errors.h"
+#include "host/io/blendshape_io.h"
+#include "tests/support/cli_runner.h"
 #include "tests/support/synthetic_face.h"
 
 namespace ks = keysmith;
@@ -308,7 +308,8 @@ TEST(Evaluate, ContactPairsCrossTheSlitAndMeasureAHalfClosedLid) {
 }
 
 TEST(Evaluate, ContactShapeNames) {
-  for (const char* name : {"eyeBlink_L", "EyeBlinkLeft", "blink_left", "BLINK"}) EXPECT_TRUE(ks::is_blink_name(name)) << name;
+  for (const char* name : {"eyeBlink_L", "EyeBlinkLeft", "blink_left", "BLINK"})
+    EXPECT_TRUE(ks::is_blink_name(name)) << name;
   for (const char* name : {"mouthClose", "mouthPress_L", "MouthPressLeft", "PP", "mm", "M", "b", "p", "viseme_PP"})
     EXPECT_TRUE(ks::is_closing_name(name)) << name;
   for (const char* name : {"jawOpen", "mouthSmile_L", "ah", "pucker", "mouthPucker"}) {
@@ -364,12 +365,13 @@ TEST(Evaluate, CommandWritesRegionsFlipsAndGaps) {
   ks::write_glb(baseline, base);
   {
     std::ofstream r(reg);  // upper strip region 0, lower strip region 1
-    for (Eigen::Index f = 0; f < reference.neutral.F.rows(); ++f) r << (f < reference.neutral.F.rows() / 2 ? 0 : 1) << "\n";
+    for (Eigen::Index f = 0; f < reference.neutral.F.rows(); ++f)
+      r << (f < reference.neutral.F.rows() / 2 ? 0 : 1) << "\n";
   }
-  const ks::testing::CliRun run = ks::testing::run_keysmith(
-      "evaluate --result " + out + " --reference " + ref + " --baseline " + base + " --regions " + reg + " --report " +
-          report,
-      dir);
+  const ks::testing::CliRun run =
+      ks::testing::run_keysmith("evaluate --result " + out + " --reference " + ref + " --baseline " + base +
+                                    " --regions " + reg + " --report " + report,
+                                dir);
   ASSERT_EQ(run.code, 0) << run.err;
   EXPECT_NE(run.out.find("mean over shapes"), std::string::npos) << run.out;
   EXPECT_NE(run.out.find("flipped"), std::string::npos) << run.out;

@@ -5,8 +5,8 @@
 
 #include <set>
 
-#include "host/core/errors.h"
 #include "host/analysis/suggest.h"
+#include "host/core/errors.h"
 #include "tests/support/synthetic_face.h"
 
 namespace ks = keysmith;

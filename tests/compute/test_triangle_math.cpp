@@ -1,10 +1,10 @@
-// Mathematical identities of the per-triangle reference (METHOD.md §0, §4).
+// Mathematical identities of the per-triangle reference (docs/method.md §0, §4).
 #include <gtest/gtest.h>
 
 #include <random>
 
-#include "compute/math/triangle_math.h"
 #include "compute/kernels.h"
+#include "compute/math/triangle_math.h"
 
 namespace ks = keysmith;
 using ks::tri::Mat3;

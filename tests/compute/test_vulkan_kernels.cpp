@@ -17,12 +17,12 @@
 #include <set>
 #include <string>
 
-#include "compute/math/triangle_math.h"
 #include "compute/kernels.h"
+#include "compute/math/triangle_math.h"
 #include "compute/vulkan/chunk_plan.h"
 #include "compute/vulkan/vulkan_backend.h"
-#include "host/io/blendshape_io.h"
 #include "host/core/errors.h"
+#include "host/io/blendshape_io.h"
 
 namespace keysmith {
 namespace {
@@ -557,9 +557,9 @@ TEST(VulkanKernelsRealData, EveryKernelMatchesCpuOnIctFace) {
 
   // §4-5 over all expressions with random weights per region.
   const auto weights = random_weights(K, R, P, 9);
-  const double blend =
-      blend_error(maps, triangle_region, weights, J, gpu().blend_gradients(maps, per_triangle(weights, triangle_region), J),
-                  cpu().blend_gradients(maps, per_triangle(weights, triangle_region), J));
+  const double blend = blend_error(maps, triangle_region, weights, J,
+                                   gpu().blend_gradients(maps, per_triangle(weights, triangle_region), J),
+                                   cpu().blend_gradients(maps, per_triangle(weights, triangle_region), J));
   RecordProperty("blend_error", sci(blend));
   EXPECT_LT(blend, kBlendTol);
 }

@@ -55,7 +55,7 @@ TEST(ClosestPoint, NormalBeyondTheAngleFindsNothing) {
   const Eigen::Vector3d tilted = Eigen::Vector3d(1, 0, 1).normalized();
   EXPECT_FALSE(index.closest(p, tilted, 1.0, kMinCos30).found());
   EXPECT_TRUE(index.closest(p, tilted, 1.0, std::cos(60.0 * std::numbers::pi / 180.0)).found());
-  EXPECT_FALSE(index.closest(p, -kUp, 1.0, kMinCos30).found());  // facing away
+  EXPECT_FALSE(index.closest(p, -kUp, 1.0, kMinCos30).found());                    // facing away
   EXPECT_TRUE(index.closest(p, Eigen::Vector3d::Zero(), 1.0, kMinCos30).found());  // zero: any normal
 }
 

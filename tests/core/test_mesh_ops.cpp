@@ -27,8 +27,8 @@ struct Quad {
 // seam: 0, 1 for the left plane, 4, 5 for the right one.
 struct Roof {
   Eigen::MatrixXd V{{0, 0, 0.5}, {0, 1, 0.5}, {-1, 1, 0}, {-1, 0, 0},  // left plane: ridge copies 0, 1
-                    {0, 0, 0.5}, {0, 1, 0.5}, {1, 1, 0}, {1, 0, 0}};   // right plane: ridge copies 4, 5
-  Eigen::MatrixXi F{{0, 1, 2}, {0, 2, 3}, {4, 7, 6}, {4, 6, 5}};   // counter-clockwise seen from above
+                    {0, 0, 0.5}, {0, 1, 0.5}, {1, 1, 0},  {1, 0, 0}};  // right plane: ridge copies 4, 5
+  Eigen::MatrixXi F{{0, 1, 2}, {0, 2, 3}, {4, 7, 6}, {4, 6, 5}};       // counter-clockwise seen from above
 };
 
 }  // namespace
@@ -141,7 +141,7 @@ TEST(MeshOps, SeamAwareNormalsKeepTouchingLipsApart) {
   // Two squares meeting along y = 0, each with its own copies of the shared
   // vertices, oriented oppositely: normals facing apart, as lips that touch at
   // rest. The copies do not share their normals.
-  const Eigen::MatrixXd V{{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0},    // upper lip, normal +z
+  const Eigen::MatrixXd V{{0, 0, 0}, {1, 0, 0}, {1, 1, 0},  {0, 1, 0},    // upper lip, normal +z
                           {0, 0, 0}, {1, 0, 0}, {1, -1, 0}, {0, -1, 0}};  // lower lip, normal -z
   const Eigen::MatrixXi F{{0, 1, 2}, {0, 2, 3}, {4, 5, 6}, {4, 6, 7}};
   const Eigen::MatrixXd S = ks::vertex_normals(V, F, ks::Seams::shared);

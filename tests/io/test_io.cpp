@@ -17,8 +17,8 @@
 #include <string>
 #include <vector>
 
-#include "host/io/blendshape_io.h"
 #include "host/core/errors.h"
+#include "host/io/blendshape_io.h"
 #include "tests/support/test_support.h"
 
 namespace fs = std::filesystem;
@@ -31,7 +31,6 @@ namespace {
 
 const std::string kData = KEYSMITH_SOURCE_DIR "/../shared/data";
 const std::string kValidatorDir = KEYSMITH_SOURCE_DIR "/tools/validator";
-
 
 void write_text(const std::string& path, const std::string& text) {
   std::ofstream out(path, std::ios::binary);
@@ -135,7 +134,6 @@ void expect_valid_glb(const std::string& glb) {
 }
 
 bool have_data() { return fs::exists(kData + "/ict/ict_face.glb"); }
-
 
 }  // namespace
 
@@ -330,8 +328,8 @@ TEST(GltfIo, ReadsStridesOffsetsSparseAndSeveralPrimitives) {
   const float interleaved[] = {0, 0, 0, 9, 9, 9, 1, 0, 0, 9, 9, 9, 1, 1, 0, 9, 9, 9, 0, 1, 0, 9, 9, 9};
   const int p0_pos = add_accessor(add_view(interleaved, sizeof interleaved, 24), 0, kFloat, TINYGLTF_TYPE_VEC3, 4);
   const std::uint8_t quad[] = {0, 1, 2, 0, 2, 3};
-  const int p0_idx = add_accessor(add_view(quad, sizeof quad, 0), 0, TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE,
-                                  TINYGLTF_TYPE_SCALAR, 6);
+  const int p0_idx =
+      add_accessor(add_view(quad, sizeof quad, 0), 0, TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE, TINYGLTF_TYPE_SCALAR, 6);
   // Target 0: base deltas of 0.5 with vertex 2 overwritten (uint8 sparse indices).
   const float half[12] = {0.5f, 0.5f, 0.5f, 0.5f, 0.5f, 0.5f, 0.5f, 0.5f, 0.5f, 0.5f, 0.5f, 0.5f};
   const int p0_t0 = add_accessor(add_view(half, sizeof half, 0), 0, kFloat, TINYGLTF_TYPE_VEC3, 4);
@@ -426,9 +424,9 @@ TEST(GltfIo, ReadsRealFilesWithExpectedCounts) {
     const char* file;
     int vertices, triangles, shapes;
   };
-  for (const Expected& e : {Expected{"ict/ict_face.glb", 6706, 13120, 57},
-                            Expected{"makehuman/makehuman_head.glb", 4286, 8524, 67},
-                            Expected{"godette/godette_face.glb", 630, 742, 15}}) {
+  for (const Expected& e :
+       {Expected{"ict/ict_face.glb", 6706, 13120, 57}, Expected{"makehuman/makehuman_head.glb", 4286, 8524, 67},
+        Expected{"godette/godette_face.glb", 630, 742, 15}}) {
     const BlendshapeSet set = keysmith::read_blendshape_set(kData + "/" + e.file);
     EXPECT_EQ(set.vertex_count(), e.vertices) << e.file;
     EXPECT_EQ(set.triangle_count(), e.triangles) << e.file;
@@ -572,9 +570,9 @@ TEST(ObjIo, ParsesFaceFormsNegativeIndicesAndFans) {
              "f 1/1 3/1 4/1\n"
              "f 1//1 2//1 5//1\n"
              "f 2/1/1 5/1/1 3/1/1\n"
-             "f -5 -4 -3 -2\n"             // quad: two fan triangles
+             "f -5 -4 -3 -2\n"  // quad: two fan triangles
              "s off\ng group\nusemtl m\n"
-             "f 1 2 5 3 4\n");              // pentagon: three fan triangles
+             "f 1 2 5 3 4\n");  // pentagon: three fan triangles
   const BlendshapeSet set = keysmith::read_obj_folder(dir.path().string());
   Eigen::MatrixXi F(9, 3);
   F << 0, 1, 2, 0, 2, 3, 0, 1, 4, 1, 4, 2, 0, 1, 2, 0, 2, 3, 0, 1, 4, 0, 4, 2, 0, 2, 3;
@@ -629,16 +627,17 @@ TEST(ObjIo, MissingNeutralIsInputError) {
 TEST(ObjIo, BadRecordsAreInputErrorsWithLineNumbers) {
   TempDir dir;
   write_text(dir.file("Neutral.obj"), "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 4\n");
-  EXPECT_NE(error_of([&] { keysmith::read_obj_folder(dir.path().string()); })
-                .find("Neutral.obj: line 4: face index 4 refers to a vertex not defined"),
+  EXPECT_NE(error_of([&] {
+              keysmith::read_obj_folder(dir.path().string());
+            }).find("Neutral.obj: line 4: face index 4 refers to a vertex not defined"),
             std::string::npos);
   write_text(dir.file("Neutral.obj"), "v 0 zero 0\n");
-  EXPECT_NE(error_of([&] { keysmith::read_obj_folder(dir.path().string()); })
-                .find("Neutral.obj: line 1: bad coordinate 'zero'"),
+  EXPECT_NE(error_of([&] {
+              keysmith::read_obj_folder(dir.path().string());
+            }).find("Neutral.obj: line 1: bad coordinate 'zero'"),
             std::string::npos);
   write_text(dir.file("Neutral.obj"), "v 0 0 0\n");
-  EXPECT_NE(error_of([&] { keysmith::read_obj_folder(dir.path().string()); }).find("no triangles"),
-            std::string::npos);
+  EXPECT_NE(error_of([&] { keysmith::read_obj_folder(dir.path().string()); }).find("no triangles"), std::string::npos);
 }
 
 TEST(ObjIo, UnusableShapeNameIsInputError) {

@@ -10,8 +10,8 @@
 #include <string>
 #include <vector>
 
-#include "host/io/blendshape_io.h"
 #include "host/core/errors.h"
+#include "host/io/blendshape_io.h"
 #include "host/io/gltf_labels.h"
 #include "host/io/regions.h"
 #include "tests/support/test_support.h"
@@ -132,7 +132,6 @@ class PaintedGlb {
   tinygltf::Model model_;
   tinygltf::Primitive prim_;
 };
-
 
 Eigen::VectorXi ints(std::initializer_list<int> values) {
   Eigen::VectorXi v(static_cast<Eigen::Index>(values.size()));

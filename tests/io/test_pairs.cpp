@@ -7,8 +7,8 @@
 #include <string>
 #include <vector>
 
-#include "host/io/blendshape_io.h"
 #include "host/core/errors.h"
+#include "host/io/blendshape_io.h"
 #include "host/io/pairs.h"
 #include "tests/support/test_support.h"
 
@@ -30,7 +30,6 @@ std::string temp_file(const std::string& text) {
   std::ofstream(path) << text;
   return path.string();
 }
-
 
 const NamePair* find_source(const std::vector<NamePair>& pairs, const std::string& source) {
   for (const NamePair& p : pairs)
@@ -81,7 +80,7 @@ TEST(Pairs, ReadPairsAcceptsTabsSpacesAndComments) {
   const std::string path = temp_file(
       "# header comment\n"
       "\n"
-      "jawOpen\tjaw open\n"          // tab-separated: spaces belong to the name
+      "jawOpen\tjaw open\n"                    // tab-separated: spaces belong to the name
       "smile   mouthSmile_L+mouthSmile_R\r\n"  // no tab: runs of spaces separate
       "  blink\t\teyeBlink  \n"
       "pucker\tmouthPucker_L + mouthPucker_R\n");
@@ -112,8 +111,9 @@ TEST(Pairs, ReadPairsRejectsDuplicatesAndMalformedLines) {
   EXPECT_EQ(error_of([&] { keysmith::read_pairs(empty_part); }).rfind(empty_part + ": line 1: ", 0), 0u);
   fs::remove(empty_part);
 
-  EXPECT_EQ(error_of([] { keysmith::read_pairs("/nonexistent-keysmith/pairs.tsv"); })
-                .rfind("/nonexistent-keysmith/pairs.tsv: cannot open file", 0),
+  EXPECT_EQ(error_of([] {
+              keysmith::read_pairs("/nonexistent-keysmith/pairs.tsv");
+            }).rfind("/nonexistent-keysmith/pairs.tsv: cannot open file", 0),
             0u);
 }
 
@@ -128,7 +128,9 @@ TEST(Pairs, ExplicitPairsKeepKnownSourcesAndCheckTargets) {
   EXPECT_EQ(matched[1].source, "smile");
   EXPECT_EQ(matched[1].target, Names{"grin"});
 
-  EXPECT_EQ(error_of([&] { keysmith::match_names({"blink", "smile"}, {"grin", "eyeBlink_L"}, file_pairs, path); }),
+  EXPECT_EQ(error_of([&] {
+              keysmith::match_names({"blink", "smile"}, {"grin", "eyeBlink_L"}, file_pairs, path);
+            }),
             path + ": line 2: target shape 'eyeBlink_R' not found in the target");
   fs::remove(path);
 }

@@ -72,8 +72,7 @@ TEST(Regions, WrongCountIsInputError) {
     keysmith::read_regions(file.path(), strip(), 6);
     FAIL() << "expected InputError";
   } catch (const keysmith::InputError& e) {
-    EXPECT_EQ(std::string(e.what()),
-              file.path() + ": 3 labels, expected 4 (one per triangle) or 6 (one per vertex)");
+    EXPECT_EQ(std::string(e.what()), file.path() + ": 3 labels, expected 4 (one per triangle) or 6 (one per vertex)");
   }
 }
 

@@ -82,7 +82,8 @@ TEST(AutoRegions, RegionsAreConnectedAndDeterministic) {
       stack.pop_back();
       ++reached;
       for (int u : adj[static_cast<size_t>(t)])
-        if (!seen[static_cast<size_t>(u)] && a.triangle_region(u) == r) seen[static_cast<size_t>(u)] = 1, stack.push_back(u);
+        if (!seen[static_cast<size_t>(u)] && a.triangle_region(u) == r)
+          seen[static_cast<size_t>(u)] = 1, stack.push_back(u);
     }
     EXPECT_EQ(reached, total) << "region " << r;
   }

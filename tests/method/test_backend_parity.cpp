@@ -8,9 +8,9 @@
 
 #include "compute/kernels.h"
 #include "compute/vulkan/vulkan_backend.h"
-#include "host/method/auto_regions.h"
-#include "host/io/blendshape_io.h"
 #include "host/core/errors.h"
+#include "host/io/blendshape_io.h"
+#include "host/method/auto_regions.h"
 #include "host/method/pipeline.h"
 
 namespace ks = keysmith;
@@ -19,7 +19,7 @@ namespace {
 
 // Float32 kernels against double: measured 1.0e-6 (transfer) and 1.1e-6
 // (retarget, 18 regions, soft borders) of the diagonal on this pair on lavapipe;
-// issue 3 sets the bar at 1e-5 of the bounding-box diagonal.
+// the bar (README, "The GPU path") is 1e-5 of the bounding-box diagonal.
 constexpr double kParity = 1e-5;
 
 std::unique_ptr<ks::KernelBackend> vulkan_or_skip(std::string& why) {

@@ -7,8 +7,8 @@
 #include <Eigen/Geometry>
 
 #include "compute/kernels.h"
-#include "host/method/mirror.h"
 #include "host/io/pairs.h"
+#include "host/method/mirror.h"
 #include "host/method/pipeline.h"
 #include "tests/support/synthetic_face.h"
 
@@ -139,8 +139,7 @@ TEST(Mirror, AOneSidedExampleStandsForTheOtherSide) {
   // shape's blend, and so its result, exactly as without it.
   ASSERT_EQ(with.shapes.size(), without.shapes.size());
   for (size_t k = 0; k < with.shapes.size(); ++k)
-    if (with.shapes[k].name != "smileRight")
-      EXPECT_EQ(with.shapes[k].X, without.shapes[k].X) << with.shapes[k].name;
+    if (with.shapes[k].name != "smileRight") EXPECT_EQ(with.shapes[k].X, without.shapes[k].X) << with.shapes[k].name;
 }
 
 TEST(Mirror, BlendedMirroredExampleJoinsOtherShapesBlends) {
@@ -202,8 +201,8 @@ TEST(Mirror, AnAsymmetricTargetGetsNoMirroredExamples) {
   target.shapes = {target.neutral.V + bump(target.neutral.V, 0.63, -0.32, 0.35, {0.13, 0.1, 0.06})};
   auto backend = ks::make_cpu_backend();
   const ks::Regions one = ks::single_region(target.triangle_count());
-  const ks::JobResult r = ks::run_retarget(source, "s", target, "t.glb", {{"smileLeft", {"smileLeft"}}}, &one,
-                                           nullptr, *backend, {});
+  const ks::JobResult r =
+      ks::run_retarget(source, "s", target, "t.glb", {{"smileLeft", {"smileLeft"}}}, &one, nullptr, *backend, {});
   EXPECT_GT(r.mirror_residual_p95, 0.01);
   EXPECT_TRUE(r.mirrored.empty());
   EXPECT_TRUE(std::any_of(r.notes.begin(), r.notes.end(), [](const std::string& n) {

@@ -1,4 +1,4 @@
-// The whole method on generated scenes (METHOD.md §1-§5): transfer between
+// The whole method on generated scenes (docs/method.md §1-§5): transfer between
 // copies of one mesh, training shapes coming back, a known per-region style
 // learned from examples, translation anchoring and per-shape failure.
 #include <gtest/gtest.h>
@@ -27,10 +27,10 @@ ks::BlendshapeSet make_source(int n) {
     s.names.push_back(name);
     s.shapes.push_back(V + D);
   };
-  add("exprA", up_a + lo_a);   // training
-  add("exprB", up_b + lo_b);   // training
-  add("exprC", 0.5 * up_a + up_b);  // training, upper only
-  add("mixed", up_a + lo_b);   // held out: exprA above, exprB below
+  add("exprA", up_a + lo_a);         // training
+  add("exprB", up_b + lo_b);         // training
+  add("exprC", 0.5 * up_a + up_b);   // training, upper only
+  add("mixed", up_a + lo_b);         // held out: exprA above, exprB below
   add("mixed2", up_b + 0.6 * lo_a);  // held out
   return s;
 }
@@ -135,8 +135,8 @@ TEST(Pipeline, TrainingExpressionsComeBackExactly) {
     target.shapes.push_back(t);
   }
   const ks::Regions regions_ul = upper_lower_regions(target.neutral);
-  const ks::JobResult r = ks::run_retarget(source, "s", target, "t", same_names(target.names),
-                                           &regions_ul, nullptr, *backend, {});
+  const ks::JobResult r =
+      ks::run_retarget(source, "s", target, "t", same_names(target.names), &regions_ul, nullptr, *backend, {});
   EXPECT_EQ(r.example_names, (std::vector<std::string>{"exprA", "exprB", "exprC"}));
   for (size_t m = 0; m < target.names.size(); ++m) {
     const auto& shape = find(r, target.names[m]);

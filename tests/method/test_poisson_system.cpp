@@ -106,7 +106,8 @@ TEST(PoissonSystem, ResidualIsZeroForIntegrableGradientsOnly) {
 
 TEST(KeyshapeSolve, BlendedReferenceAddsEachExamplesCorrectionByItsWeight) {
   const Eigen::MatrixXd carried = Eigen::MatrixXd::Constant(4, 3, 1.0);
-  const std::vector<Eigen::MatrixXd> E = {Eigen::MatrixXd::Constant(4, 3, 10.0), Eigen::MatrixXd::Constant(4, 3, 100.0)};
+  const std::vector<Eigen::MatrixXd> E = {Eigen::MatrixXd::Constant(4, 3, 10.0),
+                                          Eigen::MatrixXd::Constant(4, 3, 100.0)};
   Eigen::MatrixXd Wv(4, 2);
   Wv << 1, 0, 0, 1, 0.5, 0.5, 0, 0;
   const Eigen::MatrixXd ref = ks::blended_reference(carried, Wv, E);

@@ -7,8 +7,8 @@
 #include <iostream>
 
 #include "compute/kernels.h"
-#include "host/io/blendshape_io.h"
 #include "host/analysis/evaluate.h"
+#include "host/io/blendshape_io.h"
 #include "host/method/pipeline.h"
 
 namespace ks = keysmith;
@@ -17,10 +17,10 @@ namespace {
 
 const std::string kData = std::string(KEYSMITH_SOURCE_DIR) + "/../shared/data";
 const std::vector<std::string> kExamples = {"jawOpen", "eyeBlink_L", "mouthSmile_L", "mouthPucker", "browInnerUp_L"};
-const std::vector<std::string> kHeldOut = {"eyeBlink_R", "mouthSmile_R", "jawLeft", "mouthFunnel",
+const std::vector<std::string> kHeldOut = {"eyeBlink_R", "mouthSmile_R", "jawLeft",      "mouthFunnel",
                                            "browDown_L", "mouthClose",   "cheekSquint_L"};
 
-#define REQUIRE_DATA()                                                                     \
+#define REQUIRE_DATA() \
   if (!std::filesystem::exists(kData + "/ict/ict.glb")) GTEST_SKIP() << "needs ../shared/data (absent here)"
 
 const ks::ShapeResult& find(const ks::JobResult& r, const std::string& name) {
@@ -43,11 +43,11 @@ TEST(RealData, IctIdentityToFullHead) {
   options.only.insert(options.only.end(), kHeldOut.begin(), kHeldOut.end());
   options.examples = kExamples;
 
-  const ks::JobResult plain = ks::run_transfer(source, source_path, reference, target_path, names, nullptr, *backend, options);
+  const ks::JobResult plain =
+      ks::run_transfer(source, source_path, reference, target_path, names, nullptr, *backend, options);
   const ks::Regions one_region = ks::single_region(reference.triangle_count());
   const ks::JobResult styled =
-      ks::run_retarget(source, source_path, reference, target_path, names, &one_region,
-                       nullptr, *backend, options);
+      ks::run_retarget(source, source_path, reference, target_path, names, &one_region, nullptr, *backend, options);
   ASSERT_EQ(plain.failed_count(), 0);
   ASSERT_EQ(styled.failed_count(), 0);
   // The artist's five, then one mirrored example per one-sided example whose

@@ -1,4 +1,4 @@
-// The bounded weight solve of METHOD.md §3: KKT optimality and agreement with
+// The bounded weight solve of docs/method.md §3: KKT optimality and agreement with
 // brute force over every active set.
 #include <gtest/gtest.h>
 

@@ -65,7 +65,8 @@ TEST(Transfer, DifferentTopologyWithoutACorrespondenceIsRefused) {
   t.neutral = ks::testing::dome_grid(8);
   const ks::TargetModel tm = ks::prepare_target(t);
   ks::StageClock clock;
-  const std::string error = ks::testing::error_of([&] { ks::DeformationTransfer(s, "s.glb", tm, "t.glb", nullptr, clock); });
+  const std::string error =
+      ks::testing::error_of([&] { ks::DeformationTransfer(s, "s.glb", tm, "t.glb", nullptr, clock); });
   EXPECT_NE(error.find("s.glb: topology differs from t.glb"), std::string::npos) << error;
 }
 
@@ -77,12 +78,11 @@ TEST(TrainingSet, ExamplesFollowTheTargetFileOrderAndMirroredOnesComeLast) {
   const ks::TargetModel tm = ks::prepare_target(t);
   const auto names = ks::match_names(s.names, t.names, std::nullopt);
   ks::StageClock clock;
-  const ks::TrainingSet own =
-      ks::select_training_set(s, t, "t.glb", names, tm, {}, ks::MirrorUse::own_shape, clock);
+  const ks::TrainingSet own = ks::select_training_set(s, t, "t.glb", names, tm, {}, ks::MirrorUse::own_shape, clock);
   ASSERT_EQ(own.size(), 3);
   EXPECT_EQ(own.names(), (std::vector<std::string>{"smile_L", "jawOpen", "smile_R"}));
   EXPECT_EQ(own.examples[2].mirrored_from, "smile_L");
-  EXPECT_EQ(own.example_of(2), 2);  // source smile_R
+  EXPECT_EQ(own.example_of(2), 2);                   // source smile_R
   EXPECT_EQ(own.blended, (std::vector<int>{0, 1}));  // own shape only: not blended
   ASSERT_EQ(own.mirrored.size(), 1u);
   // The grid is symmetric in x: the mirrored smile_L is smile_R.
@@ -91,9 +91,8 @@ TEST(TrainingSet, ExamplesFollowTheTargetFileOrderAndMirroredOnesComeLast) {
   EXPECT_EQ(blend.blended, (std::vector<int>{0, 1, 2}));
   const ks::TrainingSet off = ks::select_training_set(s, t, "t.glb", names, tm, {"jawOpen"}, ks::MirrorUse::off, clock);
   EXPECT_EQ(off.names(), (std::vector<std::string>{"jawOpen"}));
-  EXPECT_EQ(ks::testing::error_of([&] {
-              ks::select_training_set(s, t, "t.glb", names, tm, {"browUp"}, ks::MirrorUse::off, clock);
-            }),
+  EXPECT_EQ(ks::testing::error_of(
+                [&] { ks::select_training_set(s, t, "t.glb", names, tm, {"browUp"}, ks::MirrorUse::off, clock); }),
             "t.glb: --examples names 'browUp', which is no target shape paired with a source expression");
 }
 

@@ -1,4 +1,4 @@
-// Renders, sheets, heat maps and visual diffs (issue 5): known scenes have the
+// Renders, sheets, heat maps and visual diffs: known scenes have the
 // expected silhouette, renders are deterministic whatever the thread count,
 // a small fixture matches its committed golden images, and `keysmith diff`
 // flags exactly the shapes that changed.
@@ -22,10 +22,10 @@
 #include <sstream>
 #include <string>
 
-#include "host/io/blendshape_io.h"
-#include "host/render/contact_sheet.h"
 #include "host/core/errors.h"
 #include "host/core/mesh_ops.h"
+#include "host/io/blendshape_io.h"
+#include "host/render/contact_sheet.h"
 #include "host/render/heat_map.h"
 #include "host/render/image_diff.h"
 #include "host/render/image_io.h"
@@ -148,9 +148,8 @@ void expect_matches_golden(const ks::Image& image, const std::string& name) {
 class RenderCli : public ::testing::Test {
  protected:
   void SetUp() override {
-    dir_ = fs::temp_directory_path() /
-           ("keysmith_render_" + std::to_string(::getpid()) + "_" +
-            ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    dir_ = fs::temp_directory_path() / ("keysmith_render_" + std::to_string(::getpid()) + "_" +
+                                        ::testing::UnitTest::GetInstance()->current_test_info()->name());
     fs::remove_all(dir_);
     fs::create_directories(dir_);
   }
@@ -288,7 +287,7 @@ TEST(Render, SeamVerticesShareTheirNormal) {
   ks::Mesh m;
   m.V.resize(8, 3);
   m.V << -1, -1, 0, 0, -1, 0, 0, 1, 0, -1, 1, 0,  // left half
-      0, -1, 0, 1, -1, 0, 1, 1, 0, 0, 1, 0;        // right half, seam copies first and last
+      0, -1, 0, 1, -1, 0, 1, 1, 0, 0, 1, 0;       // right half, seam copies first and last
   m.F.resize(4, 3);
   m.F << 0, 1, 2, 0, 2, 3, 4, 5, 6, 4, 6, 7;
   const Eigen::MatrixXd N = ks::vertex_normals(m.V, m.F, ks::Seams::shared);
@@ -326,7 +325,7 @@ TEST(ImageDiff, MetricsOfKnownDifferences) {
   EXPECT_EQ(same.rmse, 0);
   EXPECT_EQ(same.changed_share, 0);
   ks::Image b = a;
-  b.pixel(3, 4)[0] = 1.0f;             // one pixel, red up by 0.5
+  b.pixel(3, 4)[0] = 1.0f;              // one pixel, red up by 0.5
   b.pixel(5, 5)[1] = 0.5f + 1 / 255.f;  // one level: below the tolerance
   const ks::ImageDifference d = ks::image_difference(a, b);
   EXPECT_NEAR(d.rmse, std::sqrt((0.25 + std::pow(1 / 255.0, 2)) / 300), 1e-7);
@@ -432,8 +431,8 @@ TEST_F(RenderCli, RenderCommandWritesImagesHeatMapsAndASheet) {
   EXPECT_EQ(front.width, 40);
   EXPECT_EQ(front.height, 32);
 
-  const Run heat = run("render " + path("a.glb") + " --out " + path("heat") + " --shapes jawDown --size 48x48 --reference " +
-                       path("a.glb"));
+  const Run heat = run("render " + path("a.glb") + " --out " + path("heat") +
+                       " --shapes jawDown --size 48x48 --reference " + path("a.glb"));
   ASSERT_EQ(heat.code, 0) << heat.err;
   EXPECT_TRUE(fs::exists(path("heat/jawDown_front_heat.png")));
   EXPECT_GT(ks::read_image(path("heat/jawDown_front_heat.png")).height, 48) << "a colour bar below the render";
@@ -453,7 +452,8 @@ TEST_F(RenderCli, BadInputGetsOneErrorLine) {
   // An output folder that cannot be made: under a regular file.
   std::ofstream(path("file.txt")) << "x";
   expect_bad_input(run("render " + path("a.glb") + " --out " + path("file.txt/sub") + " --size 16x16"), "file.txt/sub");
-  expect_bad_input(run("diff " + path("a.glb") + " " + path("a.glb") + " --out " + path("file.txt/sub")), "file.txt/sub");
+  expect_bad_input(run("diff " + path("a.glb") + " " + path("a.glb") + " --out " + path("file.txt/sub")),
+                   "file.txt/sub");
   // Sets of different vertices cannot be diffed.
   ks::write_glb(ks::BlendshapeSet{uv_sphere({0, 0, 0}, 1, 4, 8), {}, {}}, path("sphere.glb"));
   expect_bad_input(run("diff " + path("a.glb") + " " + path("sphere.glb")), "sphere.glb");

@@ -9,8 +9,8 @@
 #include <sstream>
 #include <string>
 
-#include "tests/support/cli_runner.h"
 #include "host/io/blendshape_io.h"
+#include "tests/support/cli_runner.h"
 
 namespace fs = std::filesystem;
 
@@ -22,12 +22,12 @@ const std::string kExample = kRoot + "/examples/ict_face";
 using keysmith::testing::CliRun;
 using keysmith::testing::slurp;
 
-
 class Cli : public ::testing::Test {
  protected:
   void SetUp() override {
-    dir_ = fs::temp_directory_path() / ("keysmith_cli_" + std::to_string(::testing::UnitTest::GetInstance()->random_seed()) +
-                                        "_" + ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    dir_ = fs::temp_directory_path() /
+           ("keysmith_cli_" + std::to_string(::testing::UnitTest::GetInstance()->random_seed()) + "_" +
+            ::testing::UnitTest::GetInstance()->current_test_info()->name());
     fs::remove_all(dir_);
     fs::create_directories(dir_);
   }
@@ -69,16 +69,16 @@ void write_obj(const std::string& file, const std::vector<std::string>& vertices
 
 TEST_F(Cli, BundledExampleRuns) {
   const CliRun r = run("retarget --source " + kExample + "/source.glb --target " + kExample + "/target.glb --out " +
-                    path("out.glb") + " --report " + path("report.json") + " --backend cpu");
+                       path("out.glb") + " --report " + path("report.json") + " --backend cpu");
   ASSERT_EQ(r.code, 0) << r.err;
   const keysmith::BlendshapeSet out = keysmith::read_gltf(path("out.glb"));
   EXPECT_EQ(out.shape_count(), keysmith::read_gltf(kExample + "/source.glb").shape_count());
   EXPECT_TRUE(fs::exists(path("report.json")));
   const CliRun t = run("transfer --source " + kExample + "/source.glb --target " + kExample + "/target.glb --out " +
-                    path("transfer.glb") + " --backend cpu");
+                       path("transfer.glb") + " --backend cpu");
   EXPECT_EQ(t.code, 0) << t.err;
-  const CliRun e = run("evaluate --result " + path("out.glb") + " --baseline " + path("transfer.glb") + " --reference " +
-                    kExample + "/reference.glb --training " + kExample + "/target.glb");
+  const CliRun e = run("evaluate --result " + path("out.glb") + " --baseline " + path("transfer.glb") +
+                       " --reference " + kExample + "/reference.glb --training " + kExample + "/target.glb");
   EXPECT_EQ(e.code, 0) << e.err;
   EXPECT_NE(e.out.find("mean over shapes"), std::string::npos);
 }
@@ -91,9 +91,7 @@ TEST_F(Cli, InspectPrintsCounts) {
   EXPECT_NE(r.out.find("jawOpen"), std::string::npos) << r.out;
 }
 
-TEST_F(Cli, MissingFile) {
-  expect_bad_input(run(job(path("nowhere.glb"), kExample + "/target.glb")), "nowhere.glb");
-}
+TEST_F(Cli, MissingFile) { expect_bad_input(run(job(path("nowhere.glb"), kExample + "/target.glb")), "nowhere.glb"); }
 
 TEST_F(Cli, TruncatedGlb) {
   const std::string bytes = slurp(kExample + "/target.glb");
@@ -152,7 +150,7 @@ TEST_F(Cli, UnknownOptionIsAUsageError) {
 
 TEST_F(Cli, UnwritableOutputLeavesNothing) {
   const CliRun r = run("transfer --source " + kExample + "/source.glb --target " + kExample +
-                    "/target.glb --backend cpu --out " + path("no/such/folder/out.glb"));
+                       "/target.glb --backend cpu --out " + path("no/such/folder/out.glb"));
   EXPECT_EQ(r.code, 2) << r.err;
   EXPECT_NE(r.err.find("out.glb"), std::string::npos) << r.err;
   EXPECT_EQ(stray_files(), 0);

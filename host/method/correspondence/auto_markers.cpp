@@ -22,8 +22,9 @@ std::vector<int> moving_region(const Eigen::MatrixXi& F, const Eigen::MatrixXd& 
   if (!(peak > min_motion)) return {};
   std::vector<std::vector<int>> next(static_cast<size_t>(m.size()));
   for (Eigen::Index t = 0; t < F.rows(); ++t)
-    for (int c = 0; c < 3; ++c) next[static_cast<size_t>(F(t, c))].push_back(F(t, (c + 1) % 3)),
-                                next[static_cast<size_t>(F(t, (c + 1) % 3))].push_back(F(t, c));
+    for (int c = 0; c < 3; ++c)
+      next[static_cast<size_t>(F(t, c))].push_back(F(t, (c + 1) % 3)),
+          next[static_cast<size_t>(F(t, (c + 1) % 3))].push_back(F(t, c));
   std::vector<uint8_t> seen(static_cast<size_t>(m.size()), 0);
   std::vector<int> region = {static_cast<int>(top)};
   seen[static_cast<size_t>(top)] = 1;
@@ -46,7 +47,8 @@ int expression_peak(const Eigen::MatrixXd& V0, const Eigen::MatrixXi& F, const E
   centroid /= total;
   int best = region.front();
   for (int v : region)
-    if ((V0.row(v).transpose() - centroid).squaredNorm() < (V0.row(best).transpose() - centroid).squaredNorm()) best = v;
+    if ((V0.row(v).transpose() - centroid).squaredNorm() < (V0.row(best).transpose() - centroid).squaredNorm())
+      best = v;
   return best;
 }
 
@@ -64,9 +66,9 @@ Eigen::MatrixXd displacement(const BlendshapeSet& set, const std::vector<std::st
 
 // Which part of the face a cue moves, from its (source) name.
 struct CueKind {
-  int side = 0;         // +1 subject's left, -1 right, 0 none
-  bool upper = false;   // eyes, lids, brows
-  bool lower = false;   // mouth, jaw, visemes
+  int side = 0;        // +1 subject's left, -1 right, 0 none
+  bool upper = false;  // eyes, lids, brows
+  bool lower = false;  // mouth, jaw, visemes
 };
 CueKind kind_of(const std::string& name) {
   const std::string key = canonical_name(name);
@@ -163,8 +165,9 @@ ProposedMarkers propose_markers(const BlendshapeSet& source, const BlendshapeSet
   for (const NamePair& p : names) {
     const int k = source.find(p.source);
     if (k < 0) continue;
-    const int s = expression_peak(source.neutral.V, source.neutral.F,
-                                  source.shapes[static_cast<size_t>(k)] - source.neutral.V, o.peak_share, source_motion);
+    const int s =
+        expression_peak(source.neutral.V, source.neutral.F, source.shapes[static_cast<size_t>(k)] - source.neutral.V,
+                        o.peak_share, source_motion);
     const int t = expression_peak(target.neutral.V, target.neutral.F, displacement(target, p.target), o.peak_share,
                                   target_motion);
     if (s < 0 || t < 0) {
@@ -239,7 +242,8 @@ ProposedMarkers propose_markers(const BlendshapeSet& source, const BlendshapeSet
         extreme.push_back({so, to, "eye_outer_corner" + suffix, 0});
       }
     } else {
-      out.dropped.push_back("nose_tip, chin, eye corners: no face frame (needs left and right eye cues and a mouth cue)");
+      out.dropped.push_back(
+          "nose_tip, chin, eye corners: no face frame (needs left and right eye cues and a mouth cue)");
     }
   }
 

@@ -1,8 +1,8 @@
-// Marker pairs proposed from what two characters already share (issue 4 item
-// 6), for `keysmith markers`. A user edits the file and reruns.
+// Marker pairs proposed from what two characters already share, for
+// `keysmith markers`. A user edits the file and reruns.
 //
 // 1. Expression cues: every source expression paired by name with a target
-//    shape (host/pairs.h) moves the same feature on both characters. Its peak
+//    shape (host/io/pairs.h) moves the same feature on both characters. Its peak
 //    is the displacement-weighted centroid of the vertices that move at least
 //    `peak_share` of the expression's largest displacement, snapped to the
 //    nearest of those vertices (the centroid of a ring-shaped region such as
@@ -26,8 +26,8 @@
 #include <string>
 #include <vector>
 
-#include "host/io/markers.h"
 #include "host/core/mesh.h"
+#include "host/io/markers.h"
 #include "host/io/pairs.h"
 #include "host/method/correspondence/similarity.h"
 
@@ -49,7 +49,7 @@ struct AutoMarkerOptions {
 };
 
 struct ProposedMarkers {
-  std::vector<Marker> markers;     // labels name the rule, e.g. "eyeBlinkLeft_peak", "nose_tip"
+  std::vector<Marker> markers;       // labels name the rule, e.g. "eyeBlinkLeft_peak", "nose_tip"
   std::vector<std::string> dropped;  // cues left out and why, one line each
   SimilarityFit similarity;          // the rough alignment, fitted to the kept cues and seeds
 };

@@ -1,4 +1,4 @@
-// How the source maps onto the target (METHOD.md §1). Same-topology pairs use
+// How the source maps onto the target (docs/method.md §1). Same-topology pairs use
 // the identity; characters of different topology get a marker-driven
 // correspondence (Sumner §5), which fills the same structure. Everything here
 // is in the files' own vertex and triangle numbering; the pipeline adapts it to

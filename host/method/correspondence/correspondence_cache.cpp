@@ -25,7 +25,9 @@ struct Hasher {
     for (size_t k = 0; k < size; ++k) h = (h ^ p[k]) * 1099511628211ull;
   }
   template <class T>
-  void value(const T& v) { bytes(&v, sizeof v); }
+  void value(const T& v) {
+    bytes(&v, sizeof v);
+  }
   void matrix(const Eigen::MatrixXd& M) {
     value(M.rows());
     for (Eigen::Index r = 0; r < M.rows(); ++r)
@@ -120,8 +122,8 @@ std::optional<CachedCorrespondence> load_correspondence(const std::string& path,
     std::string magic;
     int version = 0;
     if (!(f >> magic >> version) || magic != kMagic) r.fail("not a keysmith correspondence file");
-    if (version != kVersion) return say(path + " has format version " + std::to_string(version) + ", not " +
-                                        std::to_string(kVersion));
+    if (version != kVersion)
+      return say(path + " has format version " + std::to_string(version) + ", not " + std::to_string(kVersion));
   }
   {
     auto f = r.next("key");
@@ -147,9 +149,9 @@ std::optional<CachedCorrespondence> load_correspondence(const std::string& path,
   }
   {
     auto f = r.next("quality");
-    r.read(f, q.markers, q.scale, q.rotation_degrees, q.marker_mean, q.marker_max, q.source_vertices,
-           q.fitted_vertices, q.residual_mean, q.residual_p95, q.residual_max, q.target_triangles,
-           q.corresponded_triangles, q.matched_triangles, q.target_pieces, q.corresponded_pieces, q.rows, q.seconds);
+    r.read(f, q.markers, q.scale, q.rotation_degrees, q.marker_mean, q.marker_max, q.source_vertices, q.fitted_vertices,
+           q.residual_mean, q.residual_p95, q.residual_max, q.target_triangles, q.corresponded_triangles,
+           q.matched_triangles, q.target_pieces, q.corresponded_pieces, q.rows, q.seconds);
   }
   {
     auto f = r.next("warnings");
@@ -210,8 +212,8 @@ void save_correspondence(const std::string& path, const CorrespondenceKey& key, 
   out << '\n';
   out << "quality " << q.markers << ' ' << q.scale << ' ' << q.rotation_degrees << ' ' << q.marker_mean << ' '
       << q.marker_max << ' ' << q.source_vertices << ' ' << q.fitted_vertices << ' ' << q.residual_mean << ' '
-      << q.residual_p95 << ' ' << q.residual_max << ' ' << q.target_triangles << ' ' << q.corresponded_triangles
-      << ' ' << q.matched_triangles << ' ' << q.target_pieces << ' ' << q.corresponded_pieces << ' ' << q.rows << ' '
+      << q.residual_p95 << ' ' << q.residual_max << ' ' << q.target_triangles << ' ' << q.corresponded_triangles << ' '
+      << q.matched_triangles << ' ' << q.target_pieces << ' ' << q.corresponded_pieces << ' ' << q.rows << ' '
       << q.seconds << '\n';
   out << "warnings " << q.warnings.size() << '\n';
   for (const std::string& w : q.warnings) out << w << '\n';
@@ -226,8 +228,7 @@ void save_correspondence(const std::string& path, const CorrespondenceKey& key, 
 }
 
 ResolvedCorrespondence load_or_solve_correspondence(const std::string& path, const Mesh& source, const Mesh& target,
-                                                    const std::vector<Marker>& markers,
-                                                    const std::string& markers_path,
+                                                    const std::vector<Marker>& markers, const std::string& markers_path,
                                                     const CorrespondenceOptions& options) {
   ResolvedCorrespondence out;
   const CorrespondenceKey key = correspondence_key(source, target, markers, options);

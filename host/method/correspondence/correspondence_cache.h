@@ -61,8 +61,7 @@ struct ResolvedCorrespondence {
   std::string note;
 };
 ResolvedCorrespondence load_or_solve_correspondence(const std::string& path, const Mesh& source, const Mesh& target,
-                                                    const std::vector<Marker>& markers,
-                                                    const std::string& markers_path,
+                                                    const std::vector<Marker>& markers, const std::string& markers_path,
                                                     const CorrespondenceOptions& options = {});
 
 }  // namespace keysmith

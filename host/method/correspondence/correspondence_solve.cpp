@@ -11,8 +11,8 @@
 #include <numeric>
 #include <unordered_map>
 
-#include "compute/math/triangle_math.h"
 #include "compute/kernels.h"
+#include "compute/math/triangle_math.h"
 #include "host/core/closest_point.h"
 #include "host/core/errors.h"
 #include "host/core/mesh_ops.h"
@@ -85,8 +85,10 @@ class Deformer {
     std::vector<int> held_index(static_cast<size_t>(unknowns), -1);
     int free_count = 0, held_count = 0;
     for (int u = 0; u < unknowns; ++u) {
-      if (is_held[static_cast<size_t>(u)]) held_index[static_cast<size_t>(u)] = held_count++;
-      else free_[static_cast<size_t>(u)] = free_count++;
+      if (is_held[static_cast<size_t>(u)])
+        held_index[static_cast<size_t>(u)] = held_count++;
+      else
+        free_[static_cast<size_t>(u)] = free_count++;
     }
     X_held_.resize(held_count, 3);
     for (int u = 0; u < unknowns; ++u)
@@ -101,8 +103,10 @@ class Deformer {
       const int fa = free_[static_cast<size_t>(a)];
       if (fa < 0) return;
       const int fb = free_[static_cast<size_t>(b)];
-      if (fb >= 0) kff.emplace_back(fa, fb, value);
-      else kfh.emplace_back(fa, held_index[static_cast<size_t>(b)], value);
+      if (fb >= 0)
+        kff.emplace_back(fa, fb, value);
+      else
+        kfh.emplace_back(fa, held_index[static_cast<size_t>(b)], value);
     };
     std::vector<Coefficients> C(static_cast<size_t>(m));
     std::vector<std::array<int, 4>> var(static_cast<size_t>(m));
@@ -120,7 +124,8 @@ class Deformer {
       const Eigen::Matrix4d block = o.identity_weight * Ct * Ct.transpose();
       for (int a = 0; a < 4; ++a) {
         for (int b = 0; b < 4; ++b) add(u[a], u[b], block(a, b));
-        if (free_[static_cast<size_t>(u[a])] >= 0) b_.row(free_[static_cast<size_t>(u[a])]) += o.identity_weight * Ct.row(a);
+        if (free_[static_cast<size_t>(u[a])] >= 0)
+          b_.row(free_[static_cast<size_t>(u[a])]) += o.identity_weight * Ct.row(a);
       }
     }
     // E_smooth = sum over adjacent (s, t) of ||T_s - T_t||^2 (every pair of
@@ -159,7 +164,8 @@ class Deformer {
     weight_ = weight;
     SpMat K = K_;
     for (int v = 0; v < n_; ++v)
-      if (free_[static_cast<size_t>(v)] >= 0 && weight(v) != 0.0) K.valuePtr()[diagonal_[static_cast<size_t>(v)]] += weight(v);
+      if (free_[static_cast<size_t>(v)] >= 0 && weight(v) != 0.0)
+        K.valuePtr()[diagonal_[static_cast<size_t>(v)]] += weight(v);
     ldlt_.factorize(K);
     if (ldlt_.info() != Eigen::Success)
       throw NumericalError("correspondence: the deformation system (" + std::to_string(K.rows()) +
@@ -188,9 +194,9 @@ class Deformer {
 
  private:
   int n_;
-  std::vector<int> free_;          // unknown -> free index, -1 when held
-  std::vector<int> held_vertices_; // held vertices, increasing
-  std::vector<int> diagonal_;      // vertex -> index of its diagonal in K_'s values
+  std::vector<int> free_;           // unknown -> free index, -1 when held
+  std::vector<int> held_vertices_;  // held vertices, increasing
+  std::vector<int> diagonal_;       // vertex -> index of its diagonal in K_'s values
   Eigen::MatrixXd X_held_;
   SpMat K_, K_held_;
   Eigen::MatrixXd b_;
@@ -226,10 +232,10 @@ void centroid_queries(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F, const 
 // The target cut into pieces on its welded vertices.
 struct TargetPieces {
   Weld weld;
-  Eigen::MatrixXd V;       // welded positions
-  Eigen::MatrixXi F;       // file triangles on welded vertices
-  Eigen::VectorXd area;    // per triangle
-  Eigen::VectorXi piece;   // per welded vertex
+  Eigen::MatrixXd V;      // welded positions
+  Eigen::MatrixXi F;      // file triangles on welded vertices
+  Eigen::VectorXd area;   // per triangle
+  Eigen::VectorXi piece;  // per welded vertex
   int count = 0;
   std::vector<uint8_t> corresponded;  // per piece
   int of_triangle(Eigen::Index t) const { return piece(F(t, 0)); }
@@ -250,14 +256,14 @@ struct Fit {
   Eigen::MatrixXd closest;       // the closest points of the last step (rows of matched vertices)
 };
 
-// Step 2 (METHOD.md §1): wC = 0, then one closest-point search, factorisation
+// Step 2 (docs/method.md §1): wC = 0, then one closest-point search, factorisation
 // and solve per iteration of each wC step.
 Fit fit_source(const Eigen::MatrixXd& S0, const Eigen::MatrixXi& SF, const std::vector<int>& fixed,
                const Eigen::MatrixXd& fixed_positions, const ClosestPointIndex& target_index, double radius,
                double min_cos, const CorrespondenceOptions& o) {
   const RestFrames rest = compute_rest_frames(S0, SF);
   // E_closest is divided by the squared mean edge length so that the weights
-  // are free of units (METHOD.md §1).
+  // are free of units (docs/method.md §1).
   const double edge = mean_edge_length(S0, SF);
   Deformer deformer(S0, rest, fixed, fixed_positions, o);
   const Eigen::Index n = S0.rows();
@@ -323,7 +329,8 @@ CorrespondenceSolve solve_correspondence(const Mesh& source, const Mesh& target,
   tp.count = pieces.count;
   // Parts: the pieces a marker lands on are the fit's only closest-point candidates.
   tp.corresponded.assign(static_cast<size_t>(tp.count), 0);
-  for (const Marker& m : markers) tp.corresponded[static_cast<size_t>(tp.piece(tp.weld.to_welded(m.target_vertex)))] = 1;
+  for (const Marker& m : markers)
+    tp.corresponded[static_cast<size_t>(tp.piece(tp.weld.to_welded(m.target_vertex)))] = 1;
   const ClosestPointIndex marked_index(tp.V, tp.F, tp.triangles());
 
   // 2. Deformation of the aligned source onto the marked pieces.
@@ -392,7 +399,8 @@ CorrespondenceSolve solve_correspondence(const Mesh& source, const Mesh& target,
       if (hits[k].found()) covered[static_cast<size_t>(p)] += a;
     }
     for (int p = 0; p < tp.count; ++p)
-      if (area[static_cast<size_t>(p)] > 0 && covered[static_cast<size_t>(p)] >= o.piece_coverage * area[static_cast<size_t>(p)])
+      if (area[static_cast<size_t>(p)] > 0 &&
+          covered[static_cast<size_t>(p)] >= o.piece_coverage * area[static_cast<size_t>(p)])
         tp.corresponded[static_cast<size_t>(p)] = 1;
   }
   q.target_pieces = tp.count;
@@ -438,7 +446,8 @@ CorrespondenceSolve solve_correspondence(const Mesh& source, const Mesh& target,
   // 4. The source point of every target vertex of a corresponded piece.
   {
     Eigen::MatrixXi candidate_F(static_cast<Eigen::Index>(candidates.size()), 3);
-    for (size_t k = 0; k < candidates.size(); ++k) candidate_F.row(static_cast<Eigen::Index>(k)) = tp.F.row(candidates[k]);
+    for (size_t k = 0; k < candidates.size(); ++k)
+      candidate_F.row(static_cast<Eigen::Index>(k)) = tp.F.row(candidates[k]);
     const Eigen::MatrixXd TN = vertex_normals(tp.V, candidate_F, kQuerySeams);
     const Eigen::Index tv = target.V.rows();
     Eigen::MatrixXd P(tv, 3), N(tv, 3);

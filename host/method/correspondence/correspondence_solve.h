@@ -1,5 +1,5 @@
 // Marker-driven correspondence between characters of different topology
-// (METHOD.md §1, Sumner & Popović 2004 §5).
+// (docs/method.md §1, Sumner & Popović 2004 §5).
 //
 // 1. Align: the similarity fitted to the markers (host/similarity.h) brings the
 //    source neutral into the target's frame.
@@ -28,7 +28,7 @@
 // 4. Each target vertex of a corresponded piece gets its closest compatible
 //    point on the deformed source, as barycentric weights of a source triangle.
 //
-// Parts (METHOD.md, "Inputs and outputs"; issue 4 item 4): the target is cut
+// Parts (docs/method.md, "Separate parts"): the target is cut
 // into connected pieces (after welding coincident vertices). A piece is
 // corresponded only when a marker's target vertex lies on it (or, as an
 // option, when the fitted source covers most of it). Only
@@ -45,14 +45,14 @@
 #include <string>
 #include <vector>
 
-#include "host/method/correspondence/correspondence.h"
-#include "host/io/markers.h"
 #include "host/core/mesh.h"
+#include "host/io/markers.h"
+#include "host/method/correspondence/correspondence.h"
 
 namespace keysmith {
 
 struct CorrespondenceOptions {
-  // Sumner's weights (METHOD.md §1): smoothness, identity, and the
+  // Sumner's weights (docs/method.md §1): smoothness, identity, and the
   // closest-point weight per step after the first (wC = 0) solve, rising
   // geometrically from 1 to 5000 in four steps.
   double smoothness_weight = 1.0;
@@ -86,8 +86,8 @@ struct CorrespondenceOptions {
 
 struct CorrespondenceQuality {
   int markers = 0;
-  double scale = 1.0, rotation_degrees = 0;     // of the similarity
-  double marker_mean = 0, marker_max = 0;       // marker misfit after the similarity, % of the diagonal
+  double scale = 1.0, rotation_degrees = 0;  // of the similarity
+  double marker_mean = 0, marker_max = 0;    // marker misfit after the similarity, % of the diagonal
   int source_vertices = 0;
   // Source vertices matched in the last step (a compatible target point
   // within max_distance, off the boundary), and the fit residual: their

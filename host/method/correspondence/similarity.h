@@ -10,8 +10,8 @@
 #include <string>
 #include <vector>
 
-#include "host/io/markers.h"
 #include "host/core/mesh.h"
+#include "host/io/markers.h"
 
 namespace keysmith {
 

@@ -1,4 +1,4 @@
-// Issue 4: the marker-driven correspondence (METHOD.md §1, Sumner §5) on a
+// Issue 4: the marker-driven correspondence (docs/method.md §1, Sumner §5) on a
 // synthetic pair with a known warp and another tessellation, on the real
 // characters of ../shared/data, parts that stay at rest, and the cache file.
 #include <gtest/gtest.h>
@@ -13,13 +13,13 @@
 #include <numbers>
 
 #include "compute/kernels.h"
-#include "host/io/blendshape_io.h"
-#include "host/method/correspondence/correspondence_cache.h"
-#include "host/method/correspondence/correspondence_solve.h"
-#include "host/core/errors.h"
 #include "host/analysis/evaluate.h"
+#include "host/core/errors.h"
+#include "host/io/blendshape_io.h"
 #include "host/io/markers.h"
 #include "host/io/pairs.h"
+#include "host/method/correspondence/correspondence_cache.h"
+#include "host/method/correspondence/correspondence_solve.h"
 #include "host/method/pipeline.h"
 #include "tests/support/synthetic_face.h"
 
@@ -30,7 +30,7 @@ namespace {
 
 const std::string kData = std::string(KEYSMITH_SOURCE_DIR) + "/../shared/data";
 
-#define REQUIRE_DATA()                                                        \
+#define REQUIRE_DATA()                                                                         \
   if (!fs::exists(kData + "/ict/ict.glb") || !fs::exists(kData + "/godette/godette_face.glb")) \
   GTEST_SKIP() << "needs ../shared/data (absent here)"
 
@@ -96,8 +96,8 @@ SyntheticPair synthetic_pair() {
                      V + ks::testing::bump(V, -0.4, -0.3, 0.35, {0.07, 0.0, -0.03})};
   // Markers at parameter points on both lattices (multiples of 0.2 on the
   // source's step 1/15 and the target's step 1/10), inside the square.
-  const double at[][2] = {{-0.8, -0.8}, {0.0, -0.8}, {0.8, -0.8}, {-0.8, 0.0}, {0.0, 0.0}, {0.8, 0.0},
-                          {-0.8, 0.8},  {0.0, 0.8},  {0.8, 0.8}, {-0.4, -0.4}, {0.4, 0.4}, {0.4, -0.4}, {-0.4, 0.4}};
+  const double at[][2] = {{-0.8, -0.8}, {0.0, -0.8}, {0.8, -0.8},  {-0.8, 0.0}, {0.0, 0.0},  {0.8, 0.0}, {-0.8, 0.8},
+                          {0.0, 0.8},   {0.8, 0.8},  {-0.4, -0.4}, {0.4, 0.4},  {0.4, -0.4}, {-0.4, 0.4}};
   for (const auto& uv : at) {
     const auto index = [&](int n) {
       const int i = static_cast<int>(std::lround((uv[0] + 1.0) * (n - 1) / 2.0));
@@ -223,8 +223,8 @@ TEST(CorrespondenceSynthetic, TransferThroughItMatchesTheKnownCorrespondence) {
     const double peak = (E - p.target.neutral.V).rowwise().norm().maxCoeff();
     ASSERT_GT(peak, 0.0);
     const Eigen::VectorXd d = (X - E).rowwise().norm() / peak;
-    std::cout << "synthetic transfer '" << name << "': difference to the known correspondence's mean "
-              << 100 * d.mean() << "%, max " << 100 * d.maxCoeff() << "% of the largest displacement\n";
+    std::cout << "synthetic transfer '" << name << "': difference to the known correspondence's mean " << 100 * d.mean()
+              << "%, max " << 100 * d.maxCoeff() << "% of the largest displacement\n";
     RecordProperty("transfer_" + name + "_mean_percent", std::to_string(100 * d.mean()));
     EXPECT_LT(d.mean(), 0.03) << name;
     EXPECT_LT(d.maxCoeff(), 0.10) << name;
@@ -269,7 +269,8 @@ TEST(CorrespondenceSynthetic, PartsWithoutMarkersStayAtRest) {
 
 TEST(CorrespondenceCache, SavesLoadsAndRecomputesForAnotherPair) {
   const SyntheticPair p = synthetic_pair();
-  const std::string path = (fs::temp_directory_path() / ("keysmith_corr_cache_" + std::to_string(::getpid()) + ".txt")).string();
+  const std::string path =
+      (fs::temp_directory_path() / ("keysmith_corr_cache_" + std::to_string(::getpid()) + ".txt")).string();
   fs::remove(path);
   const ks::ResolvedCorrespondence first =
       ks::load_or_solve_correspondence(path, p.source.neutral, p.target.neutral, p.markers, "m");
@@ -295,11 +296,13 @@ TEST(CorrespondenceCache, SavesLoadsAndRecomputesForAnotherPair) {
   // Other markers (or another pair, or other settings): not reused.
   std::vector<ks::Marker> fewer(p.markers.begin(), p.markers.end() - 1);
   std::string why;
-  EXPECT_FALSE(ks::load_correspondence(path, ks::correspondence_key(p.source.neutral, p.target.neutral, fewer, {}), &why));
+  EXPECT_FALSE(
+      ks::load_correspondence(path, ks::correspondence_key(p.source.neutral, p.target.neutral, fewer, {}), &why));
   EXPECT_NE(why.find("another pair"), std::string::npos) << why;
   ks::CorrespondenceOptions other;
   other.max_distance = 0.03;
-  EXPECT_FALSE(ks::load_correspondence(path, ks::correspondence_key(p.source.neutral, p.target.neutral, p.markers, other)));
+  EXPECT_FALSE(
+      ks::load_correspondence(path, ks::correspondence_key(p.source.neutral, p.target.neutral, p.markers, other)));
   const ks::ResolvedCorrespondence again =
       ks::load_or_solve_correspondence(path, p.source.neutral, p.target.neutral, fewer, "m");
   EXPECT_FALSE(again.loaded);
@@ -331,8 +334,8 @@ TEST(CorrespondenceRealData, MakeHumanToIctFace) {
   const std::string source_path = kData + "/makehuman/makehuman_head.glb", target_path = kData + "/ict/ict_face.glb";
   const std::string pairs_path = kData + "/pairs_makehuman_head_to_ict.tsv";
   const ks::BlendshapeSet source = ks::read_gltf(source_path), target = ks::read_gltf(target_path);
-  const auto markers = ks::read_markers(kData + "/markers_makehuman_head_to_ict_face.txt", source.vertex_count(),
-                                        target.vertex_count());
+  const auto markers =
+      ks::read_markers(kData + "/markers_makehuman_head_to_ict_face.txt", source.vertex_count(), target.vertex_count());
   const ks::CorrespondenceSolve solved = ks::solve_correspondence(source.neutral, target.neutral, markers, "m");
   report("MakeHuman -> ict_face", solved.quality);
   EXPECT_EQ(solved.quality.matched_triangles, 13120);
@@ -347,7 +350,8 @@ TEST(CorrespondenceRealData, MakeHumanToIctFace) {
   ASSERT_EQ(result.failed_count(), 0);
   ks::EvaluateOptions eval;
   eval.exclude = {"jawOpen", "eyeBlink_L", "mouthSmile_L", "mouthPucker", "browInnerUp_L", "browInnerUp_R"};
-  const ks::Evaluation e = ks::evaluate(ks::result_set(target, result), "result", target, target_path, explicit_pairs, eval);
+  const ks::Evaluation e =
+      ks::evaluate(ks::result_set(target, result), "result", target, target_path, explicit_pairs, eval);
   EXPECT_EQ(e.scored_count(), 46);
   std::cout << "MakeHuman -> ict_face plain transfer, held-out mean error " << e.mean_of_means()
             << "% of the diagonal over " << e.scored_count() << " shapes (bar: 0.591%)\n";
@@ -360,8 +364,8 @@ TEST(CorrespondenceRealData, MakeHumanToGodette) {
   REQUIRE_DATA();
   const ks::BlendshapeSet source = ks::read_gltf(kData + "/makehuman/makehuman_head.glb");
   const ks::BlendshapeSet target = ks::read_gltf(kData + "/godette/godette_face.glb");
-  const auto markers = ks::read_markers(kData + "/markers_makehuman_head_to_godette.txt", source.vertex_count(),
-                                        target.vertex_count());
+  const auto markers =
+      ks::read_markers(kData + "/markers_makehuman_head_to_godette.txt", source.vertex_count(), target.vertex_count());
   const ks::CorrespondenceSolve solved = ks::solve_correspondence(source.neutral, target.neutral, markers, "m");
   const ks::CorrespondenceQuality& q = solved.quality;
   report("MakeHuman -> godette_face", q);

@@ -1,27 +1,27 @@
 // Issue 4: marker files, the similarity fitted to them, and markers proposed
-// from what two characters share (host/markers.h, host/similarity.h,
-// host/auto_markers.h).
+// from what two characters share (host/io/markers.h, host/method/correspondence/similarity.h,
+// host/method/correspondence/auto_markers.h).
 #include <gtest/gtest.h>
 
-#include "tests/support/cli_runner.h"
 #include <unistd.h>
+#include "tests/support/cli_runner.h"
 
 #include <Eigen/Geometry>
 #include <cmath>
-#include <filesystem>
 #include <cstdlib>
+#include <filesystem>
 #include <fstream>
-#include <iterator>
 #include <iostream>
+#include <iterator>
 #include <numbers>
 #include <random>
 
-#include "host/method/correspondence/auto_markers.h"
-#include "host/io/blendshape_io.h"
-#include "host/method/correspondence/correspondence_solve.h"
 #include "host/core/errors.h"
+#include "host/io/blendshape_io.h"
 #include "host/io/markers.h"
 #include "host/io/pairs.h"
+#include "host/method/correspondence/auto_markers.h"
+#include "host/method/correspondence/correspondence_solve.h"
 #include "host/method/correspondence/similarity.h"
 #include "tests/support/synthetic_face.h"
 #include "tests/support/test_support.h"
@@ -39,9 +39,8 @@ class TempFile {
  public:
   explicit TempFile(const std::string& content) {
     const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    path_ = (fs::temp_directory_path() /
-             ("keysmith_" + std::string(info->test_suite_name()) + "_" + info->name() + "_" +
-              std::to_string(::getpid()) + ".txt"))
+    path_ = (fs::temp_directory_path() / ("keysmith_" + std::string(info->test_suite_name()) + "_" + info->name() +
+                                          "_" + std::to_string(::getpid()) + ".txt"))
                 .string();
     std::ofstream(path_) << content;
   }
@@ -51,7 +50,6 @@ class TempFile {
  private:
   std::string path_;
 };
-
 
 }  // namespace
 
@@ -99,8 +97,9 @@ TEST(Markers, BadFilesGetOneLineErrorsNamingFileAndLine) {
     EXPECT_EQ(e.find('\n'), std::string::npos) << e;
     return e;
   };
-  EXPECT_NE(read_error("# c\n1 2 a\n100 3 b\n").find("line 3: marker 'b': source vertex 100 is out of range (the source "
-                                                   "has 100 vertices)"),
+  EXPECT_NE(read_error("# c\n1 2 a\n100 3 b\n")
+                .find("line 3: marker 'b': source vertex 100 is out of range (the source "
+                      "has 100 vertices)"),
             std::string::npos);
   EXPECT_NE(read_error("1 200 a\n").find("line 1: marker 'a': target vertex 200 is out of range"), std::string::npos);
   EXPECT_NE(read_error("-1 2 a\n").find("source vertex -1 is out of range"), std::string::npos);
@@ -109,13 +108,14 @@ TEST(Markers, BadFilesGetOneLineErrorsNamingFileAndLine) {
   EXPECT_NE(read_error("1 2 a\n\n4 2 b\n").find("line 3: marker 'b': target vertex 2 is already used by line 1"),
             std::string::npos);
   EXPECT_NE(read_error("1 x a\n").find("line 1: expected 'source_vertex target_vertex label', the target vertex 'x' "
-                                     "is not an integer"),
+                                       "is not an integer"),
             std::string::npos);
   EXPECT_NE(read_error("12\n").find("line 1: expected"), std::string::npos);
   EXPECT_NE(read_error("1.5 2\n").find("the source vertex '1.5' is not an integer"), std::string::npos);
   EXPECT_NE(read_error("# only comments\n").find("no marker pairs"), std::string::npos);
-  EXPECT_NE(error_of([] { ks::read_markers("/nonexistent/markers.txt", 1, 1); })
-                .find("/nonexistent/markers.txt: cannot open file"),
+  EXPECT_NE(error_of([] {
+              ks::read_markers("/nonexistent/markers.txt", 1, 1);
+            }).find("/nonexistent/markers.txt: cannot open file"),
             std::string::npos);
 }
 
@@ -145,15 +145,17 @@ TEST(MarkersSimilarity, RecoversAKnownSimilarity) {
 TEST(MarkersSimilarity, TooFewOrCollinearMarkersAreInputErrors) {
   Eigen::MatrixXd two(2, 3);
   two << 0, 0, 0, 1, 0, 0;
-  EXPECT_NE(error_of([&] { ks::fit_similarity(two, two, "m.txt"); })
-                .find("m.txt: 2 marker pairs; the alignment needs at least 3 that do not lie on a line"),
+  EXPECT_NE(error_of([&] {
+              ks::fit_similarity(two, two, "m.txt");
+            }).find("m.txt: 2 marker pairs; the alignment needs at least 3 that do not lie on a line"),
             std::string::npos);
   Eigen::MatrixXd line(5, 3);
   for (int r = 0; r < 5; ++r) line.row(r) << r, 2.0 * r, -r;
   Eigen::MatrixXd plane = line;
   plane(2, 2) += 1.0;
-  EXPECT_NE(error_of([&] { ks::fit_similarity(line, plane, "m.txt"); })
-                .find("m.txt: the 5 markers lie (nearly) on a line on the source"),
+  EXPECT_NE(error_of([&] {
+              ks::fit_similarity(line, plane, "m.txt");
+            }).find("m.txt: the 5 markers lie (nearly) on a line on the source"),
             std::string::npos);
   EXPECT_NE(error_of([&] { ks::fit_similarity(plane, line, "m.txt"); }).find("(nearly) on a line on the target"),
             std::string::npos);
@@ -170,15 +172,17 @@ TEST(MarkersSimilarity, TooFewOrCollinearMarkersAreInputErrors) {
 TEST(MarkersSimilarity, CorrespondenceRejectsMarkersThatCannotAlign) {
   ks::Mesh source = ks::testing::dome_grid(9), target = ks::testing::dome_grid(7);
   const std::vector<ks::Marker> two = {{0, 0, "a", 1}, {80, 48, "b", 2}};
-  EXPECT_NE(error_of([&] { ks::solve_correspondence(source, target, two, "two.txt"); })
-                .find("two.txt: 2 marker pairs; the alignment needs at least 3"),
+  EXPECT_NE(error_of([&] {
+              ks::solve_correspondence(source, target, two, "two.txt");
+            }).find("two.txt: 2 marker pairs; the alignment needs at least 3"),
             std::string::npos);
   // Flat grids, three markers along their first row.
   source.V.col(2).setZero();
   target.V.col(2).setZero();
   const std::vector<ks::Marker> row = {{0, 0, "a", 1}, {4, 3, "b", 2}, {8, 6, "c", 3}};
-  EXPECT_NE(error_of([&] { ks::solve_correspondence(source, target, row, "line.txt"); })
-                .find("line.txt: the 3 markers lie (nearly) on a line"),
+  EXPECT_NE(error_of([&] {
+              ks::solve_correspondence(source, target, row, "line.txt");
+            }).find("line.txt: the 3 markers lie (nearly) on a line"),
             std::string::npos);
 }
 
@@ -201,10 +205,15 @@ SyntheticCharacters synthetic_characters() {
   const Eigen::Matrix3d R = Eigen::AngleAxisd(std::numbers::pi, Eigen::Vector3d::UnitY()).toRotationMatrix();
   c.target_param = c.target.neutral.V;
   c.target.neutral.V = c.scale * (c.target_param * R.transpose());
-  struct Feature { const char* source_name; const char* target_name; double x, y; };
-  const Feature features[] = {{"eyeBlinkLeft", "eyeBlink_L", 0.45, 0.45}, {"eyeBlinkRight", "eyeBlink_R", -0.45, 0.45},
-                              {"jawOpen", "jawOpen", 0.0, -0.7},          {"mouthSmileLeft", "mouthSmile_L", 0.4, -0.4},
-                              {"browInnerUp", "browInnerUp", 0.0, 0.75},  {"mouthSmileRight", "mouthSmile_R", -0.4, -0.4}};
+  struct Feature {
+    const char* source_name;
+    const char* target_name;
+    double x, y;
+  };
+  const Feature features[] = {
+      {"eyeBlinkLeft", "eyeBlink_L", 0.45, 0.45}, {"eyeBlinkRight", "eyeBlink_R", -0.45, 0.45},
+      {"jawOpen", "jawOpen", 0.0, -0.7},          {"mouthSmileLeft", "mouthSmile_L", 0.4, -0.4},
+      {"browInnerUp", "browInnerUp", 0.0, 0.75},  {"mouthSmileRight", "mouthSmile_R", -0.4, -0.4}};
   for (const Feature& f : features) {
     c.source.names.push_back(f.source_name);
     c.source.shapes.push_back(c.source.neutral.V + ks::testing::bump(c.source.neutral.V, f.x, f.y, 0.15, {0, 0, 0.05}));
@@ -244,9 +253,8 @@ TEST(MarkersAuto, PairsTheFeaturesThatSameNamedExpressionsMove) {
 class MarkersCli : public ::testing::Test {
  protected:
   void SetUp() override {
-    dir_ = fs::temp_directory_path() /
-           ("keysmith_markers_cli_" + std::to_string(::getpid()) + "_" +
-            ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    dir_ = fs::temp_directory_path() / ("keysmith_markers_cli_" + std::to_string(::getpid()) + "_" +
+                                        ::testing::UnitTest::GetInstance()->current_test_info()->name());
     fs::remove_all(dir_);
     fs::create_directories(dir_);
     const SyntheticCharacters c = synthetic_characters();
@@ -286,15 +294,15 @@ TEST_F(MarkersCli, ProposeThenTransferThenReuseTheCorrespondence) {
 
 TEST_F(MarkersCli, BadMarkersAreBadInputAndCorrespondenceNeedsMarkers) {
   std::ofstream(path("bad.txt")) << "# one pair out of range\n0 0 a\n5000 1 b\n";
-  const Run bad = run("transfer " + pair_args() + " --markers " + path("bad.txt") + " --backend cpu --out " +
-                      path("o.glb"));
+  const Run bad =
+      run("transfer " + pair_args() + " --markers " + path("bad.txt") + " --backend cpu --out " + path("o.glb"));
   EXPECT_EQ(bad.code, 2) << bad.err;
   EXPECT_EQ(bad.err, "error: " + path("bad.txt") +
                          ": line 3: marker 'b': source vertex 5000 is out of range (the source has 961 vertices)\n");
   EXPECT_FALSE(fs::exists(path("o.glb")));
   std::ofstream(path("two.txt")) << "0 0 a\n960 440 b\n";
-  const Run two = run("transfer " + pair_args() + " --markers " + path("two.txt") + " --backend cpu --out " +
-                      path("o.glb"));
+  const Run two =
+      run("transfer " + pair_args() + " --markers " + path("two.txt") + " --backend cpu --out " + path("o.glb"));
   EXPECT_EQ(two.code, 2) << two.err;
   EXPECT_NE(two.err.find(path("two.txt") + ": 2 marker pairs; the alignment needs at least 3"), std::string::npos)
       << two.err;
@@ -311,8 +319,8 @@ TEST(MarkersAuto, RealMakeHumanToIctFaceReproducesMostGivenMarkers) {
   const std::string target_path = kData + "/ict/ict_face.glb", pairs_path = kData + "/pairs_makehuman_head_to_ict.tsv";
   const ks::BlendshapeSet source = ks::read_gltf(kData + "/makehuman/makehuman_head.glb");
   const ks::BlendshapeSet target = ks::read_gltf(target_path);
-  const auto given = ks::read_markers(kData + "/markers_makehuman_head_to_ict_face.txt", source.vertex_count(),
-                                      target.vertex_count());
+  const auto given =
+      ks::read_markers(kData + "/markers_makehuman_head_to_ict_face.txt", source.vertex_count(), target.vertex_count());
   const auto names = ks::match_names(source.names, target.names, ks::read_pairs(pairs_path), pairs_path);
   const ks::ProposedMarkers p = ks::propose_markers(source, target, names, {}, target_path);
   const double reach = 0.89;  // cm
@@ -325,13 +333,14 @@ TEST(MarkersAuto, RealMakeHumanToIctFaceReproducesMostGivenMarkers) {
         ++direct;
         break;
       }
-  const ks::CorrespondenceSolve solved = ks::solve_correspondence(source.neutral, target.neutral, p.markers, "proposed");
+  const ks::CorrespondenceSolve solved =
+      ks::solve_correspondence(source.neutral, target.neutral, p.markers, "proposed");
   int mapped = 0;
   for (const ks::Marker& g : given)
     if ((solved.deformed_source.row(g.source_vertex) - target.neutral.V.row(g.target_vertex)).norm() <= reach) ++mapped;
   std::cout << "MakeHuman -> ict_face: " << p.markers.size() << " proposed markers; of the 61 given, " << direct
-            << " have a proposed marker within " << reach << " cm on both meshes, " << mapped
-            << " are carried within " << reach << " cm by the correspondence of the proposed markers\n";
+            << " have a proposed marker within " << reach << " cm on both meshes, " << mapped << " are carried within "
+            << reach << " cm by the correspondence of the proposed markers\n";
   RecordProperty("proposed", static_cast<int>(p.markers.size()));
   RecordProperty("given_direct", direct);
   RecordProperty("given_mapped", mapped);
