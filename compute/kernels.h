@@ -76,6 +76,11 @@ struct RegionSums {
   Eigen::VectorXd vtv;  // #regions
 };
 
+class TransferChain;
+class RetargetChain;
+struct TransferChainData;
+struct RetargetChainData;
+
 class KernelBackend {
  public:
   virtual ~KernelBackend() = default;
@@ -111,9 +116,19 @@ class KernelBackend {
   virtual std::vector<Eigen::MatrixXd> blend_gradients(const MappingDecomposition& maps,
                                                        const std::vector<Eigen::MatrixXd>& triangle_weights,
                                                        const std::vector<Eigen::MatrixXd>& J) = 0;
+
+  // The fused per-shape chains of the batch loop (compute/chains.h). By
+  // default the compositions of the kernels above; a backend overrides them
+  // to keep the intermediate fields to itself. `data` must outlive the chain.
+  virtual std::unique_ptr<TransferChain> transfer_chain(const TransferChainData& data);
+  virtual std::unique_ptr<RetargetChain> retarget_chain(const RetargetChainData& data);
 };
 
-// The double-precision reference backend.
-std::unique_ptr<KernelBackend> make_cpu_backend();
+// The double-precision reference backend: the test oracle.
+std::unique_ptr<KernelBackend> make_reference_backend();
+
+// The fast CPU backend (compute/cpu/fast_backend.cpp): the chains in float32
+// SIMD; its single kernels are the reference's.
+std::unique_ptr<KernelBackend> make_fast_cpu_backend();
 
 }  // namespace keysmith

@@ -1,22 +1,27 @@
-// bench: times each stage of transfer and retarget on a real, large target per
-// backend, and the floor that the rest should approach: the two Poisson
-// back-substitutions every retargeted shape needs (transfer, then retarget),
-// timed alone in the same run. One configuration per process, so the peak
-// memory printed is that configuration's (scripts/bench.sh runs the matrix).
+// bench: speed and memory of transfer and retarget on a real, large target,
+// per backend, with the floor the rest should approach timed in the same run:
+// the two Poisson back-substitutions every retargeted shape needs (transfer,
+// then retarget). One job per process, so the peak memory printed is that
+// job's; scripts/bench.sh runs the matrix of BENCHMARKS.md.
 //
-//   bench --data ../shared/data --backend cpu|vulkan [--shapes arkit|generated:N]
-//         [--batch B] [--json out.json]
+//   bench [--data ../shared/data] [--backend auto|cpu|vulkan|reference]
+//         [--shapes arkit|generated:N] [--command transfer|retarget|both]
+//         [--batch B] [--out DIR] [--json out.json]
 //
 // Source: ICT identity 000 (full head, 26,719 vertices, 52,220 triangles);
 // target: ICT's generic head with 5 examples (jawOpen, eyeBlink_L,
-// mouthSmile_L, mouthPucker, browInnerUp_L). "arkit": ICT's 57 expressions (the
-// 53 ARKit-style shapes of ICT-FaceKit and 4 extras). "generated:N": N random
-// sparse mixes of them (3 to 6 shapes, weights in [0.2, 1]), seeded, the kind
-// of input a capture sequence gives.
+// mouthSmile_L, mouthPucker, browInnerUp_L). "arkit": ICT's 57 expressions.
+// "generated:N": N seeded random sparse mixes of them (3 to 6 shapes, weights
+// in [0.2, 1]), the kind of input a capture sequence gives, made one at a time
+// as the job reads them, plus the 5 training expressions. Every result is
+// written to a GLB in --out (default: a temporary folder, removed after), as
+// `keysmith retarget` writes it.
 #include <sys/resource.h>
+#include <unistd.h>
 
 #include <chrono>
 #include <cstdio>
+#include <filesystem>
 #include <nlohmann/json.hpp>
 #include <random>
 #include <string>
@@ -25,11 +30,14 @@
 #include "compute/backend_choice.h"
 #include "host/core/atomic_file.h"
 #include "host/io/blendshape_io.h"
+#include "host/io/glb_writer.h"
+#include "host/io/shape_source.h"
 #include "host/method/pipeline.h"
 #include "host/method/target_model.h"
 #include "tools/cli.h"
 
 namespace ks = keysmith;
+namespace fs = std::filesystem;
 using Clock = std::chrono::steady_clock;
 
 namespace {
@@ -40,36 +48,76 @@ double peak_rss_mib() {
   return static_cast<double>(usage.ru_maxrss) / 1024.0;  // ru_maxrss is in KiB on Linux
 }
 
-ks::BlendshapeSet generated(const ks::BlendshapeSet& base, int count) {
-  std::mt19937 rng(2026);
-  std::uniform_int_distribution<int> how_many(3, 6), which(0, base.shape_count() - 1);
-  std::uniform_real_distribution<double> weight(0.2, 1.0);
-  ks::BlendshapeSet out;
-  out.neutral = base.neutral;
-  for (int k = 0; k < count; ++k) {
-    Eigen::MatrixXd X = base.neutral.V;
-    for (int j = how_many(rng); j > 0; --j)
-      X += weight(rng) * (base.shapes[static_cast<size_t>(which(rng))] - base.neutral.V);
-    out.names.push_back("frame_" + std::to_string(k));
-    out.shapes.push_back(std::move(X));
+double seconds_since(Clock::time_point start) { return std::chrono::duration<double>(Clock::now() - start).count(); }
+
+// Mixes of a base set's expressions, made when read: shape k depends on k
+// alone (its own seeded generator), so any thread may read any shape, and
+// nothing is held but the base set. The last shapes are the base set's
+// `kept` expressions themselves, so the training examples still pair.
+class GeneratedSource final : public ks::ShapeSource {
+ public:
+  GeneratedSource(const ks::BlendshapeSet& base, int count, const std::vector<std::string>& kept)
+      : base_(base), path_("generated:" + std::to_string(count)), count_(count) {
+    for (int k = 0; k < count; ++k) names_.push_back("frame_" + std::to_string(k));
+    for (const std::string& name : kept) {
+      names_.push_back(name);
+      kept_.push_back(base.find(name));
+    }
   }
-  return out;
-}
+  const std::string& path() const override { return path_; }
+  const ks::Mesh& neutral() const override { return base_.neutral; }
+  const std::vector<std::string>& names() const override { return names_; }
+  Eigen::MatrixXd shape(int k) const override {
+    if (k >= count_) return base_.shapes[static_cast<size_t>(kept_[static_cast<size_t>(k - count_)])];
+    std::mt19937 rng(2026u + static_cast<unsigned>(k));
+    std::uniform_int_distribution<int> how_many(3, 6), which(0, base_.shape_count() - 1);
+    std::uniform_real_distribution<double> weight(0.2, 1.0);
+    Eigen::MatrixXd X = base_.neutral.V;
+    for (int j = how_many(rng); j > 0; --j) {
+      const double w = weight(rng);
+      X += w * (base_.shapes[static_cast<size_t>(which(rng))] - base_.neutral.V);
+    }
+    return X;
+  }
+
+ private:
+  const ks::BlendshapeSet& base_;
+  std::string path_;
+  int count_;
+  std::vector<std::string> names_;
+  std::vector<int> kept_;
+};
+
+// Writes results as `keysmith` does: a streamed GLB.
+class GlbSink final : public ks::ResultSink {
+ public:
+  GlbSink(const std::string& path, const ks::Mesh& neutral) : glb_(path, neutral) {}
+  void add(ks::ShapeResult&& shape) override {
+    if (shape.status == ks::ShapeStatus::ok) glb_.add(shape.name, shape.X);
+  }
+  void finish() { glb_.finish(); }
+
+ private:
+  ks::GlbWriter glb_;
+};
 
 }  // namespace
 
 int main(int argc, char** argv) {
   try {
-    const auto o = ks::cli::parse(argc, argv, 1, {"data", "backend", "shapes", "batch", "json"});
+    const auto o = ks::cli::parse(argc, argv, 1, {"data", "backend", "shapes", "batch", "json", "command", "out"});
     const std::string data = o.get("data").value_or("../shared/data");
-    const std::string backend_name = o.get("backend").value_or("cpu");
     const std::string shapes = o.get("shapes").value_or("arkit");
+    const std::string which = o.get("command").value_or("both");
+    if (which != "transfer" && which != "retarget" && which != "both")
+      throw ks::cli::UsageError("--command must be transfer, retarget or both");
     ks::JobOptions job;
     if (auto b = o.get_int("batch", 1)) job.batch_size = *b;
     job.examples = {"jawOpen", "eyeBlink_L", "mouthSmile_L", "mouthPucker", "browInnerUp_L"};
 
+    const auto start = Clock::now();
     const std::string source_path = data + "/ict/ict_identity000.glb", target_path = data + "/ict/ict.glb";
-    ks::BlendshapeSet source = ks::read_gltf(source_path);
+    const ks::BlendshapeSet base = ks::read_gltf(source_path);
     const ks::BlendshapeSet full_target = ks::read_gltf(target_path);
     ks::BlendshapeSet target;  // the generic head with only the 5 examples
     target.neutral = full_target.neutral;
@@ -77,65 +125,88 @@ int main(int argc, char** argv) {
       target.names.push_back(name);
       target.shapes.push_back(full_target.shapes[static_cast<size_t>(full_target.find(name))]);
     }
-    if (shapes.rfind("generated:", 0) == 0) {
-      ks::BlendshapeSet mixes = generated(source, std::stoi(shapes.substr(10)));
-      // Keep the 5 training expressions so the examples still pair.
-      for (const auto& name : job.examples) {
-        mixes.names.push_back(name);
-        mixes.shapes.push_back(source.shapes[static_cast<size_t>(source.find(name))]);
-      }
-      source = std::move(mixes);
-    } else if (shapes != "arkit") {
+    std::unique_ptr<ks::ShapeSource> source;
+    if (shapes.rfind("generated:", 0) == 0)
+      source = std::make_unique<GeneratedSource>(base, std::stoi(shapes.substr(10)), job.examples);
+    else if (shapes == "arkit")
+      source = ks::memory_shape_source(base, source_path);
+    else
       throw ks::cli::UsageError("--shapes must be arkit or generated:N");
-    }
-    const auto names = ks::match_names(source.names, target.names, std::nullopt);
+    const auto names = ks::match_names(source->names(), target.names, std::nullopt);
+    const double read_seconds = seconds_since(start);
 
     std::vector<std::string> notes;
-    std::unique_ptr<ks::KernelBackend> backend = ks::select_backend(ks::parse_backend_choice(backend_name), "", notes);
+    const auto backend =
+        ks::select_backend(ks::parse_backend_choice(o.get("backend").value_or("auto")), "", notes);
     for (const std::string& note : notes) std::printf("note: %s\n", note.c_str());
+    const bool own_out = !o.get("out");
+    const fs::path out_dir = o.get("out").value_or((fs::temp_directory_path() / ("keysmith_bench_" +
+                                                                                  std::to_string(::getpid())))
+                                                       .string());
+    fs::create_directories(out_dir);
 
     nlohmann::json report;
     report["backend"] = backend->name();
-    report["shapes"] = source.shape_count();
+    report["shapes"] = source->shape_count();
     report["target_vertices"] = target.vertex_count();
     report["target_triangles"] = target.triangle_count();
     report["batch"] = job.batch_size;
+    report["read_inputs_seconds"] = read_seconds;
     std::printf("backend %s, %d shapes onto %d vertices / %d triangles, batch %d\n", backend->name().c_str(),
-                source.shape_count(), target.vertex_count(), target.triangle_count(), job.batch_size);
+                source->shape_count(), target.vertex_count(), target.triangle_count(), job.batch_size);
 
     for (const std::string command : {"transfer", "retarget"}) {
-      const auto start = Clock::now();
+      if (which != "both" && which != command) continue;
+      const auto job_start = Clock::now();
+      GlbSink sink((out_dir / (command + ".glb")).string(), target.neutral);
       const ks::JobResult r =
-          command == std::string("transfer")
-              ? ks::run_transfer(source, source_path, target, target_path, names, nullptr, *backend, job)
-              : ks::run_retarget(source, source_path, target, target_path, names, nullptr, nullptr, *backend, job);
-      const double seconds = std::chrono::duration<double>(Clock::now() - start).count();
-      std::printf("%s: %.3f s, %.1f shapes/s, %d failed\n", command.c_str(), seconds, source.shape_count() / seconds,
-                  r.failed_count());
+          command == "transfer"
+              ? ks::run_transfer(*source, target, target_path, names, nullptr, *backend, job, &sink)
+              : ks::run_retarget(*source, target, target_path, names, nullptr, nullptr, *backend, job, &sink);
+      const auto write_start = Clock::now();
+      sink.finish();
+      const double write_seconds = seconds_since(write_start), seconds = seconds_since(job_start);
+      const int n = r.shape_count;
+      std::printf("%s: %.3f s, %.1f shapes/s, set-up %.3f s, %d failed\n", command.c_str(), seconds, n / seconds,
+                  r.setup_seconds, r.failed_count());
       nlohmann::json stages = nlohmann::json::object();
       for (const auto& [stage, s] : r.timings) {
-        std::printf("  %-18s %8.3f s  %6.2f ms/shape\n", stage.c_str(), s, 1000.0 * s / source.shape_count());
+        std::printf("  %-18s %8.3f s  %6.2f ms/shape\n", stage.c_str(), s, 1000.0 * s / n);
         stages[stage] = s;
       }
-      report[command] = {
-          {"seconds", seconds}, {"shapes_per_second", source.shape_count() / seconds}, {"stages", stages}};
+      std::printf("  %-18s %8.3f s  %6.2f ms/shape\n", "write (finish)", write_seconds, 1000.0 * write_seconds / n);
+      report[command] = {{"seconds", seconds},
+                         {"shapes_per_second", n / seconds},
+                         {"setup_seconds", r.setup_seconds},
+                         {"finish_seconds", write_seconds},
+                         {"stages", stages}};
     }
 
-    // The floor: two back-substitutions per shape on the factored target system.
+    // The floor: two back-substitutions per shape on the factored target
+    // system, one 3-column solve at a time (Eigen's), and the same through
+    // the batched displacement solve the jobs use.
     const ks::TargetModel tm = ks::prepare_target(target);
-    Eigen::MatrixXd rhs = Eigen::MatrixXd::Random(tm.weld.welded_count(), 3);
-    const int solves = std::min(200, 2 * source.shape_count());
-    const auto start = Clock::now();
+    const Eigen::MatrixXd rhs = Eigen::MatrixXd::Random(tm.weld.welded_count(), 3);
+    const int solves = 100;
+    auto t0 = Clock::now();
     double guard = 0;
     for (int k = 0; k < solves; ++k) guard += tm.identity_system->solve(rhs)(0, 0);
-    const double per_solve = std::chrono::duration<double>(Clock::now() - start).count() / solves;
-    std::printf("floor: %.2f ms per back-substitution (3 columns), %.1f shapes/s for two per shape%s\n",
+    const double per_solve = seconds_since(t0) / solves;
+    std::vector<Eigen::MatrixXd> batch(64, rhs);
+    t0 = Clock::now();
+    tm.identity_system->solve_displacements(batch);
+    const double per_batched = seconds_since(t0) / 64;
+    std::printf("floor: %.2f ms per back-substitution (3 columns, one core), %.1f shapes/s for two per shape%s\n",
                 1000 * per_solve, 1.0 / (2 * per_solve), guard == 0.123456 ? " " : "");
+    std::printf("batched back-substitution: %.2f ms per shape's 3 columns (one core, 8 shapes a pass)\n",
+                1000 * per_batched);
     std::printf("peak memory: %.0f MiB\n", peak_rss_mib());
     report["floor_ms_per_solve"] = 1000 * per_solve;
     report["floor_shapes_per_second"] = 1.0 / (2 * per_solve);
+    report["batched_ms_per_solve"] = 1000 * per_batched;
     report["peak_rss_mib"] = peak_rss_mib();
     if (auto j = o.get("json")) ks::write_text_atomically(*j, report.dump(2) + "\n");
+    if (own_out) fs::remove_all(out_dir);
     return 0;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "error: %s\n", e.what());

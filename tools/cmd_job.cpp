@@ -7,9 +7,10 @@
 
 #include "compute/backend_choice.h"
 #include "host/analysis/report.h"
-#include "host/core/atomic_file.h"
 #include "host/core/errors.h"
 #include "host/io/blendshape_io.h"
+#include "host/io/glb_writer.h"
+#include "host/io/shape_source.h"
 #include "host/io/markers.h"
 #include "host/io/pairs.h"
 #include "host/io/regions.h"
@@ -23,6 +24,37 @@ namespace keysmith::cli {
 namespace ks = keysmith;
 
 namespace {
+
+// Where a job's results go: the output GLB and, with --report, the report,
+// both written as results arrive; a failed shape's error line goes to stderr
+// at once.
+class JobSink final : public ks::ResultSink {
+ public:
+  JobSink(const std::string& out_path, const ks::Mesh& neutral, const std::optional<std::string>& report_path,
+          std::string source_path)
+      : glb_(out_path, neutral), source_path_(std::move(source_path)) {
+    if (report_path) report_.emplace(*report_path);
+  }
+
+  void add(ks::ShapeResult&& shape) override {
+    if (shape.status == ks::ShapeStatus::ok)
+      glb_.add(shape.name, shape.X);
+    else
+      std::fprintf(stderr, "error: %s: shape '%s' failed: %s\n", source_path_.c_str(), shape.source_name.c_str(),
+                   shape.error.c_str());
+    if (report_) report_->add(shape);
+  }
+
+  void finish(const ks::JobResult& result) {
+    glb_.finish();
+    if (report_) report_->finish(result);
+  }
+
+ private:
+  ks::GlbWriter glb_;
+  std::optional<ks::JobReportWriter> report_;
+  std::string source_path_;
+};
 
 int run_job(const std::string& command, int argc, char** argv) {
   std::set<std::string> allowed = {"source", "target",  "out",    "pairs",  "markers", "correspondence",
@@ -59,17 +91,22 @@ int run_job(const std::string& command, int argc, char** argv) {
     }
   }
 
-  const CharacterPair pair = read_character_pair(o);
-  const ks::BlendshapeSet &source = pair.source, &target = pair.target;
-  const auto& names = pair.names;
+  // The source is read shape by shape as the batches need it; the target (the
+  // artist's examples) at once.
+  const std::unique_ptr<ks::ShapeSource> source = ks::open_shape_source(source_path);
+  const ks::BlendshapeSet target = ks::read_blendshape_set(target_path);
+  std::optional<std::vector<ks::NamePair>> explicit_pairs;
+  const std::string pairs_path = o.get("pairs").value_or("");
+  if (!pairs_path.empty()) explicit_pairs = ks::read_pairs(pairs_path);
+  const auto names = ks::match_names(source->names(), target.names, explicit_pairs, pairs_path);
 
   // Characters of different topology: the marker-driven correspondence,
   // loaded from --correspondence when it was saved for this pair, else solved
   // (and saved there).
   std::optional<ks::ResolvedCorrespondence> correspondence;
   if (auto markers_path = o.get("markers")) {
-    const auto markers = ks::read_markers(*markers_path, source.vertex_count(), target.vertex_count());
-    correspondence = ks::load_or_solve_correspondence(o.get("correspondence").value_or(""), source.neutral,
+    const auto markers = ks::read_markers(*markers_path, source->vertex_count(), target.vertex_count());
+    correspondence = ks::load_or_solve_correspondence(o.get("correspondence").value_or(""), source->neutral(),
                                                       target.neutral, markers, *markers_path);
   }
   const ks::Correspondence* given = correspondence ? &correspondence->correspondence : nullptr;
@@ -83,17 +120,21 @@ int run_job(const std::string& command, int argc, char** argv) {
   }
   auto backend = ks::select_backend(choice, o.get("device").value_or(""), backend_notes);
 
+  // Results are written as their batches finish: the GLB's binary part and
+  // the report's entries stream to temporary files beside them, which become
+  // the outputs only when the job completes.
+  JobSink sink(out_path, target.neutral, o.get("report"), source_path);
   ks::JobResult result;
   if (command == "transfer") {
-    result = ks::run_transfer(source, source_path, target, target_path, names, given, *backend, job);
+    result = ks::run_transfer(*source, target, target_path, names, given, *backend, job, &sink);
   } else {
     // --regions FILE, --regions one (the whole mesh), or automatic regions.
     std::optional<ks::Regions> regions;
     if (auto r = o.get("regions"))
       regions = *r == "one" ? ks::single_region(target.triangle_count())
                             : ks::read_regions(*r, target.neutral.F, target.vertex_count());
-    result = ks::run_retarget(source, source_path, target, target_path, names, regions ? &*regions : nullptr, given,
-                              *backend, job);
+    result = ks::run_retarget(*source, target, target_path, names, regions ? &*regions : nullptr, given, *backend,
+                              job, &sink);
   }
   result.notes.insert(result.notes.begin(), backend_notes.begin(), backend_notes.end());
   if (correspondence) {
@@ -102,20 +143,14 @@ int run_job(const std::string& command, int argc, char** argv) {
   }
 
   const int failed = result.failed_count();
-  for (const ks::ShapeResult& s : result.shapes)
-    if (s.status == ks::ShapeStatus::failed)
-      std::fprintf(stderr, "error: %s: shape '%s' failed: %s\n", source_path.c_str(), s.source_name.c_str(),
-                   s.error.c_str());
-  if (!result.shapes.empty() && failed == static_cast<int>(result.shapes.size()))
+  if (result.shape_count > 0 && failed == result.shape_count)
     throw ks::NumericalError("every shape failed; nothing written");
-
   const auto start = std::chrono::steady_clock::now();
-  ks::write_glb(ks::result_set(target, result), out_path);
+  sink.finish(result);
   result.timings.emplace_back("write", std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
-  if (auto report = o.get("report")) ks::write_text_atomically(*report, ks::report_json(result));
 
-  std::printf("%s: %zu shapes written to %s (%d failed) with the %s backend\n", command.c_str(),
-              result.shapes.size() - static_cast<size_t>(failed), out_path.c_str(), failed, result.backend.c_str());
+  std::printf("%s: %d shapes written to %s (%d failed) with the %s backend\n", command.c_str(),
+              result.shape_count - failed, out_path.c_str(), failed, result.backend.c_str());
   for (const std::string& note : result.notes) std::printf("  note: %s\n", note.c_str());
   return failed > 0 ? static_cast<int>(ExitCode::partial) : 0;
 }

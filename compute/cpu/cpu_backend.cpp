@@ -12,7 +12,7 @@ namespace {
 
 class CpuBackend final : public KernelBackend {
  public:
-  std::string name() const override { return "cpu"; }
+  std::string name() const override { return "reference (double)"; }
 
   std::vector<Eigen::MatrixXd> deformation_gradients(const RestFrames& rest,
                                                      const std::vector<Eigen::MatrixXd>& shapes) override {
@@ -130,6 +130,6 @@ class CpuBackend final : public KernelBackend {
 
 }  // namespace
 
-std::unique_ptr<KernelBackend> make_cpu_backend() { return std::make_unique<CpuBackend>(); }
+std::unique_ptr<KernelBackend> make_reference_backend() { return std::make_unique<CpuBackend>(); }
 
 }  // namespace keysmith

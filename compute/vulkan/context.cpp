@@ -172,7 +172,8 @@ std::vector<Candidate> list_devices(VkInstance instance) {
 
 // The index in `devices` of the device `wanted` selects (see Context), or
 // DeviceError naming every device seen and why it was passed over.
-size_t select_device(const std::vector<Candidate>& devices, const std::string& wanted, const std::string& origin) {
+size_t select_device(const std::vector<Candidate>& devices, const std::string& wanted, const std::string& origin,
+                     bool gpu_only) {
   const bool by_index =
       !wanted.empty() && std::all_of(wanted.begin(), wanted.end(), [](unsigned char ch) { return std::isdigit(ch); });
   std::vector<std::string> why(devices.size());
@@ -185,6 +186,8 @@ size_t select_device(const std::vector<Candidate>& devices, const std::string& w
       why[i] = "is not device " + wanted;
     else if (!by_index && lowercase(c.name).find(lowercase(wanted)) == std::string::npos)
       why[i] = "name does not contain '" + wanted + "'";
+    else if (gpu_only && wanted.empty() && c.type == VK_PHYSICAL_DEVICE_TYPE_CPU)
+      why[i] = "is a CPU driver, slower than the cpu backend";
     else if (best == devices.size() || type_rank(c.type) < type_rank(devices[best].type))
       best = i;
   }
@@ -280,11 +283,11 @@ void check(VkResult result, const char* what) {
   throw DeviceError(std::string("Vulkan ") + what + " failed: " + result_name(result));
 }
 
-Context::Context(const std::string& wanted, const std::string& origin) {
+Context::Context(const std::string& wanted, const std::string& origin, bool gpu_only) {
   try {
     instance_ = create_instance();
     const std::vector<Candidate> devices = list_devices(instance_);
-    const Candidate& chosen = devices[select_device(devices, wanted, origin)];
+    const Candidate& chosen = devices[select_device(devices, wanted, origin, gpu_only)];
     device_name_ = chosen.name;
     memory_type_ = chosen.memory_type;
     limits_ = chosen.limits;

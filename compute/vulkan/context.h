@@ -35,7 +35,8 @@ class Context {
   // (CPU drivers such as lavapipe). `origin` says where `wanted` came from, for
   // the error message. Throws DeviceError listing every device seen and why it
   // was rejected when no device fits.
-  Context(const std::string& wanted, const std::string& origin);
+  // `gpu_only` passes over CPU drivers unless `wanted` names one.
+  Context(const std::string& wanted, const std::string& origin, bool gpu_only = false);
   ~Context();
   Context(const Context&) = delete;
   Context& operator=(const Context&) = delete;

@@ -342,7 +342,7 @@ class VulkanBackend final : public KernelBackend {
 
  private:
   VulkanBackend(const VulkanOptions& options, const std::pair<std::string, std::string>& wanted)
-      : context_(wanted.first, wanted.second),
+      : context_(wanted.first, wanted.second, options.gpu_only),
         // A multiple of 16, as Buffer rounds its size up to one.
         max_buffer_bytes_((options.max_buffer_bytes > 0
                                ? std::min(options.max_buffer_bytes, context_.limits().max_buffer_bytes)

@@ -25,6 +25,10 @@ struct VulkanOptions {
   // maxMemoryAllocationSize and half the memory heap, whichever is least).
   // Tests set it small to force a batch into several chunks.
   size_t max_buffer_bytes = 0;
+  // Pass over CPU drivers (lavapipe): what `--backend auto` asks for, since on
+  // a CPU the fast CPU backend is faster than a CPU Vulkan driver
+  // (BENCHMARKS.md). A device named by `device` is taken whatever its type.
+  bool gpu_only = false;
 };
 
 // Throws DeviceError when no device fits (the message lists every device seen

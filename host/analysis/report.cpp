@@ -1,7 +1,13 @@
 #include "host/analysis/report.h"
 
+#include <unistd.h>
+
+#include <cerrno>
 #include <cmath>
+#include <cstring>
 #include <nlohmann/json.hpp>
+
+#include "host/core/errors.h"
 
 namespace keysmith {
 
@@ -52,7 +58,9 @@ nlohmann::json to_json(const Evaluation& e, bool with_regions) {
 
 }  // namespace
 
-std::string report_json(const JobResult& result) {
+namespace {
+
+nlohmann::json job_summary(const JobResult& result) {
   using nlohmann::json;
   json j;
   j["command"] = result.command;
@@ -74,40 +82,110 @@ std::string report_json(const JobResult& result) {
   for (const auto& [stage, seconds] : result.timings) timings[stage] = seconds, total += seconds;
   j["timings_seconds"] = timings;
   j["total_seconds"] = total;
-  json shapes = json::array();
-  for (const ShapeResult& s : result.shapes) {
-    json e;
-    e["name"] = s.name;
-    e["source"] = s.source_name;
-    e["status"] = s.status == ShapeStatus::ok ? "ok" : "failed";
-    if (!s.error.empty()) e["error"] = s.error;
-    e["solve_residual"] = s.solve_residual;
-    if (!s.mirrored_from.empty()) {
-      e["mirrored_from"] = s.mirrored_from;
-      e["training_reproduction_error"] = s.training_error;
-    }
-    if (s.training) {
-      e["training"] = true;
-      e["training_reproduction_error"] = s.training_error;  // fraction of the bounding-box diagonal
-    }
-    if (s.weights.size() > 0) {
-      json w = json::array();
-      for (Eigen::Index r = 0; r < s.weights.rows(); ++r) {
-        json row = json::array();
-        for (Eigen::Index m = 0; m < s.weights.cols(); ++m) row.push_back(s.weights(r, m));
-        w.push_back(row);
-      }
-      e["region_weights"] = w;
-      json fit = json::array();
-      for (Eigen::Index r = 0; r < s.fit_residual.size(); ++r) fit.push_back(s.fit_residual(r));
-      e["region_fit_residual"] = fit;
-      e["far_from_examples"] = {{"regions", s.far_regions}, {"motion_share", s.far_motion_share}};
-    }
-    shapes.push_back(e);
-  }
-  j["shapes"] = shapes;
+  j["shape_count"] = result.shape_count;
   j["failed"] = result.failed_count();
+  return j;
+}
+
+nlohmann::json shape_entry(const ShapeResult& s) {
+  using nlohmann::json;
+  json e;
+  e["name"] = s.name;
+  e["source"] = s.source_name;
+  e["status"] = s.status == ShapeStatus::ok ? "ok" : "failed";
+  if (!s.error.empty()) e["error"] = s.error;
+  e["solve_residual"] = s.solve_residual;
+  if (!s.mirrored_from.empty()) {
+    e["mirrored_from"] = s.mirrored_from;
+    e["training_reproduction_error"] = s.training_error;
+  }
+  if (s.training) {
+    e["training"] = true;
+    e["training_reproduction_error"] = s.training_error;  // fraction of the bounding-box diagonal
+  }
+  if (s.weights.size() > 0) {
+    json w = json::array();
+    for (Eigen::Index r = 0; r < s.weights.rows(); ++r) {
+      json row = json::array();
+      for (Eigen::Index m = 0; m < s.weights.cols(); ++m) row.push_back(s.weights(r, m));
+      w.push_back(row);
+    }
+    e["region_weights"] = w;
+    json fit = json::array();
+    for (Eigen::Index r = 0; r < s.fit_residual.size(); ++r) fit.push_back(s.fit_residual(r));
+    e["region_fit_residual"] = fit;
+    e["far_from_examples"] = {{"regions", s.far_regions}, {"motion_share", s.far_motion_share}};
+  }
+  return e;
+}
+
+// `text` with every line but the first indented by `spaces`.
+std::string indented(const std::string& text, int spaces) {
+  std::string out;
+  const std::string pad(static_cast<size_t>(spaces), ' ');
+  for (char c : text) {
+    out += c;
+    if (c == '\n') out += pad;
+  }
+  return out;
+}
+
+}  // namespace
+
+std::string report_json(const JobResult& result) {
+  nlohmann::json j = job_summary(result);
+  nlohmann::json shapes = nlohmann::json::array();
+  for (const ShapeResult& s : result.shapes) shapes.push_back(shape_entry(s));
+  j["shapes"] = shapes;
   return j.dump(2) + "\n";
+}
+
+JobReportWriter::JobReportWriter(std::string path)
+    : path_(std::move(path)), entries_path_(path_ + ".tmp-" + std::to_string(::getpid()) + ".shapes") {
+  entries_ = std::fopen(entries_path_.c_str(), "wb");
+  if (!entries_) throw InputError(path_ + ": cannot write: " + std::strerror(errno));
+}
+
+JobReportWriter::~JobReportWriter() {
+  if (entries_) std::fclose(entries_);
+  std::remove(entries_path_.c_str());
+}
+
+void JobReportWriter::add(const ShapeResult& shape) {
+  const std::string entry = (count_++ ? ",\n    " : "    ") + indented(shape_entry(shape).dump(2), 4);
+  if (std::fwrite(entry.data(), 1, entry.size(), entries_) != entry.size())
+    throw InputError(path_ + ": cannot write: disk full or I/O error");
+}
+
+void JobReportWriter::finish(const JobResult& summary) {
+  if (std::fflush(entries_) != 0) throw InputError(path_ + ": cannot write: disk full or I/O error");
+  std::fclose(entries_);
+  entries_ = nullptr;
+  // {summary..., "shapes": [entries]}: the summary's closing brace is replaced
+  // by the array, streamed from the entries file.
+  std::string head = job_summary(summary).dump(2);
+  head.erase(head.rfind('}'));
+  while (!head.empty() && (head.back() == '\n' || head.back() == ' ')) head.pop_back();
+  head += ",\n  \"shapes\": [" + std::string(count_ ? "\n" : "");
+  const std::string tail = std::string(count_ ? "\n  " : "") + "]\n}\n";
+  const std::string temp = path_ + ".tmp-" + std::to_string(::getpid());
+  std::FILE* out = std::fopen(temp.c_str(), "wb");
+  if (!out) throw InputError(path_ + ": cannot write: " + std::strerror(errno));
+  bool ok = std::fwrite(head.data(), 1, head.size(), out) == head.size();
+  if (std::FILE* in = std::fopen(entries_path_.c_str(), "rb")) {
+    char buffer[1 << 16];
+    for (size_t n; ok && (n = std::fread(buffer, 1, sizeof buffer, in)) > 0;)
+      ok = std::fwrite(buffer, 1, n, out) == n;
+    std::fclose(in);
+  } else {
+    ok = false;
+  }
+  ok = ok && std::fwrite(tail.data(), 1, tail.size(), out) == tail.size();
+  ok = (std::fclose(out) == 0) && ok;
+  if (!ok || std::rename(temp.c_str(), path_.c_str()) != 0) {
+    std::remove(temp.c_str());
+    throw InputError(path_ + ": cannot write: disk full or I/O error");
+  }
 }
 
 std::string evaluation_json(const Evaluation& result, const Evaluation* baseline, const Regions* regions) {

@@ -4,6 +4,7 @@
 // document as text, ending in a newline; writing it is the caller's.
 #pragma once
 
+#include <cstdio>
 #include <string>
 #include <vector>
 
@@ -15,8 +16,30 @@
 namespace keysmith {
 
 // Per shape its name, status, solve residual and per-region weights; timings
-// per stage; notes; the mirror map's residual.
+// per stage; notes; the mirror map's residual. For a job run without a sink
+// (JobResult::shapes holds every result).
 std::string report_json(const JobResult& result);
+
+// The same report written while the job runs, for jobs too large to hold:
+// each shape's entry goes to a temporary file beside `path` as it arrives,
+// and finish() writes the job's summary and the entries into `path`
+// atomically. Destroyed before finish(), it leaves nothing behind.
+class JobReportWriter {
+ public:
+  explicit JobReportWriter(std::string path);  // throws InputError when the temporary file cannot be made
+  ~JobReportWriter();
+  JobReportWriter(const JobReportWriter&) = delete;
+  JobReportWriter& operator=(const JobReportWriter&) = delete;
+
+  void add(const ShapeResult& shape);
+  // `summary` is the job's result (its `shapes` are not read).
+  void finish(const JobResult& summary);
+
+ private:
+  std::string path_, entries_path_;
+  std::FILE* entries_ = nullptr;
+  size_t count_ = 0;
+};
 
 // The scores of `result` (and of `baseline` when given); with `regions`, the
 // per-region scores and the labels' source.

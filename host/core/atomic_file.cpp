@@ -11,8 +11,10 @@
 
 namespace keysmith {
 
+std::string temporary_path(const std::string& path) { return path + ".tmp-" + std::to_string(::getpid()); }
+
 void write_text_atomically(const std::string& path, const std::string& content) {
-  const std::string temp = path + ".tmp-" + std::to_string(::getpid());
+  const std::string temp = temporary_path(path);
   {
     std::ofstream out(temp, std::ios::binary | std::ios::trunc);
     if (!out) throw InputError(path + ": cannot write: " + std::strerror(errno));

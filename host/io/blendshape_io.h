@@ -5,6 +5,7 @@
 #pragma once
 
 #include <string>
+#include <vector>
 
 #include "host/core/mesh.h"
 
@@ -13,14 +14,17 @@ namespace keysmith {
 // glTF 2.0 binary or JSON. Reads the first mesh: its primitives (mode 4) are
 // concatenated; morph target POSITION deltas (dense or sparse accessors) are
 // added to the neutral. Names come from mesh.extras.targetNames, else the
-// first primitive's extras.targetNames, else "target_<k>".
+// first primitive's extras.targetNames, else "target_<k>". Every shape of
+// open_gltf_source (shape_source.h), read into memory: for sets too large to
+// hold, read the source shape by shape instead.
 BlendshapeSet read_gltf(const std::string& path);
 
 // Writes a GLB: the neutral and one morph target per shape, named in
 // mesh.extras.targetNames. Each delta is stored as a sparse accessor where that
 // is smaller than dense. Written to a temporary file beside `path` and renamed,
 // so a failure never leaves a half-written file. Throws InputError when the
-// file cannot be written.
+// set is invalid (validate_blendshape_set) or the file cannot be written. One
+// GlbWriter (glb_writer.h) fed every shape.
 void write_glb(const BlendshapeSet& set, const std::string& path);
 
 // An OBJ folder: `Neutral.obj` and one `<name>.obj` per expression with the
@@ -37,5 +41,16 @@ BlendshapeSet read_blendshape_set(const std::string& path);
 // neutral's vertex count, names unique and non-empty. Throws InputError
 // "<path>: <cause>" on the first violation.
 void validate_blendshape_set(const BlendshapeSet& set, const std::string& path);
+
+// The same checks in the pieces a reader that streams its shapes applies:
+// the neutral (3 columns each, at least one triangle, indices in range,
+// finite coordinates) and the names (each non-empty, no two equal) when a
+// source is opened, and each shape (#V x 3, finite) when it is read. The
+// messages are validate_blendshape_set's, e.g. "<path>: shape 3 'smile'
+// vertex 7 has a non-finite coordinate".
+void validate_neutral(const Mesh& neutral, const std::string& path);
+void validate_shape_names(const std::vector<std::string>& names, const std::string& path);
+void validate_shape(const Eigen::MatrixXd& S, Eigen::Index vertex_count, int k, const std::string& name,
+                    const std::string& path);
 
 }  // namespace keysmith

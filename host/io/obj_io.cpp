@@ -9,12 +9,15 @@
 #include <filesystem>
 #include <fstream>
 #include <iterator>
+#include <memory>
+#include <stdexcept>
 #include <string>
 #include <string_view>
 #include <vector>
 
 #include "host/core/errors.h"
 #include "host/io/blendshape_io.h"
+#include "host/io/shape_source.h"
 
 namespace keysmith {
 
@@ -143,42 +146,66 @@ void write_obj(const std::string& path, const Eigen::MatrixXd& V, const Eigen::M
   if (out.fail()) fail(path, std::string("cannot write: ") + std::strerror(errno));
 }
 
-}  // namespace
+// Neutral.obj is parsed when the folder is opened; each expression's file
+// when its shape is asked for.
+class ObjFolderSource final : public ShapeSource {
+ public:
+  explicit ObjFolderSource(const std::string& folder) : folder_(folder) {
+    std::error_code ec;
+    if (!fs::is_directory(folder, ec)) fail(folder, "not a folder");
+    const fs::path neutral_path = fs::path(folder) / kNeutralFile;
+    if (!fs::exists(neutral_path, ec)) fail(folder, std::string("no ") + kNeutralFile + " in the folder");
 
-BlendshapeSet read_obj_folder(const std::string& folder) {
-  std::error_code ec;
-  if (!fs::is_directory(folder, ec)) fail(folder, "not a folder");
-  const fs::path neutral_path = fs::path(folder) / kNeutralFile;
-  if (!fs::exists(neutral_path, ec)) fail(folder, std::string("no ") + kNeutralFile + " in the folder");
+    for (fs::directory_iterator it(folder, ec), end; !ec && it != end; it.increment(ec)) {
+      std::error_code type_ec;
+      if (it->is_regular_file(type_ec) && has_obj_extension(it->path()) && it->path().filename() != kNeutralFile)
+        files_.push_back(it->path());
+    }
+    if (ec) fail(folder, "cannot list folder: " + ec.message());
+    std::sort(files_.begin(), files_.end(),
+              [](const fs::path& a, const fs::path& b) { return a.filename().string() < b.filename().string(); });
 
-  std::vector<fs::path> expressions;
-  for (fs::directory_iterator it(folder, ec), end; !ec && it != end; it.increment(ec)) {
-    std::error_code type_ec;
-    if (it->is_regular_file(type_ec) && has_obj_extension(it->path()) && it->path().filename() != kNeutralFile)
-      expressions.push_back(it->path());
+    neutral_ = parse_obj(neutral_path.string());
+    for (const fs::path& p : files_) names_.push_back(p.stem().string());
+    validate_neutral(neutral_, folder_);
+    validate_shape_names(names_, folder_);
   }
-  if (ec) fail(folder, "cannot list folder: " + ec.message());
-  std::sort(expressions.begin(), expressions.end(),
-            [](const fs::path& a, const fs::path& b) { return a.filename().string() < b.filename().string(); });
 
-  BlendshapeSet set;
-  set.neutral = parse_obj(neutral_path.string());
-  for (const fs::path& p : expressions) {
-    const std::string file = p.string();
+  const std::string& path() const override { return folder_; }
+  const Mesh& neutral() const override { return neutral_; }
+  const std::vector<std::string>& names() const override { return names_; }
+
+  Eigen::MatrixXd shape(int k) const override {
+    if (k < 0 || k >= shape_count())
+      throw std::out_of_range(folder_ + ": shape " + std::to_string(k) + " of " + std::to_string(shape_count()));
+    const auto index = static_cast<size_t>(k);
+    const std::string file = files_[index].string();
     Mesh expression = parse_obj(file);
-    if (expression.V.rows() != set.neutral.V.rows())
+    if (expression.V.rows() != neutral_.V.rows())
       fail(file, "has " + std::to_string(expression.V.rows()) + " vertices, " + kNeutralFile + " has " +
-                     std::to_string(set.neutral.V.rows()));
+                     std::to_string(neutral_.V.rows()));
     // Faces of an expression are redundant, but a different face list means
     // the file is not a blendshape of this neutral.
-    if (expression.F.rows() > 0 && expression.F != set.neutral.F)
+    if (expression.F.rows() > 0 && expression.F != neutral_.F)
       fail(file, std::string("faces differ from those of ") + kNeutralFile);
-    set.names.push_back(p.stem().string());
-    set.shapes.push_back(std::move(expression.V));
+    validate_shape(expression.V, neutral_.V.rows(), k, names_[index], folder_);
+    return std::move(expression.V);
   }
-  validate_blendshape_set(set, folder);
-  return set;
+
+ private:
+  std::string folder_;
+  std::vector<fs::path> files_;
+  Mesh neutral_;
+  std::vector<std::string> names_;
+};
+
+}  // namespace
+
+std::unique_ptr<ShapeSource> open_obj_folder_source(const std::string& folder) {
+  return std::make_unique<ObjFolderSource>(folder);
 }
+
+BlendshapeSet read_obj_folder(const std::string& folder) { return read_all_shapes(ObjFolderSource(folder)); }
 
 void write_obj_folder(const BlendshapeSet& set, const std::string& folder) {
   validate_blendshape_set(set, folder);

@@ -40,6 +40,9 @@ struct AutoRegionOptions {
   double min_component_share = 0.2;
   unsigned seed = 1;
   int restarts = 8;  // k-means runs from different seeds; the tightest is kept
+  // Threads for the restarts and the final assignment; 0: one per hardware
+  // thread. The labels do not depend on it.
+  int threads = 0;
 };
 
 // `V`, `F` the target neutral; `displacements` fields #V x 3 (e.g. t_M - T0).

@@ -1,11 +1,13 @@
 #include "host/method/pipeline.h"
 
 #include <algorithm>
-#include <future>
+#include <chrono>
 #include <memory>
 #include <set>
 #include <sstream>
 
+#include "compute/chains.h"
+#include "compute/math/parallel_for.h"
 #include "host/core/errors.h"
 #include "host/method/auto_regions.h"
 #include "host/method/keyshape_solve.h"
@@ -17,29 +19,9 @@
 namespace keysmith {
 namespace {
 
-// Overlaps the host solves of one batch with the backend kernels of the next:
-// `then` waits for the previous batch's host work (keeping results in order),
-// then starts this batch's on a worker thread and returns, so the caller goes
-// on to the next batch's kernels. The factored system's solve is const and
-// safe to call from both threads. An exception in the host work surfaces at
-// the next `then` or `wait`.
-class HostStage {
- public:
-  template <class Fn>
-  void then(Fn fn) {
-    wait();
-    pending_ = std::async(std::launch::async, std::move(fn));
-  }
-  void wait() {
-    if (pending_.valid()) pending_.get();
-  }
-  ~HostStage() {
-    if (pending_.valid()) pending_.wait();
-  }
-
- private:
-  std::future<void> pending_;
-};
+double seconds_since(std::chrono::steady_clock::time_point start) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
 
 // One output shape per selected source expression, named after its pair.
 struct Selection {
@@ -47,27 +29,26 @@ struct Selection {
   std::vector<std::string> output_name;
 };
 
-Selection select_shapes(const BlendshapeSet& source, const std::vector<NamePair>& names, const JobOptions& options,
-                        const std::string& source_path) {
+Selection select_shapes(const ShapeSource& source, const std::vector<NamePair>& names, const JobOptions& options) {
   for (const std::string& want : options.only)
     if (source.find(want) < 0)
-      throw InputError(source_path + ": --only names '" + want + "', which is not a source expression");
+      throw InputError(source.path() + ": --only names '" + want + "', which is not a source expression");
   Selection s;
   std::set<std::string> used;
   for (int k = 0; k < source.shape_count(); ++k) {
-    const std::string& name = source.names[static_cast<size_t>(k)];
+    const std::string& name = source.names()[static_cast<size_t>(k)];
     if (!options.only.empty() && std::find(options.only.begin(), options.only.end(), name) == options.only.end())
       continue;
     const std::string out = output_name(name, names);
     if (!used.insert(out).second)
-      throw InputError(source_path + ": two source expressions would both be written as '" + out + "'");
+      throw InputError(source.path() + ": two source expressions would both be written as '" + out + "'");
     s.source_index.push_back(k);
     s.output_name.push_back(out);
   }
   return s;
 }
 
-// Calls fn(begin, end, source indices) for consecutive batches of the selection.
+// Calls fn(begin, source indices) for consecutive batches of the selection.
 template <class Fn>
 void for_batches(const Selection& selection, int batch_size, Fn&& fn) {
   const size_t count = selection.source_index.size(), step = static_cast<size_t>(std::max(1, batch_size));
@@ -78,15 +59,86 @@ void for_batches(const Selection& selection, int batch_size, Fn&& fn) {
   }
 }
 
-// The result positions in the file's vertex order; a shape whose solve is not
-// finite is marked failed, the rest of the batch is kept.
-void finish_shape(ShapeResult& shape, const TargetModel& target, const Eigen::MatrixXd& X_welded) {
-  if (!X_welded.allFinite()) {
+// A batch of source shapes, read in parallel. A shape that cannot be read
+// fails alone: its place holds the neutral (so the batch's kernels run on
+// finite data) and its error is kept for its result.
+struct SourceBatch {
+  std::vector<Eigen::MatrixXd> shapes;
+  std::vector<std::string> errors;  // empty: read fine
+};
+
+SourceBatch read_batch(const ShapeSource& source, const std::vector<int>& batch, StageClock& clock) {
+  SourceBatch b;
+  b.shapes.resize(batch.size());
+  b.errors.resize(batch.size());
+  clock.time("read", [&] {
+    parallel_for(
+        static_cast<long>(batch.size()),
+        [&](long k) {
+          try {
+            b.shapes[k] = source.shape(batch[k]);
+          } catch (const std::exception& e) {
+            b.errors[k] = e.what();
+            b.shapes[k] = source.neutral().V;
+          }
+        },
+        1);
+    return 0;
+  });
+  return b;
+}
+
+// Hands results to the sink (or keeps them) and counts them; remembers each
+// shape's far-from-examples share for the closing note.
+class Results {
+ public:
+  Results(JobResult& job, ResultSink* sink) : job_(job), sink_(sink) {}
+  void add(ShapeResult&& shape) {
+    ++job_.shape_count;
+    if (shape.status == ShapeStatus::failed) ++job_.failed;
+    if (shape.status == ShapeStatus::ok && shape.far_motion_share > kFarMotionShare)
+      far_.emplace_back(shape.far_motion_share, shape.name);
+    if (sink_)
+      sink_->add(std::move(shape));
+    else
+      job_.shapes.push_back(std::move(shape));
+  }
+
+  // One note naming the shapes unlike every example, most affected first.
+  void note_far_shapes() {
+    if (far_.empty()) return;
+    std::stable_sort(far_.begin(), far_.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
+    std::ostringstream note;
+    note << "far from every example (share of the motion in regions where the examples' best blend leaves over "
+         << static_cast<int>(100 * kFarFitResidual) << "% unexplained, so the correction there is extrapolated): ";
+    // The first ten on the line; every shape's share is in the report.
+    const size_t listed = std::min<size_t>(far_.size(), 10);
+    for (size_t k = 0; k < listed; ++k)
+      note << (k ? ", " : "") << far_[k].second << " " << static_cast<int>(std::lround(100 * far_[k].first)) << "%";
+    if (far_.size() > listed) note << " and " << far_.size() - listed << " more (--report: far_from_examples)";
+    job_.notes.push_back(note.str());
+  }
+
+ private:
+  JobResult& job_;
+  ResultSink* sink_;
+  std::vector<std::pair<double, std::string>> far_;
+};
+
+// The result positions in the file's vertex order; a shape whose read failed
+// or whose solve is not finite is marked failed, the rest of the batch is kept.
+void finish_shape(ShapeResult& shape, const TargetModel& target, const Eigen::MatrixXd& D, const std::string& error) {
+  if (!error.empty()) {
+    shape.status = ShapeStatus::failed;
+    shape.error = error;
+    return;
+  }
+  if (!D.allFinite()) {
     shape.status = ShapeStatus::failed;
     shape.error = "the solve produced non-finite positions (the source shape has extreme or collapsed triangles)";
     return;
   }
-  shape.X = target.weld.to_file_positions(X_welded);
+  shape.X = target.weld.to_file_positions(target.V0 + D);
 }
 
 double max_vertex_distance(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B) {
@@ -95,27 +147,6 @@ double max_vertex_distance(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B) {
 
 void append(std::vector<std::string>& notes, const std::vector<std::string>& more) {
   notes.insert(notes.end(), more.begin(), more.end());
-}
-
-// One note naming the shapes unlike every example, most affected first.
-void note_far_shapes(JobResult& result) {
-  std::vector<const ShapeResult*> far;
-  for (const ShapeResult& s : result.shapes)
-    if (s.status == ShapeStatus::ok && s.far_motion_share > kFarMotionShare) far.push_back(&s);
-  if (far.empty()) return;
-  std::stable_sort(far.begin(), far.end(), [](const ShapeResult* a, const ShapeResult* b) {
-    return a->far_motion_share > b->far_motion_share;
-  });
-  std::ostringstream note;
-  note << "far from every example (share of the motion in regions where the examples' best blend leaves over "
-       << static_cast<int>(100 * kFarFitResidual) << "% unexplained, so the correction there is extrapolated): ";
-  // The first ten on the line; every shape's share is in the report.
-  const size_t listed = std::min<size_t>(far.size(), 10);
-  for (size_t k = 0; k < listed; ++k)
-    note << (k ? ", " : "") << far[k]->name << " " << static_cast<int>(std::lround(100 * far[k]->far_motion_share))
-         << "%";
-  if (far.size() > listed) note << " and " << far.size() - listed << " more (--report: far_from_examples)";
-  result.notes.push_back(note.str());
 }
 
 // The regions a retarget uses: the given labels, or automatic ones from where
@@ -131,58 +162,77 @@ Regions retarget_regions(const Regions* given, const TargetModel& target, const 
   return clock.time("regions", [&] { return automatic_regions(target.V0, target.rest.F, fields, ro); });
 }
 
-}  // namespace
-
-int JobResult::failed_count() const {
-  return static_cast<int>(std::count_if(shapes.begin(), shapes.end(),
-                                        [](const ShapeResult& s) { return s.status == ShapeStatus::failed; }));
+// The corrected gradient Blend_i J_i of one triangle, in double: what the
+// retarget's residual report compares the solved keyshape with.
+tri::Mat3 corrected_gradient(const TargetModel& target, const RegionModel& model, const MappingDecomposition& maps,
+                             const Eigen::MatrixXd& W, const Eigen::MatrixXd& X, int i) {
+  const Eigen::MatrixXi& F = target.rest.F;
+  const tri::Mat3 J = tri::triangle_frame(X.row(F(i, 0)).transpose(), X.row(F(i, 1)).transpose(),
+                                          X.row(F(i, 2)).transpose()) *
+                      tri::unpack(target.rest.Vinv.row(i));
+  const Eigen::RowVectorXd w = model.mixing.row(i) * W;
+  tri::BlendAccumulator blend;
+  for (int m = 0; m < maps.examples(); ++m) {
+    const Eigen::MatrixXd& q = maps.quat[static_cast<size_t>(m)];
+    blend.add(tri::Quat(q(i, 0), q(i, 1), q(i, 2), q(i, 3)), maps.log_sym[static_cast<size_t>(m)].row(i).transpose(),
+              w(m));
+  }
+  return blend.mapping() * J;
 }
 
-JobResult run_transfer(const BlendshapeSet& source, const std::string& source_path, const BlendshapeSet& target,
-                       const std::string& target_path, const std::vector<NamePair>& names,
-                       const Correspondence* correspondence, KernelBackend& backend, const JobOptions& options) {
+}  // namespace
+
+JobResult run_transfer(const ShapeSource& source, const BlendshapeSet& target, const std::string& target_path,
+                       const std::vector<NamePair>& names, const Correspondence* correspondence,
+                       KernelBackend& backend, const JobOptions& options, ResultSink* sink) {
+  const auto start = std::chrono::steady_clock::now();
   JobResult result;
   result.command = "transfer";
   result.backend = backend.name();
   StageClock clock;
-  const Selection sel = select_shapes(source, names, options, source_path);
+  Results out(result, sink);
+  const Selection sel = select_shapes(source, names, options);
   const TargetModel tm = clock.time("prepare target", [&] { return prepare_target(target); });
   append(result.notes, target_notes(tm, target_path));
-  const DeformationTransfer transfer(source, source_path, tm, target_path, correspondence, clock);
+  DeformationTransfer transfer(source.neutral(), source.path(), tm, target_path, correspondence, backend, clock);
   append(result.notes, transfer.notes());
+  result.setup_seconds = seconds_since(start);
 
-  HostStage host;
   for_batches(sel, options.batch_size, [&](size_t begin, const std::vector<int>& batch) {
-    auto prepared = std::make_shared<DeformationTransfer::Prepared>(transfer.right_hand_sides(backend, batch));
-    host.then([&, begin, batch, prepared] {
-      const auto out = transfer.solve(*prepared);
-      for (size_t b = 0; b < batch.size(); ++b) {
-        ShapeResult shape;
-        shape.name = sel.output_name[begin + b];
-        shape.source_name = source.names[static_cast<size_t>(batch[b])];
-        shape.solve_residual = out.shapes[b].residual;
-        finish_shape(shape, tm, out.shapes[b].X);
-        result.shapes.push_back(std::move(shape));
-      }
-    });
+    const SourceBatch read = read_batch(source, batch, clock);
+    const DeformationTransfer::Batch t = transfer.transfer(read.shapes, options.residual_samples);
+    std::vector<ShapeResult> shapes(batch.size());
+    parallel_for(
+        static_cast<long>(batch.size()),
+        [&](long b) {
+          ShapeResult& shape = shapes[b];
+          shape.name = sel.output_name[begin + b];
+          shape.source_name = source.names()[static_cast<size_t>(batch[b])];
+          shape.solve_residual = t.residual[b];
+          finish_shape(shape, tm, t.D[b], read.errors[b]);
+        },
+        1);
+    for (ShapeResult& shape : shapes) out.add(std::move(shape));
   });
-  host.wait();
   result.timings = clock.timings();
   return result;
 }
 
-JobResult run_retarget(const BlendshapeSet& source, const std::string& source_path, const BlendshapeSet& target,
-                       const std::string& target_path, const std::vector<NamePair>& names, const Regions* given_regions,
-                       const Correspondence* correspondence, KernelBackend& backend, const JobOptions& options) {
+JobResult run_retarget(const ShapeSource& source, const BlendshapeSet& target, const std::string& target_path,
+                       const std::vector<NamePair>& names, const Regions* given_regions,
+                       const Correspondence* correspondence, KernelBackend& backend, const JobOptions& options,
+                       ResultSink* sink) {
+  const auto start = std::chrono::steady_clock::now();
   JobResult result;
   result.command = "retarget";
   result.backend = backend.name();
   StageClock clock;
+  Results out(result, sink);
   if (given_regions) check_region_count(*given_regions, target.triangle_count(), "target");
-  const Selection sel = select_shapes(source, names, options, source_path);
+  const Selection sel = select_shapes(source, names, options);
   const TargetModel tm = clock.time("prepare target", [&] { return prepare_target(target); });
   append(result.notes, target_notes(tm, target_path));
-  const DeformationTransfer transfer(source, source_path, tm, target_path, correspondence, clock);
+  DeformationTransfer transfer(source.neutral(), source.path(), tm, target_path, correspondence, backend, clock);
   append(result.notes, transfer.notes());
 
   // §2: the examples (mirrored ones included) and their mappings.
@@ -196,80 +246,110 @@ JobResult run_retarget(const BlendshapeSet& source, const std::string& source_pa
   const Regions regions = retarget_regions(given_regions, tm, training, options, clock);
   result.region_count = regions.count;
   result.notes.push_back("regions: " + regions.source + " (" + std::to_string(regions.count) + ")");
-  const TrainedMappings trained = train_mappings(training, transfer, tm, backend, clock);
+  const TrainedMappings trained = train_mappings(training, source, transfer, tm, backend, clock);
   append(result.notes, trained.notes);
 
-  // §3: the region model, once.
-  const RegionModel model =
-      build_region_model(regions, tm, trained.B, training.blended, options.soft_border, backend, clock);
+  // §3: the region model, once; §4-§5 on the backend's chain.
+  const RegionModel model = build_region_model(regions, tm, trained.B, training.blended, options.soft_border, clock);
   if (options.soft_border > 0) {
     std::ostringstream note;
     note << "soft region borders: Gaussian of " << options.soft_border << " times the bounding-box diagonal";
     result.notes.push_back(note.str());
   }
+  const std::unique_ptr<RetargetChain> chain =
+      backend.retarget_chain(RetargetChainData{&tm.rest, &tm.V0, &tm.identity_rows, &trained.maps, &model.mixing});
+  result.setup_seconds = seconds_since(start);
 
-  // Per batch: transfer (§1), weights (§3), blend (§4) on this thread; the
-  // keyshape solves (§5) on HostStage's worker, beside the next batch.
-  HostStage host;
   for_batches(sel, options.batch_size, [&](size_t begin, const std::vector<int>& batch) {
-    struct Stage {
-      std::vector<Eigen::MatrixXd> D, corrected, rhs;
-      std::vector<ShapeWeights> weights;
-    };
-    auto stage = std::make_shared<Stage>();
-    std::vector<Eigen::MatrixXd> s_X;
-    for (Keyshape& k : transfer.run(backend, batch).shapes) s_X.push_back(std::move(k.X));
-    const auto J = clock.time("target gradients", [&] { return backend.deformation_gradients(tm.rest, s_X); });
-    for (const auto& X : s_X) stage->D.push_back(X - tm.V0);
-    const auto sums =
-        clock.time("region sums", [&] { return backend.region_sums(model.vertices, trained.B, stage->D); });
-    std::vector<Eigen::MatrixXd> W_triangle;
+    const size_t count = batch.size();
+    const SourceBatch read = read_batch(source, batch, clock);
+    // §1: s_X, as displacements from the target's rest.
+    const DeformationTransfer::Batch t = transfer.transfer(read.shapes, -1);  // its residual is not reported
+    // §3: the weights of every region, from the host's double sums.
+    std::vector<ShapeWeights> weights(count);
+    std::vector<Eigen::MatrixXd> W(count);
     clock.time("weights", [&] {
-      for (size_t b = 0; b < batch.size(); ++b) {
-        stage->weights.push_back(
-            fit_shape_weights(model, sums[b], training.example_of(batch[b]), options.weight_solve));
-        W_triangle.push_back(stage->weights.back().W_triangle);
-      }
+      parallel_for(
+          static_cast<long>(count),
+          [&](long b) {
+            weights[b] = fit_shape_weights(model, region_sums(model, t.D[b]), training.example_of(batch[b]),
+                                           options.weight_solve);
+            W[b] = weights[b].W;
+          },
+          1);
       return 0;
     });
-    stage->corrected = clock.time("blend", [&] { return backend.blend_gradients(trained.maps, W_triangle, J); });
-    stage->rhs =
-        clock.time("retarget rhs", [&] { return backend.gradient_rhs(tm.rest, tm.identity_rows, stage->corrected); });
-    host.then([&, begin, batch, stage] {
-      clock.time("retarget solve", [&] {
-        for (size_t b = 0; b < batch.size(); ++b) {
-          const ShapeWeights& w = stage->weights[b];
-          ShapeResult shape;
+    // §4-§5: the blend and the right-hand sides, then the solves.
+    std::vector<Eigen::MatrixXd> D, Wv;
+    clock.time("retarget rhs", [&] {
+      chain->rhs(t.D, W, D, Wv);
+      return 0;
+    });
+    std::vector<Eigen::MatrixXd> references(count);
+    parallel_for(
+        static_cast<long>(count), [&](long b) { references[b] = blended_reference(t.D[b], Wv[b], trained.E); }, 1);
+    clock.time("retarget solve", [&] {
+      solve_keyshapes(*tm.identity_system, D, references);
+      return 0;
+    });
+
+    std::vector<ShapeResult> shapes(count);
+    clock.time("residuals", [&] {
+      parallel_for(
+          static_cast<long>(count),
+          [&](long b) {
+            const Eigen::MatrixXd s_X = tm.V0 + t.D[b], X = tm.V0 + D[b];
+            shapes[b].solve_residual = relative_residual(
+                tm.rest, tm.identity_rows, X,
+                [&](int p) { return corrected_gradient(tm, model, trained.maps, W[b], s_X, tm.identity_rows.target[p]); },
+                options.residual_samples);
+          },
+          1);
+      return 0;
+    });
+    parallel_for(
+        static_cast<long>(count),
+        [&](long b) {
+          const ShapeWeights& w = weights[b];
+          ShapeResult& shape = shapes[b];
           shape.name = sel.output_name[begin + b];
-          shape.source_name = source.names[static_cast<size_t>(batch[b])];
+          shape.source_name = source.names()[static_cast<size_t>(batch[b])];
           shape.weights = w.W;
           shape.fit_residual = w.fit;
           shape.far_regions = w.far_regions;
           shape.far_motion_share = w.far_motion_share;
-          const Keyshape k =
-              solve_keyshape(*tm.identity_system, tm.V0, tm.rest, tm.identity_rows, stage->rhs[b], stage->corrected[b],
-                             blended_reference(stage->D[b], model.vertex_share * w.W_triangle, trained.E));
-          shape.solve_residual = k.residual;
           const int m = training.example_of(batch[b]);
           if (m >= 0) {
-            shape.mirrored_from = training.examples[static_cast<size_t>(m)].mirrored_from;
+            const TrainingExample& e = training.examples[static_cast<size_t>(m)];
+            shape.mirrored_from = e.mirrored_from;
             shape.training = shape.mirrored_from.empty();
-            shape.training_error = max_vertex_distance(k.X, training.examples[static_cast<size_t>(m)].t) / tm.diagonal;
+            shape.training_error = max_vertex_distance(tm.V0 + D[b], e.t) / tm.diagonal;
           }
-          finish_shape(shape, tm, k.X);
+          finish_shape(shape, tm, D[b], read.errors[b]);
           // The artist's example is written as sculpted (a mirrored one as
           // reflected); the chain's own result is what training_error measured.
           if (m >= 0 && shape.status == ShapeStatus::ok) shape.X = training.examples[static_cast<size_t>(m)].t_file;
-          result.shapes.push_back(std::move(shape));
-        }
-        return 0;
-      });
-    });
+        },
+        1);
+    for (ShapeResult& shape : shapes) out.add(std::move(shape));
   });
-  host.wait();
-  note_far_shapes(result);
+  out.note_far_shapes();
   result.timings = clock.timings();
   return result;
+}
+
+JobResult run_transfer(const BlendshapeSet& source, const std::string& source_path, const BlendshapeSet& target,
+                       const std::string& target_path, const std::vector<NamePair>& names,
+                       const Correspondence* correspondence, KernelBackend& backend, const JobOptions& options) {
+  return run_transfer(*memory_shape_source(source, source_path), target, target_path, names, correspondence, backend,
+                      options);
+}
+
+JobResult run_retarget(const BlendshapeSet& source, const std::string& source_path, const BlendshapeSet& target,
+                       const std::string& target_path, const std::vector<NamePair>& names, const Regions* regions,
+                       const Correspondence* correspondence, KernelBackend& backend, const JobOptions& options) {
+  return run_retarget(*memory_shape_source(source, source_path), target, target_path, names, regions, correspondence,
+                      backend, options);
 }
 
 BlendshapeSet result_set(const BlendshapeSet& target, const JobResult& result) {

@@ -21,6 +21,7 @@
 #include "compute/kernels.h"
 #include "host/core/mesh.h"
 #include "host/io/pairs.h"
+#include "host/io/shape_source.h"
 #include "host/io/regions.h"
 #include "host/method/auto_regions.h"
 #include "host/method/correspondence/correspondence.h"
@@ -52,6 +53,10 @@ struct JobOptions {
   // target's mirror map, the example of the opposite-side source expression
   // (eyeBlinkRight) when that one has no example of its own.
   MirrorUse mirror = MirrorUse::own_shape;
+  // The relative residual each result reports is measured on about this many
+  // energy rows (a fixed stride, so the same every run); 0: every row. It is a
+  // report: the solve's accuracy does not depend on it.
+  int residual_samples = 512;
 };
 
 enum class ShapeStatus { ok, failed };
@@ -78,14 +83,27 @@ struct ShapeResult {
   double training_error = std::numeric_limits<double>::quiet_NaN();
 };
 
+// Receives each shape's result when its batch is done, in the order of the
+// source's expressions (the file writers of the `keysmith` command, a
+// collector in tests). A job holds no more than one batch of results.
+class ResultSink {
+ public:
+  virtual ~ResultSink() = default;
+  virtual void add(ShapeResult&& shape) = 0;
+};
+
 struct JobResult {
   std::string command;  // "transfer" or "retarget"
   std::string backend;
+  // Every result, when the job ran without a sink; empty with one.
   std::vector<ShapeResult> shapes;
+  int shape_count = 0;   // results produced (with or without a sink)
+  int failed = 0;        // of which failed
   // Examples in blend order (output names; the columns of the weights): the
   // artist's, then the mirrored ones.
   std::vector<std::string> example_names;
   std::vector<std::pair<std::string, double>> timings;  // stage -> seconds
+  double setup_seconds = 0;  // from the start of the job to its first batch
   std::vector<std::string> notes;                       // facts a user should know (one line each)
   // Retarget with mirrored examples: the mirror map's residual (fractions of
   // the diagonal; NaN when no mirror map was needed) and each mirrored pair.
@@ -93,22 +111,33 @@ struct JobResult {
   double mirror_residual_p95 = std::numeric_limits<double>::quiet_NaN();
   std::vector<std::pair<std::string, std::string>> mirrored;  // example -> mirrored example (output names)
   int region_count = 1;
-  int failed_count() const;
+  int failed_count() const { return failed; }
 };
 
 // Plain deformation transfer of the source's expressions onto the target
 // neutral. `correspondence` null: the identity (same topology required).
-JobResult run_transfer(const BlendshapeSet& source, const std::string& source_path, const BlendshapeSet& target,
-                       const std::string& target_path, const std::vector<NamePair>& names,
-                       const Correspondence* correspondence, KernelBackend& backend, const JobOptions& options);
+// Results go to `sink`, or into JobResult::shapes without one.
+JobResult run_transfer(const ShapeSource& source, const BlendshapeSet& target, const std::string& target_path,
+                       const std::vector<NamePair>& names, const Correspondence* correspondence,
+                       KernelBackend& backend, const JobOptions& options, ResultSink* sink = nullptr);
 
 // The full method: the target's own shapes matched in `names` are the training
 // examples. `regions` null: automatic regions (options.automatic_region_count).
+JobResult run_retarget(const ShapeSource& source, const BlendshapeSet& target, const std::string& target_path,
+                       const std::vector<NamePair>& names, const Regions* regions,
+                       const Correspondence* correspondence, KernelBackend& backend, const JobOptions& options,
+                       ResultSink* sink = nullptr);
+
+// The same for a source held in memory (`source_path` names it in messages).
+JobResult run_transfer(const BlendshapeSet& source, const std::string& source_path, const BlendshapeSet& target,
+                       const std::string& target_path, const std::vector<NamePair>& names,
+                       const Correspondence* correspondence, KernelBackend& backend, const JobOptions& options);
 JobResult run_retarget(const BlendshapeSet& source, const std::string& source_path, const BlendshapeSet& target,
                        const std::string& target_path, const std::vector<NamePair>& names, const Regions* regions,
                        const Correspondence* correspondence, KernelBackend& backend, const JobOptions& options);
 
-// The output set: target neutral plus one shape per successful result.
+// The output set of a job run without a sink: the target neutral plus one
+// shape per successful result.
 BlendshapeSet result_set(const BlendshapeSet& target, const JobResult& result);
 
 }  // namespace keysmith

@@ -37,6 +37,15 @@ PoissonSystem::PoissonSystem(const Eigen::MatrixXd& V0, const RestFrames& rest, 
     else
       free_index_[static_cast<size_t>(v)] = unknowns++;
   }
+  free_vertex_.resize(static_cast<size_t>(unknowns));
+  for (int v = 0; v < n; ++v)
+    if (free_index_[static_cast<size_t>(v)] >= 0) free_vertex_[static_cast<size_t>(free_index_[static_cast<size_t>(v)])] = v;
+  piece_start_.assign(static_cast<size_t>(piece_count_) + 1, 0);
+  for (int v = 0; v < n; ++v) ++piece_start_[static_cast<size_t>(piece_(v)) + 1];
+  for (int q = 0; q < piece_count_; ++q) piece_start_[q + 1] += piece_start_[q];
+  piece_vertex_.resize(static_cast<size_t>(n));
+  std::vector<int> fill(piece_start_.begin(), piece_start_.end() - 1);
+  for (int v = 0; v < n; ++v) piece_vertex_[static_cast<size_t>(fill[static_cast<size_t>(piece_(v))]++)] = v;
   std::vector<int> held_index(static_cast<size_t>(n), -1);
   for (size_t h = 0; h < held_.size(); ++h) held_index[static_cast<size_t>(held_[h])] = static_cast<int>(h);
 
@@ -70,6 +79,91 @@ PoissonSystem::PoissonSystem(const Eigen::MatrixXd& V0, const RestFrames& rest, 
     if (ldlt_.info() != Eigen::Success)
       throw NumericalError("the Poisson system (" + std::to_string(unknowns) +
                            " unknowns) could not be factored: the target mesh is degenerate");
+    const auto& L = ldlt_.matrixL().nestedExpression();
+    L_start_.assign(1, 0);
+    for (int j = 0; j < unknowns; ++j) {
+      for (Eigen::SparseMatrix<double>::InnerIterator it(L, j); it; ++it)
+        if (it.row() != j) L_row_.push_back(static_cast<int>(it.row())), L_value_.push_back(it.value());
+      L_start_.push_back(static_cast<int>(L_row_.size()));
+    }
+    // vectorD() returns a copy: take it once.
+    const Eigen::VectorXd D = ldlt_.vectorD();
+    D_inverse_.resize(static_cast<size_t>(unknowns));
+    for (int j = 0; j < unknowns; ++j) D_inverse_[static_cast<size_t>(j)] = 1.0 / D(j);
+    // Eigen's solve computes P b, so unknown u sits at row P(u) of the factor.
+    order_.resize(static_cast<size_t>(unknowns));
+    const auto& P = ldlt_.permutationP().indices();
+    for (int u = 0; u < unknowns; ++u) order_[static_cast<size_t>(P.size() > 0 ? P(u) : u)] = u;
+  }
+}
+
+namespace {
+
+// L D L^T Y = B in place for the `width` columns of the row-major block Y
+// (#unknowns x width), rows in the factor's order: forward substitution, the
+// diagonal, backward substitution. Each entry of L is read once for all
+// columns, which is what makes many columns at a time cheap.
+template <int width>
+void ldlt_solve_block(const std::vector<int>& start, const std::vector<int>& row, const std::vector<double>& value,
+                      const std::vector<double>& D_inverse, double* Y) {
+  const int n = static_cast<int>(D_inverse.size());
+  for (int j = 0; j < n; ++j) {
+    const double* yj = Y + static_cast<size_t>(j) * width;
+    for (int e = start[static_cast<size_t>(j)]; e < start[static_cast<size_t>(j) + 1]; ++e) {
+      double* yi = Y + static_cast<size_t>(row[static_cast<size_t>(e)]) * width;
+      const double l = value[static_cast<size_t>(e)];
+      for (int c = 0; c < width; ++c) yi[c] -= l * yj[c];
+    }
+  }
+  for (int j = 0; j < n; ++j) {
+    double* yj = Y + static_cast<size_t>(j) * width;
+    const double d = D_inverse[static_cast<size_t>(j)];
+    for (int c = 0; c < width; ++c) yj[c] *= d;
+  }
+  for (int j = n - 1; j >= 0; --j) {
+    double* yj = Y + static_cast<size_t>(j) * width;
+    for (int e = start[static_cast<size_t>(j)]; e < start[static_cast<size_t>(j) + 1]; ++e) {
+      const double* yi = Y + static_cast<size_t>(row[static_cast<size_t>(e)]) * width;
+      const double l = value[static_cast<size_t>(e)];
+      for (int c = 0; c < width; ++c) yj[c] -= l * yi[c];
+    }
+  }
+}
+
+// Shapes per pass through the factor: 8 shapes (24 columns) measured fastest
+// on the full ICT head (wider blocks leave the cache), and a column's result
+// does not depend on the other columns of its block.
+constexpr int kShapesPerBlock = 8;
+
+}  // namespace
+
+void PoissonSystem::solve_displacements(std::vector<Eigen::MatrixXd>& rhs) const {
+  const Eigen::Index n = V0_.rows();
+  const int unknowns = static_cast<int>(order_.size());
+  constexpr int width = 3 * kShapesPerBlock;
+  std::vector<double> Y(static_cast<size_t>(unknowns) * width);
+  for (size_t first = 0; first < rhs.size(); first += kShapesPerBlock) {
+    const size_t count = std::min<size_t>(kShapesPerBlock, rhs.size() - first);
+    for (int r = 0; r < unknowns; ++r) {
+      const Eigen::Index v = free_vertex_[static_cast<size_t>(order_[static_cast<size_t>(r)])];
+      double* y = &Y[static_cast<size_t>(r) * width];
+      for (size_t k = 0; k < count; ++k) {
+        const Eigen::MatrixXd& b = rhs[first + k];
+        for (int a = 0; a < 3; ++a) y[3 * k + static_cast<size_t>(a)] = b(v, a);
+      }
+      // Unused columns of a partial block are zero and stay zero.
+      for (size_t c = 3 * count; c < width; ++c) y[c] = 0.0;
+    }
+    if (unknowns > 0) ldlt_solve_block<width>(L_start_, L_row_, L_value_, D_inverse_, Y.data());
+    for (size_t k = 0; k < count; ++k) {
+      Eigen::MatrixXd& D = rhs[first + k];
+      D.resize(n, 3);
+      for (const int h : held_) D.row(h).setZero();
+      for (int r = 0; r < unknowns; ++r) {
+        const Eigen::Index v = free_vertex_[static_cast<size_t>(order_[static_cast<size_t>(r)])];
+        for (int a = 0; a < 3; ++a) D(v, a) = Y[static_cast<size_t>(r) * width + 3 * k + static_cast<size_t>(a)];
+      }
+    }
   }
 }
 
@@ -93,34 +187,16 @@ Eigen::MatrixXd PoissonSystem::solve(const Eigen::MatrixXd& rhs) const {
   return X;
 }
 
-double PoissonSystem::relative_residual(const Eigen::MatrixXd& X, const RestFrames& rest, const TrianglePairs& pairs,
-                                        const Eigen::MatrixXd& gradients) const {
-  double r2 = 0, f2 = 0;
-  for (int p = 0; p < pairs.rows(); ++p) {
-    const int i = pairs.target[p];
-    tri::Vec3 g[3];
-    tri::gradient_operator(tri::unpack(rest.Vinv.row(i)), g[0], g[1], g[2]);
-    tri::Mat3 J = tri::Mat3::Zero();
-    for (int c = 0; c < 3; ++c) J += X.row(rest.F(i, c)).transpose() * g[c].transpose();
-    const tri::Vec3 nrm = rest.normal.row(i).transpose();
-    const tri::Mat3 plane = tri::Mat3::Identity() - nrm * nrm.transpose();
-    const tri::Mat3 Fp = tri::unpack(gradients.row(pairs.source[p])) * plane;
-    r2 += (Fp - J).squaredNorm();
-    f2 += Fp.squaredNorm();
-  }
-  return f2 > 0 ? std::sqrt(r2 / f2) : std::sqrt(r2);
-}
-
-void anchor_translation(Eigen::MatrixXd& X, const Eigen::MatrixXd& V0, const Eigen::MatrixXd& reference,
-                        const Eigen::VectorXi& piece, int piece_count) {
-  std::vector<std::vector<int>> members(static_cast<size_t>(piece_count));
-  for (Eigen::Index v = 0; v < piece.size(); ++v) members[static_cast<size_t>(piece(v))].push_back(static_cast<int>(v));
-  std::vector<double> values;
-  for (const auto& verts : members) {
-    if (verts.empty()) continue;
+void anchor_displacement(Eigen::MatrixXd& D, const Eigen::MatrixXd& reference, const PoissonSystem& system,
+                         std::vector<double>& values) {
+  const std::vector<int>& start = system.piece_start();
+  const std::vector<int>& vertex = system.piece_vertex();
+  for (size_t q = 0; q + 1 < start.size(); ++q) {
+    const int first = start[q], last = start[q + 1];
+    if (first == last) continue;
     for (int a = 0; a < 3; ++a) {
-      values.clear();
-      for (int v : verts) values.push_back(reference(v, a) - (X(v, a) - V0(v, a)));
+      values.resize(static_cast<size_t>(last - first));
+      for (int e = first; e < last; ++e) values[static_cast<size_t>(e - first)] = reference(vertex[e], a) - D(vertex[e], a);
       // Median; for an even count the mean of the two middle values, so that
       // median(-x) = -median(x) and a shape offset by t comes back exactly.
       const size_t mid = values.size() / 2;
@@ -128,7 +204,7 @@ void anchor_translation(Eigen::MatrixXd& X, const Eigen::MatrixXd& V0, const Eig
       double shift = values[mid];
       if (values.size() % 2 == 0)
         shift = 0.5 * (shift + *std::max_element(values.begin(), values.begin() + static_cast<long>(mid)));
-      for (int v : verts) X(v, a) += shift;
+      for (int e = first; e < last; ++e) D(vertex[e], a) += shift;
     }
   }
 }

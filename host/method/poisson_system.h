@@ -29,34 +29,52 @@ class PoissonSystem {
   // X' (#V x 3) for a right-hand side A^T F (#V x 3). Held vertices stay at rest.
   Eigen::MatrixXd solve(const Eigen::MatrixXd& rhs) const;
 
-  // Relative residual ||A X - F|| / ||F|| of a solution, with F's rows
-  // projected on their target triangle's plane (the part the energy can match).
-  double relative_residual(const Eigen::MatrixXd& X, const RestFrames& rest, const TrianglePairs& pairs,
-                           const Eigen::MatrixXd& gradients) const;
+  // The same system in displacement form, for many shapes at once: each
+  // rhs[k] = A^T (F - I) (#V x 3) is replaced by its displacement D with
+  // A^T A D = rhs on the unknowns and D = 0 on held vertices (so X' = V0 + D
+  // is solve(A^T F)). The shapes' columns go through the factor together, a
+  // few shapes at a time, which reads the factor once per group instead of
+  // once per column: about 3x less time per shape than solve() on a full head
+  // (BENCHMARKS.md). Results do not depend on how many shapes are passed.
+  // Safe to call from several threads at once.
+  void solve_displacements(std::vector<Eigen::MatrixXd>& rhs) const;
 
   // Connected piece of every vertex (through the energy's triangles); vertices
   // in no triangle are pieces of their own.
   const Eigen::VectorXi& piece() const { return piece_; }
   int piece_count() const { return piece_count_; }
+  // The vertices of piece q, in increasing order: piece_vertex[piece_start[q]
+  // .. piece_start[q + 1] - 1].
+  const std::vector<int>& piece_start() const { return piece_start_; }
+  const std::vector<int>& piece_vertex() const { return piece_vertex_; }
 
  private:
   Eigen::MatrixXd V0_;
   Eigen::VectorXi piece_;
   int piece_count_ = 0;
+  std::vector<int> piece_start_, piece_vertex_;
   std::vector<int> free_index_;              // #V: index among the unknowns, or -1 when held at rest
   std::vector<int> held_;                    // held vertices
+  std::vector<int> free_vertex_;             // the vertex of each unknown
   Eigen::SparseMatrix<double> K_free_held_;  // coupling of unknowns to held vertices
   Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> ldlt_;
+  // The factor P^T L D L^T P of ldlt_, copied for solve_displacements: L's
+  // strictly lower part by columns (unit diagonal implied), D, and the
+  // permutation as `order[i]`: the unknown that row i of L belongs to.
+  std::vector<int> L_start_, L_row_;
+  std::vector<double> L_value_, D_inverse_;
+  std::vector<int> order_;
 };
 
-// Per-piece translation: shifts each connected piece of X so that the median,
-// over the piece's vertices and per axis, of (X - V0) - reference equals zero.
-// `reference` is the displacement the result should follow (#V x 3): the
-// source's own displacement carried to the target for plain transfer, the
-// examples' for retarget. The median makes the still majority of a piece (the
-// forehead of a jawOpen) stay put without being pulled by the moving part, and
-// reproduces a shape exactly when the gradients do.
-void anchor_translation(Eigen::MatrixXd& X, const Eigen::MatrixXd& V0, const Eigen::MatrixXd& reference,
-                        const Eigen::VectorXi& piece, int piece_count);
+// Per-piece translation in displacement form: shifts each connected piece of
+// the displacement D (#V x 3) so that the median, over the piece's vertices
+// and per axis, of reference - D equals zero. `reference` is the displacement
+// the result should follow: the source's own displacement carried to the
+// target for plain transfer, the examples' for retarget. The median makes the
+// still majority of a piece (the forehead of a jawOpen) stay put without being
+// pulled by the moving part, and reproduces a shape exactly when the gradients
+// do. `scratch` is reused between calls to avoid allocation.
+void anchor_displacement(Eigen::MatrixXd& D, const Eigen::MatrixXd& reference, const PoissonSystem& system,
+                         std::vector<double>& scratch);
 
 }  // namespace keysmith

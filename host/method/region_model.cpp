@@ -34,9 +34,26 @@ Eigen::SparseMatrix<double, Eigen::RowMajor> vertex_triangle_share(const Eigen::
   return S;
 }
 
+RegionSums region_sums(const RegionModel& model, const Eigen::MatrixXd& D) {
+  const int R = model.vertices.regions();
+  const Eigen::Index P = model.B.cols() / 3;
+  RegionSums sums{Eigen::MatrixXd::Zero(R, P), Eigen::VectorXd::Zero(R)};
+  for (int r = 0; r < R; ++r) {
+    double vtv = 0;
+    for (int e = model.vertices.offset[r]; e < model.vertices.offset[r + 1]; ++e) {
+      const int v = model.vertices.vertex[static_cast<size_t>(e)];
+      const double x = D(v, 0), y = D(v, 1), z = D(v, 2);
+      const double* b = model.B.row(v).data();
+      for (Eigen::Index m = 0; m < P; ++m) sums.Btv(r, m) += b[3 * m] * x + b[3 * m + 1] * y + b[3 * m + 2] * z;
+      vtv += x * x + y * y + z * z;
+    }
+    sums.vtv(r) = vtv;
+  }
+  return sums;
+}
+
 RegionModel build_region_model(const Regions& regions, const TargetModel& target, const std::vector<Eigen::MatrixXd>& B,
-                               const std::vector<int>& blended, double soft_border, KernelBackend& backend,
-                               StageClock& clock) {
+                               const std::vector<int>& blended, double soft_border, StageClock& clock) {
   RegionModel model;
   model.regions = regions;
   model.vertices = region_vertices(regions, target.rest.F);
@@ -45,11 +62,13 @@ RegionModel build_region_model(const Regions& regions, const TargetModel& target
   model.vertex_share = vertex_triangle_share(target.rest.F, target.weld.welded_count());
 
   const int P = static_cast<int>(B.size());
+  model.B.resize(target.V0.rows(), 3 * P);
+  for (int m = 0; m < P; ++m) model.B.middleCols(3 * m, 3) = B[static_cast<size_t>(m)];
   model.gram.assign(static_cast<size_t>(regions.count), Eigen::MatrixXd(P, P));
-  const auto sums = clock.time("region sums", [&] { return backend.region_sums(model.vertices, B, B); });
-  for (int r = 0; r < regions.count; ++r)
-    for (int m = 0; m < P; ++m)
-      model.gram[static_cast<size_t>(r)].col(m) = sums[static_cast<size_t>(m)].Btv.row(r).transpose();
+  for (int m = 0; m < P; ++m) {
+    const RegionSums sums = region_sums(model, B[static_cast<size_t>(m)]);
+    for (int r = 0; r < regions.count; ++r) model.gram[static_cast<size_t>(r)].col(m) = sums.Btv.row(r).transpose();
+  }
 
   model.blended = blended;
   const int Pb = static_cast<int>(blended.size());
@@ -84,7 +103,6 @@ ShapeWeights fit_shape_weights(const RegionModel& model, const RegionSums& sums,
     s.W.row(r) = w.transpose();
     s.fit(r) = fit_residual(model.gram[static_cast<size_t>(r)], btv, sums.vtv(r), w);
   }
-  s.W_triangle = model.mixing * s.W;
 
   // Far from the examples (docs/method.md, "Expressions far from every
   // example"): the regions where even the best blend leaves most of this
@@ -99,5 +117,7 @@ ShapeWeights fit_shape_weights(const RegionModel& model, const RegionSums& sums,
   s.far_motion_share = total > 0 ? far / total : 0.0;
   return s;
 }
+
+Eigen::MatrixXd triangle_weights(const RegionModel& model, const Eigen::MatrixXd& W) { return model.mixing * W; }
 
 }  // namespace keysmith

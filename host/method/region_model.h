@@ -30,6 +30,9 @@ Eigen::SparseMatrix<double, Eigen::RowMajor> vertex_triangle_share(const Eigen::
 struct RegionModel {
   Regions regions;
   RegionVertices vertices;
+  // The examples' displacements B (s_M - T0) as #V x 3P, row v holding
+  // (B_0(v), B_1(v), ...): what region_sums reads.
+  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> B;
   // #F x #regions, rows summing to 1: triangle i blends with mixing.row(i) * W.
   Eigen::SparseMatrix<double, Eigen::RowMajor> mixing;
   Eigen::SparseMatrix<double, Eigen::RowMajor> vertex_share;  // vertex_triangle_share of the target
@@ -42,10 +45,15 @@ struct RegionModel {
 // `B` the examples' displacements s_M - T0 (welded, #V x 3 each), `blended`
 // the ones a blend may use (TrainingSet::blended); `soft_border` the
 // Gaussian's standard deviation as a fraction of the target's diagonal (0:
-// hard borders). The Gram sums run on `backend`.
+// hard borders).
 RegionModel build_region_model(const Regions& regions, const TargetModel& target, const std::vector<Eigen::MatrixXd>& B,
-                               const std::vector<int>& blended, double soft_border, KernelBackend& backend,
-                               StageClock& clock);
+                               const std::vector<int>& blended, double soft_border, StageClock& clock);
+
+// The §3 sums of one shape with displacement D (#V x 3, welded): for region r,
+// Btv(r, m) = <B_r column m, v_r> and vtv(r) = <v_r, v_r>. In double on the
+// host, one pass over the regions' vertices, for every backend alike, so that
+// all backends blend a shape with the same weights.
+RegionSums region_sums(const RegionModel& model, const Eigen::MatrixXd& D);
 
 // A region is far from every example for a shape when the examples' best
 // blend leaves more than half of the shape's motion there unexplained (the
@@ -58,7 +66,6 @@ inline constexpr double kFarMotionShare = 0.25;
 
 struct ShapeWeights {
   Eigen::MatrixXd W;             // #regions x P
-  Eigen::MatrixXd W_triangle;    // #F x P: the weights each triangle blends with
   Eigen::VectorXd fit;           // #regions: relative residual of the fit
   Eigen::VectorXd motion;        // #regions: squared displacement v_r . v_r
   std::vector<int> far_regions;  // regions whose fit residual exceeds kFarFitResidual
@@ -70,5 +77,9 @@ struct ShapeWeights {
 // the chain f_M(s_M) -> t_M is exercised exactly (§2).
 ShapeWeights fit_shape_weights(const RegionModel& model, const RegionSums& sums, int training_example,
                                WeightSolve solve);
+
+// The weights each triangle blends with (#F x P): mixing * W. The retarget
+// chains compute them on the backend; this is their definition.
+Eigen::MatrixXd triangle_weights(const RegionModel& model, const Eigen::MatrixXd& W);
 
 }  // namespace keysmith

@@ -2,24 +2,87 @@
 
 #include <Eigen/Geometry>
 #include <algorithm>
+#include <bit>
 #include <cmath>
+#include <cstdint>
 #include <vector>
+
+#if defined(__linux__)
+#include <sys/mman.h>
+#endif
 
 #include "compute/math/parallel_for.h"
 
 namespace keysmith {
+namespace {
+
+// exp(t) for t in [-4.5, 0], the Gaussian over the 3-sigma support, written
+// so that the compiler vectorises a loop of it (std::exp does not): t = k ln2
+// + r with |r| <= ln2 / 2, e^r by its Taylor series to degree 9 (truncation
+// below 1e-11 relative, four orders under the mixing's tolerance; Estrin's
+// scheme, for short dependency chains), times 2^k through the exponent bits.
+inline double support_exp(double t) {
+  constexpr double log2e = 1.4426950408889634, ln2_hi = 0.693147180369123816490, ln2_lo = 1.90821492927058770002e-10;
+  constexpr double shifter = 0x1.8p52;  // adding it rounds to an integer held in the low mantissa bits
+  const double shifted = t * log2e + shifter;
+  const double k = shifted - shifter;
+  const double r = (t - k * ln2_hi) - k * ln2_lo;
+  const double r2 = r * r, r4 = r2 * r2;
+  const double p01 = 1.0 + r, p23 = 1.0 / 2 + r * (1.0 / 6), p45 = 1.0 / 24 + r * (1.0 / 120),
+               p67 = 1.0 / 720 + r * (1.0 / 5040), p89 = 1.0 / 40320 + r * (1.0 / 362880);
+  const double p = (p01 + r2 * p23) + r4 * ((p45 + r2 * p67) + r4 * p89);
+  // k sits in the low bits of `shifted` (two's complement for k < 0): moved
+  // to the exponent field it multiplies p by 2^k.
+  return std::bit_cast<double>(std::bit_cast<uint64_t>(p) + (std::bit_cast<uint64_t>(shifted) << 52));
+}
+
+// out[s] = a[s] exp(-d2 inv) for the samples within the cut-off (d2 <=
+// cutoff2), 0 for the others, where d2 is the squared distance from c to
+// sample s summed as (C.row(i) - C.row(j)).squaredNorm() is: the cut-off keeps
+// exactly the samples it always kept. Branch-free (a value outside is computed
+// clamped and multiplied by 0) so that it vectorises; compiled for AVX2 too,
+// chosen when the processor has it (no FMA: the same roundings).
+#if defined(__GNUC__) && defined(__x86_64__) && defined(__ELF__)
+__attribute__((target_clones("avx2", "default")))
+#endif
+void gaussian_weights(const double* x, const double* y, const double* z, const double* a, Eigen::Index n,
+                      const double* c, double inv, double cutoff2, double* out) {
+  const double cx = c[0], cy = c[1], cz = c[2];
+  for (Eigen::Index s = 0; s < n; ++s) {
+    const double dx = cx - x[s], dy = cy - y[s], dz = cz - z[s];
+    const double d2 = dx * dx + dy * dy + dz * dz;
+    const double inside = d2 <= cutoff2;
+    out[s] = inside * a[s] * support_exp(-std::min(d2, cutoff2) * inv);
+  }
+}
+
+// Asks for transparent huge pages for [p, p + bytes): the matrix is large
+// (52,220 x 64 entries, 40 MB, on ICT's full head) and written once, and on
+// virtual machines a first-touch page fault can cost 10 us: 0.1 s for 4 KiB
+// pages, 2 ms for 2 MiB ones (measured). Only a hint; a no-op elsewhere.
+void prefer_huge_pages([[maybe_unused]] const void* p, [[maybe_unused]] size_t bytes) {
+#if defined(__linux__) && defined(MADV_HUGEPAGE)
+  constexpr uintptr_t huge = uintptr_t{2} << 20;
+  const uintptr_t first = (reinterpret_cast<uintptr_t>(p) + huge - 1) & ~(huge - 1),
+                  last = (reinterpret_cast<uintptr_t>(p) + bytes) & ~(huge - 1);
+  if (last > first) madvise(reinterpret_cast<void*>(first), last - first, MADV_HUGEPAGE);
+#endif
+}
+
+}  // namespace
 
 Eigen::SparseMatrix<double, Eigen::RowMajor> region_mixing(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F,
                                                            const Regions& regions, double radius, int samples) {
   const Eigen::Index m = F.rows();
-  Eigen::SparseMatrix<double, Eigen::RowMajor> A(m, regions.count);
-  std::vector<Eigen::Triplet<double>> entries;
+  const int count = regions.count;
+  Eigen::SparseMatrix<double, Eigen::RowMajor> A(m, count);
   if (!(radius > 0)) {
+    std::vector<Eigen::Triplet<double>> entries;
     for (Eigen::Index i = 0; i < m; ++i) entries.emplace_back(static_cast<int>(i), regions.triangle_region(i), 1.0);
     A.setFromTriplets(entries.begin(), entries.end());
     return A;
   }
-  Eigen::MatrixXd C(m, 3);
+  Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor> C(m, 3);
   Eigen::VectorXd area(m);
   for (Eigen::Index i = 0; i < m; ++i) {
     const Eigen::RowVector3d a = V.row(F(i, 0)), b = V.row(F(i, 1)), c = V.row(F(i, 2));
@@ -28,36 +91,78 @@ Eigen::SparseMatrix<double, Eigen::RowMajor> region_mixing(const Eigen::MatrixXd
   }
   // Every stride-th triangle stands for its neighbours; the stride keeps the
   // result deterministic and the sample spread evenly over the mesh order.
+  // The samples are grouped by region (in mesh order within one), as arrays of
+  // coordinates and areas: a region's share is the sum of one contiguous run.
   const Eigen::Index stride = std::max<Eigen::Index>(1, m / std::max(1, samples));
-  std::vector<Eigen::Index> sample;
-  for (Eigen::Index j = 0; j < m; j += stride) sample.push_back(j);
+  std::vector<Eigen::Index> begin(static_cast<size_t>(count) + 1, 0);
+  for (Eigen::Index j = 0; j < m; j += stride) ++begin[static_cast<size_t>(regions.triangle_region(j)) + 1];
+  for (size_t r = 0; r < static_cast<size_t>(count); ++r) begin[r + 1] += begin[r];
+  const Eigen::Index S = begin.back();
+  Eigen::ArrayXd sx(S), sy(S), sz(S), sa(S);
+  {
+    std::vector<Eigen::Index> next(begin.begin(), begin.end() - 1);
+    for (Eigen::Index j = 0; j < m; j += stride) {
+      const Eigen::Index s = next[static_cast<size_t>(regions.triangle_region(j))]++;
+      sx(s) = C(j, 0), sy(s) = C(j, 1), sz(s) = C(j, 2), sa(s) = area(j);
+    }
+  }
   const double inv = 1.0 / (2.0 * radius * radius), cutoff2 = 9.0 * radius * radius;  // 3 sigma
 
-  Eigen::MatrixXd dense = Eigen::MatrixXd::Zero(m, regions.count);
-  parallel_for(m, [&](long i) {
-    double total = 0;
-    for (Eigen::Index j : sample) {
-      const double d2 = (C.row(i) - C.row(j)).squaredNorm();
-      if (d2 > cutoff2) continue;
-      const double g = area(j) * std::exp(-d2 * inv);
-      dense(i, regions.triangle_region(j)) += g;
-      total += g;
+  // Row i is written straight into the matrix's storage, at a slot of `count`
+  // entries (no dense #F x #regions copy, no triplets: on large meshes the
+  // fresh memory costs more than the arithmetic), and the rows are then packed.
+  const auto slot = static_cast<size_t>(count);
+  A.data().resize(static_cast<Eigen::Index>(static_cast<size_t>(m) * slot));
+  double* value = A.valuePtr();
+  int* column = A.innerIndexPtr();
+  prefer_huge_pages(value, static_cast<size_t>(m) * slot * sizeof(double));
+  prefer_huge_pages(column, static_cast<size_t>(m) * slot * sizeof(int));
+  std::vector<int> kept(static_cast<size_t>(m));
+  const long block = 256, blocks = static_cast<long>((m + block - 1) / block);
+  parallel_for(
+      blocks,
+      [&](long b) {
+        Eigen::ArrayXd g(S);
+        std::vector<double> row(slot);
+        const Eigen::Index end = std::min<Eigen::Index>(m, (b + 1) * block);
+        for (Eigen::Index i = b * block; i < end; ++i) {
+          gaussian_weights(sx.data(), sy.data(), sz.data(), sa.data(), S, C.row(i).data(), inv, cutoff2, g.data());
+          double total = 0;
+          for (size_t r = 0; r < slot; ++r) {
+            row[r] = g.segment(begin[r], begin[r + 1] - begin[r]).sum();
+            total += row[r];
+          }
+          if (!(total > 0)) {  // nothing sampled nearby: keep its own region
+            std::fill(row.begin(), row.end(), 0.0);
+            row[static_cast<size_t>(regions.triangle_region(i))] = total = 1.0;
+          }
+          // Drop the negligible entries and renormalise the rest.
+          double sum = 0;
+          for (double& v : row) {
+            v /= total;
+            if (v > 1e-6) sum += v;
+          }
+          const size_t first = static_cast<size_t>(i) * slot;
+          int n = 0;
+          for (size_t r = 0; r < slot; ++r)
+            if (row[r] > 1e-6) value[first + n] = row[r] / sum, column[first + n] = static_cast<int>(r), ++n;
+          kept[static_cast<size_t>(i)] = n;
+        }
+      },
+      1);
+  int* outer = A.outerIndexPtr();
+  size_t nnz = 0;
+  for (size_t i = 0; i < static_cast<size_t>(m); ++i) {
+    outer[i] = static_cast<int>(nnz);
+    const size_t first = i * slot, n = static_cast<size_t>(kept[i]);
+    if (first != nnz) {  // packing moves entries to lower addresses only
+      std::copy(value + first, value + first + n, value + nnz);
+      std::copy(column + first, column + first + n, column + nnz);
     }
-    if (total > 0)
-      dense.row(i) /= total;
-    else
-      dense(i, regions.triangle_region(i)) = 1.0;  // nothing sampled nearby: keep its own region
-  });
-  for (Eigen::Index i = 0; i < m; ++i)
-    for (int r = 0; r < regions.count; ++r)
-      if (dense(i, r) > 1e-6) entries.emplace_back(static_cast<int>(i), r, dense(i, r));
-  A.setFromTriplets(entries.begin(), entries.end());
-  // Renormalise after dropping the negligible entries.
-  for (Eigen::Index i = 0; i < m; ++i) {
-    double s = 0;
-    for (Eigen::SparseMatrix<double, Eigen::RowMajor>::InnerIterator it(A, i); it; ++it) s += it.value();
-    for (Eigen::SparseMatrix<double, Eigen::RowMajor>::InnerIterator it(A, i); it; ++it) it.valueRef() /= s;
+    nnz += n;
   }
+  outer[m] = static_cast<int>(nnz);
+  A.data().resize(static_cast<Eigen::Index>(nnz));  // keeps the allocation
   return A;
 }
 

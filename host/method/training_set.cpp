@@ -48,7 +48,7 @@ bool names_pair(const NamePair& p, const std::string& name) {
 // each opposite-side source expression that has none; appended to `examples`
 // with blend orders after every artist's example.
 void add_mirrored_examples(std::vector<TrainingExample>& examples, std::vector<int>& order, TrainingSet& set,
-                           const BlendshapeSet& source, const BlendshapeSet& target, const std::string& target_path,
+                           const ShapeSource& source, const BlendshapeSet& target, const std::string& target_path,
                            const std::vector<NamePair>& names, const TargetModel& model, MirrorUse mirror,
                            StageClock& clock) {
   std::vector<std::pair<size_t, int>> wanted;  // example, opposite source expression
@@ -58,7 +58,7 @@ void add_mirrored_examples(std::vector<TrainingExample>& examples, std::vector<i
            std::any_of(wanted.begin(), wanted.end(), [&](const auto& w) { return w.second == k; });
   };
   for (size_t e = 0; e < examples.size(); ++e) {
-    const auto opposite = opposite_side_name(source.names[static_cast<size_t>(examples[e].source_index)]);
+    const auto opposite = opposite_side_name(source.names()[static_cast<size_t>(examples[e].source_index)]);
     const int k = opposite ? source.find(*opposite) : -1;
     if (k >= 0 && !has_example(k)) wanted.emplace_back(e, k);
   }
@@ -78,7 +78,7 @@ void add_mirrored_examples(std::vector<TrainingExample>& examples, std::vector<i
   }
   for (const auto& [e, k] : wanted) {
     const TrainingExample& from = examples[e];
-    std::string name = output_name(source.names[static_cast<size_t>(k)], names);
+    std::string name = output_name(source.names()[static_cast<size_t>(k)], names);
     Eigen::MatrixXd t = target.neutral.V + map.mirror_displacement(from.t_file - target.neutral.V, target.neutral.F);
     Eigen::MatrixXd t_welded = model.weld.to_welded_positions(t);
     set.mirrored.emplace_back(from.name, name);
@@ -91,7 +91,7 @@ void add_mirrored_examples(std::vector<TrainingExample>& examples, std::vector<i
 
 }  // namespace
 
-TrainingSet select_training_set(const BlendshapeSet& source, const BlendshapeSet& target,
+TrainingSet select_training_set(const ShapeSource& source, const BlendshapeSet& target,
                                 const std::string& target_path, const std::vector<NamePair>& names,
                                 const TargetModel& model, const std::vector<std::string>& wanted, MirrorUse mirror,
                                 StageClock& clock) {
@@ -139,13 +139,13 @@ TrainingSet select_training_set(const BlendshapeSet& source, const BlendshapeSet
   return set;
 }
 
-TrainedMappings train_mappings(const TrainingSet& set, const DeformationTransfer& transfer, const TargetModel& model,
-                               KernelBackend& backend, StageClock& clock) {
-  std::vector<int> sources;
-  for (const TrainingExample& e : set.examples) sources.push_back(e.source_index);
+TrainedMappings train_mappings(const TrainingSet& set, const ShapeSource& source, DeformationTransfer& transfer,
+                               const TargetModel& model, KernelBackend& backend, StageClock& clock) {
+  std::vector<Eigen::MatrixXd> shapes;
+  for (const TrainingExample& e : set.examples) shapes.push_back(source.shape(e.source_index));
   TrainedMappings out;
   std::vector<Eigen::MatrixXd> t;
-  for (Keyshape& k : transfer.run(backend, sources).shapes) out.s.push_back(std::move(k.X));
+  for (Eigen::MatrixXd& D : transfer.transfer(shapes, -1).D) out.s.push_back(model.V0 + D);
   for (int m = 0; m < set.size(); ++m) {
     t.push_back(set.examples[static_cast<size_t>(m)].t);
     out.B.push_back(out.s[static_cast<size_t>(m)] - model.V0);

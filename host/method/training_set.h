@@ -16,6 +16,7 @@
 #include "compute/kernels.h"
 #include "host/core/mesh.h"
 #include "host/io/pairs.h"
+#include "host/io/shape_source.h"
 #include "host/method/stage_clock.h"
 #include "host/method/target_model.h"
 #include "host/method/transfer.h"
@@ -71,7 +72,7 @@ inline constexpr double kMirrorMaxResidual = 0.01;
 // or those `wanted` names (source or target names; one that names no pair is an
 // InputError naming `target_path`), then the mirrored ones per `mirror`.
 // Throws InputError when no target shape matches a source expression.
-TrainingSet select_training_set(const BlendshapeSet& source, const BlendshapeSet& target,
+TrainingSet select_training_set(const ShapeSource& source, const BlendshapeSet& target,
                                 const std::string& target_path, const std::vector<NamePair>& names,
                                 const TargetModel& model, const std::vector<std::string>& wanted, MirrorUse mirror,
                                 StageClock& clock);
@@ -84,9 +85,9 @@ struct TrainedMappings {
   std::vector<std::string> notes;  // examples with inverted or degenerate mappings
 };
 
-// Transfers each example's source expression, forms f_M against the artist's
-// shape and decomposes it, on `backend`.
-TrainedMappings train_mappings(const TrainingSet& set, const DeformationTransfer& transfer, const TargetModel& model,
-                               KernelBackend& backend, StageClock& clock);
+// Transfers each example's source expression (read from `source`), forms f_M
+// against the artist's shape and decomposes it, on `backend`.
+TrainedMappings train_mappings(const TrainingSet& set, const ShapeSource& source, DeformationTransfer& transfer,
+                               const TargetModel& model, KernelBackend& backend, StageClock& clock);
 
 }  // namespace keysmith

@@ -1,20 +1,21 @@
 #include "host/method/transfer.h"
 
-#include <numeric>
+#include "compute/math/parallel_for.h"
 
 namespace keysmith {
 
-DeformationTransfer::DeformationTransfer(const BlendshapeSet& source, const std::string& source_path,
+DeformationTransfer::DeformationTransfer(const Mesh& source_neutral, const std::string& source_path,
                                          const TargetModel& target, const std::string& target_path,
-                                         const Correspondence* given, StageClock& clock)
-    : source_(source), target_(target), clock_(clock) {
+                                         const Correspondence* given, KernelBackend& backend, StageClock& clock)
+    : target_(target), clock_(clock), source_file_neutral_(source_neutral.V) {
   const BlendshapeSet& target_set = *target.set;
   clock.time("prepare source", [&] {
     correspondence_ = given ? *given
-                            : identity_correspondence(source.neutral.F, source.vertex_count(), target_set.neutral.F,
-                                                      target_set.vertex_count(), source_path, target_path);
-    S0_ = correspondence_.align(source.neutral.V);
-    source_rest_ = compute_rest_frames(S0_, source.neutral.F);
+                            : identity_correspondence(source_neutral.F, static_cast<int>(source_neutral.V.rows()),
+                                                      target_set.neutral.F, target_set.vertex_count(), source_path,
+                                                      target_path);
+    S0_ = correspondence_.align(source_neutral.V);
+    source_rest_ = compute_rest_frames(S0_, source_neutral.F);
     rows_ = energy_rows(correspondence_, source_rest_, target.rest, target.weld.welded_count());
     // The correspondence speaks of file vertices; the solve of welded ones.
     const Eigen::VectorXi& rep = target.weld.representative;
@@ -32,26 +33,53 @@ DeformationTransfer::DeformationTransfer(const BlendshapeSet& source, const std:
       rows_.rows() == identity.rows() && rows_.source == identity.source && rows_.target == identity.target;
   if (!same_rows)
     own_system_ = clock.time("factor", [&] { return std::make_unique<PoissonSystem>(target.V0, target.rest, rows_); });
+  chain_ = backend.transfer_chain(TransferChainData{&source_rest_, &S0_, &target.rest, &rows_});
 }
 
-DeformationTransfer::Prepared DeformationTransfer::right_hand_sides(KernelBackend& backend,
-                                                                    const std::vector<int>& source_indices) const {
-  Prepared p;
-  p.aligned.reserve(source_indices.size());
-  for (int k : source_indices) p.aligned.push_back(correspondence_.align(source_.shapes[static_cast<size_t>(k)]));
-  p.Q = clock_.time("source gradients", [&] { return backend.deformation_gradients(source_rest_, p.aligned); });
-  p.rhs = clock_.time("transfer rhs", [&] { return backend.gradient_rhs(target_.rest, rows_, p.Q); });
-  return p;
-}
-
-DeformationTransfer::Transferred DeformationTransfer::solve(const Prepared& p) const {
-  Transferred out;
+DeformationTransfer::Batch DeformationTransfer::transfer(const std::vector<Eigen::MatrixXd>& shapes,
+                                                         int residual_samples) {
+  Batch out;
+  const size_t count = shapes.size();
+  // The source displacement in the target's frame: the similarity's linear
+  // part applied to S - S0 (its translation cancels), exact for the identity.
+  std::vector<Eigen::MatrixXd> source_D(count);
+  out.carried.resize(count);
+  const Eigen::Matrix3d linear = correspondence_.scale * correspondence_.rotation;
+  parallel_for(
+      static_cast<long>(count),
+      [&](long k) {
+        source_D[k] = (shapes[k] - source_file_neutral_) * linear.transpose();
+        out.carried[k] = carry(source_D[k]);
+      },
+      1);
+  clock_.time("transfer rhs", [&] {
+    chain_->rhs(source_D, out.D);
+    return 0;
+  });
   clock_.time("transfer solve", [&] {
-    for (size_t b = 0; b < p.rhs.size(); ++b) {
-      out.carried.push_back(carry(p.aligned[b] - S0_));
-      out.shapes.push_back(
-          solve_keyshape(system(), target_.V0, target_.rest, rows_, p.rhs[b], p.Q[b], out.carried.back()));
-    }
+    solve_keyshapes(system(), out.D, out.carried);
+    return 0;
+  });
+  out.residual.assign(count, 0.0);
+  if (residual_samples < 0) return out;
+  clock_.time("residuals", [&] {
+    parallel_for(
+        static_cast<long>(count),
+        [&](long k) {
+          const Eigen::MatrixXd S = S0_ + source_D[k];
+          const Eigen::MatrixXd X = target_.V0 + out.D[k];
+          const Eigen::MatrixXi& SF = source_rest_.F;
+          out.residual[k] = relative_residual(
+              target_.rest, rows_, X,
+              [&](int p) {
+                const int j = rows_.source[p];
+                return tri::Mat3(tri::triangle_frame(S.row(SF(j, 0)).transpose(), S.row(SF(j, 1)).transpose(),
+                                                     S.row(SF(j, 2)).transpose()) *
+                                 tri::unpack(source_rest_.Vinv.row(j)));
+              },
+              residual_samples);
+        },
+        1);
     return 0;
   });
   return out;
@@ -69,11 +97,9 @@ std::vector<Eigen::MatrixXd> transfer_shapes(const BlendshapeSet& source, const 
                                              KernelBackend& backend, const Correspondence* correspondence) {
   StageClock clock;
   const TargetModel model = prepare_target(target);
-  const DeformationTransfer transfer(source, "source", model, "target", correspondence, clock);
-  std::vector<int> all(static_cast<size_t>(source.shape_count()));
-  std::iota(all.begin(), all.end(), 0);
+  DeformationTransfer transfer(source.neutral, "source", model, "target", correspondence, backend, clock);
   std::vector<Eigen::MatrixXd> out;
-  for (Keyshape& k : transfer.run(backend, all).shapes) out.push_back(model.weld.to_file_positions(k.X));
+  for (Eigen::MatrixXd& D : transfer.transfer(source.shapes).D) out.push_back(model.weld.to_file_positions(model.V0 + D));
   return out;
 }
 

@@ -54,7 +54,7 @@ TEST(TriangleMath, NeutralGradientIsIdentity) {
   Eigen::MatrixXi F(10, 3);
   for (int i = 0; i < 10; ++i) F.row(i) << 3 * i, 3 * i + 1, 3 * i + 2;
   const ks::RestFrames rest = ks::compute_rest_frames(V, F);
-  auto J = ks::make_cpu_backend()->deformation_gradients(rest, {V});
+  auto J = ks::make_reference_backend()->deformation_gradients(rest, {V});
   for (int i = 0; i < 10; ++i) EXPECT_LT((ks::tri::unpack(J[0].row(i)) - Mat3::Identity()).norm(), kTight);
 }
 
@@ -64,7 +64,7 @@ TEST(TriangleMath, GradientOfAffineMap) {
   Eigen::MatrixXi F(20, 3);
   for (int i = 0; i < 20; ++i) F.row(i) << 3 * i, 3 * i + 1, 3 * i + 2;
   const ks::RestFrames rest = ks::compute_rest_frames(V, F);
-  auto backend = ks::make_cpu_backend();
+  auto backend = ks::make_reference_backend();
   for (int trial = 0; trial < 5; ++trial) {
     const Mat3 A = random_mapping(rng);
     const Vec3 t = Vec3::Random();
@@ -107,7 +107,7 @@ TEST(TriangleMath, DegenerateRestTriangleIsReportedNotNaN) {
   Eigen::MatrixXd X = V;
   X.row(3) = X.row(0);
   X.row(1) = X.row(0);
-  EXPECT_TRUE(ks::make_cpu_backend()->deformation_gradients(rest, {X})[0].allFinite());
+  EXPECT_TRUE(ks::make_reference_backend()->deformation_gradients(rest, {X})[0].allFinite());
 }
 
 TEST(TriangleMath, PolarDecomposition) {

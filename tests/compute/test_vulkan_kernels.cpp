@@ -71,7 +71,7 @@ bool vulkan_required() {
 // One device and its pipelines for the whole file: on lavapipe each backend
 // costs a device and five shader compilations.
 struct Backends {
-  std::unique_ptr<KernelBackend> cpu = make_cpu_backend();
+  std::unique_ptr<KernelBackend> cpu = make_reference_backend();
   std::unique_ptr<KernelBackend> gpu;
   std::string why_not;  // when gpu is null
 };

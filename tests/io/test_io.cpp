@@ -7,30 +7,33 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
-#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <iterator>
 #include <limits>
-#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
 #include "host/core/errors.h"
 #include "host/io/blendshape_io.h"
+#include "tests/io/gltf_validator.h"
+#include "tests/io/io_test_sets.h"
 #include "tests/support/test_support.h"
 
 namespace fs = std::filesystem;
 using keysmith::BlendshapeSet;
 using keysmith::InputError;
 using keysmith::testing::error_of;
+using keysmith::testing::expect_valid_glb;
+using keysmith::testing::grid;
+using keysmith::testing::small_set;
 using keysmith::testing::TempDir;
+using keysmith::testing::validator_missing;
 
 namespace {
 
 const std::string kData = KEYSMITH_SOURCE_DIR "/../shared/data";
-const std::string kValidatorDir = KEYSMITH_SOURCE_DIR "/tools/validator";
 
 void write_text(const std::string& path, const std::string& text) {
   std::ofstream out(path, std::ios::binary);
@@ -40,40 +43,6 @@ void write_text(const std::string& path, const std::string& text) {
 std::vector<char> read_bytes(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
-}
-
-// nx x ny grid in the z = 0 plane, two triangles per cell.
-keysmith::Mesh grid(int nx, int ny, double spacing) {
-  keysmith::Mesh mesh;
-  mesh.V.resize(nx * ny, 3);
-  for (int j = 0; j < ny; ++j)
-    for (int i = 0; i < nx; ++i) mesh.V.row(j * nx + i) << 0.0123 + i * spacing, -0.45 + j * spacing, 0.01 * (i % 3);
-  mesh.F.resize(2 * (nx - 1) * (ny - 1), 3);
-  int f = 0;
-  for (int j = 0; j + 1 < ny; ++j)
-    for (int i = 0; i + 1 < nx; ++i) {
-      const int a = j * nx + i, b = a + 1, c = a + nx + 1, d = a + nx;
-      mesh.F.row(f++) << a, b, c;
-      mesh.F.row(f++) << a, c, d;
-    }
-  return mesh;
-}
-
-// Three shapes: a few moved vertices (stored sparse), every vertex moved
-// (stored dense) and no motion at all (stored sparse with one explicit zero).
-BlendshapeSet small_set() {
-  BlendshapeSet set;
-  set.neutral = grid(10, 10, 0.1);
-  const Eigen::Index n = set.neutral.V.rows();
-  Eigen::MatrixXd few = set.neutral.V;
-  few.row(3) += Eigen::RowVector3d(0.0, 0.0, 0.25);
-  few.row(57) += Eigen::RowVector3d(-0.1, 0.05, 0.0);
-  few.row(99) += Eigen::RowVector3d(0.0, 1e-3, 0.0);
-  Eigen::MatrixXd all = set.neutral.V;
-  for (Eigen::Index i = 0; i < n; ++i) all.row(i) += Eigen::RowVector3d(0.01 * i, -0.02, 0.003 * std::sin(i));
-  set.names = {"fewMoved", "allMoved", "still"};
-  set.shapes = {few, all, set.neutral.V};
-  return set;
 }
 
 void expect_same_set(const BlendshapeSet& a, const BlendshapeSet& b, double tolerance) {
@@ -105,32 +74,6 @@ float* position_data(tinygltf::Model& model, int accessor) {
   const tinygltf::Accessor& a = model.accessors[static_cast<size_t>(accessor)];
   const tinygltf::BufferView& bv = model.bufferViews[static_cast<size_t>(a.bufferView)];
   return reinterpret_cast<float*>(model.buffers[0].data.data() + bv.byteOffset + a.byteOffset);
-}
-
-// Why the Khronos validator cannot run here, or "" when it can.
-std::string validator_missing() {
-  if (std::system("node --version > /dev/null 2>&1") != 0) return "node is not installed";
-  if (!fs::exists(kValidatorDir + "/node_modules/gltf-validator"))
-    return "tools/validator/node_modules/gltf-validator is missing (npm install in tools/validator)";
-  return "";
-}
-
-// Runs the validator on `glb` and returns its JSON report.
-nlohmann::json validate(const std::string& glb) {
-  const std::string report = glb + ".report.json";
-  const std::string command = "node '" + kValidatorDir + "/validate.js' '" + glb + "' > '" + report + "' 2>&1";
-  const int status = std::system(command.c_str());
-  const std::vector<char> text = read_bytes(report);
-  nlohmann::json json = nlohmann::json::parse(text.begin(), text.end(), nullptr, false);
-  EXPECT_FALSE(json.is_discarded()) << "validator output: " << std::string(text.begin(), text.end());
-  EXPECT_EQ(status, 0) << std::string(text.begin(), text.end());
-  return json;
-}
-
-void expect_valid_glb(const std::string& glb) {
-  const nlohmann::json report = validate(glb);
-  ASSERT_TRUE(report.contains("errors"));
-  EXPECT_EQ(report["errors"].get<int>(), 0) << report.dump(1);
 }
 
 bool have_data() { return fs::exists(kData + "/ict/ict_face.glb"); }

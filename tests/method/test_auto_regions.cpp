@@ -1,13 +1,165 @@
 // Automatic regions: on a synthetic face whose expressions move known separate
-// areas, the segmentation recovers those areas as connected patches.
+// areas, the segmentation recovers those areas as connected patches; the
+// labels are bit for bit those of the first, plain implementation, whatever
+// the thread count.
 #include <gtest/gtest.h>
 
+#include <limits>
 #include <map>
+#include <random>
+#include <set>
 
+#include "host/core/mesh_ops.h"
 #include "host/method/auto_regions.h"
 #include "tests/support/synthetic_face.h"
 
 namespace ks = keysmith;
+
+namespace {
+
+// The first implementation of automatic_regions (Eigen expressions, one
+// restart after another, std::map), kept as the oracle: the published
+// fidelity tables depend on its labels, so the optimised one must return the
+// very same.
+namespace reference {
+
+Eigen::VectorXi kmeans_once(const Eigen::MatrixXd& X, int k, unsigned seed, double& inertia, Eigen::MatrixXd& C) {
+  const Eigen::Index n = X.rows();
+  std::mt19937 rng(seed);
+  C.resize(k, X.cols());
+  C.row(0) = X.row(std::uniform_int_distribution<Eigen::Index>(0, n - 1)(rng));
+  Eigen::VectorXd d2 = (X.rowwise() - C.row(0)).rowwise().squaredNorm();
+  for (int c = 1; c < k; ++c) {
+    std::discrete_distribution<Eigen::Index> pick(d2.data(), d2.data() + n);
+    C.row(c) = X.row(pick(rng));
+    d2 = d2.cwiseMin((X.rowwise() - C.row(c)).rowwise().squaredNorm());
+  }
+  Eigen::VectorXi label = Eigen::VectorXi::Zero(n);
+  for (int iter = 0; iter < 50; ++iter) {
+    bool changed = false;
+    for (Eigen::Index i = 0; i < n; ++i) {
+      Eigen::Index best;
+      (C.rowwise() - X.row(i)).rowwise().squaredNorm().minCoeff(&best);
+      if (label(i) != best) label(i) = static_cast<int>(best), changed = true;
+    }
+    Eigen::MatrixXd sum = Eigen::MatrixXd::Zero(k, X.cols());
+    Eigen::VectorXd count = Eigen::VectorXd::Zero(k);
+    for (Eigen::Index i = 0; i < n; ++i) sum.row(label(i)) += X.row(i), count(label(i)) += 1;
+    for (int c = 0; c < k; ++c)
+      if (count(c) > 0) C.row(c) = sum.row(c) / count(c);
+    if (!changed) break;
+  }
+  inertia = 0;
+  for (Eigen::Index i = 0; i < n; ++i) inertia += (X.row(i) - C.row(label(i))).squaredNorm();
+  return label;
+}
+
+Eigen::VectorXi kmeans(const Eigen::MatrixXd& X, int k, unsigned seed, int restarts) {
+  const Eigen::Index stride = std::max<Eigen::Index>(1, X.rows() / 6000);
+  Eigen::MatrixXd sample((X.rows() + stride - 1) / stride, X.cols());
+  for (Eigen::Index i = 0; i < sample.rows(); ++i) sample.row(i) = X.row(i * stride);
+  Eigen::MatrixXd best_centres;
+  double best_inertia = std::numeric_limits<double>::infinity();
+  for (int r = 0; r < restarts; ++r) {
+    double inertia = 0;
+    Eigen::MatrixXd C;
+    kmeans_once(sample, std::min<int>(k, static_cast<int>(sample.rows())), seed + static_cast<unsigned>(r), inertia, C);
+    if (inertia < best_inertia) best_inertia = inertia, best_centres = std::move(C);
+  }
+  Eigen::VectorXi label(X.rows());
+  for (Eigen::Index i = 0; i < X.rows(); ++i) {
+    Eigen::Index nearest;
+    (best_centres.rowwise() - X.row(i)).rowwise().squaredNorm().minCoeff(&nearest);
+    label(i) = static_cast<int>(nearest);
+  }
+  return label;
+}
+
+void make_connected(Eigen::VectorXi& label, const std::vector<std::vector<int>>& adj, int min_size) {
+  const int n = static_cast<int>(label.size());
+  for (int pass = 0; pass < 20; ++pass) {
+    std::vector<int> component(static_cast<size_t>(n), -1);
+    std::vector<std::vector<int>> members;
+    for (int s = 0; s < n; ++s) {
+      if (component[static_cast<size_t>(s)] >= 0) continue;
+      const int id = static_cast<int>(members.size());
+      members.emplace_back();
+      std::vector<int> stack = {s};
+      component[static_cast<size_t>(s)] = id;
+      while (!stack.empty()) {
+        const int t = stack.back();
+        stack.pop_back();
+        members.back().push_back(t);
+        for (int u : adj[static_cast<size_t>(t)])
+          if (component[static_cast<size_t>(u)] < 0 && label(u) == label(t))
+            component[static_cast<size_t>(u)] = id, stack.push_back(u);
+      }
+    }
+    std::map<int, size_t> largest;
+    for (const auto& m : members) largest[label(m.front())] = std::max(largest[label(m.front())], m.size());
+    bool changed = false;
+    std::map<int, bool> kept;
+    for (const auto& m : members) {
+      const int own = label(m.front());
+      if (m.size() == largest[own] && !kept[own] && static_cast<int>(m.size()) >= min_size) {
+        kept[own] = true;
+        continue;
+      }
+      std::map<int, int> shared;
+      for (int t : m)
+        for (int u : adj[static_cast<size_t>(t)])
+          if (label(u) != own) ++shared[label(u)];
+      if (shared.empty()) continue;
+      const int to = std::max_element(shared.begin(), shared.end(), [](const auto& a, const auto& b) {
+                       return a.second < b.second;
+                     })->first;
+      for (int t : m) label(t) = to;
+      changed = true;
+    }
+    if (!changed) break;
+  }
+}
+
+ks::Regions automatic_regions(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F,
+                              const std::vector<Eigen::MatrixXd>& displacements, const ks::AutoRegionOptions& options) {
+  const Eigen::Index m = F.rows();
+  const int k = static_cast<int>(std::clamp<Eigen::Index>(options.count, 1, m));
+  const double diag = ks::bounding_box_diagonal(V);
+  const auto fields = static_cast<Eigen::Index>(displacements.size());
+  Eigen::MatrixXd X(m, 3 + 3 * fields);
+  const Eigen::MatrixXd centroid = ks::triangle_centroids(V, F);
+  for (Eigen::Index i = 0; i < m; ++i) X.block<1, 3>(i, 0) = options.position_weight * centroid.row(i) / diag;
+  for (Eigen::Index f = 0; f < fields; ++f) {
+    const Eigen::MatrixXd& D = displacements[static_cast<size_t>(f)];
+    const double scale = std::max(D.rowwise().norm().maxCoeff(), 1e-300);
+    for (Eigen::Index i = 0; i < m; ++i)
+      X.block<1, 3>(i, 3 + 3 * f) = (D.row(F(i, 0)) + D.row(F(i, 1)) + D.row(F(i, 2))) / (3.0 * scale);
+  }
+  Eigen::VectorXi label = kmeans(X, k, options.seed, options.restarts);
+  make_connected(label, ks::triangle_adjacency(F),
+                 static_cast<int>(options.min_component_share * static_cast<double>(m) / k));
+  std::map<int, int> renumber;
+  for (Eigen::Index i = 0; i < m; ++i)
+    if (!renumber.count(label(i))) renumber[label(i)] = static_cast<int>(renumber.size());
+  ks::Regions regions;
+  regions.triangle_region.resize(m);
+  for (Eigen::Index i = 0; i < m; ++i) regions.triangle_region(i) = renumber[label(i)];
+  regions.count = static_cast<int>(renumber.size());
+  return regions;
+}
+
+}  // namespace reference
+
+// Expressions on the dome grid: bumps here and there, in different directions.
+std::vector<Eigen::MatrixXd> bump_fields(const Eigen::MatrixXd& V, int count) {
+  const std::vector<Eigen::MatrixXd> all = {
+      ks::testing::bump(V, 0.3, 0.3, 0.3, {0, 0, 0.1}), ks::testing::bump(V, -0.4, -0.2, 0.3, {0.1, 0, 0}),
+      ks::testing::bump(V, 0.0, -0.6, 0.5, {0, -0.05, 0.08}), ks::testing::bump(V, -0.5, 0.5, 0.2, {0.02, 0.1, 0}),
+      ks::testing::bump(V, 0.6, -0.1, 0.4, {-0.06, 0, 0.03})};
+  return {all.begin(), all.begin() + count};
+}
+
+}  // namespace
 
 TEST(AutoRegions, RecoversAreasThatMoveTogether) {
   const ks::Mesh face = ks::testing::dome_grid(41);
@@ -86,5 +238,41 @@ TEST(AutoRegions, RegionsAreConnectedAndDeterministic) {
           seen[static_cast<size_t>(u)] = 1, stack.push_back(u);
     }
     EXPECT_EQ(reached, total) << "region " << r;
+  }
+}
+
+TEST(AutoRegions, LabelsAreThoseOfTheFirstImplementation) {
+  // The grid's regular spacing makes exact distance ties, which the first
+  // index wins in both; 80 x 80 vertices (12,482 triangles) make k-means run
+  // on a strided subsample; position weight 0.2 lets motion decide.
+  struct Case {
+    int grid, fields, count;
+    double position_weight;
+  };
+  for (const Case& c : {Case{31, 3, 8, ks::kCompactRegionPositionWeight}, Case{31, 5, 24, 0.2}, Case{31, 1, 5, 0.0},
+                        Case{80, 5, 16, ks::kCompactRegionPositionWeight}}) {
+    const ks::Mesh face = ks::testing::dome_grid(c.grid);
+    const std::vector<Eigen::MatrixXd> fields = bump_fields(face.V, c.fields);
+    ks::AutoRegionOptions options;
+    options.count = c.count;
+    options.position_weight = c.position_weight;
+    const ks::Regions fast = ks::automatic_regions(face.V, face.F, fields, options);
+    const ks::Regions first = reference::automatic_regions(face.V, face.F, fields, options);
+    EXPECT_EQ(fast.count, first.count) << c.grid << " " << c.count;
+    EXPECT_EQ(fast.triangle_region, first.triangle_region) << c.grid << " " << c.count;
+  }
+}
+
+TEST(AutoRegions, LabelsDoNotDependOnTheThreadCount) {
+  const ks::Mesh face = ks::testing::dome_grid(80);
+  const std::vector<Eigen::MatrixXd> fields = bump_fields(face.V, 5);
+  ks::AutoRegionOptions options;
+  options.count = 24;
+  options.threads = 1;
+  const ks::Regions one = ks::automatic_regions(face.V, face.F, fields, options);
+  for (int threads : {2, 3, 8}) {
+    options.threads = threads;
+    EXPECT_EQ(ks::automatic_regions(face.V, face.F, fields, options).triangle_region, one.triangle_region)
+        << threads << " threads";
   }
 }

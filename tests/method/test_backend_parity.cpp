@@ -48,7 +48,7 @@ TEST(BackendParity, RetargetAndTransferAgreeOnIctFace) {
     if (require && std::string(require) == "1") FAIL() << "KEYSMITH_REQUIRE_VULKAN=1 but no Vulkan device: " << why;
     GTEST_SKIP() << "no Vulkan device: " << why;
   }
-  auto cpu = ks::make_cpu_backend();
+  auto cpu = ks::make_reference_backend();
   const std::string dir = std::string(KEYSMITH_SOURCE_DIR) + "/examples/ict_face";
   const ks::BlendshapeSet source = ks::read_gltf(dir + "/source.glb");
   const ks::BlendshapeSet target = ks::read_gltf(dir + "/target.glb");

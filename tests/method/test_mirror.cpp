@@ -111,7 +111,7 @@ TEST(Mirror, AOneSidedExampleStandsForTheOtherSide) {
   std::vector<ks::NamePair> names;
   for (const auto& n : target.names) names.push_back({n, {n}});
   const ks::Regions one = ks::single_region(target.triangle_count());
-  auto backend = ks::make_cpu_backend();
+  auto backend = ks::make_reference_backend();
   auto right_of = [&](bool mirror) {
     ks::JobOptions options;
     options.mirror = mirror ? ks::MirrorUse::own_shape : ks::MirrorUse::off;
@@ -161,7 +161,7 @@ TEST(Mirror, BlendedMirroredExampleJoinsOtherShapesBlends) {
   target.names.push_back("smileLeft");
   target.shapes.push_back(T0 + bump(T0, 0.63, -0.32, 0.35, {0.13, 0.1, 0.06}));
   std::vector<ks::NamePair> names = {{"smileLeft", {"smileLeft"}}};
-  auto backend = ks::make_cpu_backend();
+  auto backend = ks::make_reference_backend();
   const ks::Regions one = ks::single_region(target.triangle_count());
   auto weights_of_both = [&](ks::MirrorUse use) {
     ks::JobOptions options;
@@ -199,7 +199,7 @@ TEST(Mirror, AnAsymmetricTargetGetsNoMirroredExamples) {
   }
   target.names = {"smileLeft"};
   target.shapes = {target.neutral.V + bump(target.neutral.V, 0.63, -0.32, 0.35, {0.13, 0.1, 0.06})};
-  auto backend = ks::make_cpu_backend();
+  auto backend = ks::make_reference_backend();
   const ks::Regions one = ks::single_region(target.triangle_count());
   const ks::JobResult r =
       ks::run_retarget(source, "s", target, "t.glb", {{"smileLeft", {"smileLeft"}}}, &one, nullptr, *backend, {});

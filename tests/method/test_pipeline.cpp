@@ -97,7 +97,7 @@ TEST(Pipeline, TransferBetweenCopiesReproducesSource) {
   const ks::BlendshapeSet source = make_source(25);
   ks::BlendshapeSet target;
   target.neutral = source.neutral;
-  auto backend = ks::make_cpu_backend();
+  auto backend = ks::make_reference_backend();
   const ks::JobResult r = ks::run_transfer(source, "source", target, "target", {}, nullptr, *backend, {});
   ASSERT_EQ(r.shapes.size(), source.shapes.size());
   for (size_t k = 0; k < r.shapes.size(); ++k) {
@@ -115,7 +115,7 @@ TEST(Pipeline, TransferKeepsEachShapesPlaceIncludingAGlobalOffset) {
   source.shapes[0].rowwise() += Eigen::RowVector3d(0.01, -0.02, 0.005);
   ks::BlendshapeSet target;
   target.neutral = source.neutral;
-  auto backend = ks::make_cpu_backend();
+  auto backend = ks::make_reference_backend();
   const ks::JobResult r = ks::run_transfer(source, "source", target, "target", {}, nullptr, *backend, {});
   EXPECT_LT((r.shapes[0].X - source.shapes[0]).cwiseAbs().maxCoeff(), 1e-9);
 }
@@ -124,7 +124,7 @@ TEST(Pipeline, TrainingExpressionsComeBackExactly) {
   const ks::BlendshapeSet source = make_source(21);
   ks::BlendshapeSet target;
   target.neutral = ks::testing::proportioned_target(source.neutral);
-  auto backend = ks::make_cpu_backend();
+  auto backend = ks::make_reference_backend();
   // Artist shapes: the styled transfer, plus a small offset of every vertex as
   // a scan-made shape would have.
   const ks::JobResult plain = ks::run_transfer(source, "s", target, "t", {}, nullptr, *backend, {});
@@ -148,7 +148,7 @@ TEST(Pipeline, TrainingExpressionsComeBackExactly) {
 
 TEST(Pipeline, RetargetLearnsAPerRegionStyle) {
   const ks::BlendshapeSet source = make_source(31);
-  auto backend = ks::make_cpu_backend();
+  auto backend = ks::make_reference_backend();
   const auto [target, plain] = styled_scene(source, *backend);
   const ks::Regions regions = upper_lower_regions(target.neutral);
   for (auto solve : {ks::WeightSolve::bounded, ks::WeightSolve::clamped}) {
@@ -195,7 +195,7 @@ TEST(Pipeline, AShapeUnlikeEveryExampleIsReportedFarFromThem) {
   // and vertically, nothing like it.
   source.names.push_back("cheekOut");
   source.shapes.push_back(source.neutral.V + bump(source.neutral.V, 0.55, -0.3, 0.2, {0.0, 0.0, 0.12}));
-  auto backend = ks::make_cpu_backend();
+  auto backend = ks::make_reference_backend();
   const auto [target, plain] = styled_scene(source, *backend);
   const ks::Regions regions = upper_lower_regions(target.neutral);
   std::vector<ks::NamePair> names = same_names(target.names);
@@ -221,7 +221,7 @@ TEST(Pipeline, BatchSizeDoesNotChangeResults) {
   const ks::BlendshapeSet source = make_source(15);
   ks::BlendshapeSet target;
   target.neutral = ks::testing::proportioned_target(source.neutral);
-  auto backend = ks::make_cpu_backend();
+  auto backend = ks::make_reference_backend();
   ks::JobOptions one, all;
   one.batch_size = 1;
   all.batch_size = 100;
@@ -247,7 +247,7 @@ TEST(Pipeline, SeparatePiecesStayInPlace) {
   ks::BlendshapeSet target;
   target.neutral = source.neutral;
   target.neutral.V.col(2) *= 1.5;
-  auto backend = ks::make_cpu_backend();
+  auto backend = ks::make_reference_backend();
   const auto r = ks::run_transfer(source, "s", target, "t", {}, nullptr, *backend, {});
   const Eigen::MatrixXd moved = r.shapes[0].X - target.neutral.V;
   EXPECT_LT(moved.bottomRows(one.V.rows()).cwiseAbs().maxCoeff(), 1e-12);
@@ -261,7 +261,7 @@ TEST(Pipeline, OneBadShapeDoesNotLoseTheOthers) {
   source.shapes[1].col(0) *= 1e10;
   ks::BlendshapeSet target;
   target.neutral = source.neutral;
-  auto backend = ks::make_cpu_backend();
+  auto backend = ks::make_reference_backend();
   const auto r = ks::run_transfer(source, "s", target, "t", {}, nullptr, *backend, {});
   EXPECT_EQ(r.failed_count(), 1);
   EXPECT_EQ(r.shapes[1].status, ks::ShapeStatus::failed);

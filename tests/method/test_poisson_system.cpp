@@ -24,13 +24,31 @@ Eigen::MatrixXd rigid(const Eigen::MatrixXd& V, const Eigen::Matrix3d& R, const 
   return ((R * V.transpose()).colwise() + t).transpose();
 }
 
-// The keyshape of shape X on the rest mesh (V0, F) through the CPU kernels.
-ks::Keyshape solve_shape(const ks::PoissonSystem& system, const Eigen::MatrixXd& V0, const ks::RestFrames& rest,
-                         const ks::TrianglePairs& rows, const Eigen::MatrixXd& X, const Eigen::MatrixXd& reference) {
-  auto cpu = ks::make_cpu_backend();
-  const auto J = cpu->deformation_gradients(rest, {X});
-  const auto rhs = cpu->gradient_rhs(rest, rows, J);
-  return ks::solve_keyshape(system, V0, rest, rows, rhs[0], J[0], reference);
+struct Keyshape {
+  Eigen::MatrixXd X;
+  double residual;
+};
+
+// The keyshape whose gradients are J (#F x 9, one per row's source triangle
+// = target triangle) on the rest mesh (V0, rest), through the reference
+// kernels in displacement form: A^T (J - I), solved, anchored to `reference`.
+Keyshape solve_gradients(const ks::PoissonSystem& system, const Eigen::MatrixXd& V0, const ks::RestFrames& rest,
+                         const ks::TrianglePairs& rows, Eigen::MatrixXd J, const Eigen::MatrixXd& reference) {
+  auto cpu = ks::make_reference_backend();
+  const Eigen::MatrixXd gradients = J;
+  for (Eigen::Index i = 0; i < J.rows(); ++i) J(i, 0) -= 1, J(i, 4) -= 1, J(i, 8) -= 1;
+  std::vector<Eigen::MatrixXd> D = cpu->gradient_rhs(rest, rows, {J});
+  ks::solve_keyshapes(system, D, {reference});
+  Keyshape k{V0 + D[0], 0};
+  k.residual = ks::relative_residual(rest, rows, k.X, [&](int p) { return ks::tri::unpack(gradients.row(rows.source[p])); });
+  return k;
+}
+
+// The keyshape of shape X (its own gradients).
+Keyshape solve_shape(const ks::PoissonSystem& system, const Eigen::MatrixXd& V0, const ks::RestFrames& rest,
+                     const ks::TrianglePairs& rows, const Eigen::MatrixXd& X, const Eigen::MatrixXd& reference) {
+  return solve_gradients(system, V0, rest, rows, ks::make_reference_backend()->deformation_gradients(rest, {X})[0],
+                         reference);
 }
 
 }  // namespace
@@ -40,7 +58,7 @@ TEST(PoissonSystem, RestGradientsGiveTheRestShape) {
   const ks::RestFrames rest = ks::compute_rest_frames(m.V, m.F);
   const ks::TrianglePairs rows = ks::identity_pairs(rest, static_cast<int>(m.V.rows()));
   const ks::PoissonSystem system(m.V, rest, rows);
-  const ks::Keyshape k = solve_shape(system, m.V, rest, rows, m.V, Eigen::MatrixXd::Zero(m.V.rows(), 3));
+  const Keyshape k = solve_shape(system, m.V, rest, rows, m.V, Eigen::MatrixXd::Zero(m.V.rows(), 3));
   EXPECT_LT((k.X - m.V).cwiseAbs().maxCoeff(), kExact);
   EXPECT_LT(k.residual, kExact);
   EXPECT_EQ(system.piece_count(), 1);
@@ -55,7 +73,7 @@ TEST(PoissonSystem, ARigidMotionComesBackExactly) {
   const Eigen::MatrixXd X = rigid(m.V, R, Eigen::Vector3d(0.3, -0.2, 0.5));
   // The reference is the motion itself: the median anchor then puts the
   // piece where the motion does, translation included.
-  const ks::Keyshape k = solve_shape(system, m.V, rest, rows, X, X - m.V);
+  const Keyshape k = solve_shape(system, m.V, rest, rows, X, X - m.V);
   EXPECT_LT((k.X - X).cwiseAbs().maxCoeff(), kExact);
   EXPECT_LT(k.residual, kExact);
 }
@@ -78,7 +96,7 @@ TEST(PoissonSystem, SeparatePiecesArePlacedIndependently) {
   Eigen::MatrixXd X = m.V;
   const Eigen::RowVector3d t(0.1, 0.4, -0.2);
   X.bottomRows(a.V.rows()).rowwise() += t;
-  const ks::Keyshape k = solve_shape(system, m.V, rest, rows, X, X - m.V);
+  const Keyshape k = solve_shape(system, m.V, rest, rows, X, X - m.V);
   EXPECT_LT((k.X - X).cwiseAbs().maxCoeff(), kExact);
   EXPECT_LT((k.X.topRows(a.V.rows()) - a.V).cwiseAbs().maxCoeff(), kExact);
 }
@@ -88,19 +106,17 @@ TEST(PoissonSystem, ResidualIsZeroForIntegrableGradientsOnly) {
   const ks::RestFrames rest = ks::compute_rest_frames(m.V, m.F);
   const ks::TrianglePairs rows = ks::identity_pairs(rest, static_cast<int>(m.V.rows()));
   const ks::PoissonSystem system(m.V, rest, rows);
-  auto cpu = ks::make_cpu_backend();
+  auto cpu = ks::make_reference_backend();
   const Eigen::MatrixXd X = m.V + ks::testing::bump(m.V, 0.2, 0.1, 0.4, {0.1, 0.05, 0.2});
-  auto J = cpu->deformation_gradients(rest, {X});
+  Eigen::MatrixXd J = cpu->deformation_gradients(rest, {X})[0];
   // Every triangle's gradient is that of one shape: integrable.
-  const auto rhs = cpu->gradient_rhs(rest, rows, J);
-  const ks::Keyshape exact = ks::solve_keyshape(system, m.V, rest, rows, rhs[0], J[0], X - m.V);
+  const Keyshape exact = solve_gradients(system, m.V, rest, rows, J, X - m.V);
   EXPECT_LT(exact.residual, kExact);
   EXPECT_LT((exact.X - X).cwiseAbs().maxCoeff(), kExact);
   // Scaling one triangle's gradient makes the field non-integrable: no shape
   // has it, and the residual says so.
-  J[0].row(5) *= 2.0;
-  const auto rhs2 = cpu->gradient_rhs(rest, rows, J);
-  const ks::Keyshape bent = ks::solve_keyshape(system, m.V, rest, rows, rhs2[0], J[0], X - m.V);
+  J.row(5) *= 2.0;
+  const Keyshape bent = solve_gradients(system, m.V, rest, rows, J, X - m.V);
   EXPECT_GT(bent.residual, 1e-3);
 }
 

@@ -37,7 +37,7 @@ TEST(RealData, IctIdentityToFullHead) {
   const ks::BlendshapeSet source = ks::read_gltf(source_path);
   const ks::BlendshapeSet reference = ks::read_gltf(target_path);
   const auto names = ks::match_names(source.names, reference.names, std::nullopt);
-  auto backend = ks::make_cpu_backend();
+  auto backend = ks::make_reference_backend();
   ks::JobOptions options;
   options.only = kExamples;
   options.only.insert(options.only.end(), kHeldOut.begin(), kHeldOut.end());

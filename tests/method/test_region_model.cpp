@@ -88,9 +88,9 @@ TEST(RegionModel, GramIsBTransposeBPerRegionAndTheFitRecoversAnExample) {
   const std::vector<Eigen::MatrixXd> B = {ks::testing::bump(V, -0.5, 0.0, 0.4, {0, 0.1, 0.05}),
                                           ks::testing::bump(V, 0.5, 0.2, 0.4, {0.08, 0, 0.02}),
                                           ks::testing::bump(V, 0.0, -0.5, 0.5, {0, -0.05, 0.1})};
-  auto cpu = ks::make_cpu_backend();
+  auto cpu = ks::make_reference_backend();
   ks::StageClock clock;
-  const ks::RegionModel model = ks::build_region_model(r, tm, B, {0, 1, 2}, 0.0, *cpu, clock);
+  const ks::RegionModel model = ks::build_region_model(r, tm, B, {0, 1, 2}, 0.0, clock);
   ASSERT_EQ(model.examples(), 3);
   for (int g = 0; g < 2; ++g) {
     Eigen::MatrixXd direct = Eigen::MatrixXd::Zero(3, 3);
@@ -109,8 +109,12 @@ TEST(RegionModel, GramIsBTransposeBPerRegionAndTheFitRecoversAnExample) {
   // left half example 1 barely moves, so the ridge shrinks its weight more
   // (by design: a weight on an example that does not move a region goes to
   // zero), but the fit residual stays below (ridge / G_11)^2 = 1e-4 there.
-  const auto sums = cpu->region_sums(model.vertices, B, {0.6 * B[1]});
-  const ks::ShapeWeights w = ks::fit_shape_weights(model, sums[0], -1, ks::WeightSolve::bounded);
+  const ks::RegionSums sums = ks::region_sums(model, 0.6 * B[1]);
+  // The host's sums are the reference backend's.
+  const auto reference = cpu->region_sums(model.vertices, B, {0.6 * B[1]});
+  EXPECT_LT((sums.Btv - reference[0].Btv).cwiseAbs().maxCoeff(), 1e-15 * reference[0].Btv.cwiseAbs().maxCoeff());
+  EXPECT_LT((sums.vtv - reference[0].vtv).cwiseAbs().maxCoeff(), 1e-15 * reference[0].vtv.cwiseAbs().maxCoeff());
+  const ks::ShapeWeights w = ks::fit_shape_weights(model, sums, -1, ks::WeightSolve::bounded);
   EXPECT_NEAR(w.W(1, 1), 0.6, 1e-3);
   EXPECT_NEAR(w.W(1, 0), 0.0, 1e-3);
   EXPECT_NEAR(w.W(1, 2), 0.0, 1e-3);
@@ -118,10 +122,11 @@ TEST(RegionModel, GramIsBTransposeBPerRegionAndTheFitRecoversAnExample) {
   EXPECT_LT(w.fit(0), 1e-4);
   EXPECT_TRUE(w.far_regions.empty());
   // Hard borders: each triangle takes its region's row.
+  const Eigen::MatrixXd W_triangle = ks::triangle_weights(model, w.W);
   for (Eigen::Index i = 0; i < target.neutral.F.rows(); ++i)
-    EXPECT_EQ(w.W_triangle.row(i), w.W.row(r.triangle_region(i)));
+    EXPECT_EQ(W_triangle.row(i), w.W.row(r.triangle_region(i)));
   // A training expression takes its example alone, whatever its sums say.
-  const ks::ShapeWeights own = ks::fit_shape_weights(model, sums[0], 2, ks::WeightSolve::bounded);
+  const ks::ShapeWeights own = ks::fit_shape_weights(model, sums, 2, ks::WeightSolve::bounded);
   EXPECT_EQ(own.W.col(2).sum(), 2.0);
   EXPECT_EQ(own.W.col(0).sum() + own.W.col(1).sum(), 0.0);
 }
@@ -134,11 +139,10 @@ TEST(RegionModel, AShapeUnlikeEveryExampleIsFarFromThem) {
   const ks::Regions r = halves(target.neutral);
   // The only example moves along x; the shape moves along z.
   const std::vector<Eigen::MatrixXd> B = {ks::testing::bump(V, 0.0, 0.0, 0.6, {0.1, 0, 0})};
-  auto cpu = ks::make_cpu_backend();
   ks::StageClock clock;
-  const ks::RegionModel model = ks::build_region_model(r, tm, B, {0}, 0.0, *cpu, clock);
-  const auto sums = cpu->region_sums(model.vertices, B, {ks::testing::bump(V, 0.0, 0.0, 0.6, {0, 0, 0.1})});
-  const ks::ShapeWeights w = ks::fit_shape_weights(model, sums[0], -1, ks::WeightSolve::bounded);
+  const ks::RegionModel model = ks::build_region_model(r, tm, B, {0}, 0.0, clock);
+  const ks::RegionSums sums = ks::region_sums(model, ks::testing::bump(V, 0.0, 0.0, 0.6, {0, 0, 0.1}));
+  const ks::ShapeWeights w = ks::fit_shape_weights(model, sums, -1, ks::WeightSolve::bounded);
   EXPECT_EQ(w.far_regions, (std::vector<int>{0, 1}));
   EXPECT_NEAR(w.far_motion_share, 1.0, 1e-12);
 }

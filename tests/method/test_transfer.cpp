@@ -35,7 +35,7 @@ constexpr double kExact = 1e-10;
 
 TEST(Transfer, OntoItselfEveryExpressionComesBackExactly) {
   const ks::BlendshapeSet s = expressions(ks::testing::dome_grid(11));
-  auto cpu = ks::make_cpu_backend();
+  auto cpu = ks::make_reference_backend();
   const auto out = ks::transfer_shapes(s, s, *cpu);
   ASSERT_EQ(out.size(), s.shapes.size());
   for (size_t k = 0; k < out.size(); ++k) EXPECT_LT((out[k] - s.shapes[k]).cwiseAbs().maxCoeff(), kExact) << k;
@@ -47,16 +47,12 @@ TEST(Transfer, TheIdentityCorrespondenceReusesTheTargetsSystem) {
   t.neutral = ks::testing::proportioned_target(s.neutral);
   const ks::TargetModel tm = ks::prepare_target(t);
   ks::StageClock clock;
-  const ks::DeformationTransfer transfer(s, "s.glb", tm, "t.glb", nullptr, clock);
+  auto cpu = ks::make_reference_backend();
+  ks::DeformationTransfer transfer(s.neutral, "s.glb", tm, "t.glb", nullptr, *cpu, clock);
   EXPECT_EQ(&transfer.system(), tm.identity_system.get());
   EXPECT_EQ(transfer.rows().rows(), tm.identity_rows.rows());
-  // A transferred neutral is the target's neutral.
-  ks::BlendshapeSet rest = s;
-  rest.shapes = {s.neutral.V};
-  ks::StageClock clock2;
-  const ks::DeformationTransfer again(rest, "s.glb", tm, "t.glb", nullptr, clock2);
-  auto cpu = ks::make_cpu_backend();
-  EXPECT_LT((again.run(*cpu, {0}).shapes[0].X - tm.V0).cwiseAbs().maxCoeff(), kExact);
+  // A transferred neutral is the target's neutral: zero displacement.
+  EXPECT_LT(transfer.transfer({s.neutral.V}).D[0].cwiseAbs().maxCoeff(), kExact);
 }
 
 TEST(Transfer, DifferentTopologyWithoutACorrespondenceIsRefused) {
@@ -65,8 +61,9 @@ TEST(Transfer, DifferentTopologyWithoutACorrespondenceIsRefused) {
   t.neutral = ks::testing::dome_grid(8);
   const ks::TargetModel tm = ks::prepare_target(t);
   ks::StageClock clock;
+  auto cpu = ks::make_reference_backend();
   const std::string error =
-      ks::testing::error_of([&] { ks::DeformationTransfer(s, "s.glb", tm, "t.glb", nullptr, clock); });
+      ks::testing::error_of([&] { ks::DeformationTransfer(s.neutral, "s.glb", tm, "t.glb", nullptr, *cpu, clock); });
   EXPECT_NE(error.find("s.glb: topology differs from t.glb"), std::string::npos) << error;
 }
 
@@ -78,7 +75,8 @@ TEST(TrainingSet, ExamplesFollowTheTargetFileOrderAndMirroredOnesComeLast) {
   const ks::TargetModel tm = ks::prepare_target(t);
   const auto names = ks::match_names(s.names, t.names, std::nullopt);
   ks::StageClock clock;
-  const ks::TrainingSet own = ks::select_training_set(s, t, "t.glb", names, tm, {}, ks::MirrorUse::own_shape, clock);
+  const auto source = ks::memory_shape_source(s, "s.glb");
+  const ks::TrainingSet own = ks::select_training_set(*source, t, "t.glb", names, tm, {}, ks::MirrorUse::own_shape, clock);
   ASSERT_EQ(own.size(), 3);
   EXPECT_EQ(own.names(), (std::vector<std::string>{"smile_L", "jawOpen", "smile_R"}));
   EXPECT_EQ(own.examples[2].mirrored_from, "smile_L");
@@ -87,12 +85,12 @@ TEST(TrainingSet, ExamplesFollowTheTargetFileOrderAndMirroredOnesComeLast) {
   ASSERT_EQ(own.mirrored.size(), 1u);
   // The grid is symmetric in x: the mirrored smile_L is smile_R.
   EXPECT_LT((own.examples[2].t_file - s.shapes[2]).cwiseAbs().maxCoeff(), 1e-9);
-  const ks::TrainingSet blend = ks::select_training_set(s, t, "t.glb", names, tm, {}, ks::MirrorUse::blend, clock);
+  const ks::TrainingSet blend = ks::select_training_set(*source, t, "t.glb", names, tm, {}, ks::MirrorUse::blend, clock);
   EXPECT_EQ(blend.blended, (std::vector<int>{0, 1, 2}));
-  const ks::TrainingSet off = ks::select_training_set(s, t, "t.glb", names, tm, {"jawOpen"}, ks::MirrorUse::off, clock);
+  const ks::TrainingSet off = ks::select_training_set(*source, t, "t.glb", names, tm, {"jawOpen"}, ks::MirrorUse::off, clock);
   EXPECT_EQ(off.names(), (std::vector<std::string>{"jawOpen"}));
   EXPECT_EQ(ks::testing::error_of(
-                [&] { ks::select_training_set(s, t, "t.glb", names, tm, {"browUp"}, ks::MirrorUse::off, clock); }),
+                [&] { ks::select_training_set(*source, t, "t.glb", names, tm, {"browUp"}, ks::MirrorUse::off, clock); }),
             "t.glb: --examples names 'browUp', which is no target shape paired with a source expression");
 }
 
@@ -102,10 +100,11 @@ TEST(TrainingSet, AnExampleEqualToItsTransferHasTheIdentityMapping) {
   const ks::TargetModel tm = ks::prepare_target(t);
   const auto names = ks::match_names(s.names, t.names, std::nullopt);
   ks::StageClock clock;
-  const ks::DeformationTransfer transfer(s, "s.glb", tm, "t.glb", nullptr, clock);
-  const ks::TrainingSet set = ks::select_training_set(s, t, "t.glb", names, tm, {}, ks::MirrorUse::off, clock);
-  auto cpu = ks::make_cpu_backend();
-  const ks::TrainedMappings trained = ks::train_mappings(set, transfer, tm, *cpu, clock);
+  auto cpu = ks::make_reference_backend();
+  const auto source = ks::memory_shape_source(s, "s.glb");
+  ks::DeformationTransfer transfer(s.neutral, "s.glb", tm, "t.glb", nullptr, *cpu, clock);
+  const ks::TrainingSet set = ks::select_training_set(*source, t, "t.glb", names, tm, {}, ks::MirrorUse::off, clock);
+  const ks::TrainedMappings trained = ks::train_mappings(set, *source, transfer, tm, *cpu, clock);
   ASSERT_EQ(trained.maps.examples(), 3);
   for (int m = 0; m < 3; ++m) {
     EXPECT_LT((trained.E[m]).cwiseAbs().maxCoeff(), kExact);

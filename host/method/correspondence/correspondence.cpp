@@ -8,14 +8,6 @@ Eigen::MatrixXd Correspondence::align(const Eigen::MatrixXd& X) const {
   return (((scale * rotation) * X.transpose()).colwise() + translation).transpose();
 }
 
-Eigen::MatrixXd Correspondence::carry_displacement(const Eigen::MatrixXd& D) const {
-  Eigen::MatrixXd out = Eigen::MatrixXd::Zero(vertex_source.rows(), 3);
-  for (Eigen::Index v = 0; v < vertex_source.rows(); ++v)
-    for (int k = 0; k < 3; ++k)
-      if (vertex_weight(v, k) != 0.0) out.row(v) += vertex_weight(v, k) * D.row(vertex_source(v, k));
-  return out;
-}
-
 Correspondence identity_correspondence(const Eigen::MatrixXi& source_F, int source_vertex_count,
                                        const Eigen::MatrixXi& target_F, int target_vertex_count,
                                        const std::string& source_path, const std::string& target_path) {

@@ -30,15 +30,12 @@ struct Correspondence {
   // Where each target vertex sits on the aligned source neutral, as up to three
   // source vertices with weights summing to 1 (a point on a source triangle):
   // carries the source's own displacement to the target, to anchor each
-  // result's translation. A row of zero weights means "no source point": that
-  // vertex is anchored to rest.
+  // result's translation (DeformationTransfer::carry). A row of zero weights
+  // means "no source point": that vertex is anchored to rest.
   Eigen::MatrixXi vertex_source;  // #V(target file) x 3
   Eigen::MatrixXd vertex_weight;  // #V(target file) x 3
 
   Eigen::MatrixXd align(const Eigen::MatrixXd& source_positions) const;
-  // The source displacement (aligned shape minus aligned neutral, #V(source) x
-  // 3) carried to the target's file vertices.
-  Eigen::MatrixXd carry_displacement(const Eigen::MatrixXd& source_displacement) const;
 };
 
 // Identity correspondence of a source and target with the same triangles.

@@ -210,7 +210,7 @@ TEST(CorrespondenceSynthetic, TransferThroughItMatchesTheKnownCorrespondence) {
   const SyntheticPair p = synthetic_pair();
   const ks::CorrespondenceSolve solved = ks::solve_correspondence(p.source.neutral, p.target.neutral, p.markers, "m");
   const ks::Correspondence known = known_correspondence(p);
-  auto backend = ks::make_cpu_backend();
+  auto backend = ks::make_reference_backend();
   const ks::JobOptions options;
   const auto run = [&](const ks::Correspondence& c) {
     return ks::run_transfer(p.source, "source", p.target, "target", {}, &c, *backend, options);
@@ -258,7 +258,7 @@ TEST(CorrespondenceSynthetic, PartsWithoutMarkersStayAtRest) {
   for (Eigen::Index r2 = 0; r2 < c.target_triangle.size(); ++r2) EXPECT_LT(c.target_triangle(r2), faces);
   EXPECT_EQ(c.vertex_weight.bottomRows(6).cwiseAbs().maxCoeff(), 0.0);
 
-  auto backend = ks::make_cpu_backend();
+  auto backend = ks::make_reference_backend();
   const ks::JobResult result = ks::run_transfer(p.source, "source", p.target, "target", {}, &c, *backend, {});
   ASSERT_EQ(result.failed_count(), 0);
   for (const ks::ShapeResult& s : result.shapes) {
@@ -344,7 +344,7 @@ TEST(CorrespondenceRealData, MakeHumanToIctFace) {
 
   const auto explicit_pairs = ks::read_pairs(pairs_path);
   const auto names = ks::match_names(source.names, target.names, explicit_pairs, pairs_path);
-  auto backend = ks::make_cpu_backend();
+  auto backend = ks::make_reference_backend();
   const ks::JobResult result =
       ks::run_transfer(source, source_path, target, target_path, names, &solved.correspondence, *backend, {});
   ASSERT_EQ(result.failed_count(), 0);
@@ -399,7 +399,7 @@ TEST(CorrespondenceRealData, MakeHumanToIctFullHeadLeavesPartsAtRest) {
 
   ks::JobOptions options;
   options.only = {"jawOpen", "mouthSmileLeft"};
-  auto backend = ks::make_cpu_backend();
+  auto backend = ks::make_reference_backend();
   const ks::JobResult result = ks::run_transfer(source, source_path, target, target_path, {}, &c, *backend, options);
   ASSERT_EQ(result.failed_count(), 0);
   ASSERT_EQ(result.shapes.size(), 2u);

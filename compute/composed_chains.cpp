@@ -1,0 +1,94 @@
+// The chains of compute/chains.h composed of single kernels: what a backend
+// without fused chains runs, and, on the CPU reference, the oracle of the
+// fused ones.
+#include <algorithm>
+
+#include "compute/chains.h"
+#include "compute/math/parallel_for.h"
+
+namespace keysmith {
+namespace {
+
+// F - I for #F x 9 row-major gradients, in place; rows of degenerate rest
+// triangles (all zero, no gradient) stay zero.
+void subtract_identity(Eigen::MatrixXd& F, const std::vector<uint8_t>* valid) {
+  for (Eigen::Index i = 0; i < F.rows(); ++i) {
+    if (valid && !(*valid)[static_cast<size_t>(i)]) continue;
+    F(i, 0) -= 1.0, F(i, 4) -= 1.0, F(i, 8) -= 1.0;
+  }
+}
+
+class ComposedTransferChain final : public TransferChain {
+ public:
+  ComposedTransferChain(KernelBackend& kernels, const TransferChainData& data) : kernels_(kernels), data_(data) {}
+
+  void rhs(const std::vector<Eigen::MatrixXd>& D, std::vector<Eigen::MatrixXd>& rhs) override {
+    std::vector<Eigen::MatrixXd> X(D.size());
+    for (size_t k = 0; k < D.size(); ++k) X[k] = *data_.source_positions + D[k];
+    std::vector<Eigen::MatrixXd> Q = kernels_.deformation_gradients(*data_.source, X);
+    for (Eigen::MatrixXd& q : Q) subtract_identity(q, &data_.source->valid);
+    rhs = kernels_.gradient_rhs(*data_.target, *data_.rows, Q);
+  }
+
+ private:
+  KernelBackend& kernels_;
+  TransferChainData data_;
+};
+
+class ComposedRetargetChain final : public RetargetChain {
+ public:
+  ComposedRetargetChain(KernelBackend& kernels, const RetargetChainData& data) : kernels_(kernels), data_(data) {
+    // vertex_triangle_share: each vertex's mean over its triangles.
+    const Eigen::MatrixXi& F = data.target->F;
+    const Eigen::Index n = data.target_positions->rows();
+    std::vector<Eigen::Triplet<double>> entries;
+    std::vector<int> degree(static_cast<size_t>(n), 0);
+    for (Eigen::Index i = 0; i < F.rows(); ++i)
+      for (int c = 0; c < 3; ++c) ++degree[static_cast<size_t>(F(i, c))];
+    for (Eigen::Index i = 0; i < F.rows(); ++i)
+      for (int c = 0; c < 3; ++c)
+        entries.emplace_back(F(i, c), static_cast<int>(i), 1.0 / degree[static_cast<size_t>(F(i, c))]);
+    share_.resize(n, F.rows());
+    share_.setFromTriplets(entries.begin(), entries.end());
+  }
+
+  void rhs(const std::vector<Eigen::MatrixXd>& D, const std::vector<Eigen::MatrixXd>& W,
+           std::vector<Eigen::MatrixXd>& rhs, std::vector<Eigen::MatrixXd>& vertex_weights) override {
+    std::vector<Eigen::MatrixXd> X(D.size()), W_triangle(D.size());
+    vertex_weights.resize(D.size());
+    for (size_t k = 0; k < D.size(); ++k) {
+      X[k] = *data_.target_positions + D[k];
+      W_triangle[k] = *data_.mixing * W[k];
+      vertex_weights[k] = share_ * W_triangle[k];
+    }
+    const std::vector<Eigen::MatrixXd> J = kernels_.deformation_gradients(*data_.target, X);
+    std::vector<Eigen::MatrixXd> C = kernels_.blend_gradients(*data_.maps, W_triangle, J);
+    for (Eigen::MatrixXd& c : C) subtract_identity(c, &data_.target->valid);
+    rhs = kernels_.gradient_rhs(*data_.target, *data_.rows, C);
+  }
+
+ private:
+  KernelBackend& kernels_;
+  RetargetChainData data_;
+  Eigen::SparseMatrix<double, Eigen::RowMajor> share_;
+};
+
+}  // namespace
+
+std::unique_ptr<TransferChain> composed_transfer_chain(KernelBackend& kernels, const TransferChainData& data) {
+  return std::make_unique<ComposedTransferChain>(kernels, data);
+}
+
+std::unique_ptr<RetargetChain> composed_retarget_chain(KernelBackend& kernels, const RetargetChainData& data) {
+  return std::make_unique<ComposedRetargetChain>(kernels, data);
+}
+
+std::unique_ptr<TransferChain> KernelBackend::transfer_chain(const TransferChainData& data) {
+  return composed_transfer_chain(*this, data);
+}
+
+std::unique_ptr<RetargetChain> KernelBackend::retarget_chain(const RetargetChainData& data) {
+  return composed_retarget_chain(*this, data);
+}
+
+}  // namespace keysmith

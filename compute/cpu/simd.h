@@ -1,0 +1,62 @@
+// What the float32 SIMD kernels of the fast CPU backend are built from: a
+// value of kLanes floats (one per triangle of a block) with element-wise
+// arithmetic, and a function attribute that compiles each hot function twice,
+// for x86-64-v3 (AVX2 and FMA) and for the baseline, picking one at load time
+// by the CPU's features. The binary stays portable; a machine with AVX2 runs
+// the 8-wide version.
+//
+// Nothing here uses Eigen: Eigen fixes its alignment and packet width at
+// compile time for the whole program, and these functions are compiled for
+// other instruction sets than the rest of it.
+#pragma once
+
+#include <cmath>
+
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+#define KEYSMITH_SIMD_CLONES __attribute__((target_clones("arch=x86-64-v3", "default")))
+#else
+#define KEYSMITH_SIMD_CLONES
+#endif
+#define KEYSMITH_INLINE inline __attribute__((always_inline))
+
+namespace keysmith::simd {
+
+// Triangles per block: one AVX2 register of floats.
+inline constexpr int kLanes = 8;
+
+// kLanes floats in one value: GCC's and Clang's vector extension, whose
+// arithmetic is element-wise and compiles to one instruction per operation
+// where the target has registers that wide (two SSE halves otherwise).
+typedef float V __attribute__((vector_size(kLanes * sizeof(float))));
+
+KEYSMITH_INLINE V load(const float* p) {
+  V v;
+  __builtin_memcpy(&v, p, sizeof v);
+  return v;
+}
+KEYSMITH_INLINE void store(float* p, V v) { __builtin_memcpy(p, &v, sizeof v); }
+KEYSMITH_INLINE V splat(float x) { return V{} + x; }
+KEYSMITH_INLINE V sqrt(V x) {
+  for (int l = 0; l < kLanes; ++l) x[l] = __builtin_sqrtf(x[l]);
+  return x;
+}
+KEYSMITH_INLINE V max(V a, V b) { return a > b ? a : b; }
+KEYSMITH_INLINE float max_lane(V a) {
+  float m = a[0];
+  for (int l = 1; l < kLanes; ++l) m = m > a[l] ? m : a[l];
+  return m;
+}
+
+// sin(h) and cos(h) for 0 <= h <= pi/2 (a quaternion power's half angle):
+// Taylor series of the half angle, accurate to 2e-9 there, then the double
+// angle formulas. Branch-free.
+KEYSMITH_INLINE void sin_cos(V h, V& s, V& c) {
+  const V x = 0.5f * h, x2 = x * x;
+  const V sx = x * (1.0f + x2 * (-1.0f / 6 + x2 * (1.0f / 120 + x2 * (-1.0f / 5040 + x2 * (1.0f / 362880)))));
+  const V cx =
+      1.0f + x2 * (-0.5f + x2 * (1.0f / 24 + x2 * (-1.0f / 720 + x2 * (1.0f / 40320 + x2 * (-1.0f / 3628800)))));
+  s = 2.0f * sx * cx;
+  c = 1.0f - 2.0f * sx * sx;
+}
+
+}  // namespace keysmith::simd

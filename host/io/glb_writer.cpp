@@ -1,0 +1,402 @@
+// Streaming GLB writer.
+//
+// The file is the one tinygltf's WriteGltfSceneToStream made of the model
+// write_glb used to build, byte for byte: the JSON is nlohmann::json's compact
+// dump, whose objects sort their keys, and each object here is dumped by
+// nlohmann::json itself, so numbers (float32 min/max widened to double, the
+// 0.0 weights) are spelled as tinygltf spelled them. Only the order of the
+// top-level members is written by hand, in sorted order.
+//
+// The binary chunk's data go to an unlinked temporary file as shapes arrive
+// (so a crash leaves nothing behind either); finish() writes header, JSON and
+// BIN chunk header into "<path>.tmp-<pid>", copies the data after them with
+// copy_file_range (in the kernel, no user-space buffer) and renames the file
+// over `path`.
+#include "host/io/glb_writer.h"
+
+#include <fcntl.h>
+#include <tiny_gltf.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <cmath>
+#include <cstdint>
+#include <cstdio>
+#include <cstring>
+#include <limits>
+#include <nlohmann/json.hpp>
+#include <stdexcept>
+#include <string>
+#include <unordered_map>
+#include <vector>
+
+#include "host/core/atomic_file.h"
+#include "host/core/errors.h"
+#include "host/io/blendshape_io.h"
+
+namespace keysmith {
+
+namespace {
+
+using json = nlohmann::json;
+
+[[noreturn]] void fail(const std::string& path, const std::string& cause) { throw InputError(path + ": " + cause); }
+
+std::string one_line(const std::string& text) {
+  std::string out;
+  for (const char c : text) out += (c == '\n' || c == '\r') ? ' ' : c;
+  return out;
+}
+
+// Writes all of `bytes`; returns "" or the reason it could not.
+std::string write_all(int fd, const void* bytes, size_t n) {
+  const auto* p = static_cast<const unsigned char*>(bytes);
+  while (n > 0) {
+    const ssize_t done = ::write(fd, p, n);
+    if (done < 0) {
+      if (errno == EINTR) continue;
+      return std::strerror(errno);
+    }
+    p += done;
+    n -= static_cast<size_t>(done);
+  }
+  return "";
+}
+
+// Copies bytes [0, n) of `in` to the current end of `out`.
+std::string copy_all(int in, int out, std::uint64_t n) {
+  off_t in_offset = 0;
+  bool kernel_copy = true;
+  std::vector<unsigned char> buffer;
+  while (n > 0) {
+    const size_t chunk = static_cast<size_t>(std::min<std::uint64_t>(n, std::uint64_t{1} << 30));
+    if (kernel_copy) {
+      const ssize_t done = ::copy_file_range(in, &in_offset, out, nullptr, chunk, 0);
+      if (done > 0) {
+        n -= static_cast<std::uint64_t>(done);
+        continue;
+      }
+      if (done == 0) return "the temporary data file is shorter than written";
+      if (errno == EINTR) continue;
+      // Kernels or file systems without it: copy through user space.
+      if (errno != ENOSYS && errno != EXDEV && errno != EINVAL && errno != EOPNOTSUPP && errno != EBADF)
+        return std::strerror(errno);
+      kernel_copy = false;
+    }
+    buffer.resize(std::min<size_t>(chunk, size_t{1} << 20));
+    const ssize_t got = ::pread(in, buffer.data(), buffer.size(), in_offset);
+    if (got < 0) {
+      if (errno == EINTR) continue;
+      return std::strerror(errno);
+    }
+    if (got == 0) return "the temporary data file is shorter than written";
+    if (const std::string why = write_all(out, buffer.data(), static_cast<size_t>(got)); !why.empty()) return why;
+    in_offset += got;
+    n -= static_cast<std::uint64_t>(got);
+  }
+  return "";
+}
+
+std::uint64_t aligned4(std::uint64_t n) { return (n + 3) / 4 * 4; }
+
+// Float32 copy of V - base (of V without a base), refusing values float32 cannot hold.
+std::vector<float> to_float32(const Eigen::MatrixXd& V, const Eigen::MatrixXd* base, const std::string& path,
+                              const std::string& what) {
+  std::vector<float> out(static_cast<size_t>(V.rows()) * 3);
+  for (Eigen::Index i = 0; i < V.rows(); ++i)
+    for (Eigen::Index c = 0; c < 3; ++c) {
+      const double v = base ? V(i, c) - (*base)(i, c) : V(i, c);
+      const auto f = static_cast<float>(v);
+      if (!std::isfinite(f))
+        fail(path, "cannot write: " + what + " vertex " + std::to_string(i) + " does not fit in float32");
+      out[static_cast<size_t>(i * 3 + c)] = f;
+    }
+  return out;
+}
+
+// Float32 VEC3 accessor with the exact float32 min/max the validator checks.
+json vec3_accessor(const float* xyz, size_t count, bool include_zero, std::uint64_t element_count) {
+  float lo[3], hi[3];
+  for (int c = 0; c < 3; ++c) {
+    lo[c] = include_zero ? 0.0f : std::numeric_limits<float>::infinity();
+    hi[c] = include_zero ? 0.0f : -std::numeric_limits<float>::infinity();
+  }
+  for (size_t i = 0; i < count * 3; ++i) {
+    lo[i % 3] = std::min(lo[i % 3], xyz[i]);
+    hi[i % 3] = std::max(hi[i % 3], xyz[i]);
+  }
+  json a = json::object();
+  a["componentType"] = TINYGLTF_COMPONENT_TYPE_FLOAT;
+  a["count"] = element_count;
+  a["min"] = {static_cast<double>(lo[0]), static_cast<double>(lo[1]), static_cast<double>(lo[2])};
+  a["max"] = {static_cast<double>(hi[0]), static_cast<double>(hi[1]), static_cast<double>(hi[2])};
+  a["type"] = "VEC3";
+  return a;
+}
+
+// Appends `item` to a comma-separated list that holds `count` items, and counts it.
+void append_item(std::string& list, int& count, const std::string& item) {
+  if (count++ > 0) list += ',';
+  list += item;
+}
+
+}  // namespace
+
+struct GlbWriter::Impl {
+  std::string path;
+  Eigen::MatrixXd neutral;  // the base of every delta
+  int data_fd = -1;         // the BIN chunk's data so far, unlinked
+  std::uint64_t data_size = 0;
+
+  // JSON written so far, a few hundred bytes per shape: the members of the
+  // accessors, bufferViews and targets arrays, and the names and weights.
+  std::string accessors, views, targets, names, weights;
+  int accessor_count = 0, view_count = 0, target_count = 0, name_count = 0, weight_count = 0;
+  std::unordered_map<std::string, int> first_index;
+  int shape_count = 0;
+  bool finished = false;
+  bool broken = false;  // a write failed: the data file is incomplete
+
+  ~Impl() {
+    if (data_fd >= 0) ::close(data_fd);
+  }
+
+  void check_usable(const char* call) const {
+    if (finished) throw std::logic_error(std::string("GlbWriter::") + call + " after finish()");
+    if (broken) fail(path, "cannot write: an earlier write of this file failed");
+  }
+
+  // The bytes and JSON of one add, kept apart until the bytes are on disk.
+  struct Staged {
+    explicit Staged(const Impl& w) : writer(w) {}
+    const Impl& writer;
+    std::vector<unsigned char> bytes;
+    std::string views, accessors;
+    int view_count = 0, accessor_count = 0;
+
+    // Appends `bytes` as a new bufferView, 4-byte aligned as glTF requires
+    // for float and uint32 data; `target` 0 leaves the target unset (sparse).
+    int add_view(const void* data, size_t size, int target) {
+      bytes.resize(static_cast<size_t>(aligned4(writer.data_size + bytes.size()) - writer.data_size), 0);
+      const std::uint64_t offset = writer.data_size + bytes.size();
+      const auto* p = static_cast<const unsigned char*>(data);
+      bytes.insert(bytes.end(), p, p + size);
+      json view = json::object();
+      view["buffer"] = 0;
+      view["byteLength"] = static_cast<std::uint64_t>(size);
+      if (offset > 0) view["byteOffset"] = offset;
+      if (target != 0) view["target"] = target;
+      if (writer.view_count + view_count > 0) views += ',';
+      views += view.dump();
+      return writer.view_count + view_count++;
+    }
+
+    int add_accessor(const json& accessor) {
+      if (writer.accessor_count + accessor_count > 0) accessors += ',';
+      accessors += accessor.dump();
+      return writer.accessor_count + accessor_count++;
+    }
+  };
+
+  // Writes a staged add's bytes, then keeps its JSON.
+  void commit(const Staged& staged) {
+    if (const std::string why = write_all(data_fd, staged.bytes.data(), staged.bytes.size()); !why.empty()) {
+      broken = true;
+      fail(path, "cannot write: " + why);
+    }
+    data_size += staged.bytes.size();
+    views += staged.views;
+    view_count += staged.view_count;
+    accessors += staged.accessors;
+    accessor_count += staged.accessor_count;
+  }
+};
+
+GlbWriter::GlbWriter(const std::string& path, const Mesh& neutral) : impl_(std::make_unique<Impl>()) {
+  Impl& w = *impl_;
+  w.path = path;
+  validate_neutral(neutral, path);
+  w.neutral = neutral.V;
+  const std::vector<float> positions = to_float32(neutral.V, nullptr, path, "neutral");
+  std::vector<std::uint32_t> indices(static_cast<size_t>(neutral.F.rows()) * 3);
+  for (Eigen::Index f = 0; f < neutral.F.rows(); ++f)
+    for (Eigen::Index c = 0; c < 3; ++c)
+      indices[static_cast<size_t>(f * 3 + c)] = static_cast<std::uint32_t>(neutral.F(f, c));
+
+  // Beside the destination, unlinked at once: the data live as long as the
+  // descriptor, and nothing is left under any name if the process dies.
+  const std::string data_path = temporary_path(path) + ".bin";
+  for (int attempt = 0; attempt < 2 && w.data_fd < 0; ++attempt) {
+    w.data_fd = ::open(data_path.c_str(), O_RDWR | O_CREAT | O_EXCL | O_CLOEXEC, 0600);
+    // A stale one from a process that died with our pid: no writer uses its name.
+    if (w.data_fd < 0 && errno == EEXIST && attempt == 0) ::unlink(data_path.c_str());
+  }
+  if (w.data_fd < 0) fail(path, std::string("cannot write: ") + std::strerror(errno));
+  if (::unlink(data_path.c_str()) != 0) fail(path, std::string("cannot write: ") + std::strerror(errno));
+
+  Impl::Staged staged(w);
+  json position = vec3_accessor(positions.data(), positions.size() / 3, false, positions.size() / 3);
+  position["bufferView"] =
+      staged.add_view(positions.data(), positions.size() * sizeof(float), TINYGLTF_TARGET_ARRAY_BUFFER);
+  staged.add_accessor(position);
+  json index = json::object();
+  index["bufferView"] =
+      staged.add_view(indices.data(), indices.size() * sizeof(std::uint32_t), TINYGLTF_TARGET_ELEMENT_ARRAY_BUFFER);
+  index["componentType"] = TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT;
+  index["count"] = static_cast<std::uint64_t>(indices.size());
+  index["type"] = "SCALAR";
+  staged.add_accessor(index);
+  w.commit(staged);
+}
+
+GlbWriter::~GlbWriter() = default;
+
+int GlbWriter::shape_count() const { return impl_->shape_count; }
+
+void GlbWriter::add(const std::string& name, const Eigen::MatrixXd& positions) {
+  Impl& w = *impl_;
+  w.check_usable("add");
+  const int k = w.shape_count;
+  const Eigen::Index vertex_count = w.neutral.rows();
+
+  // Everything that can be wrong with the shape is found before a byte is
+  // written, so that the writer stays usable after such an error.
+  if (name.empty()) fail(w.path, "shape " + std::to_string(k) + " has an empty name");
+  if (const auto it = w.first_index.find(name); it != w.first_index.end())
+    fail(w.path, "duplicate target name '" + name + "' (shapes " + std::to_string(it->second) + " and " +
+                     std::to_string(k) + ")");
+  validate_shape(positions, vertex_count, k, name, w.path);
+  const std::vector<float> delta =
+      to_float32(positions, &w.neutral, w.path, "shape " + std::to_string(k) + " '" + name + "'");
+  std::string name_json;
+  try {
+    name_json = json(name).dump();
+  } catch (const std::exception& e) {
+    // nlohmann::json refuses a name that is not valid UTF-8.
+    fail(w.path, "cannot write: " + one_line(e.what()));
+  }
+
+  // One morph-target POSITION delta, dense or sparse, whichever is smaller.
+  const auto n = static_cast<size_t>(vertex_count);
+  std::vector<std::uint32_t> nonzero;
+  for (size_t i = 0; i < n; ++i)
+    if (delta[3 * i] != 0.0f || delta[3 * i + 1] != 0.0f || delta[3 * i + 2] != 0.0f)
+      nonzero.push_back(static_cast<std::uint32_t>(i));
+  // glTF requires sparse.count >= 1, so an all-zero delta stores vertex 0's
+  // zero explicitly.
+  if (nonzero.empty()) nonzero.push_back(0);
+
+  const bool short_indices = n < 65536;
+  const size_t index_size = short_indices ? 2 : 4;
+  const std::uint64_t sparse_bytes = aligned4(nonzero.size() * index_size) + nonzero.size() * 12;
+  const std::uint64_t dense_bytes = n * 12;
+  Impl::Staged staged(w);
+  int accessor = -1;
+  if (dense_bytes <= sparse_bytes) {
+    json a = vec3_accessor(delta.data(), n, false, n);
+    a["bufferView"] = staged.add_view(delta.data(), delta.size() * sizeof(float), TINYGLTF_TARGET_ARRAY_BUFFER);
+    accessor = staged.add_accessor(a);
+  } else {
+    std::vector<float> values;
+    values.reserve(nonzero.size() * 3);
+    for (const std::uint32_t i : nonzero) values.insert(values.end(), &delta[3 * i], &delta[3 * i] + 3);
+    // min/max cover all #V elements, so the implicit zeros count whenever some
+    // vertices are left out.
+    json a = vec3_accessor(values.data(), nonzero.size(), nonzero.size() < n, n);
+    json indices = json::object();
+    if (short_indices) {
+      const std::vector<std::uint16_t> idx(nonzero.begin(), nonzero.end());
+      indices["bufferView"] = staged.add_view(idx.data(), idx.size() * 2, 0);
+      indices["componentType"] = TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT;
+    } else {
+      indices["bufferView"] = staged.add_view(nonzero.data(), nonzero.size() * 4, 0);
+      indices["componentType"] = TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT;
+    }
+    indices["byteOffset"] = 0;
+    json values_ref = json::object();
+    values_ref["bufferView"] = staged.add_view(values.data(), values.size() * sizeof(float), 0);
+    values_ref["byteOffset"] = 0;
+    a["sparse"] = {{"count", static_cast<int>(nonzero.size())}, {"indices", indices}, {"values", values_ref}};
+    accessor = staged.add_accessor(a);
+  }
+  w.commit(staged);
+
+  append_item(w.targets, w.target_count, "{\"POSITION\":" + std::to_string(accessor) + "}");
+  append_item(w.names, w.name_count, name_json);
+  append_item(w.weights, w.weight_count, json(0.0).dump());
+  w.first_index.emplace(name, k);
+  ++w.shape_count;
+}
+
+void GlbWriter::finish() {
+  Impl& w = *impl_;
+  w.check_usable("finish");
+
+  // The members in the order nlohmann::json sorts them, as tinygltf wrote them.
+  std::string mesh = "{\"extras\":{\"targetNames\":";
+  // tinygltf turned an empty name list into null.
+  mesh += w.name_count > 0 ? "[" + w.names + "]" : "null";
+  mesh += "},\"primitives\":[{\"attributes\":{\"POSITION\":0},\"indices\":1,\"mode\":4";
+  if (w.target_count > 0) mesh += ",\"targets\":[" + w.targets + "]";
+  mesh += "}]";
+  if (w.weight_count > 0) mesh += ",\"weights\":[" + w.weights + "]";
+  mesh += "}";
+  std::string content =
+      "{\"accessors\":[" + w.accessors + "],\"asset\":{\"generator\":\"keysmith\",\"version\":\"2.0\"}";
+  content += ",\"bufferViews\":[" + w.views + "],\"buffers\":[{\"byteLength\":" + std::to_string(w.data_size) + "}]";
+  content += ",\"meshes\":[" + mesh + "],\"nodes\":[{\"mesh\":0}],\"scene\":0,\"scenes\":[{\"nodes\":[0]}]}";
+
+  // GLB: 12-byte header, the JSON chunk padded with spaces, the BIN chunk
+  // padded with zeros, every chunk 4-byte aligned.
+  const std::uint64_t json_padding = aligned4(content.size()) - content.size();
+  const std::uint64_t data_padding = aligned4(w.data_size) - w.data_size;
+  const std::uint64_t length =
+      12 + 8 + content.size() + json_padding + (w.data_size > 0 ? 8 + w.data_size + data_padding : 0);
+  if (length > std::numeric_limits<std::uint32_t>::max())
+    fail(w.path, "cannot write: the GLB would have " + std::to_string(length) +
+                     " bytes, more than the 4 GiB its 32-bit header can describe");
+  std::vector<unsigned char> head;
+  const auto put_u32 = [&](std::uint64_t v) {
+    const auto u = static_cast<std::uint32_t>(v);
+    const auto* p = reinterpret_cast<const unsigned char*>(&u);
+    head.insert(head.end(), p, p + 4);
+  };
+  head.insert(head.end(), {'g', 'l', 'T', 'F'});
+  put_u32(2);
+  put_u32(length);
+  put_u32(content.size() + json_padding);
+  put_u32(0x4E4F534A);  // "JSON"
+  head.insert(head.end(), content.begin(), content.end());
+  head.insert(head.end(), static_cast<size_t>(json_padding), ' ');
+  if (w.data_size > 0) {
+    put_u32(w.data_size + data_padding);
+    put_u32(0x004E4942);  // "BIN\0"
+  }
+  std::string().swap(content);
+
+  const std::string temp = temporary_path(w.path);
+  const int fd = ::open(temp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0666);
+  if (fd < 0) {
+    w.broken = true;
+    fail(w.path, std::string("cannot write: ") + std::strerror(errno));
+  }
+  std::string why = write_all(fd, head.data(), head.size());
+  if (why.empty()) why = copy_all(w.data_fd, fd, w.data_size);
+  if (why.empty() && data_padding > 0) {
+    const unsigned char zeros[4] = {0, 0, 0, 0};
+    why = write_all(fd, zeros, static_cast<size_t>(data_padding));
+  }
+  if (::close(fd) != 0 && why.empty()) why = std::strerror(errno);
+  if (why.empty() && std::rename(temp.c_str(), w.path.c_str()) != 0) why = std::strerror(errno);
+  if (!why.empty()) {
+    ::unlink(temp.c_str());
+    w.broken = true;
+    fail(w.path, "cannot write: " + why);
+  }
+  ::close(w.data_fd);
+  w.data_fd = -1;
+  w.finished = true;
+}
+
+}  // namespace keysmith

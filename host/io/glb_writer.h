@@ -1,0 +1,64 @@
+// Writes a GLB while its shapes are still being made: the binary part is
+// streamed to a temporary file beside the destination as shapes arrive, and
+// finish() writes the JSON (which a GLB stores first) and renames the complete
+// file into place. A writer destroyed before finish(), or a failure at any
+// step, leaves nothing under the destination's name (an existing file there is
+// left as it was) and removes its temporaries. Memory does not grow with the
+// number of shapes beyond a few hundred bytes of JSON each; the binary data
+// are never held beyond the shape being added.
+//
+// The file holds the neutral and one morph target per shape (POSITION deltas,
+// sparse where that is smaller), names in mesh.extras.targetNames, and passes
+// the Khronos glTF validator; write_glb is the one-call form, and the bytes
+// are those write_glb has always written (tinygltf's serialisation).
+//
+// Temporaries: the data go to "<path>.tmp-<pid>.bin", unlinked as soon as it
+// is opened (so not even a crash leaves it behind); finish() writes
+// "<path>.tmp-<pid>" (host/core/atomic_file.h) and renames it over `path`.
+// One writer per destination and process at a time. A GLB cannot exceed
+// 4 GiB (its header is 32-bit): a 26,719-vertex head holds about 13,000
+// dense shapes.
+#pragma once
+
+#include <Eigen/Core>
+#include <memory>
+#include <string>
+
+#include "host/core/mesh.h"
+
+namespace keysmith {
+
+class GlbWriter {
+ public:
+  // Starts `path` with `neutral` (#V x 3 positions, #F x 3 triangles). Throws
+  // InputError "<path>: cannot write: <reason>" when the temporary file cannot
+  // be created or a coordinate does not fit in float32, and InputError with
+  // validate_neutral's message when the neutral is not a valid mesh.
+  GlbWriter(const std::string& path, const Mesh& neutral);
+  ~GlbWriter();
+  GlbWriter(const GlbWriter&) = delete;
+  GlbWriter& operator=(const GlbWriter&) = delete;
+
+  // Appends one morph target: `positions` (#V x 3) absolute, in the neutral's
+  // vertex order. Throws InputError naming the file and the shape when a value
+  // does not fit in float32 ("<path>: cannot write: shape 3 'smile' vertex 7
+  // does not fit in float32") or is not finite, when the name is empty, not
+  // UTF-8 or already used, or the vertex count differs (validate_blendshape_set's
+  // messages); the writer is unchanged by those and can go on. When the disk
+  // refuses the data ("<path>: cannot write: <reason>") the writer is spent:
+  // every later call throws. std::logic_error after finish().
+  void add(const std::string& name, const Eigen::MatrixXd& positions);
+  int shape_count() const;
+
+  // Writes the JSON, then renames the complete file over `path`. Throws
+  // InputError "<path>: cannot write: <reason>" (nothing left behind, the
+  // writer spent); std::logic_error when called twice.
+  void finish();
+
+  struct Impl;
+
+ private:
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace keysmith

@@ -1,0 +1,80 @@
+// The format dispatch, the in-memory source and the one-call read over any
+// source. The glTF source is in gltf_io.cpp, the OBJ folder source in obj_io.cpp.
+#include "host/io/shape_source.h"
+
+#include <algorithm>
+#include <cctype>
+#include <filesystem>
+#include <stdexcept>
+#include <string>
+
+#include "host/core/errors.h"
+#include "host/io/blendshape_io.h"
+
+namespace keysmith {
+
+namespace {
+
+class MemoryShapeSource final : public ShapeSource {
+ public:
+  MemoryShapeSource(const BlendshapeSet& set, std::string path) : set_(set), path_(std::move(path)) {
+    if (set.names.size() != set.shapes.size())
+      throw InputError(path_ + ": " + std::to_string(set.names.size()) + " names for " +
+                       std::to_string(set.shapes.size()) + " shapes");
+    validate_neutral(set.neutral, path_);
+    validate_shape_names(set.names, path_);
+  }
+
+  const std::string& path() const override { return path_; }
+  const Mesh& neutral() const override { return set_.neutral; }
+  const std::vector<std::string>& names() const override { return set_.names; }
+
+  Eigen::MatrixXd shape(int k) const override {
+    if (k < 0 || k >= shape_count())
+      throw std::out_of_range(path_ + ": shape " + std::to_string(k) + " of " + std::to_string(shape_count()));
+    const auto index = static_cast<size_t>(k);
+    validate_shape(set_.shapes[index], set_.neutral.V.rows(), k, set_.names[index], path_);
+    return set_.shapes[index];
+  }
+
+ private:
+  const BlendshapeSet& set_;
+  std::string path_;
+};
+
+}  // namespace
+
+int ShapeSource::find(const std::string& name) const {
+  const std::vector<std::string>& all = names();
+  const auto it = std::find(all.begin(), all.end(), name);
+  return it == all.end() ? -1 : static_cast<int>(it - all.begin());
+}
+
+std::unique_ptr<ShapeSource> open_shape_source(const std::string& path) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  if (fs::is_directory(path, ec)) return open_obj_folder_source(path);
+  std::string ext = fs::path(path).extension().string();
+  std::transform(ext.begin(), ext.end(), ext.begin(),
+                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  if (ext == ".glb" || ext == ".gltf") return open_gltf_source(path);
+  if (!fs::exists(path, ec)) throw InputError(path + ": no such file or folder");
+  throw InputError(path + ": unknown file type" + (ext.empty() ? std::string() : " '" + ext + "'") +
+                   " (expected a .glb or .gltf file, or a folder of OBJ files)");
+}
+
+std::unique_ptr<ShapeSource> memory_shape_source(const BlendshapeSet& set, const std::string& path) {
+  return std::make_unique<MemoryShapeSource>(set, path);
+}
+
+BlendshapeSet read_all_shapes(const ShapeSource& source) {
+  BlendshapeSet set;
+  set.neutral = source.neutral();
+  set.names = source.names();
+  set.shapes.reserve(set.names.size());
+  for (int k = 0; k < source.shape_count(); ++k) set.shapes.push_back(source.shape(k));
+  validate_blendshape_set(set, source.path());
+  return set;
+}
+
+}  // namespace keysmith

@@ -1,0 +1,305 @@
+// The streaming GLB writer: round trip at float32 precision, the one-call
+// write_glb's bytes, nothing left behind on failure or destruction before
+// finish(), the Khronos validator, and memory that does not grow with the
+// number of shapes, written or read.
+#include <gtest/gtest.h>
+#include <sys/resource.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <iterator>
+#include <limits>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "host/core/errors.h"
+#include "host/io/blendshape_io.h"
+#include "host/io/glb_writer.h"
+#include "host/io/shape_source.h"
+#include "tests/io/gltf_validator.h"
+#include "tests/io/io_test_sets.h"
+#include "tests/support/test_support.h"
+
+namespace fs = std::filesystem;
+using keysmith::BlendshapeSet;
+using keysmith::GlbWriter;
+using keysmith::testing::error_of;
+using keysmith::testing::grid;
+using keysmith::testing::small_set;
+using keysmith::testing::TempDir;
+
+namespace {
+
+std::vector<char> read_bytes(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+}
+
+std::vector<std::string> files_in(const fs::path& dir) {
+  std::vector<std::string> names;
+  for (const auto& entry : fs::directory_iterator(dir)) names.push_back(entry.path().filename().string());
+  std::sort(names.begin(), names.end());
+  return names;
+}
+
+// What a reader gets back from float32 storage: the neutral rounded to
+// float, plus the delta rounded to float.
+Eigen::MatrixXd through_float32(const Eigen::MatrixXd& S, const Eigen::MatrixXd& base) {
+  Eigen::MatrixXd out(S.rows(), 3);
+  for (Eigen::Index i = 0; i < S.rows(); ++i)
+    for (Eigen::Index c = 0; c < 3; ++c)
+      out(i, c) = static_cast<double>(static_cast<float>(base(i, c))) +
+                  static_cast<double>(static_cast<float>(S(i, c) - base(i, c)));
+  return out;
+}
+
+// small_set and more: a shape with a value below float32's resolution, a
+// scaled one, and one on every vertex.
+BlendshapeSet varied_set() {
+  BlendshapeSet set = small_set();
+  Eigen::MatrixXd tiny = set.neutral.V;
+  tiny(10, 2) += 1e-12;
+  set.names.push_back("tiny");
+  set.shapes.push_back(tiny);
+  set.names.push_back("scaled");
+  set.shapes.push_back(set.neutral.V * 1.75);
+  Eigen::MatrixXd wave = set.neutral.V;
+  for (Eigen::Index i = 0; i < wave.rows(); ++i) wave(i, 2) += std::sin(0.3 * static_cast<double>(i));
+  set.names.push_back("wave");
+  set.shapes.push_back(wave);
+  return set;
+}
+
+long max_rss_kb() {
+  rusage usage{};
+  getrusage(RUSAGE_SELF, &usage);
+  return usage.ru_maxrss;  // kilobytes on Linux
+}
+
+}  // namespace
+
+TEST(GlbWriter, RoundTripIsExactAtFloat32Precision) {
+  TempDir dir;
+  const BlendshapeSet set = varied_set();
+  const std::string glb = dir.file("streamed.glb");
+  {
+    GlbWriter writer(glb, set.neutral);
+    for (size_t k = 0; k < set.shapes.size(); ++k) {
+      writer.add(set.names[k], set.shapes[k]);
+      EXPECT_EQ(writer.shape_count(), static_cast<int>(k + 1));
+    }
+    EXPECT_FALSE(fs::exists(glb));  // nothing under the destination's name before finish()
+    writer.finish();
+  }
+  const std::unique_ptr<keysmith::ShapeSource> back = keysmith::open_shape_source(glb);
+  EXPECT_EQ(back->names(), set.names);
+  EXPECT_EQ(back->neutral().F, set.neutral.F);
+  EXPECT_EQ(back->neutral().V, through_float32(set.neutral.V, Eigen::MatrixXd::Zero(set.vertex_count(), 3)));
+  for (int k = 0; k < back->shape_count(); ++k)
+    EXPECT_EQ(back->shape(k), through_float32(set.shapes[static_cast<size_t>(k)], set.neutral.V)) << set.names[k];
+  EXPECT_EQ(files_in(dir.path()), std::vector<std::string>{"streamed.glb"});
+}
+
+TEST(GlbWriter, WriteGlbIsTheWriterInOneCall) {
+  TempDir dir;
+  const BlendshapeSet set = varied_set();
+  keysmith::write_glb(set, dir.file("one_call.glb"));
+  GlbWriter writer(dir.file("streamed.glb"), set.neutral);
+  for (size_t k = 0; k < set.shapes.size(); ++k) writer.add(set.names[k], set.shapes[k]);
+  writer.finish();
+  EXPECT_EQ(read_bytes(dir.file("one_call.glb")), read_bytes(dir.file("streamed.glb")));
+}
+
+TEST(GlbWriter, NoShapesStillMakesAReadableFile) {
+  TempDir dir;
+  const std::string glb = dir.file("neutral_only.glb");
+  GlbWriter writer(glb, small_set().neutral);
+  writer.finish();
+  const BlendshapeSet back = keysmith::read_gltf(glb);
+  EXPECT_EQ(back.shape_count(), 0);
+  EXPECT_EQ(back.neutral.F, small_set().neutral.F);
+}
+
+TEST(GlbWriter, DestroyedBeforeFinishLeavesNothingAndKeepsTheOldFile) {
+  TempDir dir;
+  const BlendshapeSet set = small_set();
+  {
+    GlbWriter writer(dir.file("new.glb"), set.neutral);
+    writer.add(set.names[0], set.shapes[0]);
+  }
+  EXPECT_TRUE(fs::is_empty(dir.path()));
+
+  const std::string old = dir.file("old.glb");
+  std::ofstream(old) << "old contents";
+  {
+    GlbWriter writer(old, set.neutral);
+    writer.add(set.names[0], set.shapes[0]);
+    writer.add(set.names[1], set.shapes[1]);
+  }
+  EXPECT_EQ(files_in(dir.path()), std::vector<std::string>{"old.glb"});
+  const std::vector<char> bytes = read_bytes(old);
+  EXPECT_EQ(std::string(bytes.begin(), bytes.end()), "old contents");
+}
+
+TEST(GlbWriter, FailuresNameTheFileAndLeaveNothingBehind) {
+  TempDir dir;
+  const BlendshapeSet set = small_set();
+
+  // No such folder: refused when the writer is made.
+  const std::string nowhere = dir.file("no/such/folder/out.glb");
+  EXPECT_EQ(error_of([&] { GlbWriter(nowhere, set.neutral); }).rfind(nowhere + ": cannot write: ", 0), 0u);
+
+  // A bad shape is refused before any of it is written; the writer goes on.
+  const std::string glb = dir.file("out.glb");
+  GlbWriter writer(glb, set.neutral);
+  writer.add(set.names[0], set.shapes[0]);
+  Eigen::MatrixXd nan = set.shapes[1];
+  nan(5, 2) = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_EQ(error_of([&] { writer.add("broken", nan); }),
+            glb + ": shape 1 'broken' vertex 5 has a non-finite coordinate");
+  Eigen::MatrixXd huge = set.shapes[1];
+  huge(2, 0) = 1e300;
+  EXPECT_EQ(error_of([&] { writer.add("huge", huge); }),
+            glb + ": cannot write: shape 1 'huge' vertex 2 does not fit in float32");
+  EXPECT_EQ(error_of([&] { writer.add(set.names[0], set.shapes[1]); }),
+            glb + ": duplicate target name 'fewMoved' (shapes 0 and 1)");
+  EXPECT_EQ(error_of([&] { writer.add("bad\xff", set.shapes[1]); }).rfind(glb + ": cannot write: ", 0), 0u);
+  EXPECT_EQ(error_of([&] { writer.add("short", set.shapes[1].topRows(99)); }),
+            glb + ": shape 1 'short' has 99 vertices, neutral has 100");
+  writer.add(set.names[1], set.shapes[1]);
+  writer.finish();
+  EXPECT_EQ(keysmith::read_gltf(glb).names, (std::vector<std::string>{"fewMoved", "allMoved"}));
+  EXPECT_THROW(writer.add(set.names[2], set.shapes[2]), std::logic_error);
+  EXPECT_THROW(writer.finish(), std::logic_error);
+
+  // The rename fails (a folder holds the name): the temporary goes.
+  const std::string taken = dir.file("taken.glb");
+  fs::create_directories(taken + "/inside");
+  GlbWriter blocked(taken, set.neutral);
+  blocked.add(set.names[0], set.shapes[0]);
+  EXPECT_EQ(error_of([&] { blocked.finish(); }).rfind(taken + ": cannot write: ", 0), 0u);
+  EXPECT_EQ(files_in(dir.path()), (std::vector<std::string>{"out.glb", "taken.glb"}));
+  EXPECT_TRUE(fs::is_directory(taken + "/inside"));
+}
+
+TEST(GlbWriter, StreamedFilePassesKhronosValidator) {
+  if (const std::string why = keysmith::testing::validator_missing(); !why.empty()) GTEST_SKIP() << why;
+  TempDir dir;
+  // Over 65535 vertices, so that sparse indices are uint32, and a dense shape.
+  BlendshapeSet set;
+  set.neutral = grid(35000, 2, 0.01);
+  Eigen::MatrixXd tip = set.neutral.V, lifted = set.neutral.V;
+  tip.row(69999) += Eigen::RowVector3d(0.0, 0.0, 1.0);
+  lifted.col(2).array() += 0.5;
+  const std::string glb = dir.file("streamed.glb");
+  GlbWriter writer(glb, set.neutral);
+  writer.add("tip", tip);
+  writer.add("lifted", lifted);
+  writer.add("still", set.neutral.V);
+  writer.finish();
+  keysmith::testing::expect_valid_glb(glb);
+  const std::string small = dir.file("small.glb");
+  GlbWriter small_writer(small, small_set().neutral);
+  for (size_t k = 0; k < small_set().shapes.size(); ++k) small_writer.add(small_set().names[k], small_set().shapes[k]);
+  small_writer.finish();
+  keysmith::testing::expect_valid_glb(small);
+}
+
+// 3,000 dense shapes of a 2,000-vertex mesh: 72 MB of float32 deltas on
+// disk, 144 MB as the double matrices of a BlendshapeSet. Written with
+// GlbWriter and read back one at a time through open_shape_source, in a
+// forked child so that this process's own high-water mark does not hide the
+// child's (ru_maxrss never goes down). The peak is sampled after 500 and after
+// 3,000 shapes of each phase: a writer that kept the model in memory would
+// grow by 2,500 x 24 KB = 60 MB between the samples, a reader that kept the
+// set by 2,500 x 48 KB = 120 MB. The bound, a quarter of the 72 MB of data
+// (18 MB), leaves room for what does grow per shape: a few hundred bytes of
+// JSON in the writer and a small accessor plan in the reader (about 1 MB
+// each for 3,000 shapes), and the allocator's slack.
+TEST(GlbWriter, PeakMemoryDoesNotGrowWithTheNumberOfShapes) {
+  TempDir dir;
+  const std::string glb = dir.file("many.glb");
+  constexpr int kShapes = 3000, kEarly = 500;
+  const keysmith::Mesh neutral = grid(50, 40, 0.02);  // 2,000 vertices
+  const long data_bytes = static_cast<long>(kShapes) * neutral.V.rows() * 3 * static_cast<long>(sizeof(float));
+
+  struct Peaks {
+    long start = 0, written_early = 0, written_all = 0, finished = 0, opened = 0, read_early = 0, read_all = 0;
+    long mismatches = 0;
+    char error[400] = {};
+  } peaks;
+  const auto shape_k = [&](int k) {
+    Eigen::MatrixXd S = neutral.V;
+    for (Eigen::Index i = 0; i < S.rows(); ++i)
+      S.row(i) += 1e-3 * Eigen::RowVector3d(std::sin(static_cast<double>(i + k)),
+                                            std::cos(0.5 * static_cast<double>(i)), 1.0 + k % 7);
+    return S;
+  };
+
+  int pipe_fds[2];
+  ASSERT_EQ(pipe(pipe_fds), 0);
+  const pid_t child = fork();
+  ASSERT_GE(child, 0);
+  if (child == 0) {
+    // No gtest assertions here: the numbers go to the parent through the pipe.
+    close(pipe_fds[0]);
+    try {
+      peaks.start = max_rss_kb();
+      {
+        GlbWriter writer(glb, neutral);
+        for (int k = 0; k < kShapes; ++k) {
+          writer.add("shape_" + std::to_string(k), shape_k(k));
+          if (k + 1 == kEarly) peaks.written_early = max_rss_kb();
+        }
+        peaks.written_all = max_rss_kb();
+        writer.finish();
+      }
+      peaks.finished = max_rss_kb();
+      const std::unique_ptr<keysmith::ShapeSource> source = keysmith::open_shape_source(glb);
+      peaks.opened = max_rss_kb();
+      for (int k = 0; k < source->shape_count(); ++k) {
+        const Eigen::MatrixXd S = source->shape(k);
+        if (S != through_float32(shape_k(k), neutral.V)) ++peaks.mismatches;
+        if (k + 1 == kEarly) peaks.read_early = max_rss_kb();
+      }
+      peaks.read_all = max_rss_kb();
+      if (source->shape_count() != kShapes)
+        std::snprintf(peaks.error, sizeof peaks.error, "read back %d shapes", source->shape_count());
+    } catch (const std::exception& e) {
+      std::snprintf(peaks.error, sizeof peaks.error, "%s", e.what());
+    }
+    const ssize_t written = write(pipe_fds[1], &peaks, sizeof peaks);
+    _exit(written == static_cast<ssize_t>(sizeof peaks) ? 0 : 1);
+  }
+  close(pipe_fds[1]);
+  const ssize_t got = read(pipe_fds[0], &peaks, sizeof peaks);
+  close(pipe_fds[0]);
+  int status = 0;
+  waitpid(child, &status, 0);
+  ASSERT_EQ(got, static_cast<ssize_t>(sizeof peaks));
+  ASSERT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0);
+  ASSERT_STREQ(peaks.error, "");
+  EXPECT_EQ(peaks.mismatches, 0);
+  EXPECT_GE(static_cast<long>(fs::file_size(glb)), data_bytes);
+
+  const long bound_kb = data_bytes / 4 / 1024;
+  const std::string numbers =
+      "peak RSS (KB): start " + std::to_string(peaks.start) + ", after writing " + std::to_string(kEarly) + " " +
+      std::to_string(peaks.written_early) + ", " + std::to_string(kShapes) + " " + std::to_string(peaks.written_all) +
+      ", finished " + std::to_string(peaks.finished) + ", opened " + std::to_string(peaks.opened) + ", after reading " +
+      std::to_string(kEarly) + " " + std::to_string(peaks.read_early) + ", " + std::to_string(kShapes) + " " +
+      std::to_string(peaks.read_all) + "; data " + std::to_string(data_bytes / 1024) + " KB";
+  std::cout << numbers << "\n";
+  EXPECT_LT(peaks.written_all - peaks.written_early, bound_kb) << numbers;
+  EXPECT_LT(peaks.read_all - peaks.read_early, bound_kb) << numbers;
+  // finish() and open add the JSON (about 1 MB here), never the data.
+  EXPECT_LT(peaks.read_all - peaks.start, bound_kb) << numbers;
+}
