@@ -6,6 +6,7 @@
 #include <optional>
 
 #include "compute/backend_choice.h"
+#include "compute/math/parallel_for.h"
 #include "host/analysis/report.h"
 #include "host/core/errors.h"
 #include "host/io/blendshape_io.h"
@@ -58,7 +59,7 @@ class JobSink final : public ks::ResultSink {
 
 int run_job(const std::string& command, int argc, char** argv) {
   std::set<std::string> allowed = {"source", "target",  "out",    "pairs",  "markers", "correspondence",
-                                   "only",   "backend", "device", "report", "batch"};
+                                   "only",   "backend", "device", "report", "batch", "threads"};
   if (command == "retarget")
     allowed.insert({"regions", "region-count", "weights", "examples", "soft-border", "mirror"});
   const Options o = parse(argc, argv, 2, allowed,
@@ -74,6 +75,7 @@ int run_job(const std::string& command, int argc, char** argv) {
   if (auto count = o.get_int("region-count", 1)) job.automatic_region_count = *count;
   if (auto soft = o.get_number("soft-border", 0.0)) job.soft_border = *soft;
   if (auto batch = o.get_int("batch", 1)) job.batch_size = *batch;
+  if (auto threads = o.get_int("threads", 1)) ks::ThreadPool::instance().set_threads(*threads);
   if (o.has("no-mirror") && o.get("mirror")) throw UsageError("give --mirror or --no-mirror, not both");
   if (o.has("no-mirror")) job.mirror = ks::MirrorUse::off;
   if (auto m = o.get("mirror")) {

@@ -72,9 +72,18 @@ class CpuBackend final : public KernelBackend {
           log_sym.row(i).setZero();
           return;
         }
+        // A nearly singular mapping can round to a non-positive eigenvalue of
+        // Y, whose log is not finite: flagged like an inverted one.
+        const tri::Sym6 L = tri::sym_pack(tri::sym_log(Y));
+        if (!L.allFinite()) {
+          flagged[static_cast<size_t>(i)] = 1;
+          quat.row(i) << 1, 0, 0, 0;
+          log_sym.row(i).setZero();
+          return;
+        }
         const tri::Quat q = tri::rotation_quaternion(R);
         quat.row(i) << q.w(), q.x(), q.y(), q.z();
-        log_sym.row(i) = tri::sym_pack(tri::sym_log(Y)).transpose();
+        log_sym.row(i) = L.transpose();
       });
       maps.quat.push_back(std::move(quat));
       maps.log_sym.push_back(std::move(log_sym));

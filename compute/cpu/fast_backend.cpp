@@ -27,6 +27,11 @@ namespace {
 
 using simd::kLanes;
 
+// Examples the fused retarget kernel blends at most (its per-example weights
+// live in registers and on the stack); a larger training set runs the
+// reference's composed chain instead.
+constexpr int kMaxExamples = 64;
+
 size_t blocks_of(size_t n) { return (n + kLanes - 1) / kLanes; }
 
 // At least `size` elements; existing contents are kept (scratch is overwritten
@@ -103,10 +108,8 @@ struct TransferStatic {
   std::vector<float> e1[3], e2[3], c[3], c_norm, c_sqrt, Vinv[9];
   // Per energy row: its source triangle and the gradient-operator vectors of
   // its target triangle's corners 1 and 2 (corner 0 is minus their sum).
-  std::vector<int32_t> row_source;
+  std::vector<int32_t> row_source, row_t0, row_t1, row_t2;  // and its target triangle's vertices
   std::vector<float> g1[3], g2[3];
-  // The gather: for each target vertex, the (row, corner) entries touching it.
-  std::vector<int32_t> vertex_start, vertex_entry;  // entry = 3 * row + corner
 };
 
 TransferStatic transfer_static(const TransferChainData& data) {
@@ -136,19 +139,17 @@ TransferStatic transfer_static(const TransferChainData& data) {
       for (int e = 0; e < 9; ++e) t.Vinv[e][j] = static_cast<float>(src.Vinv(J, e));
     }
   }
-  t.row_source.assign(nr, 0);
+  t.row_source.assign(nr, 0), t.row_t0.assign(nr, 0), t.row_t1.assign(nr, 0), t.row_t2.assign(nr, 0);
   for (int a = 0; a < 3; ++a) t.g1[a].assign(nr, 0), t.g2[a].assign(nr, 0);
   for (size_t p = 0; p < t.rows; ++p) {
     const auto P = static_cast<Eigen::Index>(p);
     t.row_source[p] = rows.source(P);
+    const Eigen::Index i = rows.target(P);
+    t.row_t0[p] = data.target->F(i, 0), t.row_t1[p] = data.target->F(i, 1), t.row_t2[p] = data.target->F(i, 2);
     tri::Vec3 g[3];
     tri::gradient_operator(tri::unpack(data.target->Vinv.row(rows.target(P))), g[0], g[1], g[2]);
     for (int a = 0; a < 3; ++a) t.g1[a][p] = static_cast<float>(g[1](a)), t.g2[a][p] = static_cast<float>(g[2](a));
   }
-  t.vertex_start.assign(rows.vertex_rows_offset.begin(), rows.vertex_rows_offset.end());
-  t.vertex_entry.resize(rows.vertex_rows_row.size());
-  for (size_t e = 0; e < t.vertex_entry.size(); ++e)
-    t.vertex_entry[e] = 3 * rows.vertex_rows_row[e] + rows.vertex_rows_corner[e];
   return t;
 }
 
@@ -198,21 +199,25 @@ void transfer_gradient_changes(const TransferStatic& t, const double* D, size_t 
       for (int c = 0; c < 3; ++c)
         out[3 * r + c] = cols[r][0] * simd::load(&t.Vinv[c][o]) + cols[r][1] * simd::load(&t.Vinv[3 + c][o]) +
                          cols[r][2] * simd::load(&t.Vinv[6 + c][o]);
-    for (int e = 0; e < 9; ++e) simd::store(&dQ[(static_cast<size_t>(e) * (last_block - first_block) + (b - first_block)) * kLanes], out[e]);
+    for (int e = 0; e < 9; ++e)
+      simd::store(&dQ[(static_cast<size_t>(e) * (last_block - first_block) + (b - first_block)) * kLanes], out[e]);
   }
 }
 
-// The rows' corner contributions (Q - I) g_c of rows [block * kLanes, ...):
-// U[3 * (3 p + c) + a]. `dQ` holds 9 planes of source triangles (plane e at
-// e * source_lanes), as transfer_gradient_changes writes them.
+// The rows' corner contributions (Q - I) g_c, added to their target
+// triangle's vertices in `rhs` (#V x 3 row-major floats, zero on entry), rows
+// in increasing order, so the sums are deterministic. `dQ` holds 9 planes of
+// source triangles (plane e at e * source_lanes), as
+// transfer_gradient_changes writes them.
 KEYSMITH_SIMD_CLONES
 void transfer_corner_terms(const TransferStatic& t, const float* dQ, size_t source_lanes, size_t first_block,
-                           size_t last_block, float* U) {
+                           size_t last_block, float* rhs) {
   for (size_t b = first_block; b < last_block; ++b) {
     const size_t o = b * kLanes;
     V q[9];
     for (int e = 0; e < 9; ++e)
-      for (int l = 0; l < kLanes; ++l) q[e][l] = dQ[static_cast<size_t>(e) * source_lanes + static_cast<size_t>(t.row_source[o + l])];
+      for (int l = 0; l < kLanes; ++l)
+        q[e][l] = dQ[static_cast<size_t>(e) * source_lanes + static_cast<size_t>(t.row_source[o + l])];
     V u[9];
     for (int r = 0; r < 3; ++r) {
       const V u1 = q[3 * r] * simd::load(&t.g1[0][o]) + q[3 * r + 1] * simd::load(&t.g1[1][o]) +
@@ -221,22 +226,14 @@ void transfer_corner_terms(const TransferStatic& t, const float* dQ, size_t sour
                    q[3 * r + 2] * simd::load(&t.g2[2][o]);
       u[3 + r] = u1, u[6 + r] = u2, u[r] = -(u1 + u2);
     }
-    for (int l = 0; l < kLanes; ++l)
-      for (int e = 0; e < 9; ++e) U[(o + static_cast<size_t>(l)) * 9 + static_cast<size_t>(e)] = u[e][l];
-  }
-}
-
-// rhs(v) = sum of the corner terms of the entries touching v, for vertices
-// [first, last), into the column-major #V x 3 doubles `rhs`.
-void gather_corner_terms(const std::vector<int32_t>& start, const std::vector<int32_t>& entry, const float* U,
-                         size_t first, size_t last, size_t n, double* rhs) {
-  for (size_t v = first; v < last; ++v) {
-    float x = 0, y = 0, z = 0;
-    for (int32_t e = start[v]; e < start[v + 1]; ++e) {
-      const float* u = U + static_cast<size_t>(entry[static_cast<size_t>(e)]) * 3;
-      x += u[0], y += u[1], z += u[2];
+    const int live = static_cast<int>(std::min<size_t>(kLanes, t.rows - o));
+    for (int l = 0; l < live; ++l) {
+      const int32_t corner[3] = {t.row_t0[o + l], t.row_t1[o + l], t.row_t2[o + l]};
+      for (int c = 0; c < 3; ++c) {
+        float* r = rhs + 3 * static_cast<size_t>(corner[c]);
+        r[0] += u[3 * c][l], r[1] += u[3 * c + 1][l], r[2] += u[3 * c + 2][l];
+      }
     }
-    rhs[v] = x, rhs[n + v] = y, rhs[2 * n + v] = z;
   }
 }
 
@@ -253,14 +250,15 @@ class FastTransferChain final : public TransferChain {
         [&](long k) {
           // Per-thread scratch, reused from call to call (the pool's threads
           // persist): fully overwritten, so never cleared.
-          thread_local std::vector<float> dQ, U;
+          thread_local std::vector<float> dQ, sum;
           grow(dQ, source_blocks * kLanes * 9);
-          grow(U, row_blocks * kLanes * 9);
+          sum.assign(t_.target_vertices * 3, 0.0f);
           transfer_gradient_changes(t_, D[k].data(), static_cast<size_t>(D[k].rows()), 0, source_blocks, dQ.data());
-          transfer_corner_terms(t_, dQ.data(), source_blocks * kLanes, 0, row_blocks, U.data());
-          rhs[k].resize(static_cast<Eigen::Index>(t_.target_vertices), 3);
-          gather_corner_terms(t_.vertex_start, t_.vertex_entry, U.data(), 0, t_.target_vertices, t_.target_vertices,
-                              rhs[k].data());
+          transfer_corner_terms(t_, dQ.data(), source_blocks * kLanes, 0, row_blocks, sum.data());
+          Eigen::MatrixXd& b = rhs[k];
+          b.resize(static_cast<Eigen::Index>(t_.target_vertices), 3);
+          for (size_t v = 0; v < t_.target_vertices; ++v)
+            for (int a = 0; a < 3; ++a) b(static_cast<Eigen::Index>(v), a) = sum[3 * v + static_cast<size_t>(a)];
         },
         1);
   }
@@ -286,10 +284,14 @@ struct RetargetStatic {
   std::vector<float> mixing_dense;
   std::vector<int32_t> mixing_start, mixing_region;
   std::vector<float> mixing_value;
-  // Vertex -> triangles, for each vertex's mean of its triangles' weights.
-  std::vector<int32_t> vertex_start, vertex_triangle;
-  std::vector<float> inverse_degree;
-  std::vector<int32_t> row_start, row_entry;  // the identity rows' gather, entry = 3 * triangle + corner
+  // The vertices' mean of their triangles' mixing rows (vertex_triangle_share
+  // times mixing, #V x #regions), laid out as the mixing: dense blocks
+  // [block][region][lane] or per vertex rows. Each vertex's mean weight is
+  // then one product with W.
+  std::vector<float> vertex_mixing_dense;
+  std::vector<int32_t> vertex_mixing_start, vertex_mixing_region;
+  std::vector<float> vertex_mixing_value;
+  size_t vertex_padded() const { return blocks_of(vertices) * kLanes; }
   size_t padded() const { return blocks_of(triangles) * kLanes; }
 };
 
@@ -341,38 +343,51 @@ RetargetStatic retarget_static(const RetargetChainData& data) {
     t.mixing_start.assign(1, 0);
     for (Eigen::Index i = 0; i < M.outerSize(); ++i) {
       for (Eigen::SparseMatrix<double, Eigen::RowMajor>::InnerIterator it(M, i); it; ++it)
-        t.mixing_region.push_back(static_cast<int32_t>(it.col())), t.mixing_value.push_back(static_cast<float>(it.value()));
+        t.mixing_region.push_back(static_cast<int32_t>(it.col())),
+            t.mixing_value.push_back(static_cast<float>(it.value()));
       t.mixing_start.push_back(static_cast<int32_t>(t.mixing_region.size()));
     }
   }
-  t.vertex_start.assign(t.vertices + 1, 0);
-  for (size_t i = 0; i < t.triangles; ++i) ++t.vertex_start[t.v0[i] + 1], ++t.vertex_start[t.v1[i] + 1], ++t.vertex_start[t.v2[i] + 1];
-  for (size_t v = 0; v < t.vertices; ++v) t.vertex_start[v + 1] += t.vertex_start[v];
-  t.vertex_triangle.resize(static_cast<size_t>(t.vertex_start.back()));
-  std::vector<int32_t> fill(t.vertex_start.begin(), t.vertex_start.end() - 1);
+  // share * mixing: each vertex's mean over its triangles.
+  std::vector<int32_t> degree(t.vertices, 0);
   for (size_t i = 0; i < t.triangles; ++i)
-    for (int32_t v : {t.v0[i], t.v1[i], t.v2[i]}) t.vertex_triangle[static_cast<size_t>(fill[static_cast<size_t>(v)]++)] = static_cast<int32_t>(i);
-  t.inverse_degree.resize(t.vertices);
-  for (size_t v = 0; v < t.vertices; ++v) {
-    const int32_t d = t.vertex_start[v + 1] - t.vertex_start[v];
-    t.inverse_degree[v] = d > 0 ? 1.0f / static_cast<float>(d) : 0.0f;
+    ++degree[static_cast<size_t>(t.v0[i])], ++degree[static_cast<size_t>(t.v1[i])],
+        ++degree[static_cast<size_t>(t.v2[i])];
+  std::vector<Eigen::Triplet<double>> share;
+  for (size_t i = 0; i < t.triangles; ++i)
+    for (int32_t v : {t.v0[i], t.v1[i], t.v2[i]})
+      share.emplace_back(v, static_cast<int>(i), 1.0 / degree[static_cast<size_t>(v)]);
+  Eigen::SparseMatrix<double, Eigen::RowMajor> S(static_cast<Eigen::Index>(t.vertices),
+                                                 static_cast<Eigen::Index>(t.triangles));
+  S.setFromTriplets(share.begin(), share.end());
+  const Eigen::SparseMatrix<double, Eigen::RowMajor> VM = S * M;
+  if (t.dense) {
+    t.vertex_mixing_dense.assign(t.vertex_padded() * R, 0);
+    for (Eigen::Index v = 0; v < VM.outerSize(); ++v)
+      for (Eigen::SparseMatrix<double, Eigen::RowMajor>::InnerIterator it(VM, v); it; ++it)
+        t.vertex_mixing_dense[(static_cast<size_t>(v) / kLanes) * R * kLanes + static_cast<size_t>(it.col()) * kLanes +
+                              static_cast<size_t>(v) % kLanes] = static_cast<float>(it.value());
+  } else {
+    t.vertex_mixing_start.assign(1, 0);
+    for (Eigen::Index v = 0; v < VM.outerSize(); ++v) {
+      for (Eigen::SparseMatrix<double, Eigen::RowMajor>::InnerIterator it(VM, v); it; ++it)
+        t.vertex_mixing_region.push_back(static_cast<int32_t>(it.col())),
+            t.vertex_mixing_value.push_back(static_cast<float>(it.value()));
+      t.vertex_mixing_start.push_back(static_cast<int32_t>(t.vertex_mixing_region.size()));
+    }
   }
-  const TrianglePairs& rows = *data.rows;
-  t.row_start.assign(rows.vertex_rows_offset.begin(), rows.vertex_rows_offset.end());
-  t.row_entry.resize(rows.vertex_rows_row.size());
-  for (size_t e = 0; e < t.row_entry.size(); ++e)
-    t.row_entry[e] = 3 * rows.target(rows.vertex_rows_row[e]) + rows.vertex_rows_corner[e];
   return t;
 }
 
 // One shape of a retarget chain call: its displacement (#V x 3 column-major
 // doubles), its region weights broadcast to lanes (Wb[r * P + m]), and where
-// its corner terms U[9 i + 3 c + a] and triangle weights w[P i + m] go.
+// its corner terms and triangle weights are summed per vertex. Triangles add
+// in increasing order, one thread per shape, so the sums are deterministic.
 struct RetargetShape {
   const double* D;
-  const V* Wb;
-  float* U;
-  float* w;
+  const float* Wb;  // kLanes copies of each W(r, m), at (r * P + m) * kLanes
+  float* rhs;       // #V x 3 row-major, zero on entry: the gathered corner terms
+  double* Wv;       // #V x P column-major: each vertex's mean of its triangles' weights
 };
 
 // Per block of triangles and shape: the triangle weights w = mixing * W, the
@@ -387,9 +402,7 @@ KEYSMITH_INLINE void retarget_blocks(const RetargetStatic& t, const RetargetShap
                                      size_t first_block, size_t last_block) {
   const size_t n = t.vertices, np = t.padded();
   const int P = kP > 0 ? kP : t.examples, R = t.regions;
-  std::vector<V> w_dynamic(kP > 0 ? 0 : static_cast<size_t>(P));
-  V w_fixed[kP > 0 ? kP : 1];
-  V* w = kP > 0 ? w_fixed : w_dynamic.data();
+  V w[kP > 0 ? kP : kMaxExamples];
   for (size_t b = first_block; b < last_block; ++b) {
     const size_t o = b * kLanes;
     const float* Mb = t.dense ? t.mixing_dense.data() + b * static_cast<size_t>(R) * kLanes : nullptr;
@@ -400,8 +413,8 @@ KEYSMITH_INLINE void retarget_blocks(const RetargetStatic& t, const RetargetShap
       if (Mb) {
         for (int r = 0; r < R; ++r) {
           const V mr = simd::load(Mb + static_cast<size_t>(r) * kLanes);
-          const V* Wr = job.Wb + r * P;
-          for (int m = 0; m < P; ++m) w[m] += mr * Wr[m];
+          const float* Wr = job.Wb + static_cast<size_t>(r * P) * kLanes;
+          for (int m = 0; m < P; ++m) w[m] += mr * simd::load(Wr + static_cast<size_t>(m) * kLanes);
         }
       } else {
         for (int l = 0; l < kLanes; ++l) {
@@ -409,8 +422,8 @@ KEYSMITH_INLINE void retarget_blocks(const RetargetStatic& t, const RetargetShap
           if (i >= t.triangles) break;
           for (int32_t e = t.mixing_start[i]; e < t.mixing_start[i + 1]; ++e) {
             const float v = t.mixing_value[static_cast<size_t>(e)];
-            const V* Wr = job.Wb + t.mixing_region[static_cast<size_t>(e)] * P;
-            for (int m = 0; m < P; ++m) w[m][l] += v * Wr[m][0];
+            const float* Wr = job.Wb + static_cast<size_t>(t.mixing_region[static_cast<size_t>(e)] * P) * kLanes;
+            for (int m = 0; m < P; ++m) w[m][l] += v * Wr[static_cast<size_t>(m) * kLanes];
           }
         }
       }
@@ -443,8 +456,8 @@ KEYSMITH_INLINE void retarget_blocks(const RetargetStatic& t, const RetargetShap
       V Bm[9];
       for (int r = 0; r < 3; ++r)
         for (int c = 0; c < 3; ++c)
-          Bm[3 * r + c] = Rm[3 * r + c] + Em[3 * r + c] + Rm[3 * r] * Em[c] + Rm[3 * r + 1] * Em[3 + c] +
-                          Rm[3 * r + 2] * Em[6 + c];
+          Bm[3 * r + c] =
+              Rm[3 * r + c] + Em[3 * r + c] + Rm[3 * r] * Em[c] + Rm[3 * r + 1] * Em[3 + c] + Rm[3 * r + 2] * Em[6 + c];
       const double *Dx = job.D, *Dy = job.D + n, *Dz = job.D + 2 * n;
       const int32_t *i0 = &t.v0[o], *i1 = &t.v1[o], *i2 = &t.v2[o];
       const V p0x = gather(Dx, i0), p0y = gather(Dy, i0), p0z = gather(Dz, i0);
@@ -464,13 +477,63 @@ KEYSMITH_INLINE void retarget_blocks(const RetargetStatic& t, const RetargetShap
         const V u2 = Bm[3 * r] * h2[0] + Bm[3 * r + 1] * h2[1] + Bm[3 * r + 2] * h2[2] + j2[r];
         u[3 + r] = u1, u[6 + r] = u2, u[r] = -(u1 + u2);
       }
-      float* U = job.U + o * 9;
-      for (int l = 0; l < kLanes; ++l)
-        for (int e = 0; e < 9; ++e) U[l * 9 + e] = u[e][l];
-      float* wo = job.w + o * static_cast<size_t>(P);
-      for (int l = 0; l < kLanes; ++l)
-        for (int m = 0; m < P; ++m) wo[l * P + m] = w[m][l];
+      const int live = static_cast<int>(std::min<size_t>(kLanes, t.triangles - o));
+      for (int l = 0; l < live; ++l) {
+        const int32_t corner[3] = {i0[l], i1[l], i2[l]};
+        for (int c = 0; c < 3; ++c) {
+          float* r = job.rhs + 3 * static_cast<size_t>(corner[c]);
+          r[0] += u[3 * c][l], r[1] += u[3 * c + 1][l], r[2] += u[3 * c + 2][l];
+        }
+      }
     }
+  }
+}
+
+// Each vertex's mean weight, (share * mixing) * W, for blocks of vertices.
+template <int kP>
+KEYSMITH_INLINE void vertex_weight_blocks(const RetargetStatic& t, const RetargetShape* shapes, int count) {
+  const int P = kP > 0 ? kP : t.examples, R = t.regions;
+  const size_t n = t.vertices;
+  V w[kP > 0 ? kP : kMaxExamples];
+  for (size_t b = 0; b < blocks_of(n); ++b) {
+    const size_t o = b * kLanes;
+    const int live = static_cast<int>(std::min<size_t>(kLanes, n - o));
+    const float* Mb = t.dense ? t.vertex_mixing_dense.data() + b * static_cast<size_t>(R) * kLanes : nullptr;
+    for (int sh = 0; sh < count; ++sh) {
+      const RetargetShape& job = shapes[sh];
+      for (int m = 0; m < P; ++m) w[m] = V{};
+      if (Mb) {
+        for (int r = 0; r < R; ++r) {
+          const V mr = simd::load(Mb + static_cast<size_t>(r) * kLanes);
+          const float* Wr = job.Wb + static_cast<size_t>(r * P) * kLanes;
+          for (int m = 0; m < P; ++m) w[m] += mr * simd::load(Wr + static_cast<size_t>(m) * kLanes);
+        }
+      } else {
+        for (int l = 0; l < live; ++l)
+          for (int32_t e = t.vertex_mixing_start[o + l]; e < t.vertex_mixing_start[o + l + 1]; ++e) {
+            const float v = t.vertex_mixing_value[static_cast<size_t>(e)];
+            const float* Wr = job.Wb + static_cast<size_t>(t.vertex_mixing_region[static_cast<size_t>(e)] * P) * kLanes;
+            for (int m = 0; m < P; ++m) w[m][l] += v * Wr[static_cast<size_t>(m) * kLanes];
+          }
+      }
+      for (int m = 0; m < P; ++m)
+        for (int l = 0; l < live; ++l) job.Wv[static_cast<size_t>(m) * n + o + static_cast<size_t>(l)] = w[m][l];
+    }
+  }
+}
+
+KEYSMITH_SIMD_CLONES
+void vertex_mean_weights(const RetargetStatic& t, const RetargetShape* shapes, int count) {
+  switch (t.examples) {
+    case 1: return vertex_weight_blocks<1>(t, shapes, count);
+    case 2: return vertex_weight_blocks<2>(t, shapes, count);
+    case 3: return vertex_weight_blocks<3>(t, shapes, count);
+    case 4: return vertex_weight_blocks<4>(t, shapes, count);
+    case 5: return vertex_weight_blocks<5>(t, shapes, count);
+    case 6: return vertex_weight_blocks<6>(t, shapes, count);
+    case 7: return vertex_weight_blocks<7>(t, shapes, count);
+    case 8: return vertex_weight_blocks<8>(t, shapes, count);
+    default: return vertex_weight_blocks<0>(t, shapes, count);
   }
 }
 
@@ -501,36 +564,39 @@ class FastRetargetChain final : public RetargetChain {
     rhs.resize(count);
     vertex_weights.resize(count);
     // Groups of shapes per task: the block loop reads each block's static
-    // data once per group.
-    const size_t groups = (count + kShapesPerGroup - 1) / kShapesPerGroup;
+    // data once per group; smaller groups when threads would otherwise idle.
+    const size_t threads = static_cast<size_t>(ThreadPool::instance().threads());
+    const size_t per_group = std::clamp<size_t>((count + threads - 1) / threads, 1, kShapesPerGroup);
+    const size_t groups = (count + per_group - 1) / per_group;
     parallel_for(
         static_cast<long>(groups),
         [&](long g) {
-          const size_t first = static_cast<size_t>(g) * kShapesPerGroup, last = std::min(count, first + kShapesPerGroup);
+          const size_t first = static_cast<size_t>(g) * per_group, last = std::min(count, first + per_group);
           // Per-thread scratch, reused from call to call (the pool's threads
-          // persist): fully overwritten, so never cleared.
-          thread_local std::vector<std::vector<V>> Wb;
-          thread_local std::vector<std::vector<float>> U, w;
-          Wb.resize(kShapesPerGroup), U.resize(kShapesPerGroup), w.resize(kShapesPerGroup);
-          for (size_t k = 0; k < last - first; ++k) {
-            if (Wb[k].size() < R * P) Wb[k].resize(R * P);
-            grow(U[k], t_.padded() * 9);
-            grow(w[k], t_.padded() * P);
-          }
+          // persist).
+          thread_local std::vector<std::vector<float>> Wb;
+          thread_local std::vector<std::vector<float>> sums;
+          Wb.resize(kShapesPerGroup), sums.resize(kShapesPerGroup);
           std::vector<RetargetShape> jobs;
           for (size_t k = first; k < last; ++k) {
+            std::vector<float>& Wk = Wb[k - first];
+            grow(Wk, R * P * kLanes);
             for (size_t r = 0; r < R; ++r)
               for (size_t m = 0; m < P; ++m)
-                Wb[k - first][r * P + m] =
-                    simd::splat(static_cast<float>(W[k](static_cast<Eigen::Index>(r), static_cast<Eigen::Index>(m))));
-            jobs.push_back({D[k].data(), Wb[k - first].data(), U[k - first].data(), w[k - first].data()});
+                std::fill_n(Wk.begin() + static_cast<long>((r * P + m) * kLanes), kLanes,
+                            static_cast<float>(W[k](static_cast<Eigen::Index>(r), static_cast<Eigen::Index>(m))));
+            sums[k - first].assign(t_.vertices * 3, 0.0f);
+            vertex_weights[k].resize(static_cast<Eigen::Index>(t_.vertices), static_cast<Eigen::Index>(P));
+            jobs.push_back({D[k].data(), Wk.data(), sums[k - first].data(), vertex_weights[k].data()});
           }
           retarget_corner_terms(t_, jobs.data(), static_cast<int>(jobs.size()), 0, blocks_of(t_.triangles));
+          vertex_mean_weights(t_, jobs.data(), static_cast<int>(jobs.size()));
           for (size_t k = first; k < last; ++k) {
-            rhs[k].resize(static_cast<Eigen::Index>(t_.vertices), 3);
-            gather_corner_terms(t_.row_start, t_.row_entry, U[k - first].data(), 0, t_.vertices, t_.vertices,
-                                rhs[k].data());
-            vertex_mean_weights(w[k - first], vertex_weights[k]);
+            const std::vector<float>& sum = sums[k - first];
+            Eigen::MatrixXd& b = rhs[k];
+            b.resize(static_cast<Eigen::Index>(t_.vertices), 3);
+            for (size_t v = 0; v < t_.vertices; ++v)
+              for (int a = 0; a < 3; ++a) b(static_cast<Eigen::Index>(v), a) = sum[3 * v + static_cast<size_t>(a)];
           }
         },
         1);
@@ -539,24 +605,73 @@ class FastRetargetChain final : public RetargetChain {
  private:
   static constexpr size_t kShapesPerGroup = 4;
 
-  // Each vertex's mean of its triangles' weights (#V x P).
-  void vertex_mean_weights(const std::vector<float>& w, Eigen::MatrixXd& Wv) const {
-    const size_t P = static_cast<size_t>(t_.examples);
-    Wv.resize(static_cast<Eigen::Index>(t_.vertices), static_cast<Eigen::Index>(P));
-    std::vector<float> sum(P);
-    for (size_t v = 0; v < t_.vertices; ++v) {
-      std::fill(sum.begin(), sum.end(), 0.0f);
-      for (int32_t e = t_.vertex_start[v]; e < t_.vertex_start[v + 1]; ++e) {
-        const float* wt = w.data() + static_cast<size_t>(t_.vertex_triangle[static_cast<size_t>(e)]) * P;
-        for (size_t m = 0; m < P; ++m) sum[m] += wt[m];
-      }
-      for (size_t m = 0; m < P; ++m)
-        Wv(static_cast<Eigen::Index>(v), static_cast<Eigen::Index>(m)) = sum[m] * t_.inverse_degree[v];
-    }
-  }
-
   RetargetStatic t_;
 };
+
+// ---------------------------------------------------------------- set-up
+
+// The training decomposition in double, faster than the reference's SVD and
+// eigen-solver calls by using what a 3x3 allows: the polar factor by Higham's
+// scaled Newton iteration, R <- (g R + (g R)^-T) / 2 (quadratic convergence;
+// a face's mappings are near rotations and need 4 to 6 steps), and log Y by
+// cyclic Jacobi rotations (backward stable, also for the nearly equal
+// eigenvalues of a mapping close to a uniform scale). Agrees with the
+// reference to about 1e-13 (tests/compute/test_fast_backend.cpp); the chains
+// round it to float anyway.
+// One Jacobi rotation zeroing a_pq of a symmetric 3x3 (Golub & Van Loan,
+// Alg. 8.4.1, with the updates of Numerical Recipes §11.1); r is the third
+// index, vp and vq the eigenvector columns.
+void jacobi_rotate(double& app, double& aqq, double& apq, double& arp, double& arq, tri::Vec3& vp, tri::Vec3& vq) {
+  const double theta = (aqq - app) / (2.0 * apq);
+  const double t = (theta >= 0 ? 1.0 : -1.0) / (std::abs(theta) + std::sqrt(theta * theta + 1.0));
+  const double c = 1.0 / std::sqrt(t * t + 1.0), s = t * c;
+  app -= t * apq;
+  aqq += t * apq;
+  apq = 0.0;
+  const double rp = arp, rq = arq;
+  arp = c * rp - s * rq;
+  arq = s * rp + c * rq;
+  const tri::Vec3 up = vp, uq = vq;
+  vp = c * up - s * uq;
+  vq = s * up + c * uq;
+}
+
+bool polar_log(const tri::Mat3& A, tri::Quat& q, tri::Sym6& log_Y) {
+  if (!(A.determinant() > 0.0) || !A.allFinite()) return false;
+  tri::Mat3 R = A;
+  for (int step = 0; step < 30; ++step) {
+    // R^-T = cofactors / det.
+    tri::Mat3 C;
+    C.row(0) = R.row(1).cross(R.row(2));
+    C.row(1) = R.row(2).cross(R.row(0));
+    C.row(2) = R.row(0).cross(R.row(1));
+    const double det = R.row(0).dot(C.row(0));
+    const double g = std::sqrt(std::sqrt(C.squaredNorm() / (det * det * R.squaredNorm())));
+    const tri::Mat3 next = 0.5 * (g * R + C / (g * det));
+    const double change = (next - R).squaredNorm();
+    R = next;
+    if (change <= 1e-30 * 3.0) break;
+  }
+  const tri::Mat3 Yf = R.transpose() * A;
+  // Y = V diag(l) V^T by cyclic Jacobi on (xx, yy, zz, xy, xz, yz).
+  double a00 = Yf(0, 0), a11 = Yf(1, 1), a22 = Yf(2, 2);
+  double a01 = 0.5 * (Yf(0, 1) + Yf(1, 0)), a02 = 0.5 * (Yf(0, 2) + Yf(2, 0)), a12 = 0.5 * (Yf(1, 2) + Yf(2, 1));
+  tri::Vec3 v0 = tri::Vec3::UnitX(), v1 = tri::Vec3::UnitY(), v2 = tri::Vec3::UnitZ();
+  const double scale = a00 * a00 + a11 * a11 + a22 * a22;
+  for (int sweep = 0; sweep < 12; ++sweep) {
+    if (a01 * a01 + a02 * a02 + a12 * a12 <= 1e-34 * scale) break;
+    if (a01 != 0.0) jacobi_rotate(a00, a11, a01, a02, a12, v0, v1);  // (0,1), r = 2
+    if (a02 != 0.0) jacobi_rotate(a00, a22, a02, a01, a12, v0, v2);  // (0,2), r = 1
+    if (a12 != 0.0) jacobi_rotate(a11, a22, a12, a01, a02, v1, v2);  // (1,2), r = 0
+  }
+  if (!(a00 > 0.0 && a11 > 0.0 && a22 > 0.0)) return false;
+  tri::Mat3 V;
+  V << v0, v1, v2;
+  const tri::Vec3 l(std::log(a00), std::log(a11), std::log(a22));
+  log_Y = tri::sym_pack(V * l.asDiagonal() * V.transpose());
+  q = tri::rotation_quaternion(R);
+  return R.allFinite() && log_Y.allFinite();
+}
 
 // ---------------------------------------------------------------- backend
 
@@ -567,7 +682,7 @@ class FastCpuBackend final : public KernelBackend {
   std::string name() const override {
 #if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
     return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma") ? "cpu (float32, AVX2)"
-                                                                              : "cpu (float32, SSE2)";
+                                                                           : "cpu (float32, SSE2)";
 #else
     return "cpu (float32)";
 #endif
@@ -584,7 +699,32 @@ class FastCpuBackend final : public KernelBackend {
   }
   MappingDecomposition decompose_mappings(const std::vector<Eigen::MatrixXd>& S,
                                           const std::vector<Eigen::MatrixXd>& T) override {
-    return reference_->decompose_mappings(S, T);
+    MappingDecomposition maps;
+    for (size_t m = 0; m < S.size(); ++m) {
+      const Eigen::Index rows = S[m].rows();
+      Eigen::MatrixXd quat(rows, 4), log_sym(rows, 6);
+      std::vector<uint8_t> flagged(static_cast<size_t>(rows), 0);
+      parallel_for(rows, [&](long i) {
+        const tri::Mat3 Si = tri::unpack(S[m].row(i)), Ti = tri::unpack(T[m].row(i));
+        tri::Quat q;
+        tri::Sym6 L;
+        const bool ok =
+            std::abs(Si.determinant()) > 0.0 && Si.allFinite() && Ti.allFinite() && polar_log(Ti * Si.inverse(), q, L);
+        if (!ok) {
+          // As the reference: the identity, flagged (compute/kernels.h).
+          flagged[static_cast<size_t>(i)] = 1;
+          quat.row(i) << 1, 0, 0, 0;
+          log_sym.row(i).setZero();
+          return;
+        }
+        quat.row(i) << q.w(), q.x(), q.y(), q.z();
+        log_sym.row(i) = L.transpose();
+      });
+      maps.quat.push_back(std::move(quat));
+      maps.log_sym.push_back(std::move(log_sym));
+      maps.flagged.push_back(std::move(flagged));
+    }
+    return maps;
   }
   std::vector<RegionSums> region_sums(const RegionVertices& regions,
                                       const std::vector<Eigen::MatrixXd>& example_displacements,
@@ -601,6 +741,7 @@ class FastCpuBackend final : public KernelBackend {
     return std::make_unique<FastTransferChain>(data);
   }
   std::unique_ptr<RetargetChain> retarget_chain(const RetargetChainData& data) override {
+    if (data.maps->examples() > kMaxExamples) return composed_retarget_chain(*reference_, data);
     return std::make_unique<FastRetargetChain>(data);
   }
 

@@ -29,6 +29,10 @@ inline constexpr int kLanes = 8;
 // where the target has registers that wide (two SSE halves otherwise).
 typedef float V __attribute__((vector_size(kLanes * sizeof(float))));
 
+// V lives in registers and on the stack only: its alignment is the target's
+// (16 bytes in the baseline, where a V is two SSE registers, 32 in the AVX2
+// clones), so memory shared with the rest of the program is plain floats,
+// read and written through load() and store(), which assume no alignment.
 KEYSMITH_INLINE V load(const float* p) {
   V v;
   __builtin_memcpy(&v, p, sizeof v);

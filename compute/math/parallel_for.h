@@ -5,11 +5,13 @@
 // the thread count. The workers live for the process, so per-thread scratch
 // (thread_local) survives from one loop to the next, and a loop costs a wake-up
 // instead of a thread start. A loop started from inside a loop body runs
-// serially on that thread.
+// serially on that thread. $KEYSMITH_THREADS (or set_threads) sets the
+// thread count.
 #pragma once
 
 #include <algorithm>
 #include <condition_variable>
+#include <cstdlib>
 #include <functional>
 #include <mutex>
 #include <thread>
@@ -26,8 +28,16 @@ class ThreadPool {
   ThreadPool(const ThreadPool&) = delete;
   ThreadPool& operator=(const ThreadPool&) = delete;
 
-  // Hardware threads the loops use (workers and the caller).
+  // Threads the loops use (workers and the caller).
   long threads() const { return static_cast<long>(workers_.size()) + 1; }
+
+  // Uses `count` threads from now on (at least 1; 0: one per hardware thread,
+  // the default, or $KEYSMITH_THREADS when set). Not while a loop runs.
+  void set_threads(long count) {
+    const std::lock_guard<std::mutex> one_loop(loop_mutex_);
+    stop_workers();
+    start_workers(count);
+  }
 
   // Runs chunk(c) for c in [0, chunks) on the workers and the calling thread;
   // returns when every chunk is done. One loop at a time: a second caller
@@ -57,17 +67,25 @@ class ThreadPool {
   }
 
  private:
-  ThreadPool() {
-    const unsigned hw = std::max(1u, std::thread::hardware_concurrency());
-    for (unsigned t = 1; t < hw; ++t) workers_.emplace_back([this] { worker(); });
+  ThreadPool() { start_workers(0); }
+  ~ThreadPool() { stop_workers(); }
+
+  void start_workers(long count) {
+    if (count <= 0) {
+      count = static_cast<long>(std::max(1u, std::thread::hardware_concurrency()));
+      if (const char* env = std::getenv("KEYSMITH_THREADS"); env && std::atol(env) > 0) count = std::atol(env);
+    }
+    stop_ = false;
+    for (long t = 1; t < count; ++t) workers_.emplace_back([this] { worker(); });
   }
-  ~ThreadPool() {
+  void stop_workers() {
     {
       const std::lock_guard<std::mutex> lock(mutex_);
       stop_ = true;
     }
     wake_.notify_all();
     for (auto& w : workers_) w.join();
+    workers_.clear();
   }
 
   // Takes chunks until none is left.

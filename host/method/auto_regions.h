@@ -46,7 +46,7 @@ struct AutoRegionOptions {
 };
 
 // `V`, `F` the target neutral; `displacements` fields #V x 3 (e.g. t_M - T0).
-// Deterministic for a given seed.
+// Deterministic for a given seed, whatever the thread count.
 Regions automatic_regions(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F,
                           const std::vector<Eigen::MatrixXd>& displacements, const AutoRegionOptions& options);
 

@@ -8,20 +8,24 @@
 namespace keysmith {
 namespace {
 
-// Shapes one thread solves together: the factor is read once per group, and
-// two groups keep both cores busy on a batch of 32.
+// Shapes one thread solves together at most: the factor is read once per
+// group (PoissonSystem::solve_displacements); smaller groups when there are
+// more threads than groups of 8, so that every thread has work.
 constexpr size_t kShapesPerTask = 8;
 
 }  // namespace
 
 void solve_keyshapes(const PoissonSystem& system, std::vector<Eigen::MatrixXd>& rhs,
                      const std::vector<Eigen::MatrixXd>& references) {
-  const size_t tasks = (rhs.size() + kShapesPerTask - 1) / kShapesPerTask;
+  const size_t threads = static_cast<size_t>(ThreadPool::instance().threads());
+  const size_t per_task =
+      std::clamp<size_t>((rhs.size() + threads - 1) / std::max<size_t>(threads, 1), 1, kShapesPerTask);
+  const size_t tasks = (rhs.size() + per_task - 1) / per_task;
   parallel_for(
       static_cast<long>(tasks),
       [&](long t) {
-        const size_t first = static_cast<size_t>(t) * kShapesPerTask;
-        const size_t last = std::min(rhs.size(), first + kShapesPerTask);
+        const size_t first = static_cast<size_t>(t) * per_task;
+        const size_t last = std::min(rhs.size(), first + per_task);
         std::vector<Eigen::MatrixXd> group(std::make_move_iterator(rhs.begin() + static_cast<long>(first)),
                                            std::make_move_iterator(rhs.begin() + static_cast<long>(last)));
         system.solve_displacements(group);

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <future>
 #include <memory>
 #include <set>
 #include <sstream>
@@ -89,23 +90,35 @@ SourceBatch read_batch(const ShapeSource& source, const std::vector<int>& batch,
 }
 
 // Hands results to the sink (or keeps them) and counts them; remembers each
-// shape's far-from-examples share for the closing note.
+// shape's far-from-examples share for the closing note. A batch is handed
+// over on a thread of its own while the next batch is computed (writing a
+// GLB's data is serial work), one batch at a time, in order; an error of the
+// sink surfaces at the next batch or at finish().
 class Results {
  public:
-  Results(JobResult& job, ResultSink* sink) : job_(job), sink_(sink) {}
-  void add(ShapeResult&& shape) {
-    ++job_.shape_count;
-    if (shape.status == ShapeStatus::failed) ++job_.failed;
-    if (shape.status == ShapeStatus::ok && shape.far_motion_share > kFarMotionShare)
-      far_.emplace_back(shape.far_motion_share, shape.name);
-    if (sink_)
-      sink_->add(std::move(shape));
-    else
-      job_.shapes.push_back(std::move(shape));
+  Results(JobResult& job, ResultSink* sink, StageClock& clock) : job_(job), sink_(sink), clock_(clock) {}
+  ~Results() {
+    if (pending_.valid()) pending_.wait();
+  }
+
+  void add_batch(std::vector<ShapeResult>&& shapes) {
+    finish();
+    pending_ = std::async(std::launch::async, [this, batch = std::move(shapes)]() mutable {
+      clock_.time("write", [&] {
+        for (ShapeResult& shape : batch) add(std::move(shape));
+        return 0;
+      });
+    });
+  }
+
+  // Waits for the last batch.
+  void finish() {
+    if (pending_.valid()) pending_.get();
   }
 
   // One note naming the shapes unlike every example, most affected first.
   void note_far_shapes() {
+    finish();
     if (far_.empty()) return;
     std::stable_sort(far_.begin(), far_.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
     std::ostringstream note;
@@ -120,8 +133,23 @@ class Results {
   }
 
  private:
+  // On the batch's thread; the job's counters and shapes are touched by no
+  // other thread until finish().
+  void add(ShapeResult&& shape) {
+    ++job_.shape_count;
+    if (shape.status == ShapeStatus::failed) ++job_.failed;
+    if (shape.status == ShapeStatus::ok && shape.far_motion_share > kFarMotionShare)
+      far_.emplace_back(shape.far_motion_share, shape.name);
+    if (sink_)
+      sink_->add(std::move(shape));
+    else
+      job_.shapes.push_back(std::move(shape));
+  }
+
   JobResult& job_;
   ResultSink* sink_;
+  StageClock& clock_;
+  std::future<void> pending_;
   std::vector<std::pair<double, std::string>> far_;
 };
 
@@ -170,12 +198,15 @@ tri::Mat3 corrected_gradient(const TargetModel& target, const RegionModel& model
   const tri::Mat3 J = tri::triangle_frame(X.row(F(i, 0)).transpose(), X.row(F(i, 1)).transpose(),
                                           X.row(F(i, 2)).transpose()) *
                       tri::unpack(target.rest.Vinv.row(i));
-  const Eigen::RowVectorXd w = model.mixing.row(i) * W;
+  const int P = maps.examples();
   tri::BlendAccumulator blend;
-  for (int m = 0; m < maps.examples(); ++m) {
+  for (int m = 0; m < P; ++m) {
+    double w = 0;  // mixing.row(i) * W, column m
+    for (Eigen::SparseMatrix<double, Eigen::RowMajor>::InnerIterator it(model.mixing, i); it; ++it)
+      w += it.value() * W(it.col(), m);
     const Eigen::MatrixXd& q = maps.quat[static_cast<size_t>(m)];
     blend.add(tri::Quat(q(i, 0), q(i, 1), q(i, 2), q(i, 3)), maps.log_sym[static_cast<size_t>(m)].row(i).transpose(),
-              w(m));
+              w);
   }
   return blend.mapping() * J;
 }
@@ -190,7 +221,7 @@ JobResult run_transfer(const ShapeSource& source, const BlendshapeSet& target, c
   result.command = "transfer";
   result.backend = backend.name();
   StageClock clock;
-  Results out(result, sink);
+  Results out(result, sink, clock);
   const Selection sel = select_shapes(source, names, options);
   const TargetModel tm = clock.time("prepare target", [&] { return prepare_target(target); });
   append(result.notes, target_notes(tm, target_path));
@@ -212,8 +243,9 @@ JobResult run_transfer(const ShapeSource& source, const BlendshapeSet& target, c
           finish_shape(shape, tm, t.D[b], read.errors[b]);
         },
         1);
-    for (ShapeResult& shape : shapes) out.add(std::move(shape));
+    out.add_batch(std::move(shapes));
   });
+  out.finish();
   result.timings = clock.timings();
   return result;
 }
@@ -227,7 +259,7 @@ JobResult run_retarget(const ShapeSource& source, const BlendshapeSet& target, c
   result.command = "retarget";
   result.backend = backend.name();
   StageClock clock;
-  Results out(result, sink);
+  Results out(result, sink, clock);
   if (given_regions) check_region_count(*given_regions, target.triangle_count(), "target");
   const Selection sel = select_shapes(source, names, options);
   const TargetModel tm = clock.time("prepare target", [&] { return prepare_target(target); });
@@ -302,7 +334,7 @@ JobResult run_retarget(const ShapeSource& source, const BlendshapeSet& target, c
             shapes[b].solve_residual = relative_residual(
                 tm.rest, tm.identity_rows, X,
                 [&](int p) { return corrected_gradient(tm, model, trained.maps, W[b], s_X, tm.identity_rows.target[p]); },
-                options.residual_samples);
+                options.residual_samples / 4);
           },
           1);
       return 0;
@@ -331,7 +363,7 @@ JobResult run_retarget(const ShapeSource& source, const BlendshapeSet& target, c
           if (m >= 0 && shape.status == ShapeStatus::ok) shape.X = training.examples[static_cast<size_t>(m)].t_file;
         },
         1);
-    for (ShapeResult& shape : shapes) out.add(std::move(shape));
+    out.add_batch(std::move(shapes));
   });
   out.note_far_shapes();
   result.timings = clock.timings();

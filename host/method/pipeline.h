@@ -21,8 +21,8 @@
 #include "compute/kernels.h"
 #include "host/core/mesh.h"
 #include "host/io/pairs.h"
-#include "host/io/shape_source.h"
 #include "host/io/regions.h"
+#include "host/io/shape_source.h"
 #include "host/method/auto_regions.h"
 #include "host/method/correspondence/correspondence.h"
 #include "host/method/region_weights.h"
@@ -54,8 +54,9 @@ struct JobOptions {
   // (eyeBlinkRight) when that one has no example of its own.
   MirrorUse mirror = MirrorUse::own_shape;
   // The relative residual each result reports is measured on about this many
-  // energy rows (a fixed stride, so the same every run); 0: every row. It is a
-  // report: the solve's accuracy does not depend on it.
+  // energy rows of a transfer, a quarter as many of a retarget (whose rows
+  // need the blend in double); a fixed stride, so the same every run; 0:
+  // every row. It is a report: the solve's accuracy does not depend on it.
   int residual_samples = 512;
 };
 
@@ -97,13 +98,13 @@ struct JobResult {
   std::string backend;
   // Every result, when the job ran without a sink; empty with one.
   std::vector<ShapeResult> shapes;
-  int shape_count = 0;   // results produced (with or without a sink)
-  int failed = 0;        // of which failed
+  int shape_count = 0;  // results produced (with or without a sink)
+  int failed = 0;       // of which failed
   // Examples in blend order (output names; the columns of the weights): the
   // artist's, then the mirrored ones.
   std::vector<std::string> example_names;
   std::vector<std::pair<std::string, double>> timings;  // stage -> seconds
-  double setup_seconds = 0;  // from the start of the job to its first batch
+  double setup_seconds = 0;                             // from the start of the job to its first batch
   std::vector<std::string> notes;                       // facts a user should know (one line each)
   // Retarget with mirrored examples: the mirror map's residual (fractions of
   // the diagonal; NaN when no mirror map was needed) and each mirrored pair.
@@ -118,15 +119,14 @@ struct JobResult {
 // neutral. `correspondence` null: the identity (same topology required).
 // Results go to `sink`, or into JobResult::shapes without one.
 JobResult run_transfer(const ShapeSource& source, const BlendshapeSet& target, const std::string& target_path,
-                       const std::vector<NamePair>& names, const Correspondence* correspondence,
-                       KernelBackend& backend, const JobOptions& options, ResultSink* sink = nullptr);
+                       const std::vector<NamePair>& names, const Correspondence* correspondence, KernelBackend& backend,
+                       const JobOptions& options, ResultSink* sink = nullptr);
 
 // The full method: the target's own shapes matched in `names` are the training
 // examples. `regions` null: automatic regions (options.automatic_region_count).
 JobResult run_retarget(const ShapeSource& source, const BlendshapeSet& target, const std::string& target_path,
-                       const std::vector<NamePair>& names, const Regions* regions,
-                       const Correspondence* correspondence, KernelBackend& backend, const JobOptions& options,
-                       ResultSink* sink = nullptr);
+                       const std::vector<NamePair>& names, const Regions* regions, const Correspondence* correspondence,
+                       KernelBackend& backend, const JobOptions& options, ResultSink* sink = nullptr);
 
 // The same for a source held in memory (`source_path` names it in messages).
 JobResult run_transfer(const BlendshapeSet& source, const std::string& source_path, const BlendshapeSet& target,

@@ -36,23 +36,34 @@ inline double support_exp(double t) {
   return std::bit_cast<double>(std::bit_cast<uint64_t>(p) + (std::bit_cast<uint64_t>(shifted) << 52));
 }
 
-// out[s] = a[s] exp(-d2 inv) for the samples within the cut-off (d2 <=
-// cutoff2), 0 for the others, where d2 is the squared distance from c to
-// sample s summed as (C.row(i) - C.row(j)).squaredNorm() is: the cut-off keeps
-// exactly the samples it always kept. Branch-free (a value outside is computed
-// clamped and multiplied by 0) so that it vectorises; compiled for AVX2 too,
-// chosen when the processor has it (no FMA: the same roundings).
+// share[r] = sum over the samples s of region r (positions [begin[r],
+// begin[r + 1])) within the cut-off (d2 <= cutoff2) of a[s] exp(-d2 inv),
+// where d2 is the squared distance from c to sample s summed as
+// (C.row(i) - C.row(j)).squaredNorm() is: the cut-off keeps exactly the
+// samples it always kept. The Gaussian loop is branch-free (a value outside is
+// computed clamped and multiplied by 0) so that it vectorises, and each
+// region's run is summed four lanes at a time; compiled for AVX2 too, chosen
+// when the processor has it (no FMA: the same roundings). `g` is scratch of
+// begin[regions] entries.
 #if defined(__GNUC__) && defined(__x86_64__) && defined(__ELF__)
 __attribute__((target_clones("avx2", "default")))
 #endif
-void gaussian_weights(const double* x, const double* y, const double* z, const double* a, Eigen::Index n,
-                      const double* c, double inv, double cutoff2, double* out) {
+void region_shares(const double* x, const double* y, const double* z, const double* a, const Eigen::Index* begin,
+                   int regions, const double* c, double inv, double cutoff2, double* g, double* share) {
   const double cx = c[0], cy = c[1], cz = c[2];
-  for (Eigen::Index s = 0; s < n; ++s) {
+  for (Eigen::Index s = 0; s < begin[regions]; ++s) {
     const double dx = cx - x[s], dy = cy - y[s], dz = cz - z[s];
     const double d2 = dx * dx + dy * dy + dz * dz;
     const double inside = d2 <= cutoff2;
-    out[s] = inside * a[s] * support_exp(-std::min(d2, cutoff2) * inv);
+    g[s] = inside * a[s] * support_exp(-std::min(d2, cutoff2) * inv);
+  }
+  for (int r = 0; r < regions; ++r) {
+    double lane[4] = {0, 0, 0, 0};
+    Eigen::Index s = begin[r];
+    for (; s + 4 <= begin[r + 1]; s += 4)
+      for (int l = 0; l < 4; ++l) lane[l] += g[s + l];
+    for (; s < begin[r + 1]; ++s) lane[0] += g[s];
+    share[r] = (lane[0] + lane[1]) + (lane[2] + lane[3]);
   }
 }
 
@@ -122,16 +133,13 @@ Eigen::SparseMatrix<double, Eigen::RowMajor> region_mixing(const Eigen::MatrixXd
   parallel_for(
       blocks,
       [&](long b) {
-        Eigen::ArrayXd g(S);
-        std::vector<double> row(slot);
+        std::vector<double> g(static_cast<size_t>(S)), row(slot);
         const Eigen::Index end = std::min<Eigen::Index>(m, (b + 1) * block);
         for (Eigen::Index i = b * block; i < end; ++i) {
-          gaussian_weights(sx.data(), sy.data(), sz.data(), sa.data(), S, C.row(i).data(), inv, cutoff2, g.data());
+          region_shares(sx.data(), sy.data(), sz.data(), sa.data(), begin.data(), count, C.row(i).data(), inv, cutoff2,
+                        g.data(), row.data());
           double total = 0;
-          for (size_t r = 0; r < slot; ++r) {
-            row[r] = g.segment(begin[r], begin[r + 1] - begin[r]).sum();
-            total += row[r];
-          }
+          for (double v : row) total += v;
           if (!(total > 0)) {  // nothing sampled nearby: keep its own region
             std::fill(row.begin(), row.end(), 0.0);
             row[static_cast<size_t>(regions.triangle_region(i))] = total = 1.0;

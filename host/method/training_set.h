@@ -72,10 +72,9 @@ inline constexpr double kMirrorMaxResidual = 0.01;
 // or those `wanted` names (source or target names; one that names no pair is an
 // InputError naming `target_path`), then the mirrored ones per `mirror`.
 // Throws InputError when no target shape matches a source expression.
-TrainingSet select_training_set(const ShapeSource& source, const BlendshapeSet& target,
-                                const std::string& target_path, const std::vector<NamePair>& names,
-                                const TargetModel& model, const std::vector<std::string>& wanted, MirrorUse mirror,
-                                StageClock& clock);
+TrainingSet select_training_set(const ShapeSource& source, const BlendshapeSet& target, const std::string& target_path,
+                                const std::vector<NamePair>& names, const TargetModel& model,
+                                const std::vector<std::string>& wanted, MirrorUse mirror, StageClock& clock);
 
 struct TrainedMappings {
   std::vector<Eigen::MatrixXd> s;  // s_M: plain transfer of each example's source expression (welded)

@@ -276,3 +276,29 @@ TEST(AutoRegions, LabelsDoNotDependOnTheThreadCount) {
         << threads << " threads";
   }
 }
+
+TEST(AutoRegions, ExactTiesGoToTheLowerCentreAsBefore) {
+  // A flat grid of spacing 3 over 81 x 108 (diagonal 135), position weight 135:
+  // the features are the integer centroids, the seeds are features, so many
+  // rows are exactly as far from two seeds; minCoeff gave them the first.
+  ks::Mesh grid;
+  const int columns = 28, rows = 37;
+  grid.V.resize(columns * rows, 3);
+  for (int j = 0; j < rows; ++j)
+    for (int i = 0; i < columns; ++i) grid.V.row(j * columns + i) << 3.0 * i, 3.0 * j, 0.0;
+  grid.F.resize(2 * (columns - 1) * (rows - 1), 3);
+  for (int j = 0, t = 0; j + 1 < rows; ++j)
+    for (int i = 0; i + 1 < columns; ++i) {
+      const int a = j * columns + i;
+      grid.F.row(t++) << a, a + 1, a + columns + 1;
+      grid.F.row(t++) << a, a + columns + 1, a + columns;
+    }
+  for (int count : {8, 24, 40, 72}) {
+    ks::AutoRegionOptions options;
+    options.count = count;
+    options.position_weight = 135;
+    EXPECT_EQ(ks::automatic_regions(grid.V, grid.F, {}, options).triangle_region,
+              reference::automatic_regions(grid.V, grid.F, {}, options).triangle_region)
+        << count;
+  }
+}

@@ -4,7 +4,9 @@
 // 1e-6 drop, rows that sum to 1, the own region where no sample is near.
 #include <gtest/gtest.h>
 
+#include <Eigen/Geometry>
 #include <cmath>
+#include <utility>
 
 #include "host/method/soft_borders.h"
 #include "tests/support/synthetic_face.h"
@@ -28,9 +30,29 @@ ks::Regions blocks(const ks::Mesh& m, int columns, int rows) {
   return r;
 }
 
+// The grid in blocks of regions and, 0.4 beyond its right edge, a speck: the
+// grid shrunk 100 times, a region of its own. The speck's triangles weigh
+// 1e-4 as much, so its share of the rows near it falls across the 1e-6 drop.
+std::pair<ks::Mesh, ks::Regions> grid_and_speck(int n) {
+  const ks::Mesh grid = ks::testing::dome_grid(n), small = ks::testing::dome_grid(5);
+  ks::Mesh m;
+  m.V.resize(grid.V.rows() + small.V.rows(), 3);
+  m.V << grid.V, 0.01 * small.V;
+  m.V.bottomRows(small.V.rows()).col(0).array() += 1.4;
+  m.F.resize(grid.F.rows() + small.F.rows(), 3);
+  m.F << grid.F, small.F.array() + static_cast<int>(grid.V.rows());
+  const ks::Regions on_grid = blocks(grid, 4, 3);
+  ks::Regions r = on_grid;
+  r.count = on_grid.count + 1;
+  r.triangle_region.resize(m.F.rows());
+  r.triangle_region << on_grid.triangle_region, Eigen::VectorXi::Constant(small.F.rows(), on_grid.count);
+  return {m, r};
+}
+
 // The direct sum, as first implemented: a Gaussian over every stride-th
 // triangle within 3 sigma, entries below 1e-6 dropped, rows renormalised.
-Eigen::MatrixXd direct_mixing(const ks::Mesh& mesh, const ks::Regions& regions, double radius, int samples) {
+Eigen::MatrixXd direct_mixing(const ks::Mesh& mesh, const ks::Regions& regions, double radius, int samples,
+                              int& dropped) {
   const Eigen::Index m = mesh.F.rows();
   Eigen::MatrixXd C(m, 3);
   Eigen::VectorXd area(m);
@@ -53,6 +75,7 @@ Eigen::MatrixXd direct_mixing(const ks::Mesh& mesh, const ks::Regions& regions, 
       A.row(i) /= total;
     else
       A(i, regions.triangle_region(i)) = 1;
+    dropped += static_cast<int>((A.row(i).array() > 0 && A.row(i).array() <= 1e-6).count());
     A.row(i) = (A.row(i).array() > 1e-6).select(A.row(i), 0.0);
     A.row(i) /= A.row(i).sum();
   }
@@ -62,16 +85,16 @@ Eigen::MatrixXd direct_mixing(const ks::Mesh& mesh, const ks::Regions& regions, 
 }  // namespace
 
 TEST(SoftBorder, MixingIsTheDirectSumWithinItsTolerance) {
-  const ks::Mesh m = ks::testing::dome_grid(41);  // 3,200 triangles: every 2nd is a sample
-  const ks::Regions r = blocks(m, 4, 3);
+  const auto [m, r] = grid_and_speck(41);  // 3,232 triangles: every 2nd is a sample
   // Radii where the 3-sigma cut-off keeps a few samples, about half, nearly
-  // all (the diagonal is 2.9); with 3 samples most triangles have none near.
+  // all (the diagonal is 3.3); with 3 samples most triangles have none near.
   struct Case {
     double radius;
     int samples;
   };
+  int dropped = 0;
   for (const Case& c : {Case{0.05, 1500}, Case{0.3, 1500}, Case{1.0, 1500}, Case{0.3, 3}}) {
-    const Eigen::MatrixXd direct = direct_mixing(m, r, c.radius, c.samples);
+    const Eigen::MatrixXd direct = direct_mixing(m, r, c.radius, c.samples, dropped);
     const Eigen::MatrixXd A = Eigen::MatrixXd(ks::region_mixing(m.V, m.F, r, c.radius, c.samples));
     double worst = 0;
     for (Eigen::Index i = 0; i < A.rows(); ++i)
@@ -81,6 +104,7 @@ TEST(SoftBorder, MixingIsTheDirectSumWithinItsTolerance) {
       }
     EXPECT_LT(worst, 1e-10) << "radius " << c.radius;  // the contract is 1e-7
   }
+  EXPECT_GT(dropped, 0);  // the drop rule was exercised
 }
 
 TEST(SoftBorder, RowsSumToOneAndAFarTriangleKeepsItsRegion) {
