@@ -353,21 +353,26 @@ RetargetStatic retarget_static(const RetargetChainData& data) {
   for (size_t i = 0; i < t.triangles; ++i)
     ++degree[static_cast<size_t>(t.v0[i])], ++degree[static_cast<size_t>(t.v1[i])],
         ++degree[static_cast<size_t>(t.v2[i])];
-  std::vector<Eigen::Triplet<double>> share;
-  for (size_t i = 0; i < t.triangles; ++i)
-    for (int32_t v : {t.v0[i], t.v1[i], t.v2[i]})
-      share.emplace_back(v, static_cast<int>(i), 1.0 / degree[static_cast<size_t>(v)]);
-  Eigen::SparseMatrix<double, Eigen::RowMajor> S(static_cast<Eigen::Index>(t.vertices),
-                                                 static_cast<Eigen::Index>(t.triangles));
-  S.setFromTriplets(share.begin(), share.end());
-  const Eigen::SparseMatrix<double, Eigen::RowMajor> VM = S * M;
   if (t.dense) {
-    t.vertex_mixing_dense.assign(t.vertex_padded() * R, 0);
-    for (Eigen::Index v = 0; v < VM.outerSize(); ++v)
-      for (Eigen::SparseMatrix<double, Eigen::RowMajor>::InnerIterator it(VM, v); it; ++it)
-        t.vertex_mixing_dense[(static_cast<size_t>(v) / kLanes) * R * kLanes + static_cast<size_t>(it.col()) * kLanes +
-                              static_cast<size_t>(v) % kLanes] = static_cast<float>(it.value());
+    // Summed straight into the dense blocks, in double, then rounded.
+    std::vector<double> sum(t.vertex_padded() * R, 0.0);
+    for (Eigen::Index i = 0; i < M.outerSize(); ++i)
+      for (int32_t v : {t.v0[static_cast<size_t>(i)], t.v1[static_cast<size_t>(i)], t.v2[static_cast<size_t>(i)]}) {
+        const double share = 1.0 / degree[static_cast<size_t>(v)];
+        double* row = &sum[(static_cast<size_t>(v) / kLanes) * R * kLanes + static_cast<size_t>(v) % kLanes];
+        for (Eigen::SparseMatrix<double, Eigen::RowMajor>::InnerIterator it(M, i); it; ++it)
+          row[static_cast<size_t>(it.col()) * kLanes] += share * it.value();
+      }
+    t.vertex_mixing_dense.assign(sum.begin(), sum.end());
   } else {
+    std::vector<Eigen::Triplet<double>> share;
+    for (size_t i = 0; i < t.triangles; ++i)
+      for (int32_t v : {t.v0[i], t.v1[i], t.v2[i]})
+        share.emplace_back(v, static_cast<int>(i), 1.0 / degree[static_cast<size_t>(v)]);
+    Eigen::SparseMatrix<double, Eigen::RowMajor> S(static_cast<Eigen::Index>(t.vertices),
+                                                   static_cast<Eigen::Index>(t.triangles));
+    S.setFromTriplets(share.begin(), share.end());
+    const Eigen::SparseMatrix<double, Eigen::RowMajor> VM = S * M;
     t.vertex_mixing_start.assign(1, 0);
     for (Eigen::Index v = 0; v < VM.outerSize(); ++v) {
       for (Eigen::SparseMatrix<double, Eigen::RowMajor>::InnerIterator it(VM, v); it; ++it)

@@ -4,6 +4,7 @@
 #include "compute/vulkan/compute_pipeline.h"
 
 #include <stdexcept>
+#include <string>
 
 #include "compute/device_error.h"
 
@@ -12,6 +13,12 @@ namespace keysmith::vk {
 Pipeline::Pipeline(Context& context, const uint32_t* words, size_t bytes, uint32_t bindings, uint32_t push_bytes)
     : context_(context), bindings_(bindings), push_bytes_(push_bytes) {
   const VkDevice device = context_.device();
+  // More bindings than the device allows would make the layout invalid
+  // usage (undefined behaviour), not an error the driver reports.
+  if (bindings > context_.limits().max_storage_buffers)
+    throw DeviceError("Vulkan: " + context_.device_name() + " allows " +
+                      std::to_string(context_.limits().max_storage_buffers) +
+                      " storage buffers per shader; a kernel needs " + std::to_string(bindings));
   try {
     VkShaderModuleCreateInfo module{};
     module.sType = VK_STRUCTURE_TYPE_SHADER_MODULE_CREATE_INFO;
@@ -95,37 +102,76 @@ void Pipeline::release() {
   module_ = VK_NULL_HANDLE;
 }
 
-void Pipeline::dispatch(const std::vector<const Buffer*>& buffers, const void* push, uint32_t groups_x,
-                        uint32_t groups_y) {
-  if (buffers.size() != bindings_) throw std::logic_error("Pipeline::dispatch: wrong number of buffers");
-  if (groups_x == 0 || groups_y == 0) return;
-  std::vector<VkDescriptorBufferInfo> infos(bindings_);
-  std::vector<VkWriteDescriptorSet> writes(bindings_);
-  for (uint32_t b = 0; b < bindings_; ++b) {
+namespace {
+
+void write_set(VkDevice device, VkDescriptorSet set, const std::vector<const Buffer*>& buffers) {
+  const auto count = static_cast<uint32_t>(buffers.size());
+  std::vector<VkDescriptorBufferInfo> infos(count);
+  std::vector<VkWriteDescriptorSet> writes(count);
+  for (uint32_t b = 0; b < count; ++b) {
     infos[b] = {buffers[b]->handle(), 0, VK_WHOLE_SIZE};
     writes[b].sType = VK_STRUCTURE_TYPE_WRITE_DESCRIPTOR_SET;
-    writes[b].dstSet = set_;
+    writes[b].dstSet = set;
     writes[b].dstBinding = b;
     writes[b].descriptorCount = 1;
     writes[b].descriptorType = VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
     writes[b].pBufferInfo = &infos[b];
   }
-  vkUpdateDescriptorSets(context_.device(), bindings_, writes.data(), 0, nullptr);
+  vkUpdateDescriptorSets(device, count, writes.data(), 0, nullptr);
+}
 
+}  // namespace
+
+void Pipeline::dispatch(const std::vector<const Buffer*>& buffers, const void* push, uint32_t groups_x,
+                        uint32_t groups_y) {
+  if (buffers.size() != bindings_) throw std::logic_error("Pipeline::dispatch: wrong number of buffers");
+  if (groups_x == 0 || groups_y == 0) return;
+  write_set(context_.device(), set_, buffers);
   context_.submit_and_wait([&](VkCommandBuffer cb) {
-    vkCmdBindPipeline(cb, VK_PIPELINE_BIND_POINT_COMPUTE, pipeline_);
-    vkCmdBindDescriptorSets(cb, VK_PIPELINE_BIND_POINT_COMPUTE, layout_, 0, 1, &set_, 0, nullptr);
-    vkCmdPushConstants(cb, layout_, VK_SHADER_STAGE_COMPUTE_BIT, 0, push_bytes_, push);
-    vkCmdDispatch(cb, groups_x, groups_y, 1);
+    record(cb, set_, push, groups_x, groups_y);
     // Host writes before the submit are visible to the shader by the submit
     // itself; the shader's writes need this barrier to reach the host.
-    VkMemoryBarrier barrier{};
-    barrier.sType = VK_STRUCTURE_TYPE_MEMORY_BARRIER;
-    barrier.srcAccessMask = VK_ACCESS_SHADER_WRITE_BIT;
-    barrier.dstAccessMask = VK_ACCESS_HOST_READ_BIT;
-    vkCmdPipelineBarrier(cb, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_PIPELINE_STAGE_HOST_BIT, 0, 1, &barrier, 0,
-                         nullptr, 0, nullptr);
+    host_read_barrier(cb);
   });
+}
+
+void Pipeline::record(VkCommandBuffer cb, VkDescriptorSet set, const void* push, uint32_t groups_x,
+                      uint32_t groups_y) const {
+  if (groups_x == 0 || groups_y == 0) return;
+  vkCmdBindPipeline(cb, VK_PIPELINE_BIND_POINT_COMPUTE, pipeline_);
+  vkCmdBindDescriptorSets(cb, VK_PIPELINE_BIND_POINT_COMPUTE, layout_, 0, 1, &set, 0, nullptr);
+  vkCmdPushConstants(cb, layout_, VK_SHADER_STAGE_COMPUTE_BIT, 0, push_bytes_, push);
+  vkCmdDispatch(cb, groups_x, groups_y, 1);
+}
+
+DescriptorSets::DescriptorSets(Context& context, uint32_t sets, uint32_t buffers) : device_(context.device()) {
+  const VkDescriptorPoolSize size{VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, buffers};
+  VkDescriptorPoolCreateInfo pool{};
+  pool.sType = VK_STRUCTURE_TYPE_DESCRIPTOR_POOL_CREATE_INFO;
+  pool.maxSets = sets;
+  pool.poolSizeCount = 1;
+  pool.pPoolSizes = &size;
+  check(vkCreateDescriptorPool(device_, &pool, nullptr, &pool_), "vkCreateDescriptorPool");
+}
+
+DescriptorSets::~DescriptorSets() { vkDestroyDescriptorPool(device_, pool_, nullptr); }
+
+VkDescriptorSet DescriptorSets::bind(const Pipeline& pipeline, const std::vector<const Buffer*>& buffers) {
+  VkDescriptorSetAllocateInfo alloc{};
+  alloc.sType = VK_STRUCTURE_TYPE_DESCRIPTOR_SET_ALLOCATE_INFO;
+  alloc.descriptorPool = pool_;
+  alloc.descriptorSetCount = 1;
+  const VkDescriptorSetLayout layout = pipeline.set_layout();
+  alloc.pSetLayouts = &layout;
+  VkDescriptorSet set = VK_NULL_HANDLE;
+  check(vkAllocateDescriptorSets(device_, &alloc, &set), "vkAllocateDescriptorSets");
+  rebind(pipeline, set, buffers);
+  return set;
+}
+
+void DescriptorSets::rebind(const Pipeline& pipeline, VkDescriptorSet set, const std::vector<const Buffer*>& buffers) {
+  if (buffers.size() != pipeline.bindings()) throw std::logic_error("DescriptorSets::bind: wrong number of buffers");
+  write_set(device_, set, buffers);
 }
 
 }  // namespace keysmith::vk

@@ -1,6 +1,8 @@
 // The Vulkan runtime, part 3: one compute pipeline per shader, its bindings
 // (storage buffers 0..n-1 of set 0) and push constants, and the dispatch of
-// one chunk of work.
+// one chunk of work: either on its own and waited for (dispatch), or recorded
+// with other steps into one command buffer (record, with descriptor sets of a
+// DescriptorSets pool).
 #pragma once
 
 #include <cstddef>
@@ -32,6 +34,13 @@ class Pipeline {
   // to the host.
   void dispatch(const std::vector<const Buffer*>& buffers, const void* push, uint32_t groups_x, uint32_t groups_y);
 
+  // Records the dispatch into `cb` with `set` (bound to this pipeline's
+  // bindings: DescriptorSets::bind). No barrier: the caller orders it.
+  void record(VkCommandBuffer cb, VkDescriptorSet set, const void* push, uint32_t groups_x, uint32_t groups_y) const;
+
+  VkDescriptorSetLayout set_layout() const { return set_layout_; }
+  uint32_t bindings() const { return bindings_; }
+
  private:
   void release();
 
@@ -44,6 +53,26 @@ class Pipeline {
   VkPipeline pipeline_ = VK_NULL_HANDLE;
   VkDescriptorPool pool_ = VK_NULL_HANDLE;
   VkDescriptorSet set_ = VK_NULL_HANDLE;
+};
+
+// Descriptor sets for recorded dispatches, owned by whoever records them (a
+// chain), freed together with it.
+class DescriptorSets {
+ public:
+  // Room for `sets` sets of at most `buffers` storage buffers in all.
+  DescriptorSets(Context& context, uint32_t sets, uint32_t buffers);
+  ~DescriptorSets();
+  DescriptorSets(const DescriptorSets&) = delete;
+  DescriptorSets& operator=(const DescriptorSets&) = delete;
+
+  // A new set for `pipeline` with `buffers` at its bindings 0..n-1.
+  VkDescriptorSet bind(const Pipeline& pipeline, const std::vector<const Buffer*>& buffers);
+  // Rebinds a set of `pipeline`; it must not be in use by pending work.
+  void rebind(const Pipeline& pipeline, VkDescriptorSet set, const std::vector<const Buffer*>& buffers);
+
+ private:
+  VkDevice device_ = VK_NULL_HANDLE;
+  VkDescriptorPool pool_ = VK_NULL_HANDLE;
 };
 
 }  // namespace keysmith::vk

@@ -84,6 +84,7 @@ struct Candidate {
   uint32_t api_version = 0;
   uint32_t queue_family = 0;
   uint32_t memory_type = 0;
+  VkPhysicalDeviceMemoryProperties memory{};
   DeviceLimits limits;
   std::string rejected;  // empty when usable
 };
@@ -142,7 +143,7 @@ Candidate inspect(VkPhysicalDevice handle) {
   }
   c.queue_family = static_cast<uint32_t>(compute - families.begin());
 
-  VkPhysicalDeviceMemoryProperties memory;
+  VkPhysicalDeviceMemoryProperties& memory = c.memory;
   vkGetPhysicalDeviceMemoryProperties(handle, &memory);
   if (!choose_memory_type(memory, c.memory_type)) {
     c.rejected = "has no host-visible coherent memory";
@@ -150,11 +151,20 @@ Candidate inspect(VkPhysicalDevice handle) {
   }
   const VkDeviceSize heap = memory.memoryHeaps[memory.memoryTypes[c.memory_type].heapIndex].size;
   c.limits.memory_bytes = static_cast<size_t>(heap / 2);
+  VkDeviceSize device_heap = 0;
+  for (uint32_t h = 0; h < memory.memoryHeapCount; ++h)
+    if (memory.memoryHeaps[h].flags & VK_MEMORY_HEAP_DEVICE_LOCAL_BIT)
+      device_heap = std::max(device_heap, memory.memoryHeaps[h].size);
+  // A device without a device-local heap (none known) keeps its buffers in
+  // the host-visible one.
+  c.limits.device_memory_bytes = device_heap > 0 ? static_cast<size_t>(device_heap / 2) : c.limits.memory_bytes;
   c.limits.max_buffer_bytes =
       std::min<size_t>({static_cast<size_t>(p.limits.maxStorageBufferRange),
                         static_cast<size_t>(maintenance3.maxMemoryAllocationSize), c.limits.memory_bytes});
   c.limits.max_groups_x = p.limits.maxComputeWorkGroupCount[0];
   c.limits.max_groups_y = p.limits.maxComputeWorkGroupCount[1];
+  c.limits.max_storage_buffers =
+      std::min(p.limits.maxPerStageDescriptorStorageBuffers, p.limits.maxDescriptorSetStorageBuffers);
   if (p.limits.maxComputeWorkGroupSize[0] < 64 || p.limits.maxComputeWorkGroupInvocations < 64)
     c.rejected = "allows fewer than 64 invocations per workgroup";
   return c;
@@ -290,6 +300,9 @@ Context::Context(const std::string& wanted, const std::string& origin, bool gpu_
     const Candidate& chosen = devices[select_device(devices, wanted, origin, gpu_only)];
     device_name_ = chosen.name;
     memory_type_ = chosen.memory_type;
+    memory_properties_ = chosen.memory;
+    constexpr VkMemoryPropertyFlags kUnified = VK_MEMORY_PROPERTY_DEVICE_LOCAL_BIT | VK_MEMORY_PROPERTY_HOST_CACHED_BIT;
+    unified_memory_ = (chosen.memory.memoryTypes[memory_type_].propertyFlags & kUnified) == kUnified;
     limits_ = chosen.limits;
     device_ = create_device(chosen);
     vkGetDeviceQueue(device_, chosen.queue_family, 0, &queue_);
@@ -329,6 +342,81 @@ void Context::destroy() {
   command_pool_ = VK_NULL_HANDLE;
   device_ = VK_NULL_HANDLE;
   instance_ = VK_NULL_HANDLE;
+}
+
+Commands::Commands(Context& context) : context_(context) {
+  try {
+    VkCommandBufferAllocateInfo alloc{};
+    alloc.sType = VK_STRUCTURE_TYPE_COMMAND_BUFFER_ALLOCATE_INFO;
+    alloc.commandPool = context_.command_pool();
+    alloc.level = VK_COMMAND_BUFFER_LEVEL_PRIMARY;
+    alloc.commandBufferCount = 1;
+    check(vkAllocateCommandBuffers(context_.device(), &alloc, &command_buffer_), "vkAllocateCommandBuffers");
+    VkFenceCreateInfo fence{};
+    fence.sType = VK_STRUCTURE_TYPE_FENCE_CREATE_INFO;
+    check(vkCreateFence(context_.device(), &fence, nullptr, &fence_), "vkCreateFence");
+  } catch (...) {
+    if (command_buffer_ != VK_NULL_HANDLE)
+      vkFreeCommandBuffers(context_.device(), context_.command_pool(), 1, &command_buffer_);
+    throw;
+  }
+}
+
+Commands::~Commands() {
+  if (pending_) vkWaitForFences(context_.device(), 1, &fence_, VK_TRUE, UINT64_MAX);
+  vkDestroyFence(context_.device(), fence_, nullptr);
+  vkFreeCommandBuffers(context_.device(), context_.command_pool(), 1, &command_buffer_);
+}
+
+VkCommandBuffer Commands::begin() {
+  wait();
+  check(vkResetCommandBuffer(command_buffer_, 0), "vkResetCommandBuffer");
+  VkCommandBufferBeginInfo begin{};
+  begin.sType = VK_STRUCTURE_TYPE_COMMAND_BUFFER_BEGIN_INFO;
+  begin.flags = VK_COMMAND_BUFFER_USAGE_ONE_TIME_SUBMIT_BIT;
+  check(vkBeginCommandBuffer(command_buffer_, &begin), "vkBeginCommandBuffer");
+  return command_buffer_;
+}
+
+void Commands::submit() {
+  check(vkEndCommandBuffer(command_buffer_), "vkEndCommandBuffer");
+  VkSubmitInfo submit{};
+  submit.sType = VK_STRUCTURE_TYPE_SUBMIT_INFO;
+  submit.commandBufferCount = 1;
+  submit.pCommandBuffers = &command_buffer_;
+  check(vkQueueSubmit(context_.queue(), 1, &submit, fence_), "vkQueueSubmit");
+  pending_ = true;
+}
+
+void Commands::wait() {
+  if (!pending_) return;
+  // As Context::submit_and_wait: a hung device comes back as
+  // VK_ERROR_DEVICE_LOST. The work is over either way, so the fence is reset
+  // for the next submission before check() can throw.
+  const VkResult waited = vkWaitForFences(context_.device(), 1, &fence_, VK_TRUE, UINT64_MAX);
+  pending_ = false;
+  const VkResult reset = vkResetFences(context_.device(), 1, &fence_);
+  check(waited, "vkWaitForFences");
+  check(reset, "vkResetFences");
+}
+
+void full_barrier(VkCommandBuffer cb) {
+  constexpr VkPipelineStageFlags kStages = VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT | VK_PIPELINE_STAGE_TRANSFER_BIT;
+  VkMemoryBarrier barrier{};
+  barrier.sType = VK_STRUCTURE_TYPE_MEMORY_BARRIER;
+  barrier.srcAccessMask = VK_ACCESS_SHADER_WRITE_BIT | VK_ACCESS_TRANSFER_WRITE_BIT;
+  barrier.dstAccessMask = VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_SHADER_WRITE_BIT | VK_ACCESS_TRANSFER_READ_BIT |
+                          VK_ACCESS_TRANSFER_WRITE_BIT;
+  vkCmdPipelineBarrier(cb, kStages, kStages, 0, 1, &barrier, 0, nullptr, 0, nullptr);
+}
+
+void host_read_barrier(VkCommandBuffer cb) {
+  VkMemoryBarrier barrier{};
+  barrier.sType = VK_STRUCTURE_TYPE_MEMORY_BARRIER;
+  barrier.srcAccessMask = VK_ACCESS_SHADER_WRITE_BIT | VK_ACCESS_TRANSFER_WRITE_BIT;
+  barrier.dstAccessMask = VK_ACCESS_HOST_READ_BIT;
+  vkCmdPipelineBarrier(cb, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT | VK_PIPELINE_STAGE_TRANSFER_BIT,
+                       VK_PIPELINE_STAGE_HOST_BIT, 0, 1, &barrier, 0, nullptr, 0, nullptr);
 }
 
 void Context::submit_and_wait(const std::function<void(VkCommandBuffer)>& record) {

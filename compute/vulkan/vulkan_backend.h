@@ -3,8 +3,11 @@
 // regions) x all shapes of a batch (docs/method.md, "Where the work runs"). Host
 // data is double; it is converted to float at upload and back at download, and
 // the results match the CPU reference to the float tolerances stated in
-// tests/test_vulkan_kernels.cpp. Batches of any size stream through in chunks
-// that fit the device's buffer limits. This header includes no Vulkan header.
+// tests/compute/test_vulkan_kernels.cpp. The chains of compute/chains.h are
+// native: one submission per chunk of shapes, intermediates on the device
+// (tests/compute/test_vulkan_chains.cpp). Batches of any size stream through
+// in chunks that fit the device's buffer limits. This header includes no
+// Vulkan header.
 #pragma once
 
 #include <cstddef>
@@ -29,6 +32,12 @@ struct VulkanOptions {
   // a CPU the fast CPU backend is faster than a CPU Vulkan driver
   // (BENCHMARKS.md). A device named by `device` is taken whatever its type.
   bool gpu_only = false;
+  // The chains (compute/chains.h) keep their data in device-local buffers,
+  // filled and read back through host staging buffers and copies; where
+  // device-local memory is host-visible and cached (lavapipe, integrated
+  // GPUs) they skip the copies and use mapped buffers in place. True forces
+  // the copies anyway: the tests run a discrete GPU's path on lavapipe.
+  bool force_staging = false;
 };
 
 // Throws DeviceError when no device fits (the message lists every device seen

@@ -195,9 +195,9 @@ Regions retarget_regions(const Regions* given, const TargetModel& target, const 
 tri::Mat3 corrected_gradient(const TargetModel& target, const RegionModel& model, const MappingDecomposition& maps,
                              const Eigen::MatrixXd& W, const Eigen::MatrixXd& X, int i) {
   const Eigen::MatrixXi& F = target.rest.F;
-  const tri::Mat3 J = tri::triangle_frame(X.row(F(i, 0)).transpose(), X.row(F(i, 1)).transpose(),
-                                          X.row(F(i, 2)).transpose()) *
-                      tri::unpack(target.rest.Vinv.row(i));
+  const tri::Mat3 J =
+      tri::triangle_frame(X.row(F(i, 0)).transpose(), X.row(F(i, 1)).transpose(), X.row(F(i, 2)).transpose()) *
+      tri::unpack(target.rest.Vinv.row(i));
   const int P = maps.examples();
   tri::BlendAccumulator blend;
   for (int m = 0; m < P; ++m) {
@@ -214,8 +214,8 @@ tri::Mat3 corrected_gradient(const TargetModel& target, const RegionModel& model
 }  // namespace
 
 JobResult run_transfer(const ShapeSource& source, const BlendshapeSet& target, const std::string& target_path,
-                       const std::vector<NamePair>& names, const Correspondence* correspondence,
-                       KernelBackend& backend, const JobOptions& options, ResultSink* sink) {
+                       const std::vector<NamePair>& names, const Correspondence* correspondence, KernelBackend& backend,
+                       const JobOptions& options, ResultSink* sink) {
   const auto start = std::chrono::steady_clock::now();
   JobResult result;
   result.command = "transfer";
@@ -268,8 +268,9 @@ JobResult run_retarget(const ShapeSource& source, const BlendshapeSet& target, c
   append(result.notes, transfer.notes());
 
   // §2: the examples (mirrored ones included) and their mappings.
-  const TrainingSet training =
-      select_training_set(source, target, target_path, names, tm, options.examples, options.mirror, clock);
+  const TrainingSet training = clock.time("training set", [&] {
+    return select_training_set(source, target, target_path, names, tm, options.examples, options.mirror, clock);
+  });
   append(result.notes, training.notes);
   result.example_names = training.names();
   result.mirror_residual_mean = training.mirror_residual_mean;
@@ -282,14 +283,17 @@ JobResult run_retarget(const ShapeSource& source, const BlendshapeSet& target, c
   append(result.notes, trained.notes);
 
   // §3: the region model, once; §4-§5 on the backend's chain.
-  const RegionModel model = build_region_model(regions, tm, trained.B, training.blended, options.soft_border, clock);
+  const RegionModel model = clock.time("region model", [&] {
+    return build_region_model(regions, tm, trained.B, training.blended, options.soft_border, clock);
+  });
   if (options.soft_border > 0) {
     std::ostringstream note;
     note << "soft region borders: Gaussian of " << options.soft_border << " times the bounding-box diagonal";
     result.notes.push_back(note.str());
   }
-  const std::unique_ptr<RetargetChain> chain =
-      backend.retarget_chain(RetargetChainData{&tm.rest, &tm.V0, &tm.identity_rows, &trained.maps, &model.mixing});
+  const std::unique_ptr<RetargetChain> chain = clock.time("chain set-up", [&] {
+    return backend.retarget_chain(RetargetChainData{&tm.rest, &tm.V0, &tm.identity_rows, &trained.maps, &model.mixing});
+  });
   result.setup_seconds = seconds_since(start);
 
   for_batches(sel, options.batch_size, [&](size_t begin, const std::vector<int>& batch) {
@@ -333,7 +337,9 @@ JobResult run_retarget(const ShapeSource& source, const BlendshapeSet& target, c
             const Eigen::MatrixXd s_X = tm.V0 + t.D[b], X = tm.V0 + D[b];
             shapes[b].solve_residual = relative_residual(
                 tm.rest, tm.identity_rows, X,
-                [&](int p) { return corrected_gradient(tm, model, trained.maps, W[b], s_X, tm.identity_rows.target[p]); },
+                [&](int p) {
+                  return corrected_gradient(tm, model, trained.maps, W[b], s_X, tm.identity_rows.target[p]);
+                },
                 options.residual_samples / 4);
           },
           1);

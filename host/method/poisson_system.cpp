@@ -2,6 +2,7 @@
 
 #include <Eigen/SparseCore>
 #include <algorithm>
+#include <future>
 #include <string>
 
 #include "compute/math/triangle_math.h"
@@ -39,7 +40,8 @@ PoissonSystem::PoissonSystem(const Eigen::MatrixXd& V0, const RestFrames& rest, 
   }
   free_vertex_.resize(static_cast<size_t>(unknowns));
   for (int v = 0; v < n; ++v)
-    if (free_index_[static_cast<size_t>(v)] >= 0) free_vertex_[static_cast<size_t>(free_index_[static_cast<size_t>(v)])] = v;
+    if (free_index_[static_cast<size_t>(v)] >= 0)
+      free_vertex_[static_cast<size_t>(free_index_[static_cast<size_t>(v)])] = v;
   piece_start_.assign(static_cast<size_t>(piece_count_) + 1, 0);
   for (int v = 0; v < n; ++v) ++piece_start_[static_cast<size_t>(piece_(v)) + 1];
   for (int q = 0; q < piece_count_; ++q) piece_start_[q + 1] += piece_start_[q];
@@ -74,6 +76,13 @@ PoissonSystem::PoissonSystem(const Eigen::MatrixXd& V0, const RestFrames& rest, 
   K.setFromTriplets(free_free.begin(), free_free.end());
   K_free_held_.resize(unknowns, static_cast<Eigen::Index>(held_.size()));
   K_free_held_.setFromTriplets(free_held.begin(), free_held.end());
+  // The factorisation is serial (Eigen's simplicial LDL^T): it runs on a
+  // thread of its own while the caller goes on with the rest of a job's set-up
+  // (mirror map, regions), and the first solve waits for it.
+  factored_ = std::async(std::launch::async, [this, K = std::move(K), unknowns] { factor(K, unknowns); }).share();
+}
+
+void PoissonSystem::factor(const Eigen::SparseMatrix<double>& K, int unknowns) {
   if (unknowns > 0) {
     ldlt_.compute(K);
     if (ldlt_.info() != Eigen::Success)
@@ -95,6 +104,12 @@ PoissonSystem::PoissonSystem(const Eigen::MatrixXd& V0, const RestFrames& rest, 
     const auto& P = ldlt_.permutationP().indices();
     for (int u = 0; u < unknowns; ++u) order_[static_cast<size_t>(P.size() > 0 ? P(u) : u)] = u;
   }
+}
+
+void PoissonSystem::wait() const { factored_.get(); }
+
+PoissonSystem::~PoissonSystem() {
+  if (factored_.valid()) factored_.wait();
 }
 
 namespace {
@@ -138,6 +153,7 @@ constexpr int kShapesPerBlock = 8;
 }  // namespace
 
 void PoissonSystem::solve_displacements(std::vector<Eigen::MatrixXd>& rhs) const {
+  wait();
   const Eigen::Index n = V0_.rows();
   const int unknowns = static_cast<int>(order_.size());
   constexpr int width = 3 * kShapesPerBlock;
@@ -168,6 +184,7 @@ void PoissonSystem::solve_displacements(std::vector<Eigen::MatrixXd>& rhs) const
 }
 
 Eigen::MatrixXd PoissonSystem::solve(const Eigen::MatrixXd& rhs) const {
+  wait();
   const Eigen::Index n = V0_.rows();
   Eigen::MatrixXd held(static_cast<Eigen::Index>(held_.size()), 3);
   for (size_t h = 0; h < held_.size(); ++h) held.row(static_cast<Eigen::Index>(h)) = V0_.row(held_[h]);
@@ -196,7 +213,8 @@ void anchor_displacement(Eigen::MatrixXd& D, const Eigen::MatrixXd& reference, c
     if (first == last) continue;
     for (int a = 0; a < 3; ++a) {
       values.resize(static_cast<size_t>(last - first));
-      for (int e = first; e < last; ++e) values[static_cast<size_t>(e - first)] = reference(vertex[e], a) - D(vertex[e], a);
+      for (int e = first; e < last; ++e)
+        values[static_cast<size_t>(e - first)] = reference(vertex[e], a) - D(vertex[e], a);
       // Median; for an even count the mean of the two middle values, so that
       // median(-x) = -median(x) and a shape offset by t comes back exactly.
       const size_t mid = values.size() / 2;

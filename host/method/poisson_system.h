@@ -14,6 +14,7 @@
 
 #include <Eigen/Core>
 #include <Eigen/SparseCholesky>
+#include <future>
 #include <vector>
 
 #include "compute/kernels.h"
@@ -23,8 +24,15 @@ namespace keysmith {
 class PoissonSystem {
  public:
   // `V0` #V x 3 rest positions of the target; `rest` its frames; `pairs` the
-  // energy rows. Throws NumericalError when the factorisation fails.
+  // energy rows. Assembles the system and starts factoring it on a thread of
+  // its own; wait() (or the first solve) waits for it and throws
+  // NumericalError when the factorisation failed.
   PoissonSystem(const Eigen::MatrixXd& V0, const RestFrames& rest, const TrianglePairs& pairs);
+  ~PoissonSystem();
+  PoissonSystem(const PoissonSystem&) = delete;
+  PoissonSystem& operator=(const PoissonSystem&) = delete;
+
+  void wait() const;
 
   // X' (#V x 3) for a right-hand side A^T F (#V x 3). Held vertices stay at rest.
   Eigen::MatrixXd solve(const Eigen::MatrixXd& rhs) const;
@@ -49,6 +57,8 @@ class PoissonSystem {
   const std::vector<int>& piece_vertex() const { return piece_vertex_; }
 
  private:
+  void factor(const Eigen::SparseMatrix<double>& K, int unknowns);
+
   Eigen::MatrixXd V0_;
   Eigen::VectorXi piece_;
   int piece_count_ = 0;
@@ -64,6 +74,7 @@ class PoissonSystem {
   std::vector<int> L_start_, L_row_;
   std::vector<double> L_value_, D_inverse_;
   std::vector<int> order_;
+  std::shared_future<void> factored_;
 };
 
 // Per-piece translation in displacement form: shifts each connected piece of

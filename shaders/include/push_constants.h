@@ -15,5 +15,12 @@
 #define KEYSMITH_DECOMPOSE_COUNTS(M) M(triangles) M(examples)
 #define KEYSMITH_SUM_COUNTS(M) M(vertices) M(regions) M(examples) M(shapes)
 #define KEYSMITH_BLEND_COUNTS(M) M(triangles) M(examples) M(shapes)
+// The native chains (compute/chains.h): transfer_changes.comp,
+// retarget_changes.comp and vertex_weights.comp; their gathers are
+// gradient_rhs.comp's.
+#define KEYSMITH_TRANSFER_CHANGE_COUNTS(M) M(triangles) M(vertices) M(shapes)
+// mix_dense: 1 when the mixing matrix is stored dense (retarget_changes.comp)
+#define KEYSMITH_RETARGET_CHANGE_COUNTS(M) M(triangles) M(vertices) M(regions) M(examples) M(shapes) M(mix_dense)
+#define KEYSMITH_VERTEX_WEIGHT_COUNTS(M) M(vertices) M(triangles) M(examples) M(shapes)
 
 #endif

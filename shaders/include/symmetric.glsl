@@ -95,4 +95,41 @@ Sym sym_exp(Sym L) {
   return sym_compose(V, exp(lambda));
 }
 
+// A B for symmetric A, B that commute (polynomials in one matrix), so the
+// product is symmetric and its 6 entries suffice.
+Sym sym_mul_commuting(Sym A, Sym B) {
+  return Sym(vec3(A.d.x * B.d.x + A.o.x * B.o.x + A.o.y * B.o.y,   // xx
+                  A.o.x * B.o.x + A.d.y * B.d.y + A.o.z * B.o.z,   // yy
+                  A.o.y * B.o.y + A.o.z * B.o.z + A.d.z * B.d.z),  // zz
+             vec3(A.d.x * B.o.x + A.o.x * B.d.y + A.o.y * B.o.z,   // xy
+                  A.d.x * B.o.y + A.o.x * B.o.z + A.o.y * B.d.z,   // xz
+                  A.o.x * B.o.y + A.d.y * B.o.z + A.o.z * B.d.z)); // yz
+}
+
+// exp(L) - I, accurate relative to the result when L is small (the blended
+// log of a face's corrections), where sym_exp(L) - I would round at the
+// identity's scale. Mirrors sym_expm1 of compute/cpu/fast_backend.cpp: L is
+// scaled by 2^-s until its Frobenius norm is at most 1/4, a degree-8 Taylor
+// polynomial X (I + X/2 (I + X/3 (... (I + X/8)))) (remainder below 4e-10 of
+// the norm), then s steps of expm1(2X) = expm1(X) (2 I + expm1(X)).
+Sym sym_expm1(Sym L) {
+  const float n2 = dot(L.d, L.d) + 2.0 * dot(L.o, L.o);
+  int s = 0;
+  for (float bound = 1.0 / 16.0; n2 > bound && s < 30; bound *= 4.0) ++s;
+  const float scale = ldexp(1.0, -s);  // exact, unlike exp2 (whose accuracy is left to the driver)
+  const Sym X = Sym(L.d * scale, L.o * scale);
+  Sym T = Sym(X.d * (1.0 / 8.0) + 1.0, X.o * (1.0 / 8.0));
+  for (int k = 7; k >= 2; --k) {
+    const Sym U = sym_mul_commuting(X, T);
+    const float inv = 1.0 / float(k);
+    T = Sym(U.d * inv + 1.0, U.o * inv);
+  }
+  Sym E = sym_mul_commuting(X, T);
+  for (int step = 0; step < s; ++step) {
+    const Sym E2 = sym_mul_commuting(E, E);
+    E = Sym(2.0 * E.d + E2.d, 2.0 * E.o + E2.o);
+  }
+  return E;
+}
+
 #endif

@@ -1,0 +1,102 @@
+// The GPU path and the CPU reference agree on the whole method at full scale:
+// ICT-FaceKit's full head (26,719 vertices, 52,220 triangles, with separate
+// eyes, teeth, lashes), identity 000 onto the generic head, with the default
+// options of `keysmith retarget` (72 automatic regions, soft borders 0.3,
+// bounded weights, mirror own) and the README's five examples. Runs on
+// lavapipe in CI; skips where ../shared/data is absent, or where no Vulkan
+// device exists unless KEYSMITH_REQUIRE_VULKAN=1.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <iostream>
+#include <string>
+#include <vector>
+
+#include "compute/kernels.h"
+#include "compute/vulkan/vulkan_backend.h"
+#include "host/core/errors.h"
+#include "host/core/mesh.h"
+#include "host/io/blendshape_io.h"
+#include "host/method/pipeline.h"
+
+namespace ks = keysmith;
+
+namespace {
+
+// The bar of README "The GPU path": 1e-5 of the bounding-box diagonal. Why
+// float kernels can meet it: in displacement form (compute/chains.h) float
+// rounds each triangle's gradient *change*, eps = 6e-8 relative to it, so the
+// right-hand side errs by about eps times the corrections it carries, and
+// the Poisson solve (in double) turns that into a vertex error of the same
+// relative order times its amplification, far below 1e-5 of the diagonal;
+// the old float path rounded the full gradients (relative to the identity)
+// and reached 8.3e-5 here. Measured with the native chains on lavapipe, these
+// 12 shapes: transfer 1.27e-6, retarget 9.9e-7 of the diagonal (both on
+// mouthClose, which is also the largest of all 57 shapes through `keysmith
+// transfer` and `keysmith retarget`).
+constexpr double kParity = 1e-5;
+
+const std::string kData = std::string(KEYSMITH_SOURCE_DIR) + "/../shared/data";
+const std::vector<std::string> kExamples = {"jawOpen", "eyeBlink_L", "mouthSmile_L", "mouthPucker", "browInnerUp_L"};
+// Held-out shapes over the whole head: the jaw and mouth (large motion), the
+// brows and nose, the eyes (eyeLookUp_L rotates an eyeball, a separate piece).
+const std::vector<std::string> kShapes = {"jawLeft",        "jawForward",     "mouthClose",   "mouthFunnel",
+                                          "mouthRollLower", "mouthStretch_R", "mouthFrown_R", "browDown_L",
+                                          "cheekPuff_R",    "eyeSquint_R",    "eyeLookUp_L",  "noseSneer_L"};
+
+// Largest vertex distance between the results of a shape, over the diagonal.
+double max_gap(const ks::JobResult& a, const ks::JobResult& b, double diagonal, const char* what) {
+  EXPECT_EQ(a.shapes.size(), b.shapes.size());
+  double worst = 0;
+  for (size_t k = 0; k < std::min(a.shapes.size(), b.shapes.size()); ++k) {
+    EXPECT_EQ(a.shapes[k].name, b.shapes[k].name);
+    const double gap = (a.shapes[k].X - b.shapes[k].X).rowwise().norm().maxCoeff() / diagonal;
+    EXPECT_LT(gap, kParity) << what << " " << a.shapes[k].name;
+    worst = std::max(worst, gap);
+  }
+  return worst;
+}
+
+}  // namespace
+
+TEST(FullHeadParity, RetargetAndTransferAgreeOnIctFullHead) {
+  if (!std::filesystem::exists(kData + "/ict/ict.glb")) GTEST_SKIP() << "needs ../shared/data (absent here)";
+  std::unique_ptr<ks::KernelBackend> gpu;
+  try {
+    gpu = ks::make_vulkan_backend();
+  } catch (const ks::DeviceError& e) {
+    const char* require = std::getenv("KEYSMITH_REQUIRE_VULKAN");
+    if (require && std::string(require) == "1")
+      FAIL() << "KEYSMITH_REQUIRE_VULKAN=1 but no Vulkan device: " << e.what();
+    GTEST_SKIP() << "no Vulkan device: " << e.what();
+  }
+  const auto cpu = ks::make_reference_backend();
+  const ks::BlendshapeSet source = ks::read_gltf(kData + "/ict/ict_identity000.glb");
+  const ks::BlendshapeSet target = ks::read_gltf(kData + "/ict/ict.glb");
+  const auto names = ks::match_names(source.names, target.names, std::nullopt);
+  const double diagonal = ks::bounding_box_diagonal(target.neutral.V);
+  ks::JobOptions options;  // the defaults of `keysmith retarget`
+  options.examples = kExamples;
+  options.only = kShapes;
+
+  const auto t_cpu = ks::run_transfer(source, "source", target, "target", names, nullptr, *cpu, options);
+  const auto t_gpu = ks::run_transfer(source, "source", target, "target", names, nullptr, *gpu, options);
+  const double transfer_gap = max_gap(t_cpu, t_gpu, diagonal, "transfer");
+
+  const auto r_cpu = ks::run_retarget(source, "source", target, "target", names, nullptr, nullptr, *cpu, options);
+  const auto r_gpu = ks::run_retarget(source, "source", target, "target", names, nullptr, nullptr, *gpu, options);
+  ASSERT_EQ(r_cpu.failed_count(), 0);
+  ASSERT_EQ(r_gpu.failed_count(), 0);
+  ASSERT_EQ(r_gpu.shapes.size(), kShapes.size());
+  const double retarget_gap = max_gap(r_cpu, r_gpu, diagonal, "retarget");
+  std::cout << "max vertex gap, fraction of the diagonal: transfer " << transfer_gap << ", retarget " << retarget_gap
+            << " (" << gpu->name() << ")\n";
+  char gaps[64];
+  std::snprintf(gaps, sizeof gaps, "%.3g", transfer_gap);
+  RecordProperty("transfer_gap", gaps);
+  std::snprintf(gaps, sizeof gaps, "%.3g", retarget_gap);
+  RecordProperty("retarget_gap", gaps);
+}
