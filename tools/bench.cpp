@@ -92,8 +92,12 @@ class GeneratedSource final : public ks::ShapeSource {
 class GlbSink final : public ks::ResultSink {
  public:
   GlbSink(const std::string& path, const ks::Mesh& neutral) : glb_(path, neutral) {}
+  void prepare(ks::ShapeResult& shape) const override {
+    shape.prepared = std::make_shared<ks::GlbWriter::Prepared>(glb_.prepare(shape.name, shape.X, shape.sequence));
+  }
   void add(ks::ShapeResult&& shape) override {
-    if (shape.status == ks::ShapeStatus::ok) glb_.add(shape.name, shape.X);
+    if (shape.status == ks::ShapeStatus::ok)
+      glb_.add(std::move(*std::static_pointer_cast<ks::GlbWriter::Prepared>(shape.prepared)));
   }
   void finish() { glb_.finish(); }
 
@@ -136,13 +140,11 @@ int main(int argc, char** argv) {
     const double read_seconds = seconds_since(start);
 
     std::vector<std::string> notes;
-    const auto backend =
-        ks::select_backend(ks::parse_backend_choice(o.get("backend").value_or("auto")), "", notes);
+    const auto backend = ks::select_backend(ks::parse_backend_choice(o.get("backend").value_or("auto")), "", notes);
     for (const std::string& note : notes) std::printf("note: %s\n", note.c_str());
     const bool own_out = !o.get("out");
-    const fs::path out_dir = o.get("out").value_or((fs::temp_directory_path() / ("keysmith_bench_" +
-                                                                                  std::to_string(::getpid())))
-                                                       .string());
+    const fs::path out_dir =
+        o.get("out").value_or((fs::temp_directory_path() / ("keysmith_bench_" + std::to_string(::getpid()))).string());
     fs::create_directories(out_dir);
 
     nlohmann::json report;

@@ -11,10 +11,10 @@
 #include "host/core/errors.h"
 #include "host/io/blendshape_io.h"
 #include "host/io/glb_writer.h"
-#include "host/io/shape_source.h"
 #include "host/io/markers.h"
 #include "host/io/pairs.h"
 #include "host/io/regions.h"
+#include "host/io/shape_source.h"
 #include "host/method/correspondence/correspondence_cache.h"
 #include "host/method/pipeline.h"
 #include "tools/cli.h"
@@ -37,8 +37,16 @@ class JobSink final : public ks::ResultSink {
     if (report_path) report_.emplace(*report_path);
   }
 
+  // The shape's float32 delta and its dense-or-sparse form, on the job's
+  // threads; add() then only appends it.
+  void prepare(ks::ShapeResult& shape) const override {
+    shape.prepared = std::make_shared<ks::GlbWriter::Prepared>(glb_.prepare(shape.name, shape.X, shape.sequence));
+  }
+
   void add(ks::ShapeResult&& shape) override {
-    if (shape.status == ks::ShapeStatus::ok)
+    if (shape.status == ks::ShapeStatus::ok && shape.prepared)
+      glb_.add(std::move(*std::static_pointer_cast<ks::GlbWriter::Prepared>(shape.prepared)));
+    else if (shape.status == ks::ShapeStatus::ok)
       glb_.add(shape.name, shape.X);
     else
       std::fprintf(stderr, "error: %s: shape '%s' failed: %s\n", source_path_.c_str(), shape.source_name.c_str(),
@@ -59,7 +67,7 @@ class JobSink final : public ks::ResultSink {
 
 int run_job(const std::string& command, int argc, char** argv) {
   std::set<std::string> allowed = {"source", "target",  "out",    "pairs",  "markers", "correspondence",
-                                   "only",   "backend", "device", "report", "batch", "threads"};
+                                   "only",   "backend", "device", "report", "batch",   "threads"};
   if (command == "retarget")
     allowed.insert({"regions", "region-count", "weights", "examples", "soft-border", "mirror"});
   const Options o = parse(argc, argv, 2, allowed,
@@ -135,8 +143,8 @@ int run_job(const std::string& command, int argc, char** argv) {
     if (auto r = o.get("regions"))
       regions = *r == "one" ? ks::single_region(target.triangle_count())
                             : ks::read_regions(*r, target.neutral.F, target.vertex_count());
-    result = ks::run_retarget(*source, target, target_path, names, regions ? &*regions : nullptr, given, *backend,
-                              job, &sink);
+    result = ks::run_retarget(*source, target, target_path, names, regions ? &*regions : nullptr, given, *backend, job,
+                              &sink);
   }
   result.notes.insert(result.notes.begin(), backend_notes.begin(), backend_notes.end());
   if (correspondence) {

@@ -254,24 +254,20 @@ GlbWriter::~GlbWriter() = default;
 
 int GlbWriter::shape_count() const { return impl_->shape_count; }
 
-void GlbWriter::add(const std::string& name, const Eigen::MatrixXd& positions) {
-  Impl& w = *impl_;
-  w.check_usable("add");
-  const int k = w.shape_count;
+GlbWriter::Prepared GlbWriter::prepare(const std::string& name, const Eigen::MatrixXd& positions, int index) const {
+  const Impl& w = *impl_;
+  const int k = index >= 0 ? index : w.shape_count;
   const Eigen::Index vertex_count = w.neutral.rows();
 
   // Everything that can be wrong with the shape is found before a byte is
   // written, so that the writer stays usable after such an error.
   if (name.empty()) fail(w.path, "shape " + std::to_string(k) + " has an empty name");
-  if (const auto it = w.first_index.find(name); it != w.first_index.end())
-    fail(w.path, "duplicate target name '" + name + "' (shapes " + std::to_string(it->second) + " and " +
-                     std::to_string(k) + ")");
   validate_shape(positions, vertex_count, k, name, w.path);
-  const std::vector<float> delta =
-      to_float32(positions, &w.neutral, w.path, "shape " + std::to_string(k) + " '" + name + "'");
-  std::string name_json;
+  Prepared p;
+  p.name = name;
+  p.delta = to_float32(positions, &w.neutral, w.path, "shape " + std::to_string(k) + " '" + name + "'");
   try {
-    name_json = json(name).dump();
+    p.name_json = json(name).dump();
   } catch (const std::exception& e) {
     // nlohmann::json refuses a name that is not valid UTF-8.
     fail(w.path, "cannot write: " + one_line(e.what()));
@@ -279,53 +275,69 @@ void GlbWriter::add(const std::string& name, const Eigen::MatrixXd& positions) {
 
   // One morph-target POSITION delta, dense or sparse, whichever is smaller.
   const auto n = static_cast<size_t>(vertex_count);
-  std::vector<std::uint32_t> nonzero;
+  const std::vector<float>& delta = p.delta;
   for (size_t i = 0; i < n; ++i)
     if (delta[3 * i] != 0.0f || delta[3 * i + 1] != 0.0f || delta[3 * i + 2] != 0.0f)
-      nonzero.push_back(static_cast<std::uint32_t>(i));
+      p.nonzero.push_back(static_cast<std::uint32_t>(i));
   // glTF requires sparse.count >= 1, so an all-zero delta stores vertex 0's
   // zero explicitly.
-  if (nonzero.empty()) nonzero.push_back(0);
-
-  const bool short_indices = n < 65536;
-  const size_t index_size = short_indices ? 2 : 4;
-  const std::uint64_t sparse_bytes = aligned4(nonzero.size() * index_size) + nonzero.size() * 12;
+  if (p.nonzero.empty()) p.nonzero.push_back(0);
+  const size_t index_size = n < 65536 ? 2 : 4;
+  const std::uint64_t sparse_bytes = aligned4(p.nonzero.size() * index_size) + p.nonzero.size() * 12;
   const std::uint64_t dense_bytes = n * 12;
-  Impl::Staged staged(w);
-  int accessor = -1;
-  if (dense_bytes <= sparse_bytes) {
-    json a = vec3_accessor(delta.data(), n, false, n);
-    a["bufferView"] = staged.add_view(delta.data(), delta.size() * sizeof(float), TINYGLTF_TARGET_ARRAY_BUFFER);
-    accessor = staged.add_accessor(a);
+  p.dense = dense_bytes <= sparse_bytes;
+  if (p.dense) {
+    p.nonzero.clear();
+    p.accessor = vec3_accessor(delta.data(), n, false, n).dump();
   } else {
     std::vector<float> values;
-    values.reserve(nonzero.size() * 3);
-    for (const std::uint32_t i : nonzero) values.insert(values.end(), &delta[3 * i], &delta[3 * i] + 3);
+    values.reserve(p.nonzero.size() * 3);
+    for (const std::uint32_t i : p.nonzero) values.insert(values.end(), &delta[3 * i], &delta[3 * i] + 3);
     // min/max cover all #V elements, so the implicit zeros count whenever some
     // vertices are left out.
-    json a = vec3_accessor(values.data(), nonzero.size(), nonzero.size() < n, n);
+    p.accessor = vec3_accessor(values.data(), p.nonzero.size(), p.nonzero.size() < n, n).dump();
+    p.delta = std::move(values);
+  }
+  return p;
+}
+
+void GlbWriter::add(Prepared&& p) {
+  Impl& w = *impl_;
+  w.check_usable("add");
+  const int k = w.shape_count;
+  const auto n = static_cast<size_t>(w.neutral.rows());
+  if (const auto it = w.first_index.find(p.name); it != w.first_index.end())
+    fail(w.path, "duplicate target name '" + p.name + "' (shapes " + std::to_string(it->second) + " and " +
+                     std::to_string(k) + ")");
+  Impl::Staged staged(w);
+  json a = json::parse(p.accessor);
+  int accessor = -1;
+  if (p.dense) {
+    a["bufferView"] = staged.add_view(p.delta.data(), p.delta.size() * sizeof(float), TINYGLTF_TARGET_ARRAY_BUFFER);
+    accessor = staged.add_accessor(a);
+  } else {
     json indices = json::object();
-    if (short_indices) {
-      const std::vector<std::uint16_t> idx(nonzero.begin(), nonzero.end());
+    if (n < 65536) {
+      const std::vector<std::uint16_t> idx(p.nonzero.begin(), p.nonzero.end());
       indices["bufferView"] = staged.add_view(idx.data(), idx.size() * 2, 0);
       indices["componentType"] = TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT;
     } else {
-      indices["bufferView"] = staged.add_view(nonzero.data(), nonzero.size() * 4, 0);
+      indices["bufferView"] = staged.add_view(p.nonzero.data(), p.nonzero.size() * 4, 0);
       indices["componentType"] = TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT;
     }
     indices["byteOffset"] = 0;
     json values_ref = json::object();
-    values_ref["bufferView"] = staged.add_view(values.data(), values.size() * sizeof(float), 0);
+    values_ref["bufferView"] = staged.add_view(p.delta.data(), p.delta.size() * sizeof(float), 0);
     values_ref["byteOffset"] = 0;
-    a["sparse"] = {{"count", static_cast<int>(nonzero.size())}, {"indices", indices}, {"values", values_ref}};
+    a["sparse"] = {{"count", static_cast<int>(p.nonzero.size())}, {"indices", indices}, {"values", values_ref}};
     accessor = staged.add_accessor(a);
   }
   w.commit(staged);
 
   append_item(w.targets, w.target_count, "{\"POSITION\":" + std::to_string(accessor) + "}");
-  append_item(w.names, w.name_count, name_json);
+  append_item(w.names, w.name_count, p.name_json);
   append_item(w.weights, w.weight_count, json(0.0).dump());
-  w.first_index.emplace(name, k);
+  w.first_index.emplace(p.name, k);
   ++w.shape_count;
 }
 

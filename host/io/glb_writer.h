@@ -21,8 +21,10 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <cstdint>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "host/core/mesh.h"
 
@@ -47,8 +49,24 @@ class GlbWriter {
   // messages); the writer is unchanged by those and can go on. When the disk
   // refuses the data ("<path>: cannot write: <reason>") the writer is spent:
   // every later call throws. std::logic_error after finish().
-  void add(const std::string& name, const Eigen::MatrixXd& positions);
+  void add(const std::string& name, const Eigen::MatrixXd& positions) { add(prepare(name, positions)); }
   int shape_count() const;
+
+  // add() in two halves, so that shapes can be converted on many threads and
+  // appended in order: prepare() checks the shape and makes its float32 delta
+  // and the dense-or-sparse choice, touching nothing of the writer (safe from
+  // several threads at once, given `index`, the shape's position, which
+  // messages name; -1 reads it from the writer); add(Prepared) appends it, and
+  // refuses a name given twice.
+  struct Prepared {
+    std::string name, name_json;
+    std::vector<float> delta;            // #V x 3 dense, or the listed vertices' values
+    std::vector<std::uint32_t> nonzero;  // the vertices the sparse form lists; empty when dense
+    bool dense = true;
+    std::string accessor;  // the accessor's JSON, without its buffer views
+  };
+  Prepared prepare(const std::string& name, const Eigen::MatrixXd& positions, int index = -1) const;
+  void add(Prepared&& shape);
 
   // Writes the JSON, then renames the complete file over `path`. Throws
   // InputError "<path>: cannot write: <reason>" (nothing left behind, the

@@ -152,7 +152,13 @@ MirrorMap find_mirror_map(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F) {
                                          pca.eigenvectors().col(2), Eigen::Vector3d::UnitX(),
                                          Eigen::Vector3d::UnitY(),  Eigen::Vector3d::UnitZ()};
   Fit best;
+  std::vector<Eigen::Vector3d> tried;
   for (const Eigen::Vector3d& n : starts) {
+    // A start along one already tried (a principal axis on a coordinate axis,
+    // as on a mesh modelled symmetric across x = 0) is the same start.
+    if (std::any_of(tried.begin(), tried.end(), [&](const Eigen::Vector3d& t) { return std::abs(t.dot(n)) == 1.0; }))
+      continue;
+    tried.push_back(n);
     const Fit fit = refine({n, n.dot(centroid)}, index, V, F, P, N, diagonal, kStartIterations);
     if (fit.score < best.score) best = fit;
   }

@@ -237,10 +237,12 @@ JobResult run_transfer(const ShapeSource& source, const BlendshapeSet& target, c
         static_cast<long>(batch.size()),
         [&](long b) {
           ShapeResult& shape = shapes[b];
+          shape.sequence = static_cast<int>(begin + b);
           shape.name = sel.output_name[begin + b];
           shape.source_name = source.names()[static_cast<size_t>(batch[b])];
           shape.solve_residual = t.residual[b];
           finish_shape(shape, tm, t.D[b], read.errors[b]);
+          if (sink && shape.status == ShapeStatus::ok) sink->prepare(shape);
         },
         1);
     out.add_batch(std::move(shapes));
@@ -350,6 +352,7 @@ JobResult run_retarget(const ShapeSource& source, const BlendshapeSet& target, c
         [&](long b) {
           const ShapeWeights& w = weights[b];
           ShapeResult& shape = shapes[b];
+          shape.sequence = static_cast<int>(begin + b);
           shape.name = sel.output_name[begin + b];
           shape.source_name = source.names()[static_cast<size_t>(batch[b])];
           shape.weights = w.W;
@@ -367,6 +370,7 @@ JobResult run_retarget(const ShapeSource& source, const BlendshapeSet& target, c
           // The artist's example is written as sculpted (a mirrored one as
           // reflected); the chain's own result is what training_error measured.
           if (m >= 0 && shape.status == ShapeStatus::ok) shape.X = training.examples[static_cast<size_t>(m)].t_file;
+          if (sink && shape.status == ShapeStatus::ok) sink->prepare(shape);
         },
         1);
     out.add_batch(std::move(shapes));

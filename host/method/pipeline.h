@@ -63,6 +63,7 @@ struct JobOptions {
 enum class ShapeStatus { ok, failed };
 
 struct ShapeResult {
+  int sequence = 0;  // position among the job's results
   std::string name;  // output name: the target's where a pair exists, else the source's
   std::string source_name;
   ShapeStatus status = ShapeStatus::ok;
@@ -82,6 +83,8 @@ struct ShapeResult {
   // s_M, solved) and the artist's shape, in units of the target's bounding-box
   // diagonal. It checks the chain; the artist's own shape is what is written.
   double training_error = std::numeric_limits<double>::quiet_NaN();
+  // What the sink made of this result in ResultSink::prepare, if anything.
+  std::shared_ptr<void> prepared;
 };
 
 // Receives each shape's result when its batch is done, in the order of the
@@ -90,6 +93,11 @@ struct ShapeResult {
 class ResultSink {
  public:
   virtual ~ResultSink() = default;
+  // Called for each result on the job's worker threads, in no particular
+  // order, before add(): what the sink can do with one result alone (encoding
+  // it for its file) belongs here, so that it runs in parallel; keep it in
+  // `shape.prepared`. Must be safe to call from several threads at once.
+  virtual void prepare(ShapeResult& shape) const { (void)shape; }
   virtual void add(ShapeResult&& shape) = 0;
 };
 
