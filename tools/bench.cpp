@@ -91,7 +91,8 @@ class GeneratedSource final : public ks::ShapeSource {
 // Writes results as `keysmith` does: a streamed GLB.
 class GlbSink final : public ks::ResultSink {
  public:
-  GlbSink(const std::string& path, const ks::Mesh& neutral) : glb_(path, neutral) {}
+  GlbSink(const std::string& path, const ks::Mesh& neutral, const std::vector<std::string>& names)
+      : glb_(path, neutral, ks::GlbWriter::json_reserve_for(neutral.V.rows(), names)) {}
   void prepare(ks::ShapeResult& shape) const override {
     shape.prepared = std::make_shared<ks::GlbWriter::Prepared>(glb_.prepare(shape.name, shape.X, shape.sequence));
   }
@@ -160,7 +161,7 @@ int main(int argc, char** argv) {
     for (const std::string command : {"transfer", "retarget"}) {
       if (which != "both" && which != command) continue;
       const auto job_start = Clock::now();
-      GlbSink sink((out_dir / (command + ".glb")).string(), target.neutral);
+      GlbSink sink((out_dir / (command + ".glb")).string(), target.neutral, source->names());
       const ks::JobResult r =
           command == "transfer"
               ? ks::run_transfer(*source, target, target_path, names, nullptr, *backend, job, &sink)

@@ -130,6 +130,26 @@ std::vector<std::string> split_list(const std::string& s) {
   return out;
 }
 
+std::string command_help(const std::string& usage, const std::string& name) {
+  // The command's own lines: its synopsis ("  name ...") and the lines
+  // indented under it, up to the next command or the end of the list.
+  std::istringstream in(usage);
+  std::string line, own, common;
+  bool in_command = false, after_commands = false;
+  while (std::getline(in, line)) {
+    if (after_commands) {
+      common += line + "\n";
+      continue;
+    }
+    const bool synopsis = line.size() > 2 && line.compare(0, 2, "  ") == 0 && line[2] != ' ';
+    if (synopsis) in_command = line.compare(2, name.size() + 1, name + " ") == 0;
+    else if (line.empty() && !own.empty()) after_commands = true;
+    if (in_command && (synopsis || line.compare(0, 3, "   ") == 0)) own += line.substr(2) + "\n";
+  }
+  if (own.empty()) return usage;
+  return "usage: keysmith " + own + "\n" + common;
+}
+
 int run_command(int argc, char** argv, const std::vector<Command>& commands, const char* usage) {
   auto code = [](ExitCode c) { return static_cast<int>(c); };
   if (argc < 2) {
@@ -142,8 +162,18 @@ int run_command(int argc, char** argv, const std::vector<Command>& commands, con
       std::fputs(usage, stdout);
       return code(ExitCode::success);
     }
-    for (const Command& c : commands)
-      if (command == c.name) return c.run(argc, argv);
+    for (const Command& c : commands) {
+      if (command != c.name) continue;
+      // `keysmith retarget --help`: that command's part of the usage.
+      for (int i = 2; i < argc; ++i) {
+        const std::string a = argv[i];
+        if (a == "--help" || a == "-h") {
+          std::fputs(command_help(usage, command).c_str(), stdout);
+          return code(ExitCode::success);
+        }
+      }
+      return c.run(argc, argv);
+    }
     throw UsageError("unknown command '" + command + "'");
   } catch (const UsageError& e) {
     std::fprintf(stderr, "error: %s\n%s", e.what(), "run `keysmith --help` for usage\n");

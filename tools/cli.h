@@ -70,8 +70,14 @@ struct Command {
   int (*run)(int argc, char** argv);
 };
 
+// What `keysmith <name> --help` prints: the usage's synopsis and description
+// of that command (its lines in the command list), then everything after the
+// list (inputs, options, exit codes). The whole usage when `name` is not in it.
+std::string command_help(const std::string& usage, const std::string& name);
+
 // main() of a program made of subcommands: runs the one named by argv[1],
-// prints `usage` for --help (stdout) or no command (stderr), and turns every
+// prints `usage` for --help (stdout) or no command (stderr), the command's
+// part of it for `<command> --help` or `-h` (command_help), and turns every
 // error into one `error:` line on stderr and its exit code (exit_code.h).
 int run_command(int argc, char** argv, const std::vector<Command>& commands, const char* usage);
 

@@ -31,9 +31,11 @@ namespace {
 // at once.
 class JobSink final : public ks::ResultSink {
  public:
-  JobSink(const std::string& out_path, const ks::Mesh& neutral, const std::optional<std::string>& report_path,
-          std::string source_path)
-      : glb_(out_path, neutral), source_path_(std::move(source_path)) {
+  // `names`: the shapes the job may write, for the GLB's reservation.
+  JobSink(const std::string& out_path, const ks::Mesh& neutral, const std::vector<std::string>& names,
+          const std::optional<std::string>& report_path, std::string source_path)
+      : glb_(out_path, neutral, ks::GlbWriter::json_reserve_for(neutral.V.rows(), names)),
+        source_path_(std::move(source_path)) {
     if (report_path) report_.emplace(*report_path);
   }
 
@@ -133,7 +135,7 @@ int run_job(const std::string& command, int argc, char** argv) {
   // Results are written as their batches finish: the GLB's binary part and
   // the report's entries stream to temporary files beside them, which become
   // the outputs only when the job completes.
-  JobSink sink(out_path, target.neutral, o.get("report"), source_path);
+  JobSink sink(out_path, target.neutral, job.only.empty() ? source->names() : job.only, o.get("report"), source_path);
   ks::JobResult result;
   if (command == "transfer") {
     result = ks::run_transfer(*source, target, target_path, names, given, *backend, job, &sink);

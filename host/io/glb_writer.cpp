@@ -64,9 +64,9 @@ std::string write_all(int fd, const void* bytes, size_t n) {
   return "";
 }
 
-// Copies bytes [0, n) of `in` to the current end of `out`.
-std::string copy_all(int in, int out, std::uint64_t n) {
-  off_t in_offset = 0;
+// Copies bytes [first, first + n) of `in` to the current end of `out`.
+std::string copy_all(int in, int out, std::uint64_t n, off_t first = 0) {
+  off_t in_offset = first;
   bool kernel_copy = true;
   std::vector<unsigned char> buffer;
   while (n > 0) {
@@ -148,6 +148,12 @@ struct GlbWriter::Impl {
   Eigen::MatrixXd neutral;  // the base of every delta
   int data_fd = -1;         // the BIN chunk's data so far, unlinked
   std::uint64_t data_size = 0;
+  // Reserved layout: the data are written into the output's own temporary
+  // file from `data_base` on, and finish() writes the header and JSON in
+  // front of them when the JSON fits the space reserved, instead of copying
+  // the data behind a JSON written last. 0: the data file is separate.
+  std::uint64_t data_base = 0;
+  std::string final_temp;
 
   // JSON written so far, a few hundred bytes per shape: the members of the
   // accessors, bufferViews and targets arrays, and the names and weights.
@@ -160,6 +166,7 @@ struct GlbWriter::Impl {
 
   ~Impl() {
     if (data_fd >= 0) ::close(data_fd);
+    if (!finished && !final_temp.empty()) ::unlink(final_temp.c_str());
   }
 
   void check_usable(const char* call) const {
@@ -213,7 +220,8 @@ struct GlbWriter::Impl {
   }
 };
 
-GlbWriter::GlbWriter(const std::string& path, const Mesh& neutral) : impl_(std::make_unique<Impl>()) {
+GlbWriter::GlbWriter(const std::string& path, const Mesh& neutral, std::uint64_t reserve_json)
+    : impl_(std::make_unique<Impl>()) {
   Impl& w = *impl_;
   w.path = path;
   validate_neutral(neutral, path);
@@ -225,15 +233,24 @@ GlbWriter::GlbWriter(const std::string& path, const Mesh& neutral) : impl_(std::
       indices[static_cast<size_t>(f * 3 + c)] = static_cast<std::uint32_t>(neutral.F(f, c));
 
   // Beside the destination, unlinked at once: the data live as long as the
-  // descriptor, and nothing is left under any name if the process dies.
-  const std::string data_path = temporary_path(path) + ".bin";
+  // descriptor, and nothing is left under any name if the process dies. With
+  // a reservation, the output's own temporary file, which finish() renames.
+  const std::string data_path = reserve_json > 0 ? temporary_path(path) : temporary_path(path) + ".bin";
   for (int attempt = 0; attempt < 2 && w.data_fd < 0; ++attempt) {
-    w.data_fd = ::open(data_path.c_str(), O_RDWR | O_CREAT | O_EXCL | O_CLOEXEC, 0600);
+    w.data_fd = ::open(data_path.c_str(), O_RDWR | O_CREAT | O_EXCL | O_CLOEXEC, 0666);
     // A stale one from a process that died with our pid: no writer uses its name.
     if (w.data_fd < 0 && errno == EEXIST && attempt == 0) ::unlink(data_path.c_str());
   }
   if (w.data_fd < 0) fail(path, std::string("cannot write: ") + std::strerror(errno));
-  if (::unlink(data_path.c_str()) != 0) fail(path, std::string("cannot write: ") + std::strerror(errno));
+  if (reserve_json > 0) {
+    w.final_temp = data_path;
+    // Header (12), JSON chunk header (8), the JSON's space, BIN chunk header (8).
+    w.data_base = aligned4(12 + 8 + reserve_json + 8);
+    if (::lseek(w.data_fd, static_cast<off_t>(w.data_base), SEEK_SET) < 0)
+      fail(path, std::string("cannot write: ") + std::strerror(errno));
+  } else if (::unlink(data_path.c_str()) != 0) {
+    fail(path, std::string("cannot write: ") + std::strerror(errno));
+  }
 
   Impl::Staged staged(w);
   json position = vec3_accessor(positions.data(), positions.size() / 3, false, positions.size() / 3);
@@ -251,6 +268,19 @@ GlbWriter::GlbWriter(const std::string& path, const Mesh& neutral) : impl_(std::
 }
 
 GlbWriter::~GlbWriter() = default;
+
+std::uint64_t GlbWriter::json_reserve_for(std::int64_t vertex_count, const std::vector<std::string>& names) {
+  const auto shapes = static_cast<std::uint64_t>(names.size());
+  if (vertex_count <= 0 || shapes * static_cast<std::uint64_t>(vertex_count) * 12 < (64ull << 20)) return 0;
+  size_t longest = 0;
+  for (const std::string& name : names) longest = std::max(longest, name.size());
+  // Per shape at most: a sparse accessor with six floats of up to 25
+  // characters and its three buffer views with 20-digit offsets (under 800),
+  // the target, the weight, and the name with every byte escaped (\u00XX).
+  // The fixed part (asset, mesh, node, scene, the neutral's two accessors and
+  // views) is under 2 KiB.
+  return 4096 + shapes * (1024 + 6 * static_cast<std::uint64_t>(longest) + 2);
+}
 
 int GlbWriter::shape_count() const { return impl_->shape_count; }
 
@@ -379,6 +409,7 @@ void GlbWriter::finish() {
   put_u32(length);
   put_u32(content.size() + json_padding);
   put_u32(0x4E4F534A);  // "JSON"
+  const size_t content_size = content.size();
   head.insert(head.end(), content.begin(), content.end());
   head.insert(head.end(), static_cast<size_t>(json_padding), ' ');
   if (w.data_size > 0) {
@@ -387,14 +418,51 @@ void GlbWriter::finish() {
   }
   std::string().swap(content);
 
-  const std::string temp = temporary_path(w.path);
+  if (w.data_base > 0 && 20 + content_size <= w.data_base - 8) {
+    // The JSON fits the reserved space: spaces fill the rest of its chunk
+    // (JSON allows them), the BIN chunk's header goes right before the data.
+    std::vector<unsigned char> front(static_cast<size_t>(w.data_base), ' ');
+    const std::uint64_t json_chunk = w.data_base - 8 - 20;
+    std::memcpy(front.data(), head.data(), 20 + content_size);
+    const auto put_at = [&](size_t at, std::uint64_t v) {
+      const auto u = static_cast<std::uint32_t>(v);
+      std::memcpy(front.data() + at, &u, 4);
+    };
+    const std::uint64_t reserved_length = w.data_base + w.data_size + data_padding;
+    if (reserved_length > std::numeric_limits<std::uint32_t>::max())
+      fail(w.path, "cannot write: the GLB would have " + std::to_string(reserved_length) +
+                       " bytes, more than the 4 GiB its 32-bit header can describe");
+    put_at(8, reserved_length);
+    put_at(12, json_chunk);
+    put_at(static_cast<size_t>(w.data_base - 8), w.data_size + data_padding);
+    put_at(static_cast<size_t>(w.data_base - 4), 0x004E4942);  // "BIN\0"
+    std::string why;
+    if (data_padding > 0) {
+      const unsigned char zeros[4] = {0, 0, 0, 0};
+      why = write_all(w.data_fd, zeros, static_cast<size_t>(data_padding));
+    }
+    if (why.empty() && ::pwrite(w.data_fd, front.data(), front.size(), 0) != static_cast<ssize_t>(front.size()))
+      why = std::strerror(errno);
+    if (::close(w.data_fd) != 0 && why.empty()) why = std::strerror(errno);
+    w.data_fd = -1;
+    if (why.empty() && std::rename(w.final_temp.c_str(), w.path.c_str()) != 0) why = std::strerror(errno);
+    if (!why.empty()) {
+      ::unlink(w.final_temp.c_str());
+      w.broken = true;
+      fail(w.path, "cannot write: " + why);
+    }
+    w.finished = true;
+    return;
+  }
+
+  const std::string temp = w.data_base > 0 ? temporary_path(w.path) + ".json" : temporary_path(w.path);
   const int fd = ::open(temp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0666);
   if (fd < 0) {
     w.broken = true;
     fail(w.path, std::string("cannot write: ") + std::strerror(errno));
   }
   std::string why = write_all(fd, head.data(), head.size());
-  if (why.empty()) why = copy_all(w.data_fd, fd, w.data_size);
+  if (why.empty()) why = copy_all(w.data_fd, fd, w.data_size, static_cast<off_t>(w.data_base));
   if (why.empty() && data_padding > 0) {
     const unsigned char zeros[4] = {0, 0, 0, 0};
     why = write_all(fd, zeros, static_cast<size_t>(data_padding));
@@ -408,6 +476,7 @@ void GlbWriter::finish() {
   }
   ::close(w.data_fd);
   w.data_fd = -1;
+  if (!w.final_temp.empty()) ::unlink(w.final_temp.c_str());  // the JSON did not fit: the data were copied
   w.finished = true;
 }
 

@@ -36,7 +36,20 @@ class GlbWriter {
   // InputError "<path>: cannot write: <reason>" when the temporary file cannot
   // be created or a coordinate does not fit in float32, and InputError with
   // validate_neutral's message when the neutral is not a valid mesh.
-  GlbWriter(const std::string& path, const Mesh& neutral);
+  //
+  // `reserve_json` > 0 writes the data into the output's own temporary file
+  // after that many bytes kept for the JSON, which finish() then writes in
+  // front of them (padded with spaces) instead of copying the data behind it:
+  // for a large output (10,000 heads: 3 GB) that saves the copy. A reservation
+  // too small falls back to the copy. Until finish(), a process killed then
+  // leaves that temporary file behind.
+  GlbWriter(const std::string& path, const Mesh& neutral, std::uint64_t reserve_json = 0);
+
+  // The reservation to give for up to `names.size()` shapes of a mesh of
+  // `vertex_count` vertices: a bound on their JSON (every shape's entries at
+  // their longest), or 0 when the data would be under 64 MiB, where the copy
+  // costs little and the JSON's padding would be a larger share of the file.
+  static std::uint64_t json_reserve_for(std::int64_t vertex_count, const std::vector<std::string>& names);
   ~GlbWriter();
   GlbWriter(const GlbWriter&) = delete;
   GlbWriter& operator=(const GlbWriter&) = delete;

@@ -303,3 +303,93 @@ TEST(GlbWriter, PeakMemoryDoesNotGrowWithTheNumberOfShapes) {
   // finish() and open add the JSON (about 1 MB here), never the data.
   EXPECT_LT(peaks.read_all - peaks.start, bound_kb) << numbers;
 }
+
+namespace {
+
+// The JSON chunk of a GLB, as written (with its padding).
+std::string json_chunk_of(const std::vector<char>& bytes) {
+  std::uint32_t length = 0;
+  std::memcpy(&length, bytes.data() + 12, 4);
+  return std::string(bytes.begin() + 20, bytes.begin() + 20 + length);
+}
+
+}  // namespace
+
+// A reservation puts the JSON in front of data written in place: the same
+// model as the copied layout (only the JSON chunk's trailing spaces differ),
+// readable and valid; a reservation too small falls back to the copy, and
+// neither leaves a file behind.
+TEST(GlbWriter, ReservedJsonWritesTheSameModelWithoutTheCopy) {
+  TempDir dir;
+  const BlendshapeSet set = varied_set();
+  const auto write = [&](const std::string& name, std::uint64_t reserve) {
+    GlbWriter writer(dir.file(name), set.neutral, reserve);
+    for (size_t k = 0; k < set.shapes.size(); ++k) writer.add(set.names[k], set.shapes[k]);
+    EXPECT_FALSE(fs::exists(dir.file(name)));
+    writer.finish();
+    return read_bytes(dir.file(name));
+  };
+  const std::vector<char> copied = write("copied.glb", 0);
+  const std::vector<char> reserved = write("reserved.glb", 64 * 1024);
+  const std::vector<char> too_small = write("too_small.glb", 100);
+
+  const std::string copied_json = json_chunk_of(copied), reserved_json = json_chunk_of(reserved);
+  const auto trimmed = [](const std::string& s) { return s.substr(0, s.find_last_not_of(' ') + 1); };
+  EXPECT_EQ(trimmed(reserved_json), trimmed(copied_json));
+  EXPECT_GE(reserved_json.size(), 64u * 1024);
+  // Everything after the JSON chunk (the BIN chunk) is the same bytes.
+  EXPECT_TRUE(std::equal(copied.begin() + 20 + static_cast<long>(copied_json.size()), copied.end(),
+                         reserved.begin() + 20 + static_cast<long>(reserved_json.size()), reserved.end()));
+  std::uint32_t declared = 0;
+  std::memcpy(&declared, reserved.data() + 8, 4);
+  EXPECT_EQ(declared, reserved.size());
+  EXPECT_EQ(too_small, copied);  // the fallback is the copied layout, byte for byte
+
+  const std::unique_ptr<keysmith::ShapeSource> back = keysmith::open_shape_source(dir.file("reserved.glb"));
+  EXPECT_EQ(back->names(), set.names);
+  for (int k = 0; k < back->shape_count(); ++k)
+    EXPECT_EQ(back->shape(k), through_float32(set.shapes[static_cast<size_t>(k)], set.neutral.V)) << set.names[k];
+  EXPECT_EQ(files_in(dir.path()), (std::vector<std::string>{"copied.glb", "reserved.glb", "too_small.glb"}));
+
+  // Destroyed before finish(): the reserved temporary goes too.
+  {
+    GlbWriter writer(dir.file("abandoned.glb"), set.neutral, 4096);
+    writer.add(set.names[0], set.shapes[0]);
+  }
+  EXPECT_EQ(files_in(dir.path()), (std::vector<std::string>{"copied.glb", "reserved.glb", "too_small.glb"}));
+  if (keysmith::testing::validator_missing().empty()) keysmith::testing::expect_valid_glb(dir.file("reserved.glb"));
+}
+
+// json_reserve_for bounds the JSON actually written: 64 MiB of dense shapes
+// (the size from which it reserves) with long names and every delta
+// different, so that their accessors' min/max carry many digits.
+TEST(GlbWriter, JsonReserveBoundsTheJsonWritten) {
+  const keysmith::Mesh neutral = grid(100, 56, 0.01);  // 5,600 vertices: 67 KB per dense shape
+  std::vector<std::string> names;
+  for (int k = 0; k < 1000; ++k) names.push_back("a_rather_long_expression_name_" + std::to_string(k) + "_L");
+  EXPECT_EQ(GlbWriter::json_reserve_for(neutral.V.rows(), std::vector<std::string>(names.begin(), names.begin() + 10)),
+            0u);  // 670 KB of data: not worth a reservation
+  const std::uint64_t reserve = GlbWriter::json_reserve_for(neutral.V.rows(), names);
+  ASSERT_GT(reserve, 0u);
+
+  TempDir dir;
+  const std::string glb = dir.file("bound.glb");
+  GlbWriter writer(glb, neutral, reserve);
+  for (int k = 0; k < static_cast<int>(names.size()); ++k) {
+    Eigen::MatrixXd S = neutral.V;
+    for (Eigen::Index i = 0; i < S.rows(); ++i)
+      S.row(i) += Eigen::RowVector3d(std::sin(0.1 * (i + k)) / 3.0, std::cos(0.7 * i + k) / 7.0, 1.0 / (k + 3.0));
+    // Half the shapes sparse (one vertex moved), with the longest accessors.
+    if (k % 2 == 1) {
+      S = neutral.V;
+      S.row(k) += Eigen::RowVector3d(1.0 / 3.0, -1.0 / 7.0, 1.0 / (k + 3.0));
+    }
+    writer.add(names[static_cast<size_t>(k)], S);
+  }
+  writer.finish();
+  const std::string json = json_chunk_of(read_bytes(glb));
+  EXPECT_EQ(json.size() + 28, ((reserve + 28 + 3) / 4) * 4);  // the reservation held: no copy
+  const size_t used = json.find_last_not_of(' ') + 1;
+  std::cout << "JSON " << used << " bytes of " << reserve << " reserved for " << names.size() << " shapes\n";
+  EXPECT_LT(used, reserve);
+}

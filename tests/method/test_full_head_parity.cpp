@@ -1,4 +1,5 @@
-// The GPU path and the CPU reference agree on the whole method at full scale:
+// The float backends (Vulkan, the fast CPU one) and the double reference
+// agree on the whole method at full scale:
 // ICT-FaceKit's full head (26,719 vertices, 52,220 triangles, with separate
 // eyes, teeth, lashes), identity 000 onto the generic head, with the default
 // options of `keysmith retarget` (72 automatic regions, soft borders 0.3,
@@ -36,7 +37,8 @@ namespace {
 // and reached 8.3e-5 here. Measured with the native chains on lavapipe, these
 // 12 shapes: transfer 1.27e-6, retarget 9.9e-7 of the diagonal (both on
 // mouthClose, which is also the largest of all 57 shapes through `keysmith
-// transfer` and `keysmith retarget`).
+// transfer` and `keysmith retarget`); the fast CPU backend is of the same
+// order (printed by the test).
 constexpr double kParity = 1e-5;
 
 const std::string kData = std::string(KEYSMITH_SOURCE_DIR) + "/../shared/data";
@@ -60,9 +62,56 @@ double max_gap(const ks::JobResult& a, const ks::JobResult& b, double diagonal, 
   return worst;
 }
 
+// The double reference's results on the full head, computed once for both
+// tests (about 10 s on two cores).
+struct Reference {
+  ks::BlendshapeSet source, target;
+  std::vector<ks::NamePair> names;
+  ks::JobOptions options;  // the defaults of `keysmith retarget`
+  double diagonal = 0;
+  ks::JobResult transfer, retarget;
+};
+
+const Reference& reference() {
+  static const Reference r = [] {
+    Reference r;
+    const auto cpu = ks::make_reference_backend();
+    r.source = ks::read_gltf(kData + "/ict/ict_identity000.glb");
+    r.target = ks::read_gltf(kData + "/ict/ict.glb");
+    r.names = ks::match_names(r.source.names, r.target.names, std::nullopt);
+    r.diagonal = ks::bounding_box_diagonal(r.target.neutral.V);
+    r.options.examples = kExamples;
+    r.options.only = kShapes;
+    r.transfer = ks::run_transfer(r.source, "source", r.target, "target", r.names, nullptr, *cpu, r.options);
+    r.retarget = ks::run_retarget(r.source, "source", r.target, "target", r.names, nullptr, nullptr, *cpu, r.options);
+    return r;
+  }();
+  return r;
+}
+
+// Runs both jobs on `backend` and checks them against the reference.
+void expect_parity(ks::KernelBackend& backend) {
+  const Reference& ref = reference();
+  ASSERT_EQ(ref.retarget.failed_count(), 0);
+  const auto t = ks::run_transfer(ref.source, "source", ref.target, "target", ref.names, nullptr, backend, ref.options);
+  const double transfer_gap = max_gap(ref.transfer, t, ref.diagonal, "transfer");
+  const auto r =
+      ks::run_retarget(ref.source, "source", ref.target, "target", ref.names, nullptr, nullptr, backend, ref.options);
+  ASSERT_EQ(r.failed_count(), 0);
+  ASSERT_EQ(r.shapes.size(), kShapes.size());
+  const double retarget_gap = max_gap(ref.retarget, r, ref.diagonal, "retarget");
+  std::cout << "max vertex gap, fraction of the diagonal: transfer " << transfer_gap << ", retarget " << retarget_gap
+            << " (" << backend.name() << ")\n";
+  char gaps[64];
+  std::snprintf(gaps, sizeof gaps, "%.3g", transfer_gap);
+  ::testing::Test::RecordProperty("transfer_gap", gaps);
+  std::snprintf(gaps, sizeof gaps, "%.3g", retarget_gap);
+  ::testing::Test::RecordProperty("retarget_gap", gaps);
+}
+
 }  // namespace
 
-TEST(FullHeadParity, RetargetAndTransferAgreeOnIctFullHead) {
+TEST(FullHeadParity, VulkanAgreesWithTheReferenceOnIctFullHead) {
   if (!std::filesystem::exists(kData + "/ict/ict.glb")) GTEST_SKIP() << "needs ../shared/data (absent here)";
   std::unique_ptr<ks::KernelBackend> gpu;
   try {
@@ -73,30 +122,11 @@ TEST(FullHeadParity, RetargetAndTransferAgreeOnIctFullHead) {
       FAIL() << "KEYSMITH_REQUIRE_VULKAN=1 but no Vulkan device: " << e.what();
     GTEST_SKIP() << "no Vulkan device: " << e.what();
   }
-  const auto cpu = ks::make_reference_backend();
-  const ks::BlendshapeSet source = ks::read_gltf(kData + "/ict/ict_identity000.glb");
-  const ks::BlendshapeSet target = ks::read_gltf(kData + "/ict/ict.glb");
-  const auto names = ks::match_names(source.names, target.names, std::nullopt);
-  const double diagonal = ks::bounding_box_diagonal(target.neutral.V);
-  ks::JobOptions options;  // the defaults of `keysmith retarget`
-  options.examples = kExamples;
-  options.only = kShapes;
+  expect_parity(*gpu);
+}
 
-  const auto t_cpu = ks::run_transfer(source, "source", target, "target", names, nullptr, *cpu, options);
-  const auto t_gpu = ks::run_transfer(source, "source", target, "target", names, nullptr, *gpu, options);
-  const double transfer_gap = max_gap(t_cpu, t_gpu, diagonal, "transfer");
-
-  const auto r_cpu = ks::run_retarget(source, "source", target, "target", names, nullptr, nullptr, *cpu, options);
-  const auto r_gpu = ks::run_retarget(source, "source", target, "target", names, nullptr, nullptr, *gpu, options);
-  ASSERT_EQ(r_cpu.failed_count(), 0);
-  ASSERT_EQ(r_gpu.failed_count(), 0);
-  ASSERT_EQ(r_gpu.shapes.size(), kShapes.size());
-  const double retarget_gap = max_gap(r_cpu, r_gpu, diagonal, "retarget");
-  std::cout << "max vertex gap, fraction of the diagonal: transfer " << transfer_gap << ", retarget " << retarget_gap
-            << " (" << gpu->name() << ")\n";
-  char gaps[64];
-  std::snprintf(gaps, sizeof gaps, "%.3g", transfer_gap);
-  RecordProperty("transfer_gap", gaps);
-  std::snprintf(gaps, sizeof gaps, "%.3g", retarget_gap);
-  RecordProperty("retarget_gap", gaps);
+// The backend `auto` takes without a GPU, and so what most users run.
+TEST(FullHeadParity, FastCpuAgreesWithTheReferenceOnIctFullHead) {
+  if (!std::filesystem::exists(kData + "/ict/ict.glb")) GTEST_SKIP() << "needs ../shared/data (absent here)";
+  expect_parity(*ks::make_fast_cpu_backend());
 }

@@ -140,6 +140,27 @@ TEST_F(Cli, DuplicateTargetNames) {
   EXPECT_NE(r.err.find("smile"), std::string::npos) << r.err;
 }
 
+TEST_F(Cli, EveryCommandHasHelp) {
+  for (const std::string command :
+       {"inspect", "transfer", "retarget", "evaluate", "markers", "regions", "suggest", "render", "diff", "sheet"}) {
+    // Given with other options too, and before any of them is checked.
+    const CliRun r = run(command + " --out " + path("x.glb") + " --help");
+    EXPECT_EQ(r.code, 0) << command << ": " << r.err;
+    EXPECT_EQ(r.out.rfind("usage: keysmith " + command + " ", 0), 0u) << r.out;
+    EXPECT_NE(r.out.find("exit codes:"), std::string::npos) << r.out;
+    // Only its own synopsis: no other command's.
+    EXPECT_EQ(r.out.find("\n  " + std::string(command == "sheet" ? "diff" : "sheet") + " "), std::string::npos)
+        << r.out;
+    EXPECT_EQ(stray_files(), 0);
+  }
+  const CliRun r = run("retarget -h");
+  EXPECT_EQ(r.code, 0);
+  EXPECT_NE(r.out.find("--examples"), std::string::npos) << r.out;
+  const CliRun all = run("--help");
+  EXPECT_EQ(all.code, 0);
+  EXPECT_NE(all.out.find("  sheet --columns"), std::string::npos) << all.out;
+}
+
 TEST_F(Cli, UnknownOptionIsAUsageError) {
   // Exit code 1 is the documented code for a usage error; bad files are 2.
   const CliRun r = run(job(kExample + "/source.glb", kExample + "/target.glb") + " --colour red");
