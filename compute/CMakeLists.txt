@@ -1,6 +1,9 @@
 # The CPU reference backend is always built: it is the test oracle.
 file(GLOB KEYSMITH_CPU_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp ${CMAKE_CURRENT_SOURCE_DIR}/cpu/*.cpp)
 target_sources(keysmith_core PRIVATE ${KEYSMITH_CPU_SOURCES})
+# The fast backend's vector type crosses only inline functions of one file, so
+# GCC's note that its ABI differs between the baseline and AVX2 clones is moot.
+set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/cpu/fast_backend.cpp TARGET_DIRECTORY keysmith_core PROPERTIES COMPILE_OPTIONS -Wno-psabi)
 
 # The Vulkan backend runs the per-triangle kernels as compute shaders
 # (docs/method.md, "Where the work runs"). With the option OFF a stub keeps the

@@ -29,6 +29,7 @@
 
 #include "compute/backend_choice.h"
 #include "host/core/atomic_file.h"
+#include "host/core/huge_pages.h"
 #include "host/io/blendshape_io.h"
 #include "host/io/glb_writer.h"
 #include "host/io/shape_source.h"
@@ -41,6 +42,20 @@ namespace fs = std::filesystem;
 using Clock = std::chrono::steady_clock;
 
 namespace {
+
+constexpr const char* kUsage =
+    "usage: bench [--data DIR] [--backend auto|cpu|vulkan|reference]\n"
+    "             [--shapes arkit|generated:N] [--command transfer|retarget|both]\n"
+    "             [--batch B] [--out DIR] [--json FILE]\n"
+    "Speed and memory of transfer and retarget on ICT-FaceKit's full head (from\n"
+    "--data, default ../shared/data) with 5 training examples, and the floor (one\n"
+    "back-substitution of the factored system) timed in the same run.\n"
+    "  --shapes   arkit: ICT's 57 expressions (default); generated:N: N seeded\n"
+    "             random mixes of them plus the 5 training expressions\n"
+    "  --command  which jobs to time (default both)\n"
+    "  --out      folder for the output GLBs (default: a temporary one, removed)\n"
+    "  --json     write the measurements as JSON\n"
+    "scripts/bench.sh runs the matrix of BENCHMARKS.md.\n";
 
 double peak_rss_mib() {
   rusage usage{};
@@ -109,6 +124,12 @@ class GlbSink final : public ks::ResultSink {
 }  // namespace
 
 int main(int argc, char** argv) {
+  for (int i = 1; i < argc; ++i)
+    if (std::string(argv[i]) == "--help" || std::string(argv[i]) == "-h") {
+      std::fputs(kUsage, stdout);
+      return 0;
+    }
+  ks::restart_with_huge_pages(argv);  // as keysmith does (host/core/huge_pages.h)
   try {
     const auto o = ks::cli::parse(argc, argv, 1, {"data", "backend", "shapes", "batch", "json", "command", "out"});
     const std::string data = o.get("data").value_or("../shared/data");
@@ -150,13 +171,15 @@ int main(int argc, char** argv) {
 
     nlohmann::json report;
     report["backend"] = backend->name();
+    report["huge_pages"] = ks::transparent_huge_pages();
     report["shapes"] = source->shape_count();
     report["target_vertices"] = target.vertex_count();
     report["target_triangles"] = target.triangle_count();
     report["batch"] = job.batch_size;
     report["read_inputs_seconds"] = read_seconds;
-    std::printf("backend %s, %d shapes onto %d vertices / %d triangles, batch %d\n", backend->name().c_str(),
-                source->shape_count(), target.vertex_count(), target.triangle_count(), job.batch_size);
+    std::printf("backend %s, %d shapes onto %d vertices / %d triangles, batch %d, huge pages %s\n",
+                backend->name().c_str(), source->shape_count(), target.vertex_count(), target.triangle_count(),
+                job.batch_size, ks::transparent_huge_pages() ? "on" : "off");
 
     for (const std::string command : {"transfer", "retarget"}) {
       if (which != "both" && which != command) continue;

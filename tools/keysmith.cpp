@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "host/core/errors.h"
+#include "host/core/huge_pages.h"
 #include "tools/cli.h"
 
 namespace ks = keysmith;
@@ -117,4 +118,9 @@ const std::vector<Command> kCommands = {
 
 }  // namespace
 
-int main(int argc, char** argv) { return run_command(argc, argv, kCommands, kUsage); }
+int main(int argc, char** argv) {
+  // Every command but the usage text works on large arrays: once, before
+  // anything else, restart with huge pages for them (host/core/huge_pages.h).
+  if (argc >= 2 && argv[1][0] != '-' && std::string(argv[1]) != "help") ks::restart_with_huge_pages(argv);
+  return run_command(argc, argv, kCommands, kUsage);
+}

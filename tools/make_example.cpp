@@ -47,8 +47,16 @@ ks::BlendshapeSet cut(const ks::BlendshapeSet& full, const std::vector<std::stri
 }  // namespace
 
 int main(int argc, char** argv) {
+  constexpr const char* usage =
+      "usage: make_example SHARED_DATA_DIR OUT_DIR\n"
+      "Cuts the bundled example (ICT face: source, 5-example target, reference) from\n"
+      "ICT-FaceKit's files in SHARED_DATA_DIR/ict and writes it to OUT_DIR.\n";
+  if (argc == 2 && (std::string(argv[1]) == "--help" || std::string(argv[1]) == "-h")) {
+    std::fputs(usage, stdout);
+    return 0;
+  }
   if (argc != 3) {
-    std::fprintf(stderr, "usage: make_example SHARED_DATA_DIR OUT_DIR\n");
+    std::fputs(usage, stderr);
     return 1;
   }
   try {

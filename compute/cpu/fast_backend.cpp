@@ -670,10 +670,10 @@ bool polar_log(const tri::Mat3& A, tri::Quat& q, tri::Sym6& log_Y) {
     if (a12 != 0.0) jacobi_rotate(a11, a22, a12, a01, a02, v1, v2);  // (1,2), r = 0
   }
   if (!(a00 > 0.0 && a11 > 0.0 && a22 > 0.0)) return false;
-  tri::Mat3 V;
-  V << v0, v1, v2;
+  tri::Mat3 Q;  // the eigenvectors
+  Q << v0, v1, v2;
   const tri::Vec3 l(std::log(a00), std::log(a11), std::log(a22));
-  log_Y = tri::sym_pack(V * l.asDiagonal() * V.transpose());
+  log_Y = tri::sym_pack(Q * l.asDiagonal() * Q.transpose());
   q = tri::rotation_quaternion(R);
   return R.allFinite() && log_Y.allFinite();
 }

@@ -8,6 +8,7 @@
 #include <nlohmann/json.hpp>
 
 #include "host/core/errors.h"
+#include "host/core/huge_pages.h"
 
 namespace keysmith {
 
@@ -65,6 +66,7 @@ nlohmann::json job_summary(const JobResult& result) {
   json j;
   j["command"] = result.command;
   j["backend"] = result.backend;
+  j["huge_pages"] = transparent_huge_pages();  // explains timings (host/core/huge_pages.h)
   j["regions"] = result.region_count;
   j["examples"] = result.example_names;
   j["notes"] = result.notes;

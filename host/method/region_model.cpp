@@ -57,9 +57,14 @@ RegionModel build_region_model(const Regions& regions, const TargetModel& target
   RegionModel model;
   model.regions = regions;
   model.vertices = region_vertices(regions, target.rest.F);
-  model.mixing = clock.time(
+  // Swapped in, not assigned: Eigen 3.4's SparseMatrix has no move
+  // assignment, and assigning a returned matrix deep-copies it (0.11 s for the
+  // 3.3 million entries of the full ICT head's mixing).
+  Eigen::SparseMatrix<double, Eigen::RowMajor> mixing = clock.time(
       "regions", [&] { return region_mixing(target.V0, target.rest.F, regions, soft_border * target.diagonal); });
-  model.vertex_share = vertex_triangle_share(target.rest.F, target.weld.welded_count());
+  model.mixing.swap(mixing);
+  Eigen::SparseMatrix<double, Eigen::RowMajor> share = vertex_triangle_share(target.rest.F, target.weld.welded_count());
+  model.vertex_share.swap(share);
 
   const int P = static_cast<int>(B.size());
   model.B.resize(target.V0.rows(), 3 * P);

@@ -161,6 +161,36 @@ TEST_F(Cli, EveryCommandHasHelp) {
   EXPECT_NE(all.out.find("  sheet --columns"), std::string::npos) << all.out;
 }
 
+// keysmith restarts itself once with glibc's huge-page tunable where the
+// kernel gives huge pages on request (host/core/huge_pages.h); the report says
+// whether it runs with them, $KEYSMITH_HUGE_PAGES=0 turns the restart off, and
+// the output does not depend on it.
+TEST_F(Cli, HugePagesChangeSpeedNotResults) {
+  std::string mode;
+  std::getline(std::ifstream("/sys/kernel/mm/transparent_hugepage/enabled"), mode);
+  const bool always = mode.find("[always]") != std::string::npos;
+#if defined(__GLIBC__) && (__GLIBC__ > 2 || (__GLIBC__ == 2 && __GLIBC_MINOR__ >= 35))
+  const bool on_request = mode.find("[madvise]") != std::string::npos;
+#else
+  const bool on_request = false;  // glibc without the tunable
+#endif
+  const std::string transfer = "transfer --source " + kExample + "/source.glb --target " + kExample +
+                               "/target.glb --backend cpu --only jawOpen,mouthSmile_L";
+  const CliRun with = run(transfer + " --out " + path("with.glb") + " --report " + path("with.json"));
+  ASSERT_EQ(with.code, 0) << with.err;
+  setenv("KEYSMITH_HUGE_PAGES", "0", 1);
+  const CliRun without = run(transfer + " --out " + path("without.glb") + " --report " + path("without.json"));
+  unsetenv("KEYSMITH_HUGE_PAGES");
+  ASSERT_EQ(without.code, 0) << without.err;
+  const std::string with_report = slurp(path("with.json")), without_report = slurp(path("without.json"));
+  EXPECT_NE(with_report.find(std::string("\"huge_pages\": ") + (always || on_request ? "true" : "false")),
+            std::string::npos)
+      << mode << "\n" << with_report;
+  EXPECT_NE(without_report.find(std::string("\"huge_pages\": ") + (always ? "true" : "false")), std::string::npos)
+      << mode << "\n" << without_report;
+  EXPECT_EQ(slurp(path("with.glb")), slurp(path("without.glb")));
+}
+
 TEST_F(Cli, UnknownOptionIsAUsageError) {
   // Exit code 1 is the documented code for a usage error; bad files are 2.
   const CliRun r = run(job(kExample + "/source.glb", kExample + "/target.glb") + " --colour red");
