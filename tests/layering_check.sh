@@ -13,11 +13,12 @@ declare -A allowed=(
   [host/io]="compute host/core"
   [host/method]="compute host/core host/io"
   [host/analysis]="compute host/core host/io host/method"
+  [host/batch]="compute host/core host/io host/method host/analysis"
   [host/render]="compute host/core host/io"
 )
 
 status=0
-for layer in compute host/core host/io host/method host/analysis host/render; do
+for layer in compute host/core host/io host/method host/analysis host/batch host/render; do
   while IFS= read -r hit; do
     file=${hit%%:*}
     included=$(sed -E 's/.*#include "([^"]+)".*/\1/' <<< "${hit#*:*:}")

@@ -59,6 +59,8 @@ constexpr const char* kUsage =
     "  sheet --columns LABEL=FILE,... --out SHEET.png [--rows a,b] [--heat LABEL] [--views front]\n"
     "                                    comparison sheet: one row per expression, one column per file;\n"
     "                                    --heat: heat-map columns against that column's shapes\n"
+    "  merge --out OUT.glb PART...       joins the shards of one run (--shard I/N), in any order,\n"
+    "                                    into the file the unsharded run writes, byte for byte\n"
     "\n"
     "SRC and TGT are .glb/.gltf files or OBJ folders (Neutral.obj + <name>.obj).\n"
     "options:\n"
@@ -87,6 +89,14 @@ constexpr const char* kUsage =
     "                         opposite expression's example: its result only (own, default), also\n"
     "                         in every other shape's blend (blend), or not made (off)\n"
     "  --no-mirror            retarget: the same as --mirror off\n"
+    "  --shard I/N            transfer, retarget: only the I-th of N contiguous parts of the\n"
+    "                         shapes, written as a part for `keysmith merge`\n"
+    "  --resume               transfer, retarget: continue a killed run of the same command\n"
+    "                         from the shapes it finished (kept in OUT.glb.partial/; any\n"
+    "                         changed input or option starts afresh, saying why)\n"
+    "  --quiet                transfer, retarget: no progress, notes or summary; errors only\n"
+    "                         (progress: a bar on a terminal, else a line every\n"
+    "                         $KEYSMITH_PROGRESS_SECONDS, default 10, and one at the end)\n"
     "\n"
     "exit codes: 0 success, 1 usage error, 2 bad input, 3 numerical failure,\n"
     "            4 some shapes failed (the rest written), 5 compute device unavailable or failed\n";
@@ -113,7 +123,7 @@ int run_renderer(int argc, char** argv) {
 const std::vector<Command> kCommands = {
     {"inspect", cmd_inspect}, {"transfer", cmd_transfer}, {"retarget", cmd_retarget}, {"evaluate", cmd_evaluate},
     {"markers", cmd_markers}, {"regions", cmd_regions},   {"suggest", cmd_suggest},   {"render", run_renderer},
-    {"diff", run_renderer},   {"sheet", run_renderer},
+    {"diff", run_renderer},   {"sheet", run_renderer},   {"merge", cmd_merge},
 };
 
 }  // namespace

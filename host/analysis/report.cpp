@@ -86,6 +86,14 @@ nlohmann::json job_summary(const JobResult& result) {
   j["total_seconds"] = total;
   j["shape_count"] = result.shape_count;
   j["failed"] = result.failed_count();
+  if (result.shape_total >= 0) {
+    // Progress counts: of shapes_total, shape_count are done; `resumed` of
+    // them (and resumed_failed of the failures) by the run this one resumed.
+    j["shapes_total"] = result.shape_total;
+    j["resumed"] = result.resumed;
+    j["resumed_failed"] = result.resumed_failed;
+    j["computed"] = result.shape_count - result.resumed;
+  }
   return j;
 }
 
@@ -142,8 +150,10 @@ std::string report_json(const JobResult& result) {
   return j.dump(2) + "\n";
 }
 
-JobReportWriter::JobReportWriter(std::string path)
-    : path_(std::move(path)), entries_path_(path_ + ".tmp-" + std::to_string(::getpid()) + ".shapes") {
+JobReportWriter::JobReportWriter(std::string path, std::string entries_path)
+    : path_(std::move(path)),
+      entries_path_(entries_path.empty() ? path_ + ".tmp-" + std::to_string(::getpid()) + ".shapes"
+                                         : std::move(entries_path)) {
   entries_ = std::fopen(entries_path_.c_str(), "wb");
   if (!entries_) throw InputError(path_ + ": cannot write: " + std::strerror(errno));
 }
@@ -153,8 +163,10 @@ JobReportWriter::~JobReportWriter() {
   std::remove(entries_path_.c_str());
 }
 
-void JobReportWriter::add(const ShapeResult& shape) {
-  const std::string entry = (count_++ ? ",\n    " : "    ") + indented(shape_entry(shape).dump(2), 4);
+std::string shape_report_entry(const ShapeResult& shape) { return shape_entry(shape).dump(2); }
+
+void JobReportWriter::add_entry(const std::string& text) {
+  const std::string entry = (count_++ ? ",\n    " : "    ") + indented(text, 4);
   if (std::fwrite(entry.data(), 1, entry.size(), entries_) != entry.size())
     throw InputError(path_ + ": cannot write: disk full or I/O error");
 }

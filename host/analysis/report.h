@@ -20,18 +20,26 @@ namespace keysmith {
 // (JobResult::shapes holds every result).
 std::string report_json(const JobResult& result);
 
+// One shape's entry of the job report, as JSON text.
+std::string shape_report_entry(const ShapeResult& shape);
+
 // The same report written while the job runs, for jobs too large to hold:
 // each shape's entry goes to a temporary file beside `path` as it arrives,
 // and finish() writes the job's summary and the entries into `path`
 // atomically. Destroyed before finish(), it leaves nothing behind.
 class JobReportWriter {
  public:
-  explicit JobReportWriter(std::string path);  // throws InputError when the temporary file cannot be made
+  // Throws InputError when the entries file cannot be made. `entries_path`:
+  // where the entries wait until finish() (default: a temporary file beside
+  // `path`); a job's state folder, so that a killed job leaves nothing else.
+  explicit JobReportWriter(std::string path, std::string entries_path = "");
   ~JobReportWriter();
   JobReportWriter(const JobReportWriter&) = delete;
   JobReportWriter& operator=(const JobReportWriter&) = delete;
 
-  void add(const ShapeResult& shape);
+  void add(const ShapeResult& shape) { add_entry(shape_report_entry(shape)); }
+  // An entry shape_report_entry made (kept from a resumed run, say).
+  void add_entry(const std::string& entry);
   // `summary` is the job's result (its `shapes` are not read).
   void finish(const JobResult& summary);
 

@@ -33,6 +33,7 @@
 
 #include "host/core/atomic_file.h"
 #include "host/core/errors.h"
+#include "host/core/hash.h"
 #include "host/io/blendshape_io.h"
 
 namespace keysmith {
@@ -154,6 +155,11 @@ struct GlbWriter::Impl {
   // the data behind a JSON written last. 0: the data file is separate.
   std::uint64_t data_base = 0;
   std::string final_temp;
+  // Storage::data_path given: the data file has a name and outlives a writer
+  // that does not finish, for the next one to resume().
+  bool persistent = false;
+  std::string data_path;
+  std::string asset_extras;
 
   // JSON written so far, a few hundred bytes per shape: the members of the
   // accessors, bufferViews and targets arrays, and the names and weights.
@@ -166,8 +172,10 @@ struct GlbWriter::Impl {
 
   ~Impl() {
     if (data_fd >= 0) ::close(data_fd);
-    if (!finished && !final_temp.empty()) ::unlink(final_temp.c_str());
+    if (!finished && !final_temp.empty() && !persistent) ::unlink(final_temp.c_str());
   }
+
+
 
   void check_usable(const char* call) const {
     if (finished) throw std::logic_error(std::string("GlbWriter::") + call + " after finish()");
@@ -176,22 +184,29 @@ struct GlbWriter::Impl {
 
   // The bytes and JSON of one add, kept apart until the bytes are on disk.
   struct Staged {
-    explicit Staged(const Impl& w) : writer(w) {}
+    // `keep_bytes` false: only the JSON and the size (replaying a record whose
+    // bytes are in the data file already).
+    explicit Staged(const Impl& w, bool keep_bytes = true) : writer(w), keep(keep_bytes) {}
     const Impl& writer;
+    bool keep;
     std::vector<unsigned char> bytes;
+    std::uint64_t size = 0;  // bytes.size() when kept
     std::string views, accessors;
     int view_count = 0, accessor_count = 0;
 
     // Appends `bytes` as a new bufferView, 4-byte aligned as glTF requires
     // for float and uint32 data; `target` 0 leaves the target unset (sparse).
-    int add_view(const void* data, size_t size, int target) {
-      bytes.resize(static_cast<size_t>(aligned4(writer.data_size + bytes.size()) - writer.data_size), 0);
-      const std::uint64_t offset = writer.data_size + bytes.size();
-      const auto* p = static_cast<const unsigned char*>(data);
-      bytes.insert(bytes.end(), p, p + size);
+    int add_view(const void* data, size_t length, int target) {
+      const std::uint64_t offset = aligned4(writer.data_size + size);
+      if (keep) {
+        bytes.resize(static_cast<size_t>(offset - writer.data_size), 0);
+        const auto* p = static_cast<const unsigned char*>(data);
+        bytes.insert(bytes.end(), p, p + length);
+      }
+      size = offset + length - writer.data_size;
       json view = json::object();
       view["buffer"] = 0;
-      view["byteLength"] = static_cast<std::uint64_t>(size);
+      view["byteLength"] = static_cast<std::uint64_t>(length);
       if (offset > 0) view["byteOffset"] = offset;
       if (target != 0) view["target"] = target;
       if (writer.view_count + view_count > 0) views += ',';
@@ -206,24 +221,36 @@ struct GlbWriter::Impl {
     }
   };
 
-  // Writes a staged add's bytes, then keeps its JSON.
+  // Writes a staged add's bytes (unless replayed), then keeps its JSON.
   void commit(const Staged& staged) {
-    if (const std::string why = write_all(data_fd, staged.bytes.data(), staged.bytes.size()); !why.empty()) {
-      broken = true;
-      fail(path, "cannot write: " + why);
-    }
-    data_size += staged.bytes.size();
+    if (staged.keep)
+      if (const std::string why = write_all(data_fd, staged.bytes.data(), staged.bytes.size()); !why.empty()) {
+        broken = true;
+        fail(path, "cannot write: " + why);
+      }
+    data_size += staged.size;
     views += staged.views;
     view_count += staged.view_count;
     accessors += staged.accessors;
     accessor_count += staged.accessor_count;
   }
+
+  // One shape's views, accessor, target, name and weight; its bytes too when
+  // `staged` keeps them.
+  GlbWriter::Record stage_shape(Staged& staged, const std::string& name, const std::string& name_json, bool dense,
+                                const std::string& accessor_json, const float* delta, size_t values,
+                                const std::uint32_t* nonzero, size_t listed);
 };
 
 GlbWriter::GlbWriter(const std::string& path, const Mesh& neutral, std::uint64_t reserve_json)
+    : GlbWriter(path, neutral, Storage{reserve_json, "", ""}) {}
+
+GlbWriter::GlbWriter(const std::string& path, const Mesh& neutral, const Storage& storage)
     : impl_(std::make_unique<Impl>()) {
   Impl& w = *impl_;
   w.path = path;
+  w.asset_extras = storage.asset_extras;
+  const std::uint64_t reserve_json = storage.reserve_json;
   validate_neutral(neutral, path);
   w.neutral = neutral.V;
   const std::vector<float> positions = to_float32(neutral.V, nullptr, path, "neutral");
@@ -235,11 +262,20 @@ GlbWriter::GlbWriter(const std::string& path, const Mesh& neutral, std::uint64_t
   // Beside the destination, unlinked at once: the data live as long as the
   // descriptor, and nothing is left under any name if the process dies. With
   // a reservation, the output's own temporary file, which finish() renames.
-  const std::string data_path = reserve_json > 0 ? temporary_path(path) : temporary_path(path) + ".bin";
-  for (int attempt = 0; attempt < 2 && w.data_fd < 0; ++attempt) {
-    w.data_fd = ::open(data_path.c_str(), O_RDWR | O_CREAT | O_EXCL | O_CLOEXEC, 0666);
-    // A stale one from a process that died with our pid: no writer uses its name.
-    if (w.data_fd < 0 && errno == EEXIST && attempt == 0) ::unlink(data_path.c_str());
+  w.persistent = !storage.data_path.empty();
+  const std::string data_path = w.persistent         ? storage.data_path
+                                : reserve_json > 0 ? temporary_path(path)
+                                                   : temporary_path(path) + ".bin";
+  w.data_path = data_path;
+  if (w.persistent) {
+    // Kept, and taken over when it exists (resume() checks what it holds).
+    w.data_fd = ::open(data_path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0666);
+  } else {
+    for (int attempt = 0; attempt < 2 && w.data_fd < 0; ++attempt) {
+      w.data_fd = ::open(data_path.c_str(), O_RDWR | O_CREAT | O_EXCL | O_CLOEXEC, 0666);
+      // A stale one from a process that died with our pid: no writer uses its name.
+      if (w.data_fd < 0 && errno == EEXIST && attempt == 0) ::unlink(data_path.c_str());
+    }
   }
   if (w.data_fd < 0) fail(path, std::string("cannot write: ") + std::strerror(errno));
   if (reserve_json > 0) {
@@ -248,7 +284,7 @@ GlbWriter::GlbWriter(const std::string& path, const Mesh& neutral, std::uint64_t
     w.data_base = aligned4(12 + 8 + reserve_json + 8);
     if (::lseek(w.data_fd, static_cast<off_t>(w.data_base), SEEK_SET) < 0)
       fail(path, std::string("cannot write: ") + std::strerror(errno));
-  } else if (::unlink(data_path.c_str()) != 0) {
+  } else if (!w.persistent && ::unlink(data_path.c_str()) != 0) {
     fail(path, std::string("cannot write: ") + std::strerror(errno));
   }
 
@@ -293,9 +329,24 @@ GlbWriter::Prepared GlbWriter::prepare(const std::string& name, const Eigen::Mat
   // written, so that the writer stays usable after such an error.
   if (name.empty()) fail(w.path, "shape " + std::to_string(k) + " has an empty name");
   validate_shape(positions, vertex_count, k, name, w.path);
+  return prepare_delta(name, to_float32(positions, &w.neutral, w.path, "shape " + std::to_string(k) + " '" + name + "'"),
+                       k);
+}
+
+GlbWriter::Prepared GlbWriter::prepare_delta(const std::string& name, std::vector<float> delta_values,
+                                             int index) const {
+  const Impl& w = *impl_;
+  const int k = index >= 0 ? index : w.shape_count;
+  const Eigen::Index vertex_count = w.neutral.rows();
+  if (name.empty()) fail(w.path, "shape " + std::to_string(k) + " has an empty name");
+  if (delta_values.size() != static_cast<size_t>(vertex_count) * 3)
+    fail(w.path, "shape " + std::to_string(k) + " '" + name + "' has " + std::to_string(delta_values.size() / 3) +
+                     " vertices, the neutral has " + std::to_string(vertex_count));
+  for (const float v : delta_values)
+    if (!std::isfinite(v)) fail(w.path, "cannot write: shape " + std::to_string(k) + " '" + name + "' is not finite");
   Prepared p;
   p.name = name;
-  p.delta = to_float32(positions, &w.neutral, w.path, "shape " + std::to_string(k) + " '" + name + "'");
+  p.delta = std::move(delta_values);
   try {
     p.name_json = json(name).dump();
   } catch (const std::exception& e) {
@@ -331,44 +382,96 @@ GlbWriter::Prepared GlbWriter::prepare(const std::string& name, const Eigen::Mat
   return p;
 }
 
-void GlbWriter::add(Prepared&& p) {
-  Impl& w = *impl_;
-  w.check_usable("add");
-  const int k = w.shape_count;
-  const auto n = static_cast<size_t>(w.neutral.rows());
-  if (const auto it = w.first_index.find(p.name); it != w.first_index.end())
-    fail(w.path, "duplicate target name '" + p.name + "' (shapes " + std::to_string(it->second) + " and " +
-                     std::to_string(k) + ")");
-  Impl::Staged staged(w);
-  json a = json::parse(p.accessor);
+GlbWriter::Record GlbWriter::Impl::stage_shape(Staged& staged, const std::string& name, const std::string& name_json,
+                                               bool dense, const std::string& accessor_json, const float* delta,
+                                               size_t values, const std::uint32_t* nonzero, size_t listed) {
+  const int k = shape_count;
+  const auto n = static_cast<size_t>(neutral.rows());
+  if (const auto it = first_index.find(name); it != first_index.end())
+    fail(path, "duplicate target name '" + name + "' (shapes " + std::to_string(it->second) + " and " +
+                   std::to_string(k) + ")");
+  json a = json::parse(accessor_json);
   int accessor = -1;
-  if (p.dense) {
-    a["bufferView"] = staged.add_view(p.delta.data(), p.delta.size() * sizeof(float), TINYGLTF_TARGET_ARRAY_BUFFER);
+  if (dense) {
+    a["bufferView"] = staged.add_view(delta, values * sizeof(float), TINYGLTF_TARGET_ARRAY_BUFFER);
     accessor = staged.add_accessor(a);
   } else {
     json indices = json::object();
     if (n < 65536) {
-      const std::vector<std::uint16_t> idx(p.nonzero.begin(), p.nonzero.end());
-      indices["bufferView"] = staged.add_view(idx.data(), idx.size() * 2, 0);
+      std::vector<std::uint16_t> idx;
+      if (staged.keep) idx.assign(nonzero, nonzero + listed);
+      indices["bufferView"] = staged.add_view(idx.data(), listed * 2, 0);
       indices["componentType"] = TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT;
     } else {
-      indices["bufferView"] = staged.add_view(p.nonzero.data(), p.nonzero.size() * 4, 0);
+      indices["bufferView"] = staged.add_view(nonzero, listed * 4, 0);
       indices["componentType"] = TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT;
     }
     indices["byteOffset"] = 0;
     json values_ref = json::object();
-    values_ref["bufferView"] = staged.add_view(p.delta.data(), p.delta.size() * sizeof(float), 0);
+    values_ref["bufferView"] = staged.add_view(delta, values * sizeof(float), 0);
     values_ref["byteOffset"] = 0;
-    a["sparse"] = {{"count", static_cast<int>(p.nonzero.size())}, {"indices", indices}, {"values", values_ref}};
+    a["sparse"] = {{"count", static_cast<int>(listed)}, {"indices", indices}, {"values", values_ref}};
     accessor = staged.add_accessor(a);
   }
-  w.commit(staged);
+  Record r;
+  r.name = name;
+  r.dense = dense;
+  r.listed = static_cast<std::uint32_t>(dense ? 0 : listed);
+  r.accessor = accessor_json;
+  r.bytes = staged.size;
+  if (staged.keep) r.hash = hash_bytes(staged.bytes.data(), staged.bytes.size());
+  commit(staged);
 
-  append_item(w.targets, w.target_count, "{\"POSITION\":" + std::to_string(accessor) + "}");
-  append_item(w.names, w.name_count, p.name_json);
-  append_item(w.weights, w.weight_count, json(0.0).dump());
-  w.first_index.emplace(p.name, k);
-  ++w.shape_count;
+  append_item(targets, target_count, "{\"POSITION\":" + std::to_string(accessor) + "}");
+  append_item(names, name_count, name_json);
+  append_item(weights, weight_count, json(0.0).dump());
+  first_index.emplace(name, k);
+  ++shape_count;
+  return r;
+}
+
+GlbWriter::Record GlbWriter::add(Prepared&& p) {
+  Impl& w = *impl_;
+  w.check_usable("add");
+  Impl::Staged staged(w);
+  return w.stage_shape(staged, p.name, p.name_json, p.dense, p.accessor, p.delta.data(), p.delta.size(),
+                       p.nonzero.data(), p.nonzero.size());
+}
+
+size_t GlbWriter::resume(const std::vector<Record>& done) {
+  Impl& w = *impl_;
+  w.check_usable("resume");
+  if (!w.persistent) throw std::logic_error("GlbWriter::resume without Storage::data_path");
+  if (w.shape_count > 0) throw std::logic_error("GlbWriter::resume after add");
+  const auto n = static_cast<size_t>(w.neutral.rows());
+  size_t taken = 0;
+  std::vector<unsigned char> bytes;
+  for (const Record& r : done) {
+    // The record's bytes where this writer would put them, hashed.
+    bytes.resize(static_cast<size_t>(r.bytes));
+    const auto at = static_cast<off_t>(w.data_base + w.data_size);
+    if (::pread(w.data_fd, bytes.data(), bytes.size(), at) != static_cast<ssize_t>(bytes.size()) ||
+        hash_bytes(bytes.data(), bytes.size()) != r.hash)
+      break;
+    Impl::Staged staged(w, false);
+    const size_t values = (r.dense ? n : r.listed) * 3;
+    std::string name_json;
+    try {
+      name_json = json(r.name).dump();
+    } catch (const std::exception&) {
+      break;
+    }
+    if (w.first_index.count(r.name)) break;
+    w.stage_shape(staged, r.name, name_json, r.dense, r.accessor, nullptr, values, nullptr, r.listed);
+    if (staged.size != r.bytes) throw std::logic_error("GlbWriter::resume: a record's size does not match its form");
+    ++taken;
+  }
+  const auto end = static_cast<off_t>(w.data_base + w.data_size);
+  if (::ftruncate(w.data_fd, end) != 0 || ::lseek(w.data_fd, end, SEEK_SET) < 0) {
+    w.broken = true;
+    fail(w.path, std::string("cannot write: ") + std::strerror(errno));
+  }
+  return taken;
 }
 
 void GlbWriter::finish() {
@@ -384,8 +487,9 @@ void GlbWriter::finish() {
   mesh += "}]";
   if (w.weight_count > 0) mesh += ",\"weights\":[" + w.weights + "]";
   mesh += "}";
-  std::string content =
-      "{\"accessors\":[" + w.accessors + "],\"asset\":{\"generator\":\"keysmith\",\"version\":\"2.0\"}";
+  std::string content = "{\"accessors\":[" + w.accessors + "],\"asset\":{";
+  if (!w.asset_extras.empty()) content += "\"extras\":" + w.asset_extras + ",";
+  content += "\"generator\":\"keysmith\",\"version\":\"2.0\"}";
   content += ",\"bufferViews\":[" + w.views + "],\"buffers\":[{\"byteLength\":" + std::to_string(w.data_size) + "}]";
   content += ",\"meshes\":[" + mesh + "],\"nodes\":[{\"mesh\":0}],\"scene\":0,\"scenes\":[{\"nodes\":[0]}]}";
 
@@ -447,7 +551,7 @@ void GlbWriter::finish() {
     w.data_fd = -1;
     if (why.empty() && std::rename(w.final_temp.c_str(), w.path.c_str()) != 0) why = std::strerror(errno);
     if (!why.empty()) {
-      ::unlink(w.final_temp.c_str());
+      if (!w.persistent) ::unlink(w.final_temp.c_str());
       w.broken = true;
       fail(w.path, "cannot write: " + why);
     }
@@ -476,7 +580,8 @@ void GlbWriter::finish() {
   }
   ::close(w.data_fd);
   w.data_fd = -1;
-  if (!w.final_temp.empty()) ::unlink(w.final_temp.c_str());  // the JSON did not fit: the data were copied
+  // The JSON did not fit, or nothing was reserved: the data were copied.
+  if (!w.final_temp.empty() || w.persistent) ::unlink(w.data_path.c_str());
   w.finished = true;
 }
 

@@ -45,6 +45,18 @@ class GlbWriter {
   // leaves that temporary file behind.
   GlbWriter(const std::string& path, const Mesh& neutral, std::uint64_t reserve_json = 0);
 
+  // Where and how the data are kept, for jobs that can be resumed or merged.
+  struct Storage {
+    std::uint64_t reserve_json = 0;  // as above
+    // Non-empty: the data go to this named file (created, or taken over with
+    // resume()), which stays until finish() has put the output in place; a
+    // killed process leaves it for the next one. Empty: a temporary file.
+    std::string data_path;
+    // Non-empty: a JSON object written as asset.extras (a shard's identity).
+    std::string asset_extras;
+  };
+  GlbWriter(const std::string& path, const Mesh& neutral, const Storage& storage);
+
   // The reservation to give for up to `names.size()` shapes of a mesh of
   // `vertex_count` vertices: a bound on their JSON (every shape's entries at
   // their longest), or 0 when the data would be under 64 MiB, where the copy
@@ -54,6 +66,18 @@ class GlbWriter {
   GlbWriter(const GlbWriter&) = delete;
   GlbWriter& operator=(const GlbWriter&) = delete;
 
+  // What add(Prepared) wrote for one shape, enough to add it again without
+  // its data: the name, the form, and the bytes it took (with their hash,
+  // which resume() checks against the data file).
+  struct Record {
+    std::string name;
+    bool dense = true;
+    std::uint32_t listed = 0;  // sparse: the vertices listed
+    std::string accessor;      // Prepared::accessor
+    std::uint64_t bytes = 0;   // data bytes, alignment included
+    std::uint64_t hash = 0;    // of those bytes (host/core/hash.h)
+  };
+
   // Appends one morph target: `positions` (#V x 3) absolute, in the neutral's
   // vertex order. Throws InputError naming the file and the shape when a value
   // does not fit in float32 ("<path>: cannot write: shape 3 'smile' vertex 7
@@ -62,15 +86,15 @@ class GlbWriter {
   // messages); the writer is unchanged by those and can go on. When the disk
   // refuses the data ("<path>: cannot write: <reason>") the writer is spent:
   // every later call throws. std::logic_error after finish().
-  void add(const std::string& name, const Eigen::MatrixXd& positions) { add(prepare(name, positions)); }
+  Record add(const std::string& name, const Eigen::MatrixXd& positions) { return add(prepare(name, positions)); }
   int shape_count() const;
 
   // add() in two halves, so that shapes can be converted on many threads and
   // appended in order: prepare() checks the shape and makes its float32 delta
   // and the dense-or-sparse choice, touching nothing of the writer (safe from
   // several threads at once, given `index`, the shape's position, which
-  // messages name; -1 reads it from the writer); add(Prepared) appends it, and
-  // refuses a name given twice.
+  // messages name; -1 reads it from the writer); add(Prepared) appends it
+  // (refusing a name given twice) and returns its Record.
   struct Prepared {
     std::string name, name_json;
     std::vector<float> delta;            // #V x 3 dense, or the listed vertices' values
@@ -79,7 +103,19 @@ class GlbWriter {
     std::string accessor;  // the accessor's JSON, without its buffer views
   };
   Prepared prepare(const std::string& name, const Eigen::MatrixXd& positions, int index = -1) const;
-  void add(Prepared&& shape);
+  Record add(Prepared&& shape);
+
+  // A writer with storage.data_path continued where an earlier one (killed,
+  // say) stopped: `done` are that writer's records in order; each one's bytes
+  // are checked in the data file, and the first one missing or different
+  // ends the list there. Returns how many records were taken; anything after
+  // them in the data file is cut off. On a fresh data file it takes none.
+  size_t resume(const std::vector<Record>& done);
+
+  // prepare() from a float32 delta as a GLB stores it (#V x 3, the values
+  // read back from a file this writer made): the same Prepared, so the same
+  // bytes, as the positions it was made from (merging shards).
+  Prepared prepare_delta(const std::string& name, std::vector<float> delta, int index = -1) const;
 
   // Writes the JSON, then renames the complete file over `path`. Throws
   // InputError "<path>: cannot write: <reason>" (nothing left behind, the

@@ -343,6 +343,7 @@ Document::Document(const std::string& path) : path_(path) {
     const bool has_version = asset != root.end() && asset->is_object() && asset->find("version") != asset->end() &&
                              asset->find("version")->is_string();
     if (!has_version) fields.bad("asset.version is missing");
+    if (const auto extras = asset->find("extras"); extras != asset->end()) asset_extras_ = extras->dump();
   }
 
   const std::string base = std::filesystem::path(path).parent_path().string();

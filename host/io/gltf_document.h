@@ -105,6 +105,8 @@ class Document {
   const std::vector<Accessor>& accessors() const { return accessors_; }
   // Mesh 0; nullopt when the file has no mesh.
   const std::optional<Mesh>& mesh() const { return mesh_; }
+  // asset.extras as compact JSON text; empty when the file has none.
+  const std::string& asset_extras() const { return asset_extras_; }
 
   // The structural checks of read_accessor without reading data: the
   // accessor exists, its type and componentType are supported, its count is
@@ -133,6 +135,7 @@ class Document {
   std::vector<BufferView> views_;
   std::vector<Accessor> accessors_;
   std::optional<Mesh> mesh_;
+  std::string asset_extras_;
 };
 
 }  // namespace keysmith::gltf

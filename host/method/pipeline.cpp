@@ -49,11 +49,13 @@ Selection select_shapes(const ShapeSource& source, const std::vector<NamePair>& 
   return s;
 }
 
-// Calls fn(begin, source indices) for consecutive batches of the selection.
+// Calls fn(begin, source indices) for consecutive batches of the selection's
+// part [options.first_shape, options.end_shape).
 template <class Fn>
-void for_batches(const Selection& selection, int batch_size, Fn&& fn) {
-  const size_t count = selection.source_index.size(), step = static_cast<size_t>(std::max(1, batch_size));
-  for (size_t begin = 0; begin < count; begin += step) {
+void for_batches(const Selection& selection, const JobOptions& options, Fn&& fn) {
+  const size_t all = selection.source_index.size(), step = static_cast<size_t>(std::max(1, options.batch_size));
+  const size_t count = options.end_shape < 0 ? all : std::min(all, static_cast<size_t>(options.end_shape));
+  for (size_t begin = static_cast<size_t>(std::max(0, options.first_shape)); begin < count; begin += step) {
     const size_t end = std::min(count, begin + step);
     fn(begin, std::vector<int>(selection.source_index.begin() + static_cast<long>(begin),
                                selection.source_index.begin() + static_cast<long>(end)));
@@ -106,6 +108,7 @@ class Results {
     pending_ = std::async(std::launch::async, [this, batch = std::move(shapes)]() mutable {
       clock_.time("write", [&] {
         for (ShapeResult& shape : batch) add(std::move(shape));
+        if (sink_) sink_->end_batch();
         return 0;
       });
     });
@@ -213,6 +216,11 @@ tri::Mat3 corrected_gradient(const TargetModel& target, const RegionModel& model
 
 }  // namespace
 
+std::vector<std::string> job_output_names(const ShapeSource& source, const std::vector<NamePair>& names,
+                                          const JobOptions& options) {
+  return select_shapes(source, names, options).output_name;
+}
+
 JobResult run_transfer(const ShapeSource& source, const BlendshapeSet& target, const std::string& target_path,
                        const std::vector<NamePair>& names, const Correspondence* correspondence, KernelBackend& backend,
                        const JobOptions& options, ResultSink* sink) {
@@ -229,7 +237,7 @@ JobResult run_transfer(const ShapeSource& source, const BlendshapeSet& target, c
   append(result.notes, transfer.notes());
   result.setup_seconds = seconds_since(start);
 
-  for_batches(sel, options.batch_size, [&](size_t begin, const std::vector<int>& batch) {
+  for_batches(sel, options, [&](size_t begin, const std::vector<int>& batch) {
     const SourceBatch read = read_batch(source, batch, clock);
     const DeformationTransfer::Batch t = transfer.transfer(read.shapes, options.residual_samples);
     std::vector<ShapeResult> shapes(batch.size());
@@ -298,7 +306,7 @@ JobResult run_retarget(const ShapeSource& source, const BlendshapeSet& target, c
   });
   result.setup_seconds = seconds_since(start);
 
-  for_batches(sel, options.batch_size, [&](size_t begin, const std::vector<int>& batch) {
+  for_batches(sel, options, [&](size_t begin, const std::vector<int>& batch) {
     const size_t count = batch.size();
     const SourceBatch read = read_batch(source, batch, clock);
     // §1: s_X, as displacements from the target's rest.

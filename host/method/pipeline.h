@@ -58,6 +58,12 @@ struct JobOptions {
   // need the blend in double); a fixed stride, so the same every run; 0:
   // every row. It is a report: the solve's accuracy does not depend on it.
   int residual_samples = 512;
+  // The part of the selection to compute: its shapes [first_shape,
+  // end_shape) (-1: to the end), for a shard or a resumed run. Results keep
+  // their place in the whole selection (ShapeResult::sequence), and a shape's
+  // result does not depend on which part is computed.
+  int first_shape = 0;
+  int end_shape = -1;
 };
 
 enum class ShapeStatus { ok, failed };
@@ -99,7 +105,16 @@ class ResultSink {
   // `shape.prepared`. Must be safe to call from several threads at once.
   virtual void prepare(ShapeResult& shape) const { (void)shape; }
   virtual void add(ShapeResult&& shape) = 0;
+  // After the last add() of each batch (on the same thread).
+  virtual void end_batch() {}
 };
+
+// The output names of the shapes a job with these options produces, in
+// order (the selection that first_shape and end_shape index). Throws the
+// InputError the job would throw for --only names that are not there or two
+// shapes that would get one name.
+std::vector<std::string> job_output_names(const ShapeSource& source, const std::vector<NamePair>& names,
+                                          const JobOptions& options);
 
 struct JobResult {
   std::string command;  // "transfer" or "retarget"
@@ -108,6 +123,11 @@ struct JobResult {
   std::vector<ShapeResult> shapes;
   int shape_count = 0;  // results produced (with or without a sink)
   int failed = 0;       // of which failed
+  // Filled in by callers that run part of a selection (a shard, a resumed
+  // run): the shapes the whole part holds, and how many of shape_count (and
+  // of failed) an earlier, interrupted run had done. -1: not given.
+  int shape_total = -1;
+  int resumed = 0, resumed_failed = 0;
   // Examples in blend order (output names; the columns of the weights): the
   // artist's, then the mirrored ones.
   std::vector<std::string> example_names;

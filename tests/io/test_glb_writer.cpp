@@ -393,3 +393,60 @@ TEST(GlbWriter, JsonReserveBoundsTheJsonWritten) {
   std::cout << "JSON " << used << " bytes of " << reserve << " reserved for " << names.size() << " shapes\n";
   EXPECT_LT(used, reserve);
 }
+
+// A writer that keeps its data in a named file can be taken over by another
+// after a crash (resume): the records it confirms are not written again, the
+// first one whose bytes are missing or changed ends what is taken, and the
+// file it finishes is the one an uninterrupted writer makes, for either
+// layout. prepare_delta of the stored deltas gives the same bytes too.
+TEST(GlbWriter, ResumedWriterFinishesTheSameFile) {
+  TempDir dir;
+  const BlendshapeSet set = varied_set();
+  ASSERT_GE(set.shapes.size(), 3u);
+  for (const std::uint64_t reserve : {std::uint64_t{0}, std::uint64_t{64 * 1024}}) {
+    const std::string tag = std::to_string(reserve);
+    {
+      GlbWriter whole(dir.file("whole" + tag + ".glb"), set.neutral, reserve);
+      for (size_t k = 0; k < set.shapes.size(); ++k) whole.add(set.names[k], set.shapes[k]);
+      whole.finish();
+    }
+    const std::string data = dir.file("data" + tag);
+    const GlbWriter::Storage storage{reserve, data, ""};
+    std::vector<GlbWriter::Record> records;
+    {
+      GlbWriter first(dir.file("out" + tag + ".glb"), set.neutral, storage);
+      for (size_t k = 0; k < set.shapes.size(); ++k) records.push_back(first.add(set.names[k], set.shapes[k]));
+    }  // destroyed unfinished: the data file stays, the output does not appear
+    ASSERT_TRUE(fs::exists(data));
+    EXPECT_FALSE(fs::exists(dir.file("out" + tag + ".glb")));
+
+    // The last record's bytes damaged: only the ones before it are taken.
+    {
+      std::fstream f(data, std::ios::in | std::ios::out | std::ios::binary);
+      f.seekg(0, std::ios::end);
+      const auto end = static_cast<long>(f.tellg());
+      f.seekp(end - 2);
+      f.put('\x7f');
+    }
+    GlbWriter second(dir.file("out" + tag + ".glb"), set.neutral, storage);
+    EXPECT_EQ(second.resume(records), records.size() - 1);
+    const size_t last = set.shapes.size() - 1;
+    second.add(set.names[last], set.shapes[last]);
+    second.finish();
+    EXPECT_FALSE(fs::exists(data));
+    EXPECT_EQ(read_bytes(dir.file("out" + tag + ".glb")), read_bytes(dir.file("whole" + tag + ".glb"))) << tag;
+  }
+
+  // The deltas as stored, prepared again: the same file.
+  const std::unique_ptr<keysmith::ShapeSource> back = keysmith::open_shape_source(dir.file("whole0.glb"));
+  GlbWriter again(dir.file("again.glb"), back->neutral());
+  for (int k = 0; k < back->shape_count(); ++k) {
+    const Eigen::MatrixXd D = back->shape(k) - back->neutral().V;  // exact: both float32 values
+    std::vector<float> delta(static_cast<size_t>(D.size()));
+    for (Eigen::Index i = 0; i < D.rows(); ++i)
+      for (int c = 0; c < 3; ++c) delta[static_cast<size_t>(3 * i + c)] = static_cast<float>(D(i, c));
+    again.add(again.prepare_delta(back->names()[static_cast<size_t>(k)], delta));
+  }
+  again.finish();
+  EXPECT_EQ(read_bytes(dir.file("again.glb")), read_bytes(dir.file("whole0.glb")));
+}

@@ -1,0 +1,148 @@
+#include "host/batch/job_state.h"
+
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "host/core/atomic_file.h"
+#include "host/core/errors.h"
+
+namespace keysmith {
+namespace fs = std::filesystem;
+
+namespace {
+
+std::string entry_line(const JobState::Entry& e) {
+  nlohmann::json j;
+  j["name"] = e.name;
+  if (e.glb) {
+    const GlbWriter::Record& r = *e.glb;
+    j["glb"] = {{"dense", r.dense}, {"listed", r.listed}, {"accessor", r.accessor}, {"bytes", r.bytes}, {"hash", r.hash}};
+  }
+  if (!e.error.empty()) j["error"] = e.error;
+  j["report"] = e.report;
+  j["far"] = e.far_motion_share;
+  return j.dump() + "\n";
+}
+
+std::optional<JobState::Entry> parse_line(const std::string& line) {
+  try {
+    const nlohmann::json j = nlohmann::json::parse(line);
+    JobState::Entry e;
+    e.name = j.at("name").get<std::string>();
+    if (const auto g = j.find("glb"); g != j.end()) {
+      GlbWriter::Record r;
+      r.name = e.name;
+      r.dense = g->at("dense").get<bool>();
+      r.listed = g->at("listed").get<std::uint32_t>();
+      r.accessor = g->at("accessor").get<std::string>();
+      r.bytes = g->at("bytes").get<std::uint64_t>();
+      r.hash = g->at("hash").get<std::uint64_t>();
+      e.glb = r;
+    }
+    if (const auto err = j.find("error"); err != j.end()) e.error = err->get<std::string>();
+    e.report = j.at("report").get<std::string>();
+    e.far_motion_share = j.at("far").get<double>();
+    return e;
+  } catch (const std::exception&) {
+    return std::nullopt;
+  }
+}
+
+[[noreturn]] void cannot_write(const std::string& what, const std::string& why) {
+  throw InputError(what + ": cannot write: " + why);
+}
+
+}  // namespace
+
+JobState::JobState(const std::string& out, const Fingerprint& fingerprint, bool resume)
+    : folder_(folder_for(out)), journal_path_(folder_for(out) + "/journal") {
+  std::error_code ec;
+  const std::string fingerprint_path = folder_ + "/fingerprint.json";
+  if (resume && fs::is_directory(folder_, ec)) {
+    std::ifstream in(fingerprint_path, std::ios::binary);
+    std::stringstream text;
+    text << in.rdbuf();
+    const std::string why = fingerprint.difference(Fingerprint::from_json(text.str()));
+    if (why.empty()) {
+      resumed_ = true;
+      std::ifstream journal(journal_path_, std::ios::binary);
+      std::string line;
+      long offset = 0;
+      // Only lines that end in a newline: the last may have been cut short.
+      while (std::getline(journal, line) && !journal.eof()) {
+        const auto entry = parse_line(line);
+        if (!entry) break;
+        offset += static_cast<long>(line.size()) + 1;
+        finished_.push_back(*entry);
+        line_end_.push_back(offset);
+      }
+    } else {
+      restart_reason_ = why;
+    }
+  } else if (resume) {
+    restart_reason_ = "no earlier run of it was found";
+  }
+  if (!resumed_) fs::remove_all(folder_, ec);
+  // Beside the output, in its folder, which must exist: not made here.
+  fs::create_directory(folder_, ec);
+  if (ec) cannot_write(out, ec.message());
+  if (!resumed_) {
+    // Written whole before anything else: a state without it is not resumed.
+    try {
+      write_text_atomically(fingerprint_path, fingerprint.to_json());
+    } catch (const std::exception& e) {
+      cannot_write(folder_, e.what());
+    }
+  }
+  keep_first(finished_.size());  // cuts a torn last line off
+  journal_ = std::fopen(journal_path_.c_str(), "ab");
+  if (!journal_) cannot_write(journal_path_, std::strerror(errno));
+}
+
+JobState::~JobState() {
+  if (journal_) std::fclose(journal_);
+}
+
+std::vector<GlbWriter::Record> JobState::glb_records() const {
+  std::vector<GlbWriter::Record> records;
+  for (const Entry& e : finished_)
+    if (e.glb) records.push_back(*e.glb);
+  return records;
+}
+
+void JobState::keep_first(size_t count) {
+  finished_.resize(std::min(count, finished_.size()));
+  line_end_.resize(finished_.size());
+  const long end = line_end_.empty() ? 0 : line_end_.back();
+  if (journal_) std::fflush(journal_);
+  std::error_code ec;
+  if (fs::exists(journal_path_, ec) && ::truncate(journal_path_.c_str(), end) != 0)
+    cannot_write(journal_path_, std::strerror(errno));
+}
+
+void JobState::add(const Entry& entry) {
+  queued_ += entry_line(entry);
+  ++added_;
+}
+
+void JobState::flush() {
+  if (queued_.empty()) return;
+  if (std::fwrite(queued_.data(), 1, queued_.size(), journal_) != queued_.size() || std::fflush(journal_) != 0)
+    cannot_write(journal_path_, "disk full or I/O error");
+  queued_.clear();
+}
+
+void JobState::remove() {
+  if (journal_) std::fclose(journal_);
+  journal_ = nullptr;
+  std::error_code ec;
+  fs::remove_all(folder_, ec);
+}
+
+}  // namespace keysmith

@@ -1,0 +1,82 @@
+// A job's state while it runs, kept beside its output so that a run killed at
+// any moment (kill -9, a pre-empted node, power loss) can be continued with
+// --resume: the folder "<out>.partial" holds
+//   fingerprint.json  what the output depends on (fingerprint.h)
+//   data              the output GLB's data so far (GlbWriter::Storage::data_path)
+//   journal           one JSON line per finished shape, in output order: its
+//                     GLB record (none for a failed shape), its report entry
+//                     and error line.
+// The journal is appended after each batch's data are written; a line is
+// trusted only when it is complete and its shape's bytes in the data file
+// hash to what it says (GlbWriter::resume), so a torn write or data the
+// kernel had not yet written out are redone rather than believed. The folder
+// is removed when the job completes.
+#pragma once
+
+#include <cstdio>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "host/batch/fingerprint.h"
+#include "host/io/glb_writer.h"
+
+namespace keysmith {
+
+class JobState {
+ public:
+  struct Entry {
+    std::string name;                       // output name
+    std::optional<GlbWriter::Record> glb;   // absent: the shape failed
+    std::string error;                      // the failed shape's error line (without "error: ")
+    std::string report;                     // its report entry (JSON text)
+    double far_motion_share = 0;
+  };
+
+  // The state for the output `out`. Without `resume`, an earlier state is
+  // removed and the job starts afresh. With it, an earlier state whose
+  // fingerprint equals `fingerprint` is continued; any other is removed, and
+  // restart_reason() says why. Throws InputError "<out>: cannot write:
+  // <reason>" when the folder cannot be made (the output's folder is missing,
+  // say).
+  JobState(const std::string& out, const Fingerprint& fingerprint, bool resume);
+  ~JobState();
+  JobState(const JobState&) = delete;
+  JobState& operator=(const JobState&) = delete;
+
+  static std::string folder_for(const std::string& out) { return out + ".partial"; }
+  const std::string& folder() const { return folder_; }
+  std::string data_path() const { return folder_ + "/data"; }
+  // Non-empty when --resume found a state it could not continue: why.
+  const std::string& restart_reason() const { return restart_reason_; }
+  // Whether an earlier state was found and continued (even with no entry).
+  bool resumed() const { return resumed_; }
+
+  // The journal's complete lines, in order.
+  const std::vector<Entry>& finished() const { return finished_; }
+  // The GLB records among them, in order, for GlbWriter::resume.
+  std::vector<GlbWriter::Record> glb_records() const;
+  // Keeps only the first `count` entries (the writer could not confirm the
+  // data of the rest); the journal file is cut there too.
+  void keep_first(size_t count);
+
+  // Queues one shape's entry; flush() appends the queued lines in one write.
+  void add(const Entry& entry);
+  void flush();
+  // Whether any shape is finished (resumed or added).
+  bool has_entries() const { return !finished_.empty() || added_ > 0; }
+  // The job is complete: removes the folder.
+  void remove();
+
+ private:
+  std::string folder_, journal_path_;
+  std::vector<Entry> finished_;
+  std::vector<long> line_end_;  // the journal's byte offset after each finished entry
+  std::string queued_;
+  size_t added_ = 0;
+  std::FILE* journal_ = nullptr;
+  std::string restart_reason_;
+  bool resumed_ = false;
+};
+
+}  // namespace keysmith

@@ -1,0 +1,164 @@
+// Large keyshape sets as dependable batch jobs, through the `keysmith`
+// command as a farm runs it: a run killed by a signal and resumed writes the
+// bytes an uninterrupted run writes, without redoing the shapes it had
+// finished, and keeps failing shapes isolated; shards merged in any order are
+// the unsharded output, byte for byte, and merge refuses a missing or foreign
+// part; progress lines appear without a terminal, and --quiet prints none.
+#include <gtest/gtest.h>
+
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <thread>
+
+#include "tests/support/batch_scene.h"
+#include "tests/support/test_support.h"
+
+namespace ks = keysmith;
+namespace fs = std::filesystem;
+using ks::testing::run_child;
+using ks::testing::slurp;
+
+namespace {
+
+int lines_in(const std::string& path) {
+  std::ifstream in(path);
+  int n = 0;
+  for (std::string line; std::getline(in, line);) ++n;
+  return n;
+}
+
+nlohmann::json read_json(const std::string& path) { return nlohmann::json::parse(slurp(path)); }
+
+class BatchJobs : public ::testing::Test {
+ protected:
+  std::string job(const std::string& command, const std::string& out) const {
+    return command + " --source " + dir_.file("source.glb") + " --target " + dir_.file("target.glb") +
+           " --backend cpu --out " + out;
+  }
+  ks::testing::TempDir dir_;
+};
+
+}  // namespace
+
+TEST_F(BatchJobs, KilledRunResumesToTheSameBytes) {
+  const int shapes = 2000;
+  // Two shapes cannot be read: one early (finished before the kill), one late.
+  ks::testing::write_batch_scene(dir_.file("source.glb"), dir_.file("target.glb"), shapes, {40, 1900});
+  ASSERT_EQ(ks::testing::break_sentinels(dir_.file("source.glb")), 2);
+  const std::string whole = dir_.file("whole.glb"), out = dir_.file("out.glb");
+  const ks::testing::ChildRun reference = run_child(job("retarget", whole), dir_.file("whole.log"));
+  ASSERT_EQ(reference.code, 4) << slurp(dir_.file("whole.log"));  // some shapes failed, the rest written
+
+  // Killed (SIGKILL: no clean-up) once a few batches are in the journal.
+  const pid_t pid = ks::testing::start_keysmith(job("retarget", out) + " --batch 16 --threads 1");
+  const std::string journal = out + ".partial/journal";
+  const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(120);
+  while (lines_in(journal) < 200 && std::chrono::steady_clock::now() < give_up)
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  kill(pid, SIGKILL);
+  ASSERT_EQ(ks::testing::wait_keysmith(pid).code, -SIGKILL) << "the run ended before it could be killed";
+  EXPECT_FALSE(fs::exists(out)) << "nothing under the output's name until it is complete";
+  const int journaled = lines_in(journal);
+  ASSERT_GE(journaled, 200);
+  ASSERT_LT(journaled, shapes);
+
+  const ks::testing::ChildRun resumed =
+      run_child(job("retarget", out) + " --resume --report " + dir_.file("report.json"), dir_.file("resumed.log"));
+  const std::string log = slurp(dir_.file("resumed.log"));
+  EXPECT_EQ(resumed.code, 4) << log;
+  EXPECT_EQ(slurp(out), slurp(whole)) << "the resumed output differs from the uninterrupted one";
+  EXPECT_FALSE(fs::exists(out + ".partial")) << "the state folder is removed on success";
+  // Both failures are reported, the early one from the journal.
+  EXPECT_NE(log.find("error: " + dir_.file("source.glb") + ": shape 'frame_40' failed"), std::string::npos) << log;
+  EXPECT_NE(log.find("shape 'frame_1900' failed"), std::string::npos) << log;
+  const nlohmann::json report = read_json(dir_.file("report.json"));
+  EXPECT_GE(report["resumed"].get<int>(), journaled - 1);  // every complete journal line is taken
+  EXPECT_EQ(report["resumed"].get<int>() + report["computed"].get<int>(), shapes);
+  EXPECT_EQ(report["shape_count"].get<int>(), shapes);
+  EXPECT_EQ(report["failed"].get<int>(), 2);
+  EXPECT_EQ(report["shapes"].size(), static_cast<size_t>(shapes));
+  EXPECT_EQ(report["shapes"][40]["status"], "failed");
+}
+
+TEST_F(BatchJobs, ResumeStartsAfreshWhenAnOptionChanged) {
+  ks::testing::write_batch_scene(dir_.file("source.glb"), dir_.file("target.glb"), 1500);
+  const std::string out = dir_.file("out.glb");
+  const pid_t pid = ks::testing::start_keysmith(job("transfer", out) + " --batch 16 --threads 1");
+  const std::string journal = out + ".partial/journal";
+  const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(120);
+  while (lines_in(journal) < 50 && std::chrono::steady_clock::now() < give_up)
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  kill(pid, SIGKILL);
+  ASSERT_EQ(ks::testing::wait_keysmith(pid).code, -SIGKILL);
+  // Retarget is another job than the transfer that was killed.
+  const ks::testing::ChildRun other = run_child(job("retarget", out) + " --resume --report " + dir_.file("r.json"),
+                                                dir_.file("other.log"));
+  const std::string log = slurp(dir_.file("other.log"));
+  EXPECT_EQ(other.code, 0) << log;
+  EXPECT_NE(log.find("--resume: starting " + out + " afresh: command changed (transfer before, retarget now)"),
+            std::string::npos)
+      << log;
+  EXPECT_EQ(read_json(dir_.file("r.json"))["resumed"].get<int>(), 0);
+}
+
+TEST_F(BatchJobs, MergedShardsAreTheUnshardedOutput) {
+  ks::testing::write_batch_scene(dir_.file("source.glb"), dir_.file("target.glb"), 100, {57});
+  ASSERT_EQ(ks::testing::break_sentinels(dir_.file("source.glb")), 1);
+  const std::string whole = dir_.file("whole.glb");
+  ASSERT_EQ(run_child(job("retarget", whole)).code, 4);
+  for (int i = 1; i <= 3; ++i) {
+    const std::string part = dir_.file("part" + std::to_string(i) + ".glb");
+    // Shard 2 holds the shape that fails.
+    EXPECT_EQ(run_child(job("retarget", part) + " --shard " + std::to_string(i) + "/3").code, i == 2 ? 4 : 0);
+  }
+  const std::string merged = dir_.file("merged.glb");
+  const ks::testing::ChildRun m =
+      run_child("merge --out " + merged + " " + dir_.file("part3.glb") + " " + dir_.file("part1.glb") + " " +
+                    dir_.file("part2.glb"),
+                dir_.file("merge.log"));
+  ASSERT_EQ(m.code, 0) << slurp(dir_.file("merge.log"));
+  EXPECT_EQ(slurp(merged), slurp(whole));
+
+  // A part missing, or one of another run: refused, naming it; nothing written.
+  const std::string refused = dir_.file("refused.glb");
+  EXPECT_EQ(run_child("merge --out " + refused + " " + dir_.file("part1.glb") + " " + dir_.file("part3.glb"),
+                      dir_.file("missing.log"))
+                .code,
+            2);
+  EXPECT_NE(slurp(dir_.file("missing.log")).find("shard 2/3 is missing"), std::string::npos)
+      << slurp(dir_.file("missing.log"));
+  ASSERT_EQ(run_child(job("transfer", dir_.file("other2.glb")) + " --shard 2/3").code, 4);
+  EXPECT_EQ(run_child("merge --out " + refused + " " + dir_.file("part1.glb") + " " + dir_.file("other2.glb") + " " +
+                          dir_.file("part3.glb"),
+                      dir_.file("foreign.log"))
+                .code,
+            2);
+  EXPECT_NE(slurp(dir_.file("foreign.log")).find(dir_.file("other2.glb") + ": shard 2/3 of another run"),
+            std::string::npos)
+      << slurp(dir_.file("foreign.log"));
+  EXPECT_EQ(run_child("merge --out " + refused + " " + whole, dir_.file("plain.log")).code, 2);
+  EXPECT_NE(slurp(dir_.file("plain.log")).find("not a shard"), std::string::npos);
+  EXPECT_FALSE(fs::exists(refused));
+}
+
+TEST_F(BatchJobs, ProgressLinesWithoutATerminalAndNoneWhenQuiet) {
+  ks::testing::write_batch_scene(dir_.file("source.glb"), dir_.file("target.glb"), 600);
+  setenv("KEYSMITH_PROGRESS_SECONDS", "0.05", 1);
+  const ks::testing::ChildRun r = run_child(job("retarget", dir_.file("a.glb")) + " --threads 1", dir_.file("a.log"));
+  const ks::testing::ChildRun q =
+      run_child(job("retarget", dir_.file("b.glb")) + " --threads 1 --quiet", dir_.file("b.log"));
+  unsetenv("KEYSMITH_PROGRESS_SECONDS");
+  ASSERT_EQ(r.code, 0);
+  ASSERT_EQ(q.code, 0);
+  const std::string log = slurp(dir_.file("a.log"));
+  const std::string label = "retarget " + dir_.file("a.glb") + ": ";
+  int lines = 0;
+  for (size_t at = log.find(label); at != std::string::npos; at = log.find(label, at + 1)) ++lines;
+  EXPECT_GE(lines, 3) << log;  // during the run, and the closing line
+  EXPECT_NE(log.find(label + "600/600 shapes done (0 failed)"), std::string::npos) << log;
+  EXPECT_EQ(slurp(dir_.file("b.log")), "");
+  EXPECT_EQ(slurp(dir_.file("a.glb")), slurp(dir_.file("b.glb")));
+}

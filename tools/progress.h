@@ -1,0 +1,57 @@
+// A long job's progress on stderr. On a terminal: one line redrawn in place,
+// a bar with shapes done / total, shapes per second and the time left. To a
+// log (no terminal: a file, CI, a cluster's job output): a plain line at
+// least every $KEYSMITH_PROGRESS_SECONDS (default 10) seconds, set-up
+// included, and one at the end. Quiet: nothing.
+#pragma once
+
+#include <chrono>
+#include <condition_variable>
+#include <cstddef>
+#include <mutex>
+#include <string>
+#include <thread>
+
+namespace keysmith::cli {
+
+class Progress {
+ public:
+  enum class Mode { quiet, terminal, log };
+  // terminal when stderr is one, else log; quiet when asked.
+  static Mode mode_for(bool quiet);
+
+  // `total` shapes, of which `done_before` were done by an earlier run
+  // (resumed): they count as done but not in the rate.
+  Progress(std::string label, size_t total, size_t done_before, Mode mode);
+  ~Progress();
+  Progress(const Progress&) = delete;
+  Progress& operator=(const Progress&) = delete;
+
+  // `shapes` more finished, `failed` of them failed.
+  void advance(size_t shapes, size_t failed);
+  // Prints `line` (with its newline) without breaking the bar.
+  void print_line(const std::string& line);
+  // The closing line; nothing is printed after it.
+  void finish();
+  // Stops without a closing line (the job failed; its error says so). The
+  // destructor does this when finish() was not called.
+  void abandon();
+
+ private:
+  std::string status() const;  // under mutex_
+  void draw();                 // under mutex_
+  void tick();                 // the log mode's timer thread
+  void stop(bool closing_line);
+
+  std::string label_;
+  size_t total_, before_, done_ = 0, failed_ = 0;
+  Mode mode_;
+  std::chrono::steady_clock::time_point start_, last_draw_;
+  std::chrono::duration<double> interval_;
+  std::mutex mutex_;
+  std::condition_variable wake_;
+  bool finished_ = false;
+  std::thread ticker_;
+};
+
+}  // namespace keysmith::cli
