@@ -53,7 +53,7 @@ PY
 run_set() {
   local label=$1 examples=$2 exclude=$3 mirrored=$4
   local common=(--source $D/makehuman/makehuman_head.glb --target "$target" --markers "$markers" --pairs "$pairs"
-                --correspondence "$out/$pair.corr" --backend cpu)
+                --correspondence "$out/$pair.corr" --backend cpu --quiet)
   methods=()
   echo "# $label: examples $examples; mirrored: ${mirrored:-none}"
   printf '%-12s %-50s %-22s %s\n' pair method "held-out, all" "held-out, not mirrored"
@@ -121,7 +121,7 @@ fidelity_pair() {  # PAIR TARGET MARKERS PAIRS ISSUE_EXAMPLES(source names)
     local label="$pair-$name"
     # A first default run tells which shapes mirroring makes.
     $K retarget --source $D/makehuman/makehuman_head.glb --target "$target" --markers "$markers" --pairs "$pairs" \
-      --correspondence "$out/$pair.corr" --backend cpu --examples "$examples" --regions one \
+      --correspondence "$out/$pair.corr" --backend cpu --quiet --examples "$examples" --regions one \
       --out "$out/$label-probe.glb" --report "$out/$label-probe.json" > /dev/null
     run_set "$label" "$examples" "$(target_names "$examples")" "$(mirrored_of "$out/$label-probe.json")"
   done

@@ -27,3 +27,9 @@ gtest_discover_tests(keysmith_render_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEO
 # Includes run downwards only (README, "Architecture").
 add_test(NAME Layering.IncludesRunDownwards
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/layering_check.sh ${PROJECT_SOURCE_DIR})
+
+# A private single-node Slurm runs 4 shards of a retarget as a job array and
+# merges them (scripts/slurm_demo.sh); skipped (exit 77) where Slurm cannot
+# be set up, except under CI.
+add_test(NAME Cluster.SlurmShardsMergeToTheSingleRun COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/slurm_demo.sh)
+set_tests_properties(Cluster.SlurmShardsMergeToTheSingleRun PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
