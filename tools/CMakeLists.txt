@@ -6,7 +6,7 @@ set(KEYSMITH_RENDER_COMMANDS ${CMAKE_CURRENT_SOURCE_DIR}/cmd_render.cpp ${CMAKE_
                              ${CMAKE_CURRENT_SOURCE_DIR}/cmd_sheet.cpp)
 file(GLOB KEYSMITH_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cmd_*.cpp)
 list(REMOVE_ITEM KEYSMITH_CLI_SOURCES ${KEYSMITH_RENDER_COMMANDS})
-add_executable(keysmith keysmith.cpp cli.cpp progress.cpp ${KEYSMITH_CLI_SOURCES})
+add_executable(keysmith keysmith.cpp cli.cpp progress.cpp job_runner.cpp ${KEYSMITH_CLI_SOURCES})
 target_link_libraries(keysmith PRIVATE keysmith_core)
 target_compile_options(keysmith PRIVATE ${KEYSMITH_WARNINGS})
 

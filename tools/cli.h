@@ -91,6 +91,7 @@ int cmd_markers(int argc, char** argv);
 int cmd_regions(int argc, char** argv);
 int cmd_suggest(int argc, char** argv);
 int cmd_merge(int argc, char** argv);
+int cmd_batch(int argc, char** argv);
 // In keysmith-render (tools/keysmith_render.cpp), which `keysmith render|diff|sheet` runs.
 int cmd_render(int argc, char** argv);
 int cmd_diff(int argc, char** argv);

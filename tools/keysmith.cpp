@@ -59,6 +59,12 @@ constexpr const char* kUsage =
     "  sheet --columns LABEL=FILE,... --out SHEET.png [--rows a,b] [--heat LABEL] [--views front]\n"
     "                                    comparison sheet: one row per expression, one column per file;\n"
     "                                    --heat: heat-map columns against that column's shapes\n"
+    "  batch JOBS.json [--shard I/N] [--resume] [--report R.json] [--threads N] [--quiet]\n"
+    "                                    runs the transfer and retarget jobs of a manifest\n"
+    "                                    ({\"jobs\": [{\"command\": \"retarget\", \"source\": ..., ...}]},\n"
+    "                                    keys are the commands' long options), the work they\n"
+    "                                    share done once; --shard: the I-th of N parts of the jobs;\n"
+    "                                    exit 4 when a job failed or had failed shapes\n"
     "  merge --out OUT.glb PART...       joins the shards of one run (--shard I/N), in any order,\n"
     "                                    into the file the unsharded run writes, byte for byte\n"
     "\n"
@@ -124,6 +130,7 @@ const std::vector<Command> kCommands = {
     {"inspect", cmd_inspect}, {"transfer", cmd_transfer}, {"retarget", cmd_retarget}, {"evaluate", cmd_evaluate},
     {"markers", cmd_markers}, {"regions", cmd_regions},   {"suggest", cmd_suggest},   {"render", run_renderer},
     {"diff", run_renderer},   {"sheet", run_renderer},   {"merge", cmd_merge},
+    {"batch", cmd_batch},
 };
 
 }  // namespace

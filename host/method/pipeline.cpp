@@ -225,13 +225,24 @@ JobResult run_transfer(const ShapeSource& source, const BlendshapeSet& target, c
                        const std::vector<NamePair>& names, const Correspondence* correspondence, KernelBackend& backend,
                        const JobOptions& options, ResultSink* sink) {
   const auto start = std::chrono::steady_clock::now();
+  const TargetModel tm = prepare_target(target);
+  const double prepare = seconds_since(start);
+  JobResult result = run_transfer(source, tm, target_path, names, correspondence, backend, options, sink);
+  result.timings.insert(result.timings.begin(), {"prepare target", prepare});
+  result.setup_seconds += prepare;
+  return result;
+}
+
+JobResult run_transfer(const ShapeSource& source, const TargetModel& tm, const std::string& target_path,
+                       const std::vector<NamePair>& names, const Correspondence* correspondence, KernelBackend& backend,
+                       const JobOptions& options, ResultSink* sink) {
+  const auto start = std::chrono::steady_clock::now();
   JobResult result;
   result.command = "transfer";
   result.backend = backend.name();
   StageClock clock;
   Results out(result, sink, clock);
   const Selection sel = select_shapes(source, names, options);
-  const TargetModel tm = clock.time("prepare target", [&] { return prepare_target(target); });
   append(result.notes, target_notes(tm, target_path));
   DeformationTransfer transfer(source.neutral(), source.path(), tm, target_path, correspondence, backend, clock);
   append(result.notes, transfer.notes());
@@ -264,7 +275,23 @@ JobResult run_retarget(const ShapeSource& source, const BlendshapeSet& target, c
                        const std::vector<NamePair>& names, const Regions* given_regions,
                        const Correspondence* correspondence, KernelBackend& backend, const JobOptions& options,
                        ResultSink* sink) {
+  if (given_regions) check_region_count(*given_regions, target.triangle_count(), "target");
   const auto start = std::chrono::steady_clock::now();
+  const TargetModel tm = prepare_target(target);
+  const double prepare = seconds_since(start);
+  JobResult result =
+      run_retarget(source, tm, target_path, names, given_regions, correspondence, backend, options, sink);
+  result.timings.insert(result.timings.begin(), {"prepare target", prepare});
+  result.setup_seconds += prepare;
+  return result;
+}
+
+JobResult run_retarget(const ShapeSource& source, const TargetModel& tm, const std::string& target_path,
+                       const std::vector<NamePair>& names, const Regions* given_regions,
+                       const Correspondence* correspondence, KernelBackend& backend, const JobOptions& options,
+                       ResultSink* sink) {
+  const auto start = std::chrono::steady_clock::now();
+  const BlendshapeSet& target = *tm.set;
   JobResult result;
   result.command = "retarget";
   result.backend = backend.name();
@@ -272,7 +299,6 @@ JobResult run_retarget(const ShapeSource& source, const BlendshapeSet& target, c
   Results out(result, sink, clock);
   if (given_regions) check_region_count(*given_regions, target.triangle_count(), "target");
   const Selection sel = select_shapes(source, names, options);
-  const TargetModel tm = clock.time("prepare target", [&] { return prepare_target(target); });
   append(result.notes, target_notes(tm, target_path));
   DeformationTransfer transfer(source.neutral(), source.path(), tm, target_path, correspondence, backend, clock);
   append(result.notes, transfer.notes());

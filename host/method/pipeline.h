@@ -26,6 +26,7 @@
 #include "host/method/auto_regions.h"
 #include "host/method/correspondence/correspondence.h"
 #include "host/method/region_weights.h"
+#include "host/method/target_model.h"
 #include "host/method/training_set.h"
 
 namespace keysmith {
@@ -153,6 +154,15 @@ JobResult run_transfer(const ShapeSource& source, const BlendshapeSet& target, c
 // The full method: the target's own shapes matched in `names` are the training
 // examples. `regions` null: automatic regions (options.automatic_region_count).
 JobResult run_retarget(const ShapeSource& source, const BlendshapeSet& target, const std::string& target_path,
+                       const std::vector<NamePair>& names, const Regions* regions, const Correspondence* correspondence,
+                       KernelBackend& backend, const JobOptions& options, ResultSink* sink = nullptr);
+
+// The same on a target prepared already (prepare_target), so that jobs onto
+// one target share its weld, rest frames and factored system.
+JobResult run_transfer(const ShapeSource& source, const TargetModel& target, const std::string& target_path,
+                       const std::vector<NamePair>& names, const Correspondence* correspondence, KernelBackend& backend,
+                       const JobOptions& options, ResultSink* sink = nullptr);
+JobResult run_retarget(const ShapeSource& source, const TargetModel& target, const std::string& target_path,
                        const std::vector<NamePair>& names, const Regions* regions, const Correspondence* correspondence,
                        KernelBackend& backend, const JobOptions& options, ResultSink* sink = nullptr);
 

@@ -2,6 +2,7 @@
 
 #include <Eigen/SparseCore>
 #include <algorithm>
+#include <atomic>
 #include <future>
 #include <string>
 
@@ -82,8 +83,15 @@ PoissonSystem::PoissonSystem(const Eigen::MatrixXd& V0, const RestFrames& rest, 
   factored_ = std::async(std::launch::async, [this, K = std::move(K), unknowns] { factor(K, unknowns); }).share();
 }
 
+namespace {
+std::atomic<int> factored_systems{0};
+}
+
+int PoissonSystem::factorisations() { return factored_systems.load(); }
+
 void PoissonSystem::factor(const Eigen::SparseMatrix<double>& K, int unknowns) {
   if (unknowns > 0) {
+    ++factored_systems;
     ldlt_.compute(K);
     if (ldlt_.info() != Eigen::Success)
       throw NumericalError("the Poisson system (" + std::to_string(unknowns) +

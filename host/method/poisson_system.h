@@ -34,6 +34,10 @@ class PoissonSystem {
 
   void wait() const;
 
+  // Systems factored by this process so far (a batch of jobs reports how
+  // many it needed: one per target that jobs share).
+  static int factorisations();
+
   // X' (#V x 3) for a right-hand side A^T F (#V x 3). Held vertices stay at rest.
   Eigen::MatrixXd solve(const Eigen::MatrixXd& rhs) const;
 

@@ -162,3 +162,68 @@ TEST_F(BatchJobs, ProgressLinesWithoutATerminalAndNoneWhenQuiet) {
   EXPECT_EQ(slurp(dir_.file("b.log")), "");
   EXPECT_EQ(slurp(dir_.file("a.glb")), slurp(dir_.file("b.glb")));
 }
+
+// A manifest of three jobs onto one target: the target is factored once, and
+// every output is the one its job writes alone. Relative paths are the
+// manifest's; a job that fails does not stop the others.
+TEST_F(BatchJobs, ManifestJobsShareTheTargetAndMatchTheirSingleRuns) {
+  ks::testing::write_batch_scene(dir_.file("source.glb"), dir_.file("target.glb"), 60);
+  fs::create_directories(dir_.file("out"));
+  const std::string manifest = dir_.file("jobs.json");
+  std::ofstream(manifest) << R"({"jobs": [
+    {"command": "transfer", "source": "source.glb", "target": "target.glb", "out": "out/t.glb", "backend": "cpu"},
+    {"command": "retarget", "source": "source.glb", "target": "target.glb", "out": "out/r.glb", "backend": "cpu",
+     "batch": 8},
+    {"command": "retarget", "source": "source.glb", "target": "target.glb", "out": "out/r2.glb", "backend": "cpu",
+     "examples": ["exprA", "exprB"], "no-mirror": true},
+    {"command": "transfer", "source": "missing.glb", "target": "target.glb", "out": "out/m.glb"}
+  ]})";
+  const ks::testing::ChildRun b =
+      run_child("batch " + manifest + " --report " + dir_.file("batch.json"), dir_.file("batch.log"));
+  const std::string log = slurp(dir_.file("batch.log"));
+  EXPECT_EQ(b.code, 4) << log;  // job 4 failed
+  EXPECT_NE(log.find("error: job 4 (transfer " + dir_.file("out/m.glb") + "): "), std::string::npos) << log;
+  const nlohmann::json report = read_json(dir_.file("batch.json"));
+  EXPECT_EQ(report["factorisations"].get<int>(), 1) << report.dump(2);
+  ASSERT_EQ(report["jobs"].size(), 4u);
+  for (int j = 0; j < 3; ++j) EXPECT_EQ(report["jobs"][j]["status"], "ok") << report.dump(2);
+  EXPECT_EQ(report["jobs"][3]["status"], "failed");
+
+  ASSERT_EQ(run_child(job("transfer", dir_.file("t.glb"))).code, 0);
+  ASSERT_EQ(run_child(job("retarget", dir_.file("r.glb"))).code, 0);
+  ASSERT_EQ(run_child(job("retarget", dir_.file("r2.glb")) + " --examples exprA,exprB --no-mirror").code, 0);
+  for (const char* name : {"t.glb", "r.glb", "r2.glb"})
+    EXPECT_EQ(slurp(dir_.file(std::string("out/") + name)), slurp(dir_.file(name))) << name;
+
+  // --shard 2/2 of the four jobs: jobs 3 and 4 only.
+  fs::remove_all(dir_.file("out"));
+  fs::create_directories(dir_.file("out"));
+  EXPECT_EQ(run_child("batch " + manifest + " --shard 2/2").code, 4);
+  EXPECT_FALSE(fs::exists(dir_.file("out/t.glb")));
+  EXPECT_FALSE(fs::exists(dir_.file("out/r.glb")));
+  EXPECT_TRUE(fs::exists(dir_.file("out/r2.glb")));
+}
+
+// A malformed manifest is refused before any job runs, naming the job and
+// the field.
+TEST_F(BatchJobs, MalformedManifestIsRefusedBeforeAnyWork) {
+  ks::testing::write_batch_scene(dir_.file("source.glb"), dir_.file("target.glb"), 10);
+  const auto refused = [&](const std::string& second_job, const std::string& message) {
+    std::ofstream(dir_.file("jobs.json")) << R"({"jobs": [
+      {"command": "transfer", "source": "source.glb", "target": "target.glb", "out": "first.glb"},
+      )" + second_job + "]}";
+    const ks::testing::ChildRun r = run_child("batch " + dir_.file("jobs.json"), dir_.file("log"));
+    const std::string log = slurp(dir_.file("log"));
+    EXPECT_EQ(r.code, 2) << log;
+    EXPECT_NE(log.find("error: " + dir_.file("jobs.json") + ": job 2" + message), std::string::npos) << log;
+    EXPECT_FALSE(fs::exists(dir_.file("first.glb"))) << "job 1 ran before the manifest was checked";
+  };
+  const std::string common = R"("source": "source.glb", "target": "target.glb", "out": "second.glb")";
+  refused(R"({"command": "retarget", )" + common + R"(, "colour": "red"})", ": \"colour\": not an option of retarget");
+  refused(R"({"command": "retarget", )" + common + R"(, "region-count": "many"})",
+          ": --region-count needs a whole number");
+  refused(R"({"command": "retarget", )" + common + R"(, "examples": [1, 2]})", ": \"examples\": the list must hold");
+  refused(R"({"command": "render", )" + common + "}", ": command 'render' is not transfer or retarget");
+  refused(R"({"command": "transfer", "source": "source.glb", "target": "target.glb", "out": "first.glb"})",
+          ": writes " + dir_.file("first.glb") + ", as job 1 does");
+}

@@ -1,0 +1,216 @@
+// keysmith batch JOBS.json: many transfer and retarget jobs from one
+// manifest, with the work they share done once (tools/job_runner.h).
+//
+//   {"jobs": [{"command": "retarget", "source": "capture/take1.glb",
+//              "target": "chars/ogre.glb", "out": "out/ogre_take1.glb",
+//              "examples": ["jawOpen", "eyeBlinkLeft"], "batch": 64}, ...]}
+//
+// Every key but "command" is a long option of that command without its
+// dashes: a string or a number, true for a flag (false leaves it out), a list
+// of strings for the options that take lists (only, examples). Relative paths
+// are resolved against the manifest's folder. The whole manifest is checked
+// before any job runs; a job that fails does not stop the others.
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "host/batch/shards.h"
+#include "host/core/atomic_file.h"
+#include "host/core/errors.h"
+#include "host/method/poisson_system.h"
+#include "tools/cli.h"
+#include "tools/exit_code.h"
+#include "tools/job_runner.h"
+
+namespace keysmith::cli {
+
+namespace ks = keysmith;
+namespace fs = std::filesystem;
+using json = nlohmann::json;
+
+namespace {
+
+const std::set<std::string> kPathOptions = {"source", "target", "out", "markers", "pairs", "correspondence", "regions",
+                                            "report"};
+const std::set<std::string> kListOptions = {"only", "examples"};
+
+struct ManifestJob {
+  int index = 0;  // 1-based, in the manifest
+  JobSpec spec;
+  std::string describe() const { return "job " + std::to_string(index) + " (" + spec.command + " " + spec.out + ")"; }
+};
+
+// The manifest's jobs, each checked as its command checks its options.
+// Throws InputError "<manifest>: job 2: <field>: <cause>".
+std::vector<ManifestJob> read_manifest(const std::string& path, const std::optional<int>& threads, bool resume,
+                                       bool quiet) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw InputError(path + ": cannot read the manifest");
+  std::stringstream text;
+  text << in.rdbuf();
+  json root;
+  try {
+    root = json::parse(text.str());
+  } catch (const std::exception& e) {
+    throw InputError(path + ": not JSON: " + std::string(e.what()));
+  }
+  if (!root.is_object() || !root.contains("jobs") || !root["jobs"].is_array() || root["jobs"].empty())
+    throw InputError(path + ": needs {\"jobs\": [...]} with at least one job");
+  const fs::path base = fs::path(path).parent_path();
+  std::vector<ManifestJob> jobs;
+  std::map<std::string, int> outputs;
+  for (size_t j = 0; j < root["jobs"].size(); ++j) {
+    const json& entry = root["jobs"][j];
+    const std::string where = path + ": job " + std::to_string(j + 1);
+    if (!entry.is_object()) throw InputError(where + ": is not an object");
+    if (!entry.contains("command") || !entry["command"].is_string())
+      throw InputError(where + ": \"command\" (transfer or retarget) is missing");
+    const std::string command = entry["command"].get<std::string>();
+    if (command != "transfer" && command != "retarget")
+      throw InputError(where + ": command '" + command + "' is not transfer or retarget");
+    const std::set<std::string> values = job_value_options(command), flags = job_flags(command);
+    std::vector<std::string> args = {"keysmith", command};
+    for (const auto& [key, value] : entry.items()) {
+      if (key == "command") continue;
+      const std::string field = where + ": \"" + key + "\"";
+      if (flags.count(key)) {
+        if (!value.is_boolean()) throw InputError(field + ": a flag takes true or false");
+        if (value.get<bool>()) args.push_back("--" + key);
+        continue;
+      }
+      if (!values.count(key)) throw InputError(field + ": not an option of " + command);
+      std::string text_value;
+      if (value.is_string()) {
+        text_value = value.get<std::string>();
+      } else if (value.is_number()) {
+        text_value = value.dump();
+      } else if (value.is_array() && kListOptions.count(key)) {
+        for (const json& item : value) {
+          if (!item.is_string()) throw InputError(field + ": the list must hold strings");
+          if (!text_value.empty()) text_value += ',';
+          text_value += item.get<std::string>();
+        }
+      } else {
+        throw InputError(field + (kListOptions.count(key) ? ": takes a string or a list of strings"
+                                                          : ": takes a string or a number"));
+      }
+      if (kPathOptions.count(key) && !(key == "regions" && text_value == "one") && fs::path(text_value).is_relative())
+        text_value = (base / text_value).lexically_normal().string();
+      args.push_back("--" + key);
+      args.push_back(text_value);
+    }
+    if (threads && !entry.contains("threads")) args.insert(args.end(), {"--threads", std::to_string(*threads)});
+    if (resume) args.push_back("--resume");
+    if (quiet) args.push_back("--quiet");
+    std::vector<char*> argv;
+    for (std::string& a : args) argv.push_back(a.data());
+    ManifestJob job;
+    job.index = static_cast<int>(j + 1);
+    try {
+      job.spec = plan_job(command, parse(static_cast<int>(argv.size()), argv.data(), 2, values, flags));
+    } catch (const UsageError& e) {
+      throw InputError(where + ": " + e.what());
+    }
+    if (const auto [it, fresh] = outputs.emplace(job.spec.out, job.index); !fresh)
+      throw InputError(where + ": writes " + job.spec.out + ", as job " + std::to_string(it->second) + " does");
+    jobs.push_back(std::move(job));
+  }
+  return jobs;
+}
+
+// The batch's own state for --resume: which jobs finished, with the
+// fingerprint of what each output was made from.
+std::string batch_state_path(const std::string& manifest, const std::optional<ks::Shard>& shard) {
+  std::string p = manifest;
+  if (shard) p += ".shard-" + std::to_string(shard->index) + "-of-" + std::to_string(shard->count);
+  return p + ".done";
+}
+
+}  // namespace
+
+int cmd_batch(int argc, char** argv) {
+  const Options o = parse(argc, argv, 2, {"shard", "report", "threads"}, {"resume", "quiet"});
+  if (o.positional.size() != 1) throw UsageError("batch needs one manifest (keysmith batch JOBS.json)");
+  const std::string manifest = o.positional[0];
+  std::optional<ks::Shard> shard;
+  if (auto text = o.get("shard")) {
+    try {
+      shard = ks::parse_shard(*text);
+    } catch (const std::invalid_argument& e) {
+      throw UsageError(e.what());
+    }
+  }
+  const bool resume = o.has("resume"), quiet = o.has("quiet");
+  std::vector<ManifestJob> jobs = read_manifest(manifest, o.get_int("threads", 1), resume, quiet);
+  const ks::ShapeRange range = shard ? ks::shard_range(*shard, jobs.size()) : ks::ShapeRange{0, jobs.size()};
+
+  // Jobs an interrupted run of this batch finished, by output and fingerprint.
+  const std::string done_path = batch_state_path(manifest, shard);
+  std::map<std::string, std::string> done;
+  if (resume) {
+    std::ifstream in(done_path);
+    for (std::string out, id; in >> std::quoted(out) >> id;) done[out] = id;
+  } else {
+    std::error_code ec;
+    fs::remove(done_path, ec);
+  }
+
+  SharedWork shared;
+  const int factored_before = ks::PoissonSystem::factorisations();
+  json summary = json::array();
+  int not_ok = 0;
+  for (size_t k = range.begin; k < range.end; ++k) {
+    const ManifestJob& job = jobs[k];
+    json entry = {{"job", job.index}, {"command", job.spec.command}, {"out", job.spec.out}};
+    const std::string label = "job " + std::to_string(job.index) + "/" + std::to_string(jobs.size()) + ": ";
+    try {
+      std::vector<std::string> notes;
+      const std::string id =
+          job_fingerprint(job.spec.command, job.spec.options,
+                          shared.backend(job.spec.backend, job.spec.options.get("device").value_or(""), notes).name())
+              .id();
+      if (done.count(job.spec.out) && done[job.spec.out] == id && fs::exists(job.spec.out)) {
+        entry["status"] = "done earlier";
+        if (!quiet) std::printf("%sdone by the run this one resumes: %s\n", label.c_str(), job.spec.out.c_str());
+      } else {
+        JobOutcome outcome;
+        const int code = execute_job(job.spec, shared, label, &outcome);
+        entry["status"] = code == 0 ? "ok" : "partial";
+        entry["shapes"] = outcome.shapes;
+        entry["failed"] = outcome.failed;
+        entry["seconds"] = outcome.seconds;
+        if (code != 0) ++not_ok;
+        std::ofstream(done_path, std::ios::app) << std::quoted(job.spec.out) << " " << id << "\n";
+      }
+    } catch (const std::exception& e) {
+      // One error line, as the job alone would print, and the batch goes on.
+      std::fprintf(stderr, "error: %s: %s\n", job.describe().c_str(), e.what());
+      entry["status"] = "failed";
+      entry["error"] = e.what();
+      ++not_ok;
+    }
+    summary.push_back(entry);
+  }
+
+  json report;
+  report["manifest"] = manifest;
+  report["shard"] = shard ? o.get("shard").value() : "";
+  report["jobs"] = summary;
+  report["factorisations"] = ks::PoissonSystem::factorisations() - factored_before;
+  report["failed_jobs"] = not_ok;
+  if (auto path = o.get("report")) ks::write_text_atomically(*path, report.dump(2) + "\n");
+  if (not_ok == 0) {
+    std::error_code ec;
+    fs::remove(done_path, ec);
+  }
+  if (!quiet)
+    std::printf("batch: %zu jobs, %zu ok, %d failed or partial (%d systems factored)\n", range.end - range.begin,
+                range.end - range.begin - static_cast<size_t>(not_ok), not_ok,
+                report["factorisations"].get<int>());
+  return not_ok > 0 ? static_cast<int>(ExitCode::partial) : 0;
+}
+
+}  // namespace keysmith::cli

@@ -1,0 +1,359 @@
+// Running one job of `transfer` or `retarget` (tools/job_runner.h).
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <memory>
+#include <optional>
+
+#include "compute/backend_choice.h"
+#include "compute/math/parallel_for.h"
+#include "host/analysis/report.h"
+#include "host/batch/fingerprint.h"
+#include "host/batch/job_state.h"
+#include "host/batch/shards.h"
+#include "host/core/errors.h"
+#include "host/io/blendshape_io.h"
+#include "host/io/glb_writer.h"
+#include "host/io/markers.h"
+#include "host/io/pairs.h"
+#include "host/io/regions.h"
+#include "host/io/shape_source.h"
+#include "host/method/correspondence/correspondence_cache.h"
+#include "host/method/pipeline.h"
+#include "tools/cli.h"
+#include "tools/job_runner.h"
+#include "tools/exit_code.h"
+#include "tools/progress.h"
+
+namespace keysmith::cli {
+
+namespace ks = keysmith;
+
+namespace {
+
+
+// Where a job's results go: the output GLB and, with --report, the report,
+// both written as results arrive, and the job's resumable state (each
+// finished shape's journal line after its batch); a failed shape's error line
+// goes to stderr at once.
+class JobSink final : public ks::ResultSink {
+ public:
+  JobSink(const std::string& out_path, const ks::Mesh& neutral, const ks::GlbWriter::Storage& storage,
+          const std::optional<std::string>& report_path, std::string source_path, ks::JobState& state)
+      : glb_(out_path, neutral, storage), source_path_(std::move(source_path)), state_(state) {
+    if (report_path) report_.emplace(*report_path, state.folder() + "/report-entries");
+  }
+
+  // Takes over what the interrupted run finished, as far as its data check
+  // out; returns how many shapes (of the selection part, from its start)
+  // need not be computed again. Their failures are reported again.
+  size_t resume() {
+    const std::vector<ks::JobState::Entry>& entries = state_.finished();
+    const size_t taken = glb_.resume(state_.glb_records());
+    size_t kept = 0, ok = 0;
+    for (; kept < entries.size(); ++kept) {
+      if (entries[kept].glb && ok == taken) break;  // its data did not check out: redo from here
+      if (entries[kept].glb) ++ok;
+    }
+    state_.keep_first(kept);
+    for (const ks::JobState::Entry& e : state_.finished()) {
+      if (report_) report_->add_entry(e.report);
+      if (!e.glb) {
+        ++resumed_failed_;
+        error_lines_.push_back("error: " + e.error + "\n");
+      }
+    }
+    return kept;
+  }
+  int resumed_failed() const { return resumed_failed_; }
+
+  // From here on, progress and error lines go through `progress`.
+  void start(Progress& progress) {
+    progress_ = &progress;
+    for (const std::string& line : error_lines_) progress_->print_line(line);
+    progress_->advance(0, static_cast<size_t>(resumed_failed_));
+  }
+
+  // The shape's float32 delta and its dense-or-sparse form, on the job's
+  // threads; add() then only appends it.
+  void prepare(ks::ShapeResult& shape) const override {
+    shape.prepared = std::make_shared<ks::GlbWriter::Prepared>(glb_.prepare(shape.name, shape.X, shape.sequence));
+  }
+
+  void add(ks::ShapeResult&& shape) override {
+    ks::JobState::Entry entry;
+    entry.name = shape.name;
+    entry.far_motion_share = shape.far_motion_share;
+    if (shape.status == ks::ShapeStatus::ok) {
+      entry.glb = shape.prepared
+                      ? glb_.add(std::move(*std::static_pointer_cast<ks::GlbWriter::Prepared>(shape.prepared)))
+                      : glb_.add(glb_.prepare(shape.name, shape.X, shape.sequence));
+    } else {
+      entry.error = source_path_ + ": shape '" + shape.source_name + "' failed: " + shape.error;
+      const std::string line = "error: " + entry.error + "\n";
+      if (progress_)
+        progress_->print_line(line);
+      else
+        std::fputs(line.c_str(), stderr);
+      ++batch_failed_;
+    }
+    entry.report = ks::shape_report_entry(shape);
+    if (report_) report_->add_entry(entry.report);
+    state_.add(entry);
+    ++batch_done_;
+  }
+
+  // The batch's data are in the data file: its journal lines follow them.
+  void end_batch() override {
+    state_.flush();
+    if (progress_) progress_->advance(batch_done_, batch_failed_);
+    batch_done_ = batch_failed_ = 0;
+  }
+
+  void finish(const ks::JobResult& result) {
+    glb_.finish();
+    if (report_) report_->finish(result);
+    state_.remove();
+  }
+
+ private:
+  ks::GlbWriter glb_;
+  std::optional<ks::JobReportWriter> report_;
+  std::string source_path_;
+  ks::JobState& state_;
+  Progress* progress_ = nullptr;
+  std::vector<std::string> error_lines_;
+  int resumed_failed_ = 0;
+  size_t batch_done_ = 0, batch_failed_ = 0;
+};
+
+// What the output depends on (host/batch/fingerprint.h): the program, the
+// input files' contents, the options that change results and the backend
+// that computes them. Not: --out, --report, --batch and --threads (the bytes
+// do not depend on them: tests/tools/test_batch_jobs.cpp), --correspondence
+// (a cache whose numbers round-trip exactly), --quiet, --resume, --shard.
+}  // namespace
+
+ks::Fingerprint job_fingerprint(const std::string& command, const Options& o, const std::string& backend) {
+  ks::Fingerprint f;
+  f.add_value("command", command);
+  f.add_file("keysmith program", "/proc/self/exe");
+  f.add_value("backend", backend);
+  f.add_file("source", o.require("source"));
+  f.add_file("target", o.require("target"));
+  for (const char* file : {"markers", "pairs"})
+    if (auto path = o.get(file)) f.add_file(std::string("--") + file, *path);
+  if (auto r = o.get("regions")) {
+    if (*r == "one")
+      f.add_value("--regions", "one");
+    else
+      f.add_file("--regions", *r);
+  }
+  for (const char* value : {"only", "examples", "region-count", "weights", "soft-border", "mirror"})
+    f.add_value(std::string("--") + value, o.get(value).value_or(""));
+  f.add_value("--no-mirror", o.has("no-mirror") ? "yes" : "no");
+  return f;
+}
+
+
+std::set<std::string> job_value_options(const std::string& command) {
+  std::set<std::string> allowed = {"source", "target", "out",   "pairs",   "markers", "correspondence", "only",
+                                   "backend", "device", "report", "batch", "threads", "shard"};
+  if (command == "retarget") allowed.insert({"regions", "region-count", "weights", "examples", "soft-border", "mirror"});
+  return allowed;
+}
+
+std::set<std::string> job_flags(const std::string& command) {
+  std::set<std::string> flags = {"quiet", "resume"};
+  if (command == "retarget") flags.insert("no-mirror");
+  return flags;
+}
+
+JobSpec plan_job(const std::string& command, const Options& o) {
+  JobSpec spec;
+  spec.command = command;
+  spec.options = o;
+  if (!o.positional.empty()) throw UsageError(command + " takes no positional argument '" + o.positional[0] + "'");
+  spec.source = o.require("source");
+  spec.target = o.require("target");
+  spec.out = o.require("out");
+  if (std::filesystem::path(spec.out).extension() != ".glb") throw UsageError("--out must name a .glb file");
+  if (o.get("correspondence") && !o.get("markers"))
+    throw UsageError("--correspondence needs --markers (the saved file is checked against them)");
+  ks::JobOptions& job = spec.job;
+  if (auto only = o.get("only")) job.only = split_list(*only);
+  if (auto examples = o.get("examples")) job.examples = split_list(*examples);
+  if (auto count = o.get_int("region-count", 1)) job.automatic_region_count = *count;
+  if (auto soft = o.get_number("soft-border", 0.0)) job.soft_border = *soft;
+  if (auto batch = o.get_int("batch", 1)) job.batch_size = *batch;
+  spec.threads = o.get_int("threads", 1);
+  if (auto text = o.get("shard")) {
+    try {
+      spec.shard = ks::parse_shard(*text);
+    } catch (const std::invalid_argument& e) {
+      throw UsageError(e.what());
+    }
+  }
+  spec.quiet = o.has("quiet");
+  spec.resume = o.has("resume");
+  if (o.has("no-mirror") && o.get("mirror")) throw UsageError("give --mirror or --no-mirror, not both");
+  if (o.has("no-mirror")) job.mirror = ks::MirrorUse::off;
+  try {
+    if (auto m = o.get("mirror")) job.mirror = ks::parse_mirror_use(*m);
+    if (auto w = o.get("weights")) job.weight_solve = ks::parse_weight_solve(*w);
+    spec.backend = ks::parse_backend_choice(o.get("backend").value_or("auto"));
+  } catch (const std::invalid_argument& e) {
+    throw UsageError(e.what());
+  }
+  return spec;
+}
+
+const ks::TargetModel& SharedWork::target(const std::string& path) {
+  std::unique_ptr<Target>& t = targets_[std::filesystem::absolute(path).lexically_normal().string()];
+  if (!t) {
+    t = std::make_unique<Target>();
+    t->set = ks::read_blendshape_set(path);
+    t->model = ks::prepare_target(t->set);
+  }
+  return t->model;
+}
+
+const ks::ResolvedCorrespondence& SharedWork::correspondence(const std::string& cache_path, const ks::Mesh& source,
+                                                             const std::string& source_path,
+                                                             const std::string& target_path,
+                                                             const std::string& markers_path) {
+  const auto key = [](const std::string& p) { return std::filesystem::absolute(p).lexically_normal().string(); };
+  std::unique_ptr<ks::ResolvedCorrespondence>& c =
+      correspondences_[key(source_path) + "\n" + key(target_path) + "\n" + key(markers_path)];
+  if (!c) {
+    const ks::BlendshapeSet& target_set = *target(target_path).set;
+    const auto markers = ks::read_markers(markers_path, static_cast<int>(source.V.rows()), target_set.vertex_count());
+    c = std::make_unique<ks::ResolvedCorrespondence>(
+        ks::load_or_solve_correspondence(cache_path, source, target_set.neutral, markers, markers_path));
+  }
+  return *c;
+}
+
+ks::KernelBackend& SharedWork::backend(ks::BackendChoice choice, const std::string& device,
+                                       std::vector<std::string>& notes) {
+  Backend& b = backends_[std::to_string(static_cast<int>(choice)) + "\n" + device];
+  if (!b.backend) b.backend = ks::select_backend(choice, device, b.notes);
+  notes.insert(notes.end(), b.notes.begin(), b.notes.end());
+  return *b.backend;
+}
+
+int execute_job(const JobSpec& spec, SharedWork& shared, const std::string& label_prefix, JobOutcome* outcome) {
+  const auto job_start = std::chrono::steady_clock::now();
+  const Options& o = spec.options;
+  const std::string& command = spec.command;
+  const std::string &source_path = spec.source, &target_path = spec.target, &out_path = spec.out;
+  const bool quiet = spec.quiet;
+  const std::optional<ks::Shard>& shard = spec.shard;
+  ks::JobOptions job = spec.job;
+  if (spec.threads) ks::ThreadPool::instance().set_threads(*spec.threads);
+
+  // The source is read shape by shape as the batches need it; the target (the
+  // artist's examples) at once, and prepared (welded, factored) once for all
+  // the jobs that share it.
+  const std::unique_ptr<ks::ShapeSource> source = ks::open_shape_source(source_path);
+  const ks::TargetModel& model = shared.target(target_path);
+  const ks::BlendshapeSet& target = *model.set;
+  std::optional<std::vector<ks::NamePair>> explicit_pairs;
+  const std::string pairs_path = o.get("pairs").value_or("");
+  if (!pairs_path.empty()) explicit_pairs = ks::read_pairs(pairs_path);
+  const auto names = ks::match_names(source->names(), target.names, explicit_pairs, pairs_path);
+
+  // Characters of different topology: the marker-driven correspondence,
+  // loaded from --correspondence when it was saved for this pair, else solved
+  // (and saved there); once per batch.
+  const ks::ResolvedCorrespondence* correspondence = nullptr;
+  if (auto markers_path = o.get("markers"))
+    correspondence = &shared.correspondence(o.get("correspondence").value_or(""), source->neutral(), source_path,
+                                            target_path, *markers_path);
+  const ks::Correspondence* given = correspondence ? &correspondence->correspondence : nullptr;
+
+  std::vector<std::string> backend_notes;
+  ks::KernelBackend& backend = shared.backend(spec.backend, o.get("device").value_or(""), backend_notes);
+
+  // Retarget: --regions FILE, --regions one (the whole mesh), or automatic regions.
+  std::optional<ks::Regions> regions;
+  if (auto r = o.get("regions"))
+    regions = *r == "one" ? ks::single_region(target.triangle_count())
+                          : ks::read_regions(*r, target.neutral.F, target.vertex_count());
+
+  // Results are written as their batches finish: the GLB's binary part and
+  // the journal of finished shapes go to the job's state folder beside the
+  // output, the report's entries too; they become the outputs only when the
+  // job completes. A shard writes its part of the shapes, stamped with the
+  // run, for `keysmith merge`.
+  const std::vector<std::string> outputs = ks::job_output_names(*source, names, job);
+  const ks::ShapeRange part = shard ? ks::shard_range(*shard, outputs.size()) : ks::ShapeRange{0, outputs.size()};
+  const ks::Fingerprint run = job_fingerprint(command, o, backend.name());
+  ks::Fingerprint state_fingerprint = run;
+  if (shard) state_fingerprint.add_value("--shard", *o.get("shard"));
+  ks::JobState state(out_path, state_fingerprint, spec.resume);
+  if (spec.resume && !state.restart_reason().empty() && !quiet)
+    std::printf("note: --resume: starting %s afresh: %s\n", out_path.c_str(), state.restart_reason().c_str());
+  ks::GlbWriter::Storage storage;
+  const std::uint64_t whole_reserve = ks::GlbWriter::json_reserve_for(target.vertex_count(), outputs);
+  storage.reserve_json =
+      shard ? ks::GlbWriter::json_reserve_for(
+                  target.vertex_count(), std::vector<std::string>(outputs.begin() + static_cast<long>(part.begin),
+                                                                  outputs.begin() + static_cast<long>(part.end)))
+            : whole_reserve;
+  storage.data_path = state.data_path();
+  if (shard) storage.asset_extras = ks::shard_extras({run.id(), *shard, outputs.size(), whole_reserve});
+  JobSink sink(out_path, target.neutral, storage, o.get("report"), source_path, state);
+  // A job that stops before finishing a shape (bad input found late, say)
+  // leaves no state behind: there is nothing to resume.
+  struct DropEmptyState {
+    ks::JobState& state;
+    ~DropEmptyState() {
+      if (!state.has_entries()) state.remove();
+    }
+  } drop_empty_state{state};
+  const size_t resumed = sink.resume();
+  job.first_shape = static_cast<int>(part.begin + resumed);
+  job.end_shape = static_cast<int>(part.end);
+  if (resumed > 0 && !quiet)
+    std::printf("note: --resume: %zu of %zu shapes were done; continuing\n", resumed, part.end - part.begin);
+  std::string label = label_prefix + command + " " + out_path;
+  if (shard) label += " (shard " + *o.get("shard") + ")";
+  Progress progress(label, part.end - part.begin, resumed, Progress::mode_for(quiet));
+  sink.start(progress);
+
+  ks::JobResult result =
+      command == "transfer"
+          ? ks::run_transfer(*source, model, target_path, names, given, backend, job, &sink)
+          : ks::run_retarget(*source, model, target_path, names, regions ? &*regions : nullptr, given, backend, job,
+                             &sink);
+  result.notes.insert(result.notes.begin(), backend_notes.begin(), backend_notes.end());
+  if (correspondence) {
+    result.notes.push_back(correspondence->note);
+    for (const std::string& line : ks::quality_notes(correspondence->quality)) result.notes.push_back(line);
+  }
+
+  progress.finish();
+  result.shape_total = static_cast<int>(part.end - part.begin);
+  result.resumed = static_cast<int>(resumed);
+  result.resumed_failed = sink.resumed_failed();
+  result.shape_count += result.resumed;
+  result.failed += result.resumed_failed;
+  const int failed = result.failed_count();
+  if (outcome) outcome->shapes = result.shape_count, outcome->failed = failed;
+  if (result.shape_count > 0 && failed == result.shape_count)
+    throw ks::NumericalError("every shape failed; nothing written");
+  const auto start = std::chrono::steady_clock::now();
+  sink.finish(result);
+  result.timings.emplace_back("write", std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
+
+  if (!quiet) {
+    std::printf("%s: %d shapes written to %s (%d failed) with the %s backend\n", command.c_str(),
+                result.shape_count - failed, out_path.c_str(), failed, result.backend.c_str());
+    for (const std::string& note : result.notes) std::printf("  note: %s\n", note.c_str());
+  }
+  if (outcome) outcome->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - job_start).count();
+  return failed > 0 ? static_cast<int>(ExitCode::partial) : 0;
+}
+
+}  // namespace keysmith::cli

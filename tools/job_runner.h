@@ -1,0 +1,84 @@
+// The jobs of `keysmith transfer` and `retarget`, and of `keysmith batch`,
+// which runs many: a job's options checked before any file is touched
+// (plan_job), then run with what jobs of one batch share (SharedWork: a target
+// read and factored once, a correspondence solved once, the backend set up
+// once). Internal to tools/.
+#pragma once
+
+#include <map>
+#include <memory>
+#include <optional>
+#include <set>
+#include <string>
+#include <vector>
+
+#include "compute/backend_choice.h"
+#include "compute/kernels.h"
+#include "host/batch/fingerprint.h"
+#include "host/batch/shards.h"
+#include "host/core/mesh.h"
+#include "host/method/correspondence/correspondence_cache.h"
+#include "host/method/pipeline.h"
+#include "host/method/target_model.h"
+#include "tools/cli.h"
+
+namespace keysmith::cli {
+
+// The long options (with a value) and the flags of a job command.
+std::set<std::string> job_value_options(const std::string& command);
+std::set<std::string> job_flags(const std::string& command);
+
+// A job with its options checked (numbers, choices, combinations).
+struct JobSpec {
+  std::string command;  // "transfer" or "retarget"
+  Options options;
+  keysmith::JobOptions job;
+  std::optional<keysmith::Shard> shard;
+  std::optional<int> threads;
+  keysmith::BackendChoice backend = keysmith::BackendChoice::automatic;
+  bool quiet = false, resume = false;
+  std::string source, target, out;
+};
+// Throws UsageError naming the option.
+JobSpec plan_job(const std::string& command, const Options& options);
+
+// What the jobs of one batch compute once.
+class SharedWork {
+ public:
+  const keysmith::TargetModel& target(const std::string& path);
+  const keysmith::ResolvedCorrespondence& correspondence(const std::string& cache_path, const keysmith::Mesh& source,
+                                                         const std::string& source_path, const std::string& target_path,
+                                                         const std::string& markers_path);
+  keysmith::KernelBackend& backend(keysmith::BackendChoice choice, const std::string& device,
+                                   std::vector<std::string>& notes);
+
+ private:
+  struct Target {
+    keysmith::BlendshapeSet set;
+    keysmith::TargetModel model;
+  };
+  std::map<std::string, std::unique_ptr<Target>> targets_;
+  std::map<std::string, std::unique_ptr<keysmith::ResolvedCorrespondence>> correspondences_;
+  struct Backend {
+    std::unique_ptr<keysmith::KernelBackend> backend;
+    std::vector<std::string> notes;
+  };
+  std::map<std::string, Backend> backends_;
+};
+
+// What the job's output depends on (host/batch/fingerprint.h), computed by
+// the backend named `backend`.
+keysmith::Fingerprint job_fingerprint(const std::string& command, const Options& options, const std::string& backend);
+
+// How a job ended, for a batch's summary.
+struct JobOutcome {
+  int shapes = 0, failed = 0;
+  double seconds = 0;
+};
+
+// Runs the job; returns its exit code (0, or 4 when some shapes failed) and
+// throws as the command does (InputError, NumericalError, DeviceError).
+// `label` prefixes its progress lines.
+int execute_job(const JobSpec& spec, SharedWork& shared, const std::string& label, JobOutcome* outcome = nullptr);
+
+}  // namespace keysmith::cli
