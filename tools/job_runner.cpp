@@ -10,6 +10,7 @@
 #include "host/analysis/report.h"
 #include "host/batch/fingerprint.h"
 #include "host/batch/job_state.h"
+#include "host/batch/output_writer.h"
 #include "host/batch/shards.h"
 #include "host/core/errors.h"
 #include "host/io/blendshape_io.h"
@@ -32,15 +33,15 @@ namespace ks = keysmith;
 namespace {
 
 
-// Where a job's results go: the output GLB and, with --report, the report,
-// both written as results arrive, and the job's resumable state (each
+// Where a job's results go: the output (a GLB, or an OBJ folder) and, with
+// --report, the report, both written as results arrive, and the job's resumable state (each
 // finished shape's journal line after its batch); a failed shape's error line
 // goes to stderr at once.
 class JobSink final : public ks::ResultSink {
  public:
   JobSink(const std::string& out_path, const ks::Mesh& neutral, const ks::GlbWriter::Storage& storage,
           const std::optional<std::string>& report_path, std::string source_path, ks::JobState& state)
-      : glb_(out_path, neutral, storage), source_path_(std::move(source_path)), state_(state) {
+      : output_(ks::open_output(out_path, neutral, storage)), source_path_(std::move(source_path)), state_(state) {
     if (report_path) report_.emplace(*report_path, state.folder() + "/report-entries");
   }
 
@@ -49,16 +50,16 @@ class JobSink final : public ks::ResultSink {
   // need not be computed again. Their failures are reported again.
   size_t resume() {
     const std::vector<ks::JobState::Entry>& entries = state_.finished();
-    const size_t taken = glb_.resume(state_.glb_records());
+    const size_t taken = output_->resume(state_.output_records());
     size_t kept = 0, ok = 0;
     for (; kept < entries.size(); ++kept) {
-      if (entries[kept].glb && ok == taken) break;  // its data did not check out: redo from here
-      if (entries[kept].glb) ++ok;
+      if (entries[kept].output && ok == taken) break;  // its data did not check out: redo from here
+      if (entries[kept].output) ++ok;
     }
     state_.keep_first(kept);
     for (const ks::JobState::Entry& e : state_.finished()) {
       if (report_) report_->add_entry(e.report);
-      if (!e.glb) {
+      if (!e.output) {
         ++resumed_failed_;
         error_lines_.push_back("error: " + e.error + "\n");
       }
@@ -74,10 +75,10 @@ class JobSink final : public ks::ResultSink {
     progress_->advance(0, static_cast<size_t>(resumed_failed_));
   }
 
-  // The shape's float32 delta and its dense-or-sparse form, on the job's
-  // threads; add() then only appends it.
+  // What writing the shape needs and nothing else (a GLB's float32 delta and
+  // its dense-or-sparse form), on the job's threads; add() then only appends.
   void prepare(ks::ShapeResult& shape) const override {
-    shape.prepared = std::make_shared<ks::GlbWriter::Prepared>(glb_.prepare(shape.name, shape.X, shape.sequence));
+    shape.prepared = output_->prepare(shape.name, shape.X, shape.sequence);
   }
 
   void add(ks::ShapeResult&& shape) override {
@@ -85,9 +86,7 @@ class JobSink final : public ks::ResultSink {
     entry.name = shape.name;
     entry.far_motion_share = shape.far_motion_share;
     if (shape.status == ks::ShapeStatus::ok) {
-      entry.glb = shape.prepared
-                      ? glb_.add(std::move(*std::static_pointer_cast<ks::GlbWriter::Prepared>(shape.prepared)))
-                      : glb_.add(glb_.prepare(shape.name, shape.X, shape.sequence));
+      entry.output = output_->add(shape.name, shape.X, std::move(shape.prepared));
     } else {
       entry.error = source_path_ + ": shape '" + shape.source_name + "' failed: " + shape.error;
       const std::string line = "error: " + entry.error + "\n";
@@ -103,7 +102,7 @@ class JobSink final : public ks::ResultSink {
     ++batch_done_;
   }
 
-  // The batch's data are in the data file: its journal lines follow them.
+  // The batch's data are written: its journal lines follow them.
   void end_batch() override {
     state_.flush();
     if (progress_) progress_->advance(batch_done_, batch_failed_);
@@ -111,13 +110,13 @@ class JobSink final : public ks::ResultSink {
   }
 
   void finish(const ks::JobResult& result) {
-    glb_.finish();
+    output_->finish();
     if (report_) report_->finish(result);
     state_.remove();
   }
 
  private:
-  ks::GlbWriter glb_;
+  std::unique_ptr<ks::OutputWriter> output_;
   std::optional<ks::JobReportWriter> report_;
   std::string source_path_;
   ks::JobState& state_;
@@ -177,7 +176,10 @@ JobSpec plan_job(const std::string& command, const Options& o) {
   spec.source = o.require("source");
   spec.target = o.require("target");
   spec.out = o.require("out");
-  if (std::filesystem::path(spec.out).extension() != ".glb") throw UsageError("--out must name a .glb file");
+  // A .glb, or an OBJ folder for sets too large to be useful as one file.
+  const std::string extension = std::filesystem::path(spec.out).extension().string();
+  if (!ks::is_glb_output(spec.out) && !extension.empty())
+    throw UsageError("--out must name a .glb file or a folder (for OBJ files), not '" + spec.out + "'");
   if (o.get("correspondence") && !o.get("markers"))
     throw UsageError("--correspondence needs --markers (the saved file is checked against them)");
   ks::JobOptions& job = spec.job;
@@ -194,6 +196,8 @@ JobSpec plan_job(const std::string& command, const Options& o) {
       throw UsageError(e.what());
     }
   }
+  if (spec.shard && !ks::is_glb_output(spec.out))
+    throw UsageError("--shard writes GLB parts for `keysmith merge`: give a .glb --out");
   spec.quiet = o.has("quiet");
   spec.resume = o.has("resume");
   if (o.has("no-mirror") && o.get("mirror")) throw UsageError("give --mirror or --no-mirror, not both");

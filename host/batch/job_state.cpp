@@ -20,12 +20,9 @@ namespace {
 std::string entry_line(const JobState::Entry& e) {
   nlohmann::json j;
   j["name"] = e.name;
-  if (e.glb) {
-    const GlbWriter::Record& r = *e.glb;
-    j["glb"] = {{"dense", r.dense}, {"listed", r.listed}, {"accessor", r.accessor}, {"bytes", r.bytes}, {"hash", r.hash}};
-  }
+  if (e.output) j["output"] = nlohmann::json::parse(*e.output);
   if (!e.error.empty()) j["error"] = e.error;
-  j["report"] = e.report;
+  j["report"] = nlohmann::json::parse(e.report);  // compact here, re-indented when read
   j["far"] = e.far_motion_share;
   return j.dump() + "\n";
 }
@@ -35,18 +32,9 @@ std::optional<JobState::Entry> parse_line(const std::string& line) {
     const nlohmann::json j = nlohmann::json::parse(line);
     JobState::Entry e;
     e.name = j.at("name").get<std::string>();
-    if (const auto g = j.find("glb"); g != j.end()) {
-      GlbWriter::Record r;
-      r.name = e.name;
-      r.dense = g->at("dense").get<bool>();
-      r.listed = g->at("listed").get<std::uint32_t>();
-      r.accessor = g->at("accessor").get<std::string>();
-      r.bytes = g->at("bytes").get<std::uint64_t>();
-      r.hash = g->at("hash").get<std::uint64_t>();
-      e.glb = r;
-    }
+    if (const auto o = j.find("output"); o != j.end()) e.output = o->dump();
     if (const auto err = j.find("error"); err != j.end()) e.error = err->get<std::string>();
-    e.report = j.at("report").get<std::string>();
+    e.report = j.at("report").dump(2);
     e.far_motion_share = j.at("far").get<double>();
     return e;
   } catch (const std::exception&) {
@@ -109,10 +97,10 @@ JobState::~JobState() {
   if (journal_) std::fclose(journal_);
 }
 
-std::vector<GlbWriter::Record> JobState::glb_records() const {
-  std::vector<GlbWriter::Record> records;
+std::vector<std::string> JobState::output_records() const {
+  std::vector<std::string> records;
   for (const Entry& e : finished_)
-    if (e.glb) records.push_back(*e.glb);
+    if (e.output) records.push_back(*e.output);
   return records;
 }
 

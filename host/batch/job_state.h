@@ -2,13 +2,14 @@
 // any moment (kill -9, a pre-empted node, power loss) can be continued with
 // --resume: the folder "<out>.partial" holds
 //   fingerprint.json  what the output depends on (fingerprint.h)
-//   data              the output GLB's data so far (GlbWriter::Storage::data_path)
+//   data              the output's data so far (a GLB's data file, an OBJ
+//                     folder's files: output_writer.h)
 //   journal           one JSON line per finished shape, in output order: its
-//                     GLB record (none for a failed shape), its report entry
-//                     and error line.
+//                     output record (none for a failed shape), its report
+//                     entry and error line.
 // The journal is appended after each batch's data are written; a line is
 // trusted only when it is complete and its shape's bytes in the data file
-// hash to what it says (GlbWriter::resume), so a torn write or data the
+// hash to what it says (OutputWriter::resume), so a torn write or data the
 // kernel had not yet written out are redone rather than believed. The folder
 // is removed when the job completes.
 #pragma once
@@ -19,7 +20,6 @@
 #include <vector>
 
 #include "host/batch/fingerprint.h"
-#include "host/io/glb_writer.h"
 
 namespace keysmith {
 
@@ -27,7 +27,7 @@ class JobState {
  public:
   struct Entry {
     std::string name;                       // output name
-    std::optional<GlbWriter::Record> glb;   // absent: the shape failed
+    std::optional<std::string> output;      // the output writer's record; absent: the shape failed
     std::string error;                      // the failed shape's error line (without "error: ")
     std::string report;                     // its report entry (JSON text)
     double far_motion_share = 0;
@@ -54,8 +54,8 @@ class JobState {
 
   // The journal's complete lines, in order.
   const std::vector<Entry>& finished() const { return finished_; }
-  // The GLB records among them, in order, for GlbWriter::resume.
-  std::vector<GlbWriter::Record> glb_records() const;
+  // The output records among them, in order, for OutputWriter::resume.
+  std::vector<std::string> output_records() const;
   // Keeps only the first `count` entries (the writer could not confirm the
   // data of the rest); the journal file is cut there too.
   void keep_first(size_t count);

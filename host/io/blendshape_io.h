@@ -32,6 +32,9 @@ void write_glb(const BlendshapeSet& set, const std::string& path);
 BlendshapeSet read_obj_folder(const std::string& folder);
 // Writes `Neutral.obj` and `<name>.obj` per shape into `folder` (created).
 void write_obj_folder(const BlendshapeSet& set, const std::string& folder);
+// One OBJ file: `V` (every coordinate in its shortest form that reads back
+// exactly) and the triangles `F`. Throws InputError "<path>: cannot write: ...".
+void write_obj(const std::string& path, const Eigen::MatrixXd& V, const Eigen::MatrixXi& F);
 
 // Dispatches on the path: a directory is an OBJ folder, `.glb`/`.gltf` glTF.
 BlendshapeSet read_blendshape_set(const std::string& path);

@@ -110,6 +110,33 @@ Mesh parse_obj(const std::string& path) {
   return mesh;
 }
 
+// a < b with every run of digits compared as a number (frame_2 < frame_10);
+// equal numbers with more leading zeros, then plain text, break ties, so the
+// order is total.
+bool natural_less(const std::string& a, const std::string& b) {
+  const auto digit = [](char c) { return c >= '0' && c <= '9'; };
+  size_t i = 0, j = 0;
+  while (i < a.size() && j < b.size()) {
+    if (digit(a[i]) && digit(b[j])) {
+      size_t ie = i, je = j;
+      while (ie < a.size() && digit(a[ie])) ++ie;
+      while (je < b.size() && digit(b[je])) ++je;
+      size_t is = i, js = j;  // the numbers without their leading zeros
+      while (is + 1 < ie && a[is] == '0') ++is;
+      while (js + 1 < je && b[js] == '0') ++js;
+      if (ie - is != je - js) return ie - is < je - js;
+      const int c = a.compare(is, ie - is, b, js, je - js);
+      if (c != 0) return c < 0;
+      i = ie, j = je;
+    } else {
+      if (a[i] != b[j]) return static_cast<unsigned char>(a[i]) < static_cast<unsigned char>(b[j]);
+      ++i, ++j;
+    }
+  }
+  if (i < a.size() || j < b.size()) return a.size() - i < b.size() - j;
+  return a < b;
+}
+
 bool has_obj_extension(const fs::path& p) {
   std::string ext = p.extension().string();
   std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
@@ -122,6 +149,8 @@ void append_number(std::string& out, double value) {
   const auto result = std::to_chars(buffer, buffer + sizeof buffer, value);
   out.append(buffer, result.ptr);
 }
+
+}  // namespace
 
 void write_obj(const std::string& path, const Eigen::MatrixXd& V, const Eigen::MatrixXi& F) {
   std::string text;
@@ -146,6 +175,8 @@ void write_obj(const std::string& path, const Eigen::MatrixXd& V, const Eigen::M
   if (out.fail()) fail(path, std::string("cannot write: ") + std::strerror(errno));
 }
 
+namespace {
+
 // Neutral.obj is parsed when the folder is opened; each expression's file
 // when its shape is asked for.
 class ObjFolderSource final : public ShapeSource {
@@ -162,8 +193,11 @@ class ObjFolderSource final : public ShapeSource {
         files_.push_back(it->path());
     }
     if (ec) fail(folder, "cannot list folder: " + ec.message());
-    std::sort(files_.begin(), files_.end(),
-              [](const fs::path& a, const fs::path& b) { return a.filename().string() < b.filename().string(); });
+    // In natural order, so that a capture sequence's frame_2 comes before
+    // frame_10 whether or not its numbers are zero-padded.
+    std::sort(files_.begin(), files_.end(), [](const fs::path& a, const fs::path& b) {
+      return natural_less(a.filename().string(), b.filename().string());
+    });
 
     neutral_ = parse_obj(neutral_path.string());
     for (const fs::path& p : files_) names_.push_back(p.stem().string());

@@ -458,3 +458,19 @@ TEST(ShapeSource, DispatchNamesTheProblem) {
   EXPECT_EQ(error_of([&] { keysmith::open_shape_source(dir.file("none.glb")); }),
             dir.file("none.glb") + ": cannot open file: No such file or directory");
 }
+
+// A capture sequence's frames in an OBJ folder come in frame order, padded or
+// not: frame_2 before frame_10.
+TEST(ShapeSource, ObjFolderFramesInNaturalOrder) {
+  keysmith::testing::TempDir dir;
+  keysmith::BlendshapeSet set;
+  set.neutral = keysmith::testing::grid(3, 3, 0.1);
+  for (const char* name : {"frame_10", "frame_2", "frame_1", "take2_frame_003", "take10_frame_001", "Frame"}) {
+    set.names.push_back(name);
+    set.shapes.push_back(set.neutral.V);
+  }
+  keysmith::write_obj_folder(set, dir.file("seq"));
+  const auto source = keysmith::open_shape_source(dir.file("seq"));
+  EXPECT_EQ(source->names(), (std::vector<std::string>{"Frame", "frame_1", "frame_2", "frame_10", "take2_frame_003",
+                                                       "take10_frame_001"}));
+}

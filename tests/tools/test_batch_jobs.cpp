@@ -13,6 +13,7 @@
 #include <string>
 #include <thread>
 
+#include "host/io/blendshape_io.h"
 #include "tests/support/batch_scene.h"
 #include "tests/support/test_support.h"
 
@@ -226,4 +227,38 @@ TEST_F(BatchJobs, MalformedManifestIsRefusedBeforeAnyWork) {
   refused(R"({"command": "render", )" + common + "}", ": command 'render' is not transfer or retarget");
   refused(R"({"command": "transfer", "source": "source.glb", "target": "target.glb", "out": "first.glb"})",
           ": writes " + dir_.file("first.glb") + ", as job 1 does");
+}
+
+// A capture sequence in, an OBJ folder out (--out without .glb): one file per
+// frame beside Neutral.obj, the same shapes as the GLB holds (exact in the
+// OBJ's text, float32 in the GLB), streamed and resumable like a GLB.
+TEST_F(BatchJobs, ObjFolderOutputStreamsAndResumes) {
+  ks::testing::write_batch_scene(dir_.file("source.glb"), dir_.file("target.glb"), 1200);
+  const std::string glb = dir_.file("frames.glb"), folder = dir_.file("frames"), whole = dir_.file("whole");
+  ASSERT_EQ(run_child(job("transfer", glb)).code, 0);
+  ASSERT_EQ(run_child(job("transfer", whole), dir_.file("whole.log")).code, 0) << slurp(dir_.file("whole.log"));
+  const ks::BlendshapeSet from_glb = ks::read_gltf(glb), from_objs = ks::read_obj_folder(whole);
+  ASSERT_EQ(from_objs.names, from_glb.names);
+  for (size_t k = 0; k < from_glb.shapes.size(); k += 97)
+    EXPECT_LT((from_objs.shapes[k] - from_glb.shapes[k]).cwiseAbs().maxCoeff(), 1e-6) << from_glb.names[k];
+
+  const pid_t pid = ks::testing::start_keysmith(job("transfer", folder) + " --batch 16 --threads 1");
+  const std::string journal = folder + ".partial/journal";
+  const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(120);
+  while (lines_in(journal) < 100 && std::chrono::steady_clock::now() < give_up)
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  kill(pid, SIGKILL);
+  ASSERT_EQ(ks::testing::wait_keysmith(pid).code, -SIGKILL) << "the run ended before it could be killed";
+  EXPECT_FALSE(fs::exists(folder));
+  ASSERT_EQ(run_child(job("transfer", folder) + " --resume --report " + dir_.file("r.json")).code, 0);
+  EXPECT_GE(read_json(dir_.file("r.json"))["resumed"].get<int>(), 99);
+  size_t files = 0;
+  for (const auto& e : fs::directory_iterator(whole)) {
+    ++files;
+    EXPECT_EQ(slurp((fs::path(folder) / e.path().filename()).string()), slurp(e.path().string()))
+        << e.path().filename();
+  }
+  EXPECT_EQ(files, 1201u);
+  EXPECT_EQ(std::distance(fs::directory_iterator(folder), fs::directory_iterator()), 1201);
+  EXPECT_FALSE(fs::exists(folder + ".partial"));
 }

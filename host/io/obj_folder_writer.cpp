@@ -1,0 +1,105 @@
+#include "host/io/obj_folder_writer.h"
+
+#include <unistd.h>
+
+#include <algorithm>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
+
+#include "host/core/errors.h"
+#include "host/core/hash.h"
+#include "host/io/blendshape_io.h"
+
+namespace keysmith {
+namespace fs = std::filesystem;
+
+namespace {
+
+[[noreturn]] void fail(const std::string& folder, const std::string& why) {
+  throw InputError(folder + ": cannot write: " + why);
+}
+
+std::string read_file(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  return std::string(std::istreambuf_iterator<char>(in), {});
+}
+
+}  // namespace
+
+ObjFolderWriter::ObjFolderWriter(const std::string& folder, const Mesh& neutral, const std::string& staging)
+    : folder_(folder),
+      staging_(staging.empty() ? folder + ".tmp-" + std::to_string(::getpid()) : staging),
+      F_(neutral.F),
+      vertex_count_(neutral.V.rows()),
+      persistent_(!staging.empty()) {
+  validate_neutral(neutral, folder);
+  std::error_code ec;
+  if (!persistent_) fs::remove_all(staging_, ec);
+  fs::create_directory(staging_, ec);
+  if (ec) fail(folder_, ec.message());
+  write_obj((fs::path(staging_) / "Neutral.obj").string(), neutral.V, neutral.F);
+}
+
+ObjFolderWriter::~ObjFolderWriter() {
+  std::error_code ec;
+  if (!finished_ && !persistent_) fs::remove_all(staging_, ec);
+}
+
+ObjFolderWriter::Record ObjFolderWriter::add(const std::string& name, const Eigen::MatrixXd& positions) {
+  const int k = static_cast<int>(names_.size());
+  if (name.empty() || name == "." || name == ".." || name.find_first_of(std::string("/\\\0", 3)) != std::string::npos ||
+      name == "Neutral")
+    fail(folder_, "shape " + std::to_string(k) + " '" + name + "' is not usable as a file name");
+  if (std::find(names_.begin(), names_.end(), name) != names_.end())
+    fail(folder_, "shape " + std::to_string(k) + " '" + name + "' is there already");
+  validate_shape(positions, vertex_count_, k, name, folder_);
+  const fs::path file = fs::path(staging_) / (name + ".obj");
+  write_obj(file.string(), positions, F_);
+  names_.push_back(name);
+  const std::string bytes = read_file(file);
+  return {name, hash_bytes(bytes.data(), bytes.size())};
+}
+
+size_t ObjFolderWriter::resume(const std::vector<Record>& done) {
+  size_t taken = 0;
+  for (const Record& r : done) {
+    const fs::path file = fs::path(staging_) / (r.name + ".obj");
+    std::error_code ec;
+    if (!fs::is_regular_file(file, ec)) break;
+    const std::string bytes = read_file(file);
+    if (hash_bytes(bytes.data(), bytes.size()) != r.hash) break;
+    names_.push_back(r.name);
+    ++taken;
+  }
+  // Files of shapes not taken (written after the last confirmed one) go.
+  std::error_code ec;
+  for (const auto& e : fs::directory_iterator(staging_, ec)) {
+    const std::string stem = e.path().stem().string();
+    if (e.path().filename() != "Neutral.obj" && std::find(names_.begin(), names_.end(), stem) == names_.end())
+      fs::remove(e.path(), ec);
+  }
+  return taken;
+}
+
+void ObjFolderWriter::finish() {
+  std::error_code ec;
+  if (fs::exists(folder_, ec)) {
+    // rename() does not replace a folder that holds files: move it aside first.
+    const std::string old = folder_ + ".old-" + std::to_string(::getpid());
+    fs::rename(folder_, old, ec);
+    if (ec) fail(folder_, ec.message());
+    fs::rename(staging_, folder_, ec);
+    if (ec) {
+      fs::rename(old, folder_);
+      fail(folder_, ec.message());
+    }
+    fs::remove_all(old, ec);
+  } else {
+    fs::rename(staging_, folder_, ec);
+    if (ec) fail(folder_, ec.message());
+  }
+  finished_ = true;
+}
+
+}  // namespace keysmith
