@@ -1,0 +1,71 @@
+// The fast CPU backend (what `--backend auto` runs without a GPU) agrees with
+// the double reference across characters of different topology: MakeHuman's
+// head (with separate eyes and teeth) onto ICT-FaceKit's face through the
+// marker correspondence, every ARKit shape the pairs file maps, with the
+// default options of `keysmith retarget` and the README's five examples.
+// Skips where ../shared/data is absent.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <filesystem>
+#include <iostream>
+#include <string>
+#include <vector>
+
+#include "compute/kernels.h"
+#include "host/io/blendshape_io.h"
+#include "host/io/markers.h"
+#include "host/io/pairs.h"
+#include "host/method/correspondence/correspondence_cache.h"
+#include "host/method/pipeline.h"
+
+namespace ks = keysmith;
+
+namespace {
+
+const std::string kData = std::string(KEYSMITH_SOURCE_DIR) + "/../shared/data";
+constexpr double kParity = 1e-5;  // of the bounding-box diagonal, as on the full head
+
+double max_gap(const ks::JobResult& a, const ks::JobResult& b, double diagonal, const char* what) {
+  EXPECT_EQ(a.shapes.size(), b.shapes.size());
+  double worst = 0;
+  for (size_t k = 0; k < std::min(a.shapes.size(), b.shapes.size()); ++k) {
+    EXPECT_EQ(a.shapes[k].name, b.shapes[k].name);
+    const double gap = (a.shapes[k].X - b.shapes[k].X).rowwise().norm().maxCoeff() / diagonal;
+    EXPECT_LT(gap, kParity) << what << " " << a.shapes[k].name;
+    worst = std::max(worst, gap);
+  }
+  return worst;
+}
+
+}  // namespace
+
+TEST(CrossCharacterParity, FastCpuAgreesWithTheReferenceOnMakeHumanToIctFace) {
+  const std::string source_path = kData + "/makehuman/makehuman_head.glb", target_path = kData + "/ict/ict_face.glb",
+                    markers_path = kData + "/markers_makehuman_head_to_ict_face.txt",
+                    pairs_path = kData + "/pairs_makehuman_head_to_ict.tsv";
+  if (!std::filesystem::exists(source_path)) GTEST_SKIP() << "needs ../shared/data (absent here)";
+  const ks::BlendshapeSet source = ks::read_gltf(source_path), target = ks::read_gltf(target_path);
+  const auto names = ks::match_names(source.names, target.names, ks::read_pairs(pairs_path), pairs_path);
+  const auto markers = ks::read_markers(markers_path, source.vertex_count(), target.vertex_count());
+  const ks::ResolvedCorrespondence c =
+      ks::load_or_solve_correspondence("", source.neutral, target.neutral, markers, markers_path);
+  ks::JobOptions options;
+  options.examples = {"jawOpen", "eyeBlinkLeft", "mouthSmileLeft", "mouthPucker", "browInnerUp"};
+  const double diagonal = ks::bounding_box_diagonal(target.neutral.V);
+  const auto reference = ks::make_reference_backend(), fast = ks::make_fast_cpu_backend();
+  const auto run = [&](bool retarget, ks::KernelBackend& backend) {
+    return retarget ? ks::run_retarget(source, source_path, target, target_path, names, nullptr, &c.correspondence,
+                                       backend, options)
+                    : ks::run_transfer(source, source_path, target, target_path, names, &c.correspondence, backend,
+                                       options);
+  };
+  const ks::JobResult t_ref = run(false, *reference), t_fast = run(false, *fast);
+  const ks::JobResult r_ref = run(true, *reference), r_fast = run(true, *fast);
+  ASSERT_EQ(r_ref.failed_count(), 0);
+  ASSERT_GT(r_ref.shapes.size(), 40u);
+  const double transfer_gap = max_gap(t_ref, t_fast, diagonal, "transfer");
+  const double retarget_gap = max_gap(r_ref, r_fast, diagonal, "retarget");
+  std::cout << "max vertex gap, fraction of the diagonal: transfer " << transfer_gap << ", retarget " << retarget_gap
+            << " (" << fast->name() << ", " << r_ref.shapes.size() << " shapes)\n";
+}
