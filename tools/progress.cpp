@@ -37,12 +37,13 @@ Progress::Progress(std::string label, size_t total, size_t done_before, Mode mod
   if (const char* env = std::getenv("KEYSMITH_PROGRESS_SECONDS"); env && std::atof(env) > 0)
     interval_ = std::chrono::duration<double>(std::atof(env));
   const std::lock_guard<std::mutex> lock(mutex_);
-  if (mode_ == Mode::terminal) draw();
-  if (mode_ == Mode::log) {
-    if (before_ > 0)
-      std::fprintf(stderr, "%s: resuming after %zu of %zu shapes\n", label_.c_str(), before_, total_);
-    ticker_ = std::thread([this] { tick(); });
+  if (mode_ == Mode::terminal) {
+    draw();
+    interval_ = std::chrono::duration<double>(0.5);  // the bar's clock moves during a long set-up or batch too
   }
+  if (mode_ == Mode::log && before_ > 0)
+    std::fprintf(stderr, "%s: resuming after %zu of %zu shapes\n", label_.c_str(), before_, total_);
+  if (mode_ != Mode::quiet) ticker_ = std::thread([this] { tick(); });
 }
 
 Progress::~Progress() { abandon(); }
@@ -77,6 +78,10 @@ void Progress::tick() {
   std::unique_lock<std::mutex> lock(mutex_);
   while (!finished_) {
     if (wake_.wait_for(lock, interval_, [&] { return finished_; })) break;
+    if (mode_ == Mode::terminal) {
+      draw();
+      continue;
+    }
     std::fprintf(stderr, "%s: %s\n", label_.c_str(), status().c_str());
     std::fflush(stderr);
   }

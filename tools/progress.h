@@ -1,5 +1,6 @@
-// A long job's progress on stderr. On a terminal: one line redrawn in place,
-// a bar with shapes done / total, shapes per second and the time left. To a
+// A long job's progress on stderr. On a terminal: one line redrawn in place
+// (after each batch, and twice a second), a bar with shapes done / total,
+// shapes per second and the time left. To a
 // log (no terminal: a file, CI, a cluster's job output): a plain line at
 // least every $KEYSMITH_PROGRESS_SECONDS (default 10) seconds, set-up
 // included, and one at the end. Quiet: nothing.
@@ -40,7 +41,7 @@ class Progress {
  private:
   std::string status() const;  // under mutex_
   void draw();                 // under mutex_
-  void tick();                 // the log mode's timer thread
+  void tick();                 // the timer thread: a log line, or the bar redrawn
   void stop(bool closing_line);
 
   std::string label_;

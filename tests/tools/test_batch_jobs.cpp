@@ -262,3 +262,19 @@ TEST_F(BatchJobs, ObjFolderOutputStreamsAndResumes) {
   EXPECT_EQ(std::distance(fs::directory_iterator(folder), fs::directory_iterator()), 1201);
   EXPECT_FALSE(fs::exists(folder + ".partial"));
 }
+
+// On a terminal (a pseudo-terminal from util-linux's `script`): one line
+// redrawn in place, with the bar, and the closing line.
+TEST_F(BatchJobs, ProgressBarOnATerminal) {
+  if (std::system("command -v script > /dev/null 2>&1") != 0) GTEST_SKIP() << "no `script` to make a terminal";
+  ks::testing::write_batch_scene(dir_.file("source.glb"), dir_.file("target.glb"), 300);
+  const std::string command = std::string(KEYSMITH_BINARY) + " " + job("retarget", dir_.file("a.glb")) +
+                              " --batch 8 --threads 1 > /dev/null";
+  ASSERT_EQ(std::system(("script -qc '" + command + "' " + dir_.file("tty.log") + " > /dev/null").c_str()), 0);
+  const std::string tty = slurp(dir_.file("tty.log"));
+  const std::string label = "\rretarget " + dir_.file("a.glb") + " [";
+  EXPECT_NE(tty.find(label + "------------------------] 0/300 shapes, setting up"), std::string::npos) << tty;
+  EXPECT_NE(tty.find("/300 shapes, "), std::string::npos) << tty;
+  EXPECT_NE(tty.find(" left\x1b[K"), std::string::npos) << tty;
+  EXPECT_NE(tty.find("retarget " + dir_.file("a.glb") + ": 300/300 shapes done (0 failed)"), std::string::npos) << tty;
+}
