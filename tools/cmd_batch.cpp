@@ -14,6 +14,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <iomanip>
 #include <nlohmann/json.hpp>
 #include <sstream>
 
@@ -167,12 +168,15 @@ int cmd_batch(int argc, char** argv) {
     json entry = {{"job", job.index}, {"command", job.spec.command}, {"out", job.spec.out}};
     const std::string label = "job " + std::to_string(job.index) + "/" + std::to_string(jobs.size()) + ": ";
     try {
-      std::vector<std::string> notes;
-      const std::string id =
-          job_fingerprint(job.spec.command, job.spec.options,
-                          shared.backend(job.spec.backend, job.spec.options.get("device").value_or(""), notes).name())
-              .id();
-      if (done.count(job.spec.out) && done[job.spec.out] == id && fs::exists(job.spec.out)) {
+      // Finished by the run this one resumes, from the same inputs and options?
+      bool finished = false;
+      if (done.count(job.spec.out) && fs::exists(job.spec.out)) {
+        std::vector<std::string> notes;
+        const ks::KernelBackend& backend =
+            shared.backend(job.spec.backend, job.spec.options.get("device").value_or(""), notes);
+        finished = done[job.spec.out] == job_state_fingerprint(job.spec, backend.name()).id();
+      }
+      if (finished) {
         entry["status"] = "done earlier";
         if (!quiet) std::printf("%sdone by the run this one resumes: %s\n", label.c_str(), job.spec.out.c_str());
       } else {
@@ -183,7 +187,7 @@ int cmd_batch(int argc, char** argv) {
         entry["failed"] = outcome.failed;
         entry["seconds"] = outcome.seconds;
         if (code != 0) ++not_ok;
-        std::ofstream(done_path, std::ios::app) << std::quoted(job.spec.out) << " " << id << "\n";
+        std::ofstream(done_path, std::ios::app) << std::quoted(job.spec.out) << " " << outcome.fingerprint << "\n";
       }
     } catch (const std::exception& e) {
       // One error line, as the job alone would print, and the batch goes on.

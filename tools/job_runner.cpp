@@ -155,6 +155,12 @@ ks::Fingerprint job_fingerprint(const std::string& command, const Options& o, co
 }
 
 
+ks::Fingerprint job_state_fingerprint(const JobSpec& spec, const std::string& backend) {
+  ks::Fingerprint f = job_fingerprint(spec.command, spec.options, backend);
+  if (spec.shard) f.add_value("--shard", *spec.options.get("shard"));
+  return f;
+}
+
 std::set<std::string> job_value_options(const std::string& command) {
   std::set<std::string> allowed = {"source", "target", "out",   "pairs",   "markers", "correspondence", "only",
                                    "backend", "device", "report", "batch", "threads", "shard"};
@@ -295,6 +301,7 @@ int execute_job(const JobSpec& spec, SharedWork& shared, const std::string& labe
   const ks::Fingerprint run = job_fingerprint(command, o, backend.name());
   ks::Fingerprint state_fingerprint = run;
   if (shard) state_fingerprint.add_value("--shard", *o.get("shard"));
+  if (outcome) outcome->fingerprint = state_fingerprint.id();
   ks::JobState state(out_path, state_fingerprint, spec.resume);
   if (spec.resume && !state.restart_reason().empty() && !quiet)
     std::printf("note: --resume: starting %s afresh: %s\n", out_path.c_str(), state.restart_reason().c_str());

@@ -67,13 +67,16 @@ class SharedWork {
 };
 
 // What the job's output depends on (host/batch/fingerprint.h), computed by
-// the backend named `backend`.
+// the backend named `backend`: the run (shared by its shards), and the
+// state's, which adds the shard.
 keysmith::Fingerprint job_fingerprint(const std::string& command, const Options& options, const std::string& backend);
+keysmith::Fingerprint job_state_fingerprint(const JobSpec& spec, const std::string& backend);
 
 // How a job ended, for a batch's summary.
 struct JobOutcome {
   int shapes = 0, failed = 0;
   double seconds = 0;
+  std::string fingerprint;  // job_state_fingerprint's id
 };
 
 // Runs the job; returns its exit code (0, or 4 when some shapes failed) and

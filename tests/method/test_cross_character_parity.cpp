@@ -18,6 +18,7 @@
 #include "host/io/pairs.h"
 #include "host/method/correspondence/correspondence_cache.h"
 #include "host/method/pipeline.h"
+#include "tests/method/parity_support.h"
 
 namespace ks = keysmith;
 
@@ -25,18 +26,6 @@ namespace {
 
 const std::string kData = std::string(KEYSMITH_SOURCE_DIR) + "/../shared/data";
 constexpr double kParity = 1e-5;  // of the bounding-box diagonal, as on the full head
-
-double max_gap(const ks::JobResult& a, const ks::JobResult& b, double diagonal, const char* what) {
-  EXPECT_EQ(a.shapes.size(), b.shapes.size());
-  double worst = 0;
-  for (size_t k = 0; k < std::min(a.shapes.size(), b.shapes.size()); ++k) {
-    EXPECT_EQ(a.shapes[k].name, b.shapes[k].name);
-    const double gap = (a.shapes[k].X - b.shapes[k].X).rowwise().norm().maxCoeff() / diagonal;
-    EXPECT_LT(gap, kParity) << what << " " << a.shapes[k].name;
-    worst = std::max(worst, gap);
-  }
-  return worst;
-}
 
 }  // namespace
 
@@ -64,8 +53,8 @@ TEST(CrossCharacterParity, FastCpuAgreesWithTheReferenceOnMakeHumanToIctFace) {
   const ks::JobResult r_ref = run(true, *reference), r_fast = run(true, *fast);
   ASSERT_EQ(r_ref.failed_count(), 0);
   ASSERT_GT(r_ref.shapes.size(), 40u);
-  const double transfer_gap = max_gap(t_ref, t_fast, diagonal, "transfer");
-  const double retarget_gap = max_gap(r_ref, r_fast, diagonal, "retarget");
+  const double transfer_gap = ks::testing::max_result_gap(t_ref, t_fast, diagonal, kParity, "transfer");
+  const double retarget_gap = ks::testing::max_result_gap(r_ref, r_fast, diagonal, kParity, "retarget");
   std::cout << "max vertex gap, fraction of the diagonal: transfer " << transfer_gap << ", retarget " << retarget_gap
             << " (" << fast->name() << ", " << r_ref.shapes.size() << " shapes)\n";
 }

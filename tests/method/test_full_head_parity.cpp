@@ -22,6 +22,7 @@
 #include "host/core/mesh.h"
 #include "host/io/blendshape_io.h"
 #include "host/method/pipeline.h"
+#include "tests/method/parity_support.h"
 
 namespace ks = keysmith;
 
@@ -48,19 +49,6 @@ const std::vector<std::string> kExamples = {"jawOpen", "eyeBlink_L", "mouthSmile
 const std::vector<std::string> kShapes = {"jawLeft",        "jawForward",     "mouthClose",   "mouthFunnel",
                                           "mouthRollLower", "mouthStretch_R", "mouthFrown_R", "browDown_L",
                                           "cheekPuff_R",    "eyeSquint_R",    "eyeLookUp_L",  "noseSneer_L"};
-
-// Largest vertex distance between the results of a shape, over the diagonal.
-double max_gap(const ks::JobResult& a, const ks::JobResult& b, double diagonal, const char* what) {
-  EXPECT_EQ(a.shapes.size(), b.shapes.size());
-  double worst = 0;
-  for (size_t k = 0; k < std::min(a.shapes.size(), b.shapes.size()); ++k) {
-    EXPECT_EQ(a.shapes[k].name, b.shapes[k].name);
-    const double gap = (a.shapes[k].X - b.shapes[k].X).rowwise().norm().maxCoeff() / diagonal;
-    EXPECT_LT(gap, kParity) << what << " " << a.shapes[k].name;
-    worst = std::max(worst, gap);
-  }
-  return worst;
-}
 
 // The double reference's results on the full head, computed once for both
 // tests (about 10 s on two cores).
@@ -94,12 +82,12 @@ void expect_parity(ks::KernelBackend& backend) {
   const Reference& ref = reference();
   ASSERT_EQ(ref.retarget.failed_count(), 0);
   const auto t = ks::run_transfer(ref.source, "source", ref.target, "target", ref.names, nullptr, backend, ref.options);
-  const double transfer_gap = max_gap(ref.transfer, t, ref.diagonal, "transfer");
+  const double transfer_gap = ks::testing::max_result_gap(ref.transfer, t, ref.diagonal, kParity, "transfer");
   const auto r =
       ks::run_retarget(ref.source, "source", ref.target, "target", ref.names, nullptr, nullptr, backend, ref.options);
   ASSERT_EQ(r.failed_count(), 0);
   ASSERT_EQ(r.shapes.size(), kShapes.size());
-  const double retarget_gap = max_gap(ref.retarget, r, ref.diagonal, "retarget");
+  const double retarget_gap = ks::testing::max_result_gap(ref.retarget, r, ref.diagonal, kParity, "retarget");
   std::cout << "max vertex gap, fraction of the diagonal: transfer " << transfer_gap << ", retarget " << retarget_gap
             << " (" << backend.name() << ")\n";
   char gaps[64];

@@ -33,6 +33,19 @@ int lines_in(const std::string& path) {
 
 nlohmann::json read_json(const std::string& path) { return nlohmann::json::parse(slurp(path)); }
 
+// Starts `keysmith args` and kills it (SIGKILL: no clean-up) once the job's
+// journal beside `out` holds `lines` finished shapes; returns the child's
+// exit (-SIGKILL when it was killed, not finished).
+int kill_after(const std::string& args, const std::string& out, int lines) {
+  const pid_t pid = ks::testing::start_keysmith(args);
+  const std::string journal = out + ".partial/journal";
+  const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(120);
+  while (lines_in(journal) < lines && std::chrono::steady_clock::now() < give_up)
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  kill(pid, SIGKILL);
+  return ks::testing::wait_keysmith(pid).code;
+}
+
 class BatchJobs : public ::testing::Test {
  protected:
   std::string job(const std::string& command, const std::string& out) const {
@@ -54,13 +67,9 @@ TEST_F(BatchJobs, KilledRunResumesToTheSameBytes) {
   ASSERT_EQ(reference.code, 4) << slurp(dir_.file("whole.log"));  // some shapes failed, the rest written
 
   // Killed (SIGKILL: no clean-up) once a few batches are in the journal.
-  const pid_t pid = ks::testing::start_keysmith(job("retarget", out) + " --batch 16 --threads 1");
   const std::string journal = out + ".partial/journal";
-  const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(120);
-  while (lines_in(journal) < 200 && std::chrono::steady_clock::now() < give_up)
-    std::this_thread::sleep_for(std::chrono::milliseconds(2));
-  kill(pid, SIGKILL);
-  ASSERT_EQ(ks::testing::wait_keysmith(pid).code, -SIGKILL) << "the run ended before it could be killed";
+  ASSERT_EQ(kill_after(job("retarget", out) + " --batch 16 --threads 1", out, 200), -SIGKILL)
+      << "the run ended before it could be killed";
   EXPECT_FALSE(fs::exists(out)) << "nothing under the output's name until it is complete";
   const int journaled = lines_in(journal);
   ASSERT_GE(journaled, 200);
@@ -87,13 +96,7 @@ TEST_F(BatchJobs, KilledRunResumesToTheSameBytes) {
 TEST_F(BatchJobs, ResumeStartsAfreshWhenAnOptionChanged) {
   ks::testing::write_batch_scene(dir_.file("source.glb"), dir_.file("target.glb"), 1500);
   const std::string out = dir_.file("out.glb");
-  const pid_t pid = ks::testing::start_keysmith(job("transfer", out) + " --batch 16 --threads 1");
-  const std::string journal = out + ".partial/journal";
-  const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(120);
-  while (lines_in(journal) < 50 && std::chrono::steady_clock::now() < give_up)
-    std::this_thread::sleep_for(std::chrono::milliseconds(2));
-  kill(pid, SIGKILL);
-  ASSERT_EQ(ks::testing::wait_keysmith(pid).code, -SIGKILL);
+  ASSERT_EQ(kill_after(job("transfer", out) + " --batch 16 --threads 1", out, 50), -SIGKILL);
   // Retarget is another job than the transfer that was killed.
   const ks::testing::ChildRun other = run_child(job("retarget", out) + " --resume --report " + dir_.file("r.json"),
                                                 dir_.file("other.log"));
@@ -242,13 +245,8 @@ TEST_F(BatchJobs, ObjFolderOutputStreamsAndResumes) {
   for (size_t k = 0; k < from_glb.shapes.size(); k += 97)
     EXPECT_LT((from_objs.shapes[k] - from_glb.shapes[k]).cwiseAbs().maxCoeff(), 1e-6) << from_glb.names[k];
 
-  const pid_t pid = ks::testing::start_keysmith(job("transfer", folder) + " --batch 16 --threads 1");
-  const std::string journal = folder + ".partial/journal";
-  const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(120);
-  while (lines_in(journal) < 100 && std::chrono::steady_clock::now() < give_up)
-    std::this_thread::sleep_for(std::chrono::milliseconds(2));
-  kill(pid, SIGKILL);
-  ASSERT_EQ(ks::testing::wait_keysmith(pid).code, -SIGKILL) << "the run ended before it could be killed";
+  ASSERT_EQ(kill_after(job("transfer", folder) + " --batch 16 --threads 1", folder, 100), -SIGKILL)
+      << "the run ended before it could be killed";
   EXPECT_FALSE(fs::exists(folder));
   ASSERT_EQ(run_child(job("transfer", folder) + " --resume --report " + dir_.file("r.json")).code, 0);
   EXPECT_GE(read_json(dir_.file("r.json"))["resumed"].get<int>(), 99);
@@ -277,4 +275,29 @@ TEST_F(BatchJobs, ProgressBarOnATerminal) {
   EXPECT_NE(tty.find("/300 shapes, "), std::string::npos) << tty;
   EXPECT_NE(tty.find(" left\x1b[K"), std::string::npos) << tty;
   EXPECT_NE(tty.find("retarget " + dir_.file("a.glb") + ": 300/300 shapes done (0 failed)"), std::string::npos) << tty;
+}
+
+// A batch resumed after one job failed: the jobs it had finished are not run
+// again (same inputs and options), the failed one is, and the record of
+// finished jobs goes when the whole batch has succeeded.
+TEST_F(BatchJobs, ResumedBatchSkipsTheJobsItFinished) {
+  ks::testing::write_batch_scene(dir_.file("source.glb"), dir_.file("target.glb"), 30);
+  const std::string manifest = dir_.file("jobs.json");
+  std::ofstream(manifest) << R"({"jobs": [
+    {"command": "transfer", "source": "source.glb", "target": "target.glb", "out": "a.glb", "backend": "cpu"},
+    {"command": "transfer", "source": "later.glb", "target": "target.glb", "out": "b.glb", "backend": "cpu"},
+    {"command": "retarget", "source": "source.glb", "target": "target.glb", "out": "c.glb", "backend": "cpu"}
+  ]})";
+  EXPECT_EQ(run_child("batch " + manifest).code, 4);  // later.glb is not there yet
+  EXPECT_TRUE(fs::exists(manifest + ".done"));
+  fs::copy_file(dir_.file("source.glb"), dir_.file("later.glb"));
+  const ks::testing::ChildRun r = run_child("batch " + manifest + " --resume --report " + dir_.file("r.json"));
+  EXPECT_EQ(r.code, 0);
+  const nlohmann::json report = read_json(dir_.file("r.json"));
+  EXPECT_EQ(report["jobs"][0]["status"], "done earlier");
+  EXPECT_EQ(report["jobs"][1]["status"], "ok");
+  EXPECT_EQ(report["jobs"][2]["status"], "done earlier");
+  EXPECT_EQ(report["factorisations"].get<int>(), 1);
+  EXPECT_FALSE(fs::exists(manifest + ".done"));
+  EXPECT_EQ(slurp(dir_.file("a.glb")), slurp(dir_.file("b.glb")));
 }
