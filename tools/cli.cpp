@@ -142,8 +142,10 @@ std::string command_help(const std::string& usage, const std::string& name) {
       continue;
     }
     const bool synopsis = line.size() > 2 && line.compare(0, 2, "  ") == 0 && line[2] != ' ';
-    if (synopsis) in_command = line.compare(2, name.size() + 1, name + " ") == 0;
-    else if (line.empty() && !own.empty()) after_commands = true;
+    if (synopsis)
+      in_command = line.compare(2, name.size() + 1, name + " ") == 0;
+    else if (line.empty() && !own.empty())
+      after_commands = true;
     if (in_command && (synopsis || line.compare(0, 3, "   ") == 0)) own += line.substr(2) + "\n";
   }
   if (own.empty()) return usage;

@@ -34,8 +34,8 @@ using json = nlohmann::json;
 
 namespace {
 
-const std::set<std::string> kPathOptions = {"source", "target", "out", "markers", "pairs", "correspondence", "regions",
-                                            "report"};
+const std::set<std::string> kPathOptions = {"source", "target",         "out",     "markers",
+                                            "pairs",  "correspondence", "regions", "report"};
 const std::set<std::string> kListOptions = {"only", "examples"};
 
 struct ManifestJob {
@@ -212,8 +212,7 @@ int cmd_batch(int argc, char** argv) {
   }
   if (!quiet)
     std::printf("batch: %zu jobs, %zu ok, %d failed or partial (%d systems factored)\n", range.end - range.begin,
-                range.end - range.begin - static_cast<size_t>(not_ok), not_ok,
-                report["factorisations"].get<int>());
+                range.end - range.begin - static_cast<size_t>(not_ok), not_ok, report["factorisations"].get<int>());
   return not_ok > 0 ? static_cast<int>(ExitCode::partial) : 0;
 }
 

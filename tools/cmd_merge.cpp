@@ -10,7 +10,8 @@ namespace keysmith::cli {
 int cmd_merge(int argc, char** argv) {
   const Options o = parse(argc, argv, 2, {"out"});
   const std::string out = o.require("out");
-  if (o.positional.empty()) throw UsageError("merge needs the shard files to join (keysmith merge --out OUT.glb PART...)");
+  if (o.positional.empty())
+    throw UsageError("merge needs the shard files to join (keysmith merge --out OUT.glb PART...)");
   keysmith::merge_shards(out, o.positional);
   std::printf("merge: %zu shards joined into %s\n", o.positional.size(), out.c_str());
   return 0;

@@ -1,4 +1,6 @@
 // Running one job of `transfer` or `retarget` (tools/job_runner.h).
+#include "tools/job_runner.h"
+
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -22,7 +24,6 @@
 #include "host/method/correspondence/correspondence_cache.h"
 #include "host/method/pipeline.h"
 #include "tools/cli.h"
-#include "tools/job_runner.h"
 #include "tools/exit_code.h"
 #include "tools/progress.h"
 
@@ -31,7 +32,6 @@ namespace keysmith::cli {
 namespace ks = keysmith;
 
 namespace {
-
 
 // Where a job's results go: the output (a GLB, or an OBJ folder) and, with
 // --report, the report, both written as results arrive, and the job's resumable state (each
@@ -84,7 +84,6 @@ class JobSink final : public ks::ResultSink {
   void add(ks::ShapeResult&& shape) override {
     ks::JobState::Entry entry;
     entry.name = shape.name;
-    entry.far_motion_share = shape.far_motion_share;
     if (shape.status == ks::ShapeStatus::ok) {
       entry.output = output_->add(shape.name, shape.X, std::move(shape.prepared));
     } else {
@@ -126,13 +125,14 @@ class JobSink final : public ks::ResultSink {
   size_t batch_done_ = 0, batch_failed_ = 0;
 };
 
-// What the output depends on (host/batch/fingerprint.h): the program, the
-// input files' contents, the options that change results and the backend
-// that computes them. Not: --out, --report, --batch and --threads (the bytes
-// do not depend on them: tests/tools/test_batch_jobs.cpp), --correspondence
-// (a cache whose numbers round-trip exactly), --quiet, --resume, --shard.
 }  // namespace
 
+// What the output depends on (host/batch/fingerprint.h): the program, the
+// input files' contents, the options that change results and the backend
+// that computes them (its name says which device). Not: --out, --report,
+// --batch and --threads (the bytes do not depend on them:
+// tests/tools/test_memory.cpp), --correspondence (a cache whose numbers
+// round-trip exactly), --device, --quiet, --resume, --shard.
 ks::Fingerprint job_fingerprint(const std::string& command, const Options& o, const std::string& backend) {
   ks::Fingerprint f;
   f.add_value("command", command);
@@ -154,7 +154,6 @@ ks::Fingerprint job_fingerprint(const std::string& command, const Options& o, co
   return f;
 }
 
-
 ks::Fingerprint job_state_fingerprint(const JobSpec& spec, const std::string& backend) {
   ks::Fingerprint f = job_fingerprint(spec.command, spec.options, backend);
   if (spec.shard) f.add_value("--shard", *spec.options.get("shard"));
@@ -162,9 +161,10 @@ ks::Fingerprint job_state_fingerprint(const JobSpec& spec, const std::string& ba
 }
 
 std::set<std::string> job_value_options(const std::string& command) {
-  std::set<std::string> allowed = {"source", "target", "out",   "pairs",   "markers", "correspondence", "only",
+  std::set<std::string> allowed = {"source",  "target", "out",    "pairs", "markers", "correspondence", "only",
                                    "backend", "device", "report", "batch", "threads", "shard"};
-  if (command == "retarget") allowed.insert({"regions", "region-count", "weights", "examples", "soft-border", "mirror"});
+  if (command == "retarget")
+    allowed.insert({"regions", "region-count", "weights", "examples", "soft-border", "mirror"});
   return allowed;
 }
 
@@ -308,9 +308,9 @@ int execute_job(const JobSpec& spec, SharedWork& shared, const std::string& labe
   ks::GlbWriter::Storage storage;
   const std::uint64_t whole_reserve = ks::GlbWriter::json_reserve_for(target.vertex_count(), outputs);
   storage.reserve_json =
-      shard ? ks::GlbWriter::json_reserve_for(
-                  target.vertex_count(), std::vector<std::string>(outputs.begin() + static_cast<long>(part.begin),
-                                                                  outputs.begin() + static_cast<long>(part.end)))
+      shard ? ks::GlbWriter::json_reserve_for(target.vertex_count(),
+                                              std::vector<std::string>(outputs.begin() + static_cast<long>(part.begin),
+                                                                       outputs.begin() + static_cast<long>(part.end)))
             : whole_reserve;
   storage.data_path = state.data_path();
   if (shard) storage.asset_extras = ks::shard_extras({run.id(), *shard, outputs.size(), whole_reserve});
@@ -333,11 +333,10 @@ int execute_job(const JobSpec& spec, SharedWork& shared, const std::string& labe
   Progress progress(label, part.end - part.begin, resumed, Progress::mode_for(quiet));
   sink.start(progress);
 
-  ks::JobResult result =
-      command == "transfer"
-          ? ks::run_transfer(*source, model, target_path, names, given, backend, job, &sink)
-          : ks::run_retarget(*source, model, target_path, names, regions ? &*regions : nullptr, given, backend, job,
-                             &sink);
+  ks::JobResult result = command == "transfer"
+                             ? ks::run_transfer(*source, model, target_path, names, given, backend, job, &sink)
+                             : ks::run_retarget(*source, model, target_path, names, regions ? &*regions : nullptr,
+                                                given, backend, job, &sink);
   result.notes.insert(result.notes.begin(), backend_notes.begin(), backend_notes.end());
   if (correspondence) {
     result.notes.push_back(correspondence->note);

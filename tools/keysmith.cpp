@@ -130,8 +130,7 @@ int run_renderer(int argc, char** argv) {
 const std::vector<Command> kCommands = {
     {"inspect", cmd_inspect}, {"transfer", cmd_transfer}, {"retarget", cmd_retarget}, {"evaluate", cmd_evaluate},
     {"markers", cmd_markers}, {"regions", cmd_regions},   {"suggest", cmd_suggest},   {"render", run_renderer},
-    {"diff", run_renderer},   {"sheet", run_renderer},   {"merge", cmd_merge},
-    {"batch", cmd_batch},
+    {"diff", run_renderer},   {"sheet", run_renderer},    {"merge", cmd_merge},       {"batch", cmd_batch},
 };
 
 }  // namespace

@@ -188,8 +188,7 @@ void JobReportWriter::finish(const JobResult& summary) {
   bool ok = std::fwrite(head.data(), 1, head.size(), out) == head.size();
   if (std::FILE* in = std::fopen(entries_path_.c_str(), "rb")) {
     char buffer[1 << 16];
-    for (size_t n; ok && (n = std::fread(buffer, 1, sizeof buffer, in)) > 0;)
-      ok = std::fwrite(buffer, 1, n, out) == n;
+    for (size_t n; ok && (n = std::fread(buffer, 1, sizeof buffer, in)) > 0;) ok = std::fwrite(buffer, 1, n, out) == n;
     std::fclose(in);
   } else {
     ok = false;

@@ -70,11 +70,12 @@ std::string Fingerprint::difference(const Fingerprint& before) const {
   if (before.empty()) return "the saved state is unreadable";
   for (size_t i = 0; i < entries_.size(); ++i) {
     const auto& [role, value] = entries_[i];
-    const auto it = std::find_if(before.entries_.begin(), before.entries_.end(),
-                                 [&](const auto& e) { return e.first == role; });
+    const auto it =
+        std::find_if(before.entries_.begin(), before.entries_.end(), [&](const auto& e) { return e.first == role; });
     if (it == before.entries_.end()) return role + " was not given before";
     if (it->second != value)
-      return is_file_[i] ? "the " + role + " changed" : role + " changed (" + it->second + " before, " + value + " now)";
+      return is_file_[i] ? "the " + role + " changed"
+                         : role + " changed (" + it->second + " before, " + value + " now)";
   }
   for (const auto& [role, value] : before.entries_)
     if (std::none_of(entries_.begin(), entries_.end(), [&](const auto& e) { return e.first == role; }))

@@ -23,7 +23,6 @@ std::string entry_line(const JobState::Entry& e) {
   if (e.output) j["output"] = nlohmann::json::parse(*e.output);
   if (!e.error.empty()) j["error"] = e.error;
   j["report"] = nlohmann::json::parse(e.report);  // compact here, re-indented when read
-  j["far"] = e.far_motion_share;
   return j.dump() + "\n";
 }
 
@@ -35,7 +34,6 @@ std::optional<JobState::Entry> parse_line(const std::string& line) {
     if (const auto o = j.find("output"); o != j.end()) e.output = o->dump();
     if (const auto err = j.find("error"); err != j.end()) e.error = err->get<std::string>();
     e.report = j.at("report").dump(2);
-    e.far_motion_share = j.at("far").get<double>();
     return e;
   } catch (const std::exception&) {
     return std::nullopt;

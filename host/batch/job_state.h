@@ -26,11 +26,10 @@ namespace keysmith {
 class JobState {
  public:
   struct Entry {
-    std::string name;                       // output name
-    std::optional<std::string> output;      // the output writer's record; absent: the shape failed
-    std::string error;                      // the failed shape's error line (without "error: ")
-    std::string report;                     // its report entry (JSON text)
-    double far_motion_share = 0;
+    std::string name;                   // output name
+    std::optional<std::string> output;  // the output writer's record; absent: the shape failed
+    std::string error;                  // the failed shape's error line (without "error: ")
+    std::string report;                 // its report entry (JSON text)
   };
 
   // The state for the output `out`. Without `resume`, an earlier state is

@@ -22,8 +22,8 @@ class GlbOutput final : public OutputWriter {
   std::string add(const std::string& name, const Eigen::MatrixXd& positions, std::shared_ptr<void> prepared) override {
     const GlbWriter::Record r = prepared ? glb_.add(std::move(*std::static_pointer_cast<GlbWriter::Prepared>(prepared)))
                                          : glb_.add(name, positions);
-    return json{{"name", r.name}, {"dense", r.dense}, {"listed", r.listed}, {"accessor", r.accessor},
-                {"bytes", r.bytes}, {"hash", r.hash}}
+    return json{{"name", r.name},         {"dense", r.dense}, {"listed", r.listed},
+                {"accessor", r.accessor}, {"bytes", r.bytes}, {"hash", r.hash}}
         .dump();
   }
 

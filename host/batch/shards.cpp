@@ -87,7 +87,8 @@ void merge_shards(const std::string& out, const std::vector<std::string>& parts)
     list.push_back(std::move(p));
   }
   const int count = list.front().stamp.shard.count;
-  std::sort(list.begin(), list.end(), [](const Part& a, const Part& b) { return a.stamp.shard.index < b.stamp.shard.index; });
+  std::sort(list.begin(), list.end(),
+            [](const Part& a, const Part& b) { return a.stamp.shard.index < b.stamp.shard.index; });
   for (int i = 1; i <= count; ++i)
     if (i > static_cast<int>(list.size()) || list[static_cast<size_t>(i - 1)].stamp.shard.index != i)
       throw InputError(out + ": shard " + std::to_string(i) + "/" + std::to_string(count) + " is missing");

@@ -175,8 +175,6 @@ struct GlbWriter::Impl {
     if (!finished && !final_temp.empty() && !persistent) ::unlink(final_temp.c_str());
   }
 
-
-
   void check_usable(const char* call) const {
     if (finished) throw std::logic_error(std::string("GlbWriter::") + call + " after finish()");
     if (broken) fail(path, "cannot write: an earlier write of this file failed");
@@ -263,7 +261,7 @@ GlbWriter::GlbWriter(const std::string& path, const Mesh& neutral, const Storage
   // descriptor, and nothing is left under any name if the process dies. With
   // a reservation, the output's own temporary file, which finish() renames.
   w.persistent = !storage.data_path.empty();
-  const std::string data_path = w.persistent         ? storage.data_path
+  const std::string data_path = w.persistent       ? storage.data_path
                                 : reserve_json > 0 ? temporary_path(path)
                                                    : temporary_path(path) + ".bin";
   w.data_path = data_path;
@@ -329,8 +327,8 @@ GlbWriter::Prepared GlbWriter::prepare(const std::string& name, const Eigen::Mat
   // written, so that the writer stays usable after such an error.
   if (name.empty()) fail(w.path, "shape " + std::to_string(k) + " has an empty name");
   validate_shape(positions, vertex_count, k, name, w.path);
-  return prepare_delta(name, to_float32(positions, &w.neutral, w.path, "shape " + std::to_string(k) + " '" + name + "'"),
-                       k);
+  return prepare_delta(name,
+                       to_float32(positions, &w.neutral, w.path, "shape " + std::to_string(k) + " '" + name + "'"), k);
 }
 
 GlbWriter::Prepared GlbWriter::prepare_delta(const std::string& name, std::vector<float> delta_values,

@@ -73,9 +73,7 @@ TEST(Shards, StampReadsBackAsWritten) {
 
 TEST(Fingerprint, NamesWhatChanged) {
   ks::testing::TempDir dir;
-  {
-    std::ofstream(dir.file("a.txt")) << "one";
-  }
+  { std::ofstream(dir.file("a.txt")) << "one"; }
   ks::Fingerprint before;
   before.add_value("command", "retarget");
   before.add_file("source", dir.file("a.txt"));
@@ -91,9 +89,7 @@ TEST(Fingerprint, NamesWhatChanged) {
   EXPECT_NE(option.id(), before.id());
   EXPECT_EQ(option.difference(before), "--examples changed (jawOpen before, jawOpen,eyeBlink_L now)");
 
-  {
-    std::ofstream(dir.file("a.txt")) << "two";
-  }
+  { std::ofstream(dir.file("a.txt")) << "two"; }
   ks::Fingerprint file;
   file.add_value("command", "retarget");
   file.add_file("source", dir.file("a.txt"));

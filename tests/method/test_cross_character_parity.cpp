@@ -44,10 +44,10 @@ TEST(CrossCharacterParity, FastCpuAgreesWithTheReferenceOnMakeHumanToIctFace) {
   const double diagonal = ks::bounding_box_diagonal(target.neutral.V);
   const auto reference = ks::make_reference_backend(), fast = ks::make_fast_cpu_backend();
   const auto run = [&](bool retarget, ks::KernelBackend& backend) {
-    return retarget ? ks::run_retarget(source, source_path, target, target_path, names, nullptr, &c.correspondence,
-                                       backend, options)
-                    : ks::run_transfer(source, source_path, target, target_path, names, &c.correspondence, backend,
-                                       options);
+    return retarget
+               ? ks::run_retarget(source, source_path, target, target_path, names, nullptr, &c.correspondence, backend,
+                                  options)
+               : ks::run_transfer(source, source_path, target, target_path, names, &c.correspondence, backend, options);
   };
   const ks::JobResult t_ref = run(false, *reference), t_fast = run(false, *fast);
   const ks::JobResult r_ref = run(true, *reference), r_fast = run(true, *fast);

@@ -36,7 +36,8 @@ inline void write_batch_scene(const std::string& source_path, const std::string&
   std::vector<Eigen::MatrixXd> bumps;
   std::mt19937 rng(5);
   std::uniform_real_distribution<double> u(-0.7, 0.7), w(0.0, 1.0);
-  for (int b = 0; b < 6; ++b) bumps.push_back(bump(neutral.V, u(rng), u(rng), 0.35, {0.05 * u(rng), 0.05 * u(rng), 0.08}));
+  for (int b = 0; b < 6; ++b)
+    bumps.push_back(bump(neutral.V, u(rng), u(rng), 0.35, {0.05 * u(rng), 0.05 * u(rng), 0.08}));
   GlbWriter source(source_path, neutral);
   const char* named[] = {"exprA", "exprB", "exprC"};
   for (int k = 0; k < count; ++k) {

@@ -98,8 +98,8 @@ TEST_F(BatchJobs, ResumeStartsAfreshWhenAnOptionChanged) {
   const std::string out = dir_.file("out.glb");
   ASSERT_EQ(kill_after(job("transfer", out) + " --batch 16 --threads 1", out, 50), -SIGKILL);
   // Retarget is another job than the transfer that was killed.
-  const ks::testing::ChildRun other = run_child(job("retarget", out) + " --resume --report " + dir_.file("r.json"),
-                                                dir_.file("other.log"));
+  const ks::testing::ChildRun other =
+      run_child(job("retarget", out) + " --resume --report " + dir_.file("r.json"), dir_.file("other.log"));
   const std::string log = slurp(dir_.file("other.log"));
   EXPECT_EQ(other.code, 0) << log;
   EXPECT_NE(log.find("--resume: starting " + out + " afresh: command changed (transfer before, retarget now)"),
@@ -119,10 +119,9 @@ TEST_F(BatchJobs, MergedShardsAreTheUnshardedOutput) {
     EXPECT_EQ(run_child(job("retarget", part) + " --shard " + std::to_string(i) + "/3").code, i == 2 ? 4 : 0);
   }
   const std::string merged = dir_.file("merged.glb");
-  const ks::testing::ChildRun m =
-      run_child("merge --out " + merged + " " + dir_.file("part3.glb") + " " + dir_.file("part1.glb") + " " +
-                    dir_.file("part2.glb"),
-                dir_.file("merge.log"));
+  const ks::testing::ChildRun m = run_child("merge --out " + merged + " " + dir_.file("part3.glb") + " " +
+                                                dir_.file("part1.glb") + " " + dir_.file("part2.glb"),
+                                            dir_.file("merge.log"));
   ASSERT_EQ(m.code, 0) << slurp(dir_.file("merge.log"));
   EXPECT_EQ(slurp(merged), slurp(whole));
 
@@ -266,8 +265,8 @@ TEST_F(BatchJobs, ObjFolderOutputStreamsAndResumes) {
 TEST_F(BatchJobs, ProgressBarOnATerminal) {
   if (std::system("command -v script > /dev/null 2>&1") != 0) GTEST_SKIP() << "no `script` to make a terminal";
   ks::testing::write_batch_scene(dir_.file("source.glb"), dir_.file("target.glb"), 300);
-  const std::string command = std::string(KEYSMITH_BINARY) + " " + job("retarget", dir_.file("a.glb")) +
-                              " --batch 8 --threads 1 > /dev/null";
+  const std::string command =
+      std::string(KEYSMITH_BINARY) + " " + job("retarget", dir_.file("a.glb")) + " --batch 8 --threads 1 > /dev/null";
   ASSERT_EQ(std::system(("script -qc '" + command + "' " + dir_.file("tty.log") + " > /dev/null").c_str()), 0);
   const std::string tty = slurp(dir_.file("tty.log"));
   const std::string label = "\rretarget " + dir_.file("a.glb") + " [";

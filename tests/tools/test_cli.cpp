@@ -142,7 +142,8 @@ TEST_F(Cli, DuplicateTargetNames) {
 
 TEST_F(Cli, EveryCommandHasHelp) {
   for (const std::string command :
-       {"inspect", "transfer", "retarget", "evaluate", "markers", "regions", "suggest", "render", "diff", "sheet"}) {
+       {"inspect", "transfer", "retarget", "evaluate", "markers", "regions", "suggest", "render", "diff", "sheet", "batch",
+        "merge"}) {
     // Given with other options too, and before any of them is checked.
     const CliRun r = run(command + " --out " + path("x.glb") + " --help");
     EXPECT_EQ(r.code, 0) << command << ": " << r.err;
@@ -185,9 +186,11 @@ TEST_F(Cli, HugePagesChangeSpeedNotResults) {
   const std::string with_report = slurp(path("with.json")), without_report = slurp(path("without.json"));
   EXPECT_NE(with_report.find(std::string("\"huge_pages\": ") + (always || on_request ? "true" : "false")),
             std::string::npos)
-      << mode << "\n" << with_report;
+      << mode << "\n"
+      << with_report;
   EXPECT_NE(without_report.find(std::string("\"huge_pages\": ") + (always ? "true" : "false")), std::string::npos)
-      << mode << "\n" << without_report;
+      << mode << "\n"
+      << without_report;
   EXPECT_EQ(slurp(path("with.glb")), slurp(path("without.glb")));
 }
 

@@ -7,8 +7,8 @@
 
 #include <string>
 
-#include "tests/support/test_support.h"
 #include "tests/support/batch_scene.h"
+#include "tests/support/test_support.h"
 
 namespace ks = keysmith;
 
@@ -46,8 +46,8 @@ TEST(Memory, PeakDoesNotGrowWithTheNumberOfShapes) {
 TEST(Memory, OutputBytesDependOnNeitherBatchNorThreads) {
   ks::testing::TempDir dir;
   write_batch_scene(dir.file("source.glb"), dir.file("target.glb"), 40);
-  const std::string job = "retarget --source " + dir.file("source.glb") + " --target " + dir.file("target.glb") +
-                          " --backend cpu --out ";
+  const std::string job =
+      "retarget --source " + dir.file("source.glb") + " --target " + dir.file("target.glb") + " --backend cpu --out ";
   ASSERT_EQ(run_child(job + dir.file("a.glb")).code, 0);
   ASSERT_EQ(run_child(job + dir.file("b.glb") + " --batch 7 --threads 1").code, 0);
   ASSERT_EQ(run_child(job + dir.file("c.glb") + " --batch 64 --threads 3").code, 0);
