@@ -311,7 +311,9 @@ RetargetStatic retarget_static(const RetargetChainData& data) {
   t.theta.assign(np * P, 0);
   for (auto& a : t.axis) a.assign(np * P, 0);
   for (auto& a : t.log_sym) a.assign(np * P, 0);
-  for (size_t i = 0; i < t.triangles; ++i) {
+  // Each triangle writes only its own slots: in parallel, the same bytes.
+  parallel_for(static_cast<long>(t.triangles), [&](long li) {
+    const auto i = static_cast<size_t>(li);
     const auto I = static_cast<Eigen::Index>(i);
     t.v0[i] = rest.F(I, 0), t.v1[i] = rest.F(I, 1), t.v2[i] = rest.F(I, 2);
     tri::Vec3 g[3];
@@ -329,16 +331,17 @@ RetargetStatic retarget_static(const RetargetChainData& data) {
       for (int a = 0; a < 3; ++a) t.axis[a][m * np + i] = s > 0 ? static_cast<float>(v(a) / s) : 0.0f;
       for (int e = 0; e < 6; ++e) t.log_sym[e][m * np + i] = static_cast<float>(maps.log_sym[m](I, e));
     }
-  }
+  });
   // Dense mixing pays when most rows touch many regions (soft borders).
   const size_t R = static_cast<size_t>(t.regions);
   t.dense = R > 0 && M.nonZeros() * 4 > static_cast<Eigen::Index>(t.triangles * R);
   if (t.dense) {
     t.mixing_dense.assign(np * R, 0);
-    for (Eigen::Index i = 0; i < M.outerSize(); ++i)
+    parallel_for(static_cast<long>(M.outerSize()), [&](long i) {
       for (Eigen::SparseMatrix<double, Eigen::RowMajor>::InnerIterator it(M, i); it; ++it)
         t.mixing_dense[(static_cast<size_t>(i) / kLanes) * R * kLanes + static_cast<size_t>(it.col()) * kLanes +
                        static_cast<size_t>(i) % kLanes] = static_cast<float>(it.value());
+    });
   } else {
     t.mixing_start.assign(1, 0);
     for (Eigen::Index i = 0; i < M.outerSize(); ++i) {
