@@ -398,7 +398,7 @@ TEST(RenderDiff, FlagsTheOneChangedShapeAlone) {
   EXPECT_NEAR(d.shapes[2].max_vertex_percent, 100 * 0.06 / d.diagonal, 1e-3);
 }
 
-TEST_F(RenderCli, Issue5DiffCommandExitsZeroForTheSameSetAndFourForAChangedShape) {
+TEST_F(RenderCli, DiffCommandExitsZeroForTheSameSetAndFourForAChangedShape) {
   const ks::BlendshapeSet a = dome_set();
   ks::BlendshapeSet b = a;
   b.shapes[2] += ks::testing::bump(a.neutral.V, 0.0, -0.7, 0.3, {0, -0.08, 0});  // jawDown opens further

@@ -1,4 +1,4 @@
-// Issue 4: the marker-driven correspondence (docs/method.md §1, Sumner §5) on a
+// The marker-driven correspondence (docs/method.md §1, Sumner §5) on a
 // synthetic pair with a known warp and another tessellation, on the real
 // characters of ../shared/data, parts that stay at rest, and the cache file.
 #include <gtest/gtest.h>
@@ -327,7 +327,7 @@ TEST(CorrespondenceCache, SavesLoadsAndRecomputesForAnotherPair) {
 
 // MakeHuman head -> ICT face (61 markers): every target triangle matched, the
 // residual and time reported, and plain transfer through the correspondence
-// scored on held-out expressions (the protocol of the fidelity issue: every
+// scored on held-out expressions (the protocol of EVALUATION.md: every
 // pair of pairs_makehuman_head_to_ict.tsv but the five training shapes).
 TEST(CorrespondenceRealData, MakeHumanToIctFace) {
   REQUIRE_DATA();

@@ -1,4 +1,4 @@
-// Issue 4: marker files, the similarity fitted to them, and markers proposed
+// Marker files, the similarity fitted to them, and markers proposed
 // from what two characters share (host/io/markers.h, host/method/correspondence/similarity.h,
 // host/method/correspondence/auto_markers.h).
 #include <gtest/gtest.h>
