@@ -221,9 +221,12 @@ JobSpec plan_job(const std::string& command, const Options& o) {
 const ks::TargetModel& SharedWork::target(const std::string& path) {
   std::unique_ptr<Target>& t = targets_[std::filesystem::absolute(path).lexically_normal().string()];
   if (!t) {
-    t = std::make_unique<Target>();
-    t->set = ks::read_blendshape_set(path);
-    t->model = ks::prepare_target(t->set);
+    // Kept only once read and prepared: a job that fails here leaves nothing
+    // half-made for the next job onto the same target.
+    auto fresh = std::make_unique<Target>();
+    fresh->set = ks::read_blendshape_set(path);
+    fresh->model = ks::prepare_target(fresh->set);
+    t = std::move(fresh);
   }
   return t->model;
 }
@@ -238,8 +241,9 @@ const ks::ResolvedCorrespondence& SharedWork::correspondence(const std::string& 
   if (!c) {
     const ks::BlendshapeSet& target_set = *target(target_path).set;
     const auto markers = ks::read_markers(markers_path, static_cast<int>(source.V.rows()), target_set.vertex_count());
-    c = std::make_unique<ks::ResolvedCorrespondence>(
+    auto fresh = std::make_unique<ks::ResolvedCorrespondence>(
         ks::load_or_solve_correspondence(cache_path, source, target_set.neutral, markers, markers_path));
+    c = std::move(fresh);
   }
   return *c;
 }
@@ -247,7 +251,11 @@ const ks::ResolvedCorrespondence& SharedWork::correspondence(const std::string& 
 ks::KernelBackend& SharedWork::backend(ks::BackendChoice choice, const std::string& device,
                                        std::vector<std::string>& notes) {
   Backend& b = backends_[std::to_string(static_cast<int>(choice)) + "\n" + device];
-  if (!b.backend) b.backend = ks::select_backend(choice, device, b.notes);
+  if (!b.backend) {
+    std::vector<std::string> setup_notes;
+    b.backend = ks::select_backend(choice, device, setup_notes);
+    b.notes = std::move(setup_notes);
+  }
   notes.insert(notes.end(), b.notes.begin(), b.notes.end());
   return *b.backend;
 }
