@@ -150,10 +150,12 @@ int cmd_batch(int argc, char** argv) {
 
   // Jobs an interrupted run of this batch finished, by output and fingerprint.
   const std::string done_path = batch_state_path(manifest, shard);
-  std::map<std::string, std::string> done;
+  // Each line: the output, its fingerprint, and the job's exit code.
+  std::map<std::string, std::pair<std::string, int>> done;
   if (resume) {
     std::ifstream in(done_path);
-    for (std::string out, id; in >> std::quoted(out) >> id;) done[out] = id;
+    std::string out, id;
+    for (int code = 0; in >> std::quoted(out) >> id >> code;) done[out] = {id, code};
   } else {
     std::error_code ec;
     fs::remove(done_path, ec);
@@ -174,10 +176,13 @@ int cmd_batch(int argc, char** argv) {
         std::vector<std::string> notes;
         const ks::KernelBackend& backend =
             shared.backend(job.spec.backend, job.spec.options.get("device").value_or(""), notes);
-        finished = done[job.spec.out] == job_state_fingerprint(job.spec, backend.name()).id();
+        finished = done[job.spec.out].first == job_state_fingerprint(job.spec, backend.name()).id();
       }
       if (finished) {
-        entry["status"] = "done earlier";
+        // Its shapes that failed then would fail again: it stays partial.
+        const bool partial = done[job.spec.out].second != 0;
+        entry["status"] = partial ? "done earlier, partial" : "done earlier";
+        if (partial) ++not_ok;
         if (!quiet) std::printf("%sdone by the run this one resumes: %s\n", label.c_str(), job.spec.out.c_str());
       } else {
         JobOutcome outcome;
@@ -187,7 +192,8 @@ int cmd_batch(int argc, char** argv) {
         entry["failed"] = outcome.failed;
         entry["seconds"] = outcome.seconds;
         if (code != 0) ++not_ok;
-        std::ofstream(done_path, std::ios::app) << std::quoted(job.spec.out) << " " << outcome.fingerprint << "\n";
+        std::ofstream(done_path, std::ios::app)
+            << std::quoted(job.spec.out) << " " << outcome.fingerprint << " " << code << "\n";
       }
     } catch (const std::exception& e) {
       // One error line, as the job alone would print, and the batch goes on.
