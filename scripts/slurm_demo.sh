@@ -40,6 +40,7 @@ stop() {
   rm -rf "$T"
 }
 trap stop EXIT
+trap 'exit 130' INT TERM  # so that a stopped demo still stops its daemons
 fail_setup() {
   echo "slurm_demo: $1" >&2
   for log in "$T"/*.log; do [ -f "$log" ] && { echo "--- $log" >&2; tail -n 20 "$log" >&2; }; done
