@@ -5,6 +5,7 @@
 
 #include "compute/chains.h"
 #include "compute/math/parallel_for.h"
+#include "compute/math/vertex_share.h"
 
 namespace keysmith {
 namespace {
@@ -38,18 +39,10 @@ class ComposedTransferChain final : public TransferChain {
 class ComposedRetargetChain final : public RetargetChain {
  public:
   ComposedRetargetChain(KernelBackend& kernels, const RetargetChainData& data) : kernels_(kernels), data_(data) {
-    // vertex_triangle_share: each vertex's mean over its triangles.
-    const Eigen::MatrixXi& F = data.target->F;
-    const Eigen::Index n = data.target_positions->rows();
-    std::vector<Eigen::Triplet<double>> entries;
-    std::vector<int> degree(static_cast<size_t>(n), 0);
-    for (Eigen::Index i = 0; i < F.rows(); ++i)
-      for (int c = 0; c < 3; ++c) ++degree[static_cast<size_t>(F(i, c))];
-    for (Eigen::Index i = 0; i < F.rows(); ++i)
-      for (int c = 0; c < 3; ++c)
-        entries.emplace_back(F(i, c), static_cast<int>(i), 1.0 / degree[static_cast<size_t>(F(i, c))]);
-    share_.resize(n, F.rows());
-    share_.setFromTriplets(entries.begin(), entries.end());
+    // Each vertex's mean over its triangles.
+    Eigen::SparseMatrix<double, Eigen::RowMajor> share =
+        vertex_triangle_share(data.target->F, data.target_positions->rows());
+    share_.swap(share);  // swapped: Eigen 3.4's SparseMatrix has no move assignment
   }
 
   void rhs(const std::vector<Eigen::MatrixXd>& D, const std::vector<Eigen::MatrixXd>& W,

@@ -3,6 +3,7 @@
 // independent triangles or vertices; each writes only its own output.
 #include <cmath>
 
+#include "compute/cpu/decompose_each.h"
 #include "compute/kernels.h"
 #include "compute/math/parallel_for.h"
 #include "compute/math/triangle_math.h"
@@ -56,40 +57,16 @@ class CpuBackend final : public KernelBackend {
 
   MappingDecomposition decompose_mappings(const std::vector<Eigen::MatrixXd>& S,
                                           const std::vector<Eigen::MatrixXd>& T) override {
-    MappingDecomposition maps;
-    for (size_t m = 0; m < S.size(); ++m) {
-      const Eigen::Index rows = S[m].rows();
-      Eigen::MatrixXd quat(rows, 4), log_sym(rows, 6);
-      std::vector<uint8_t> flagged(static_cast<size_t>(rows), 0);
-      parallel_for(rows, [&](long i) {
-        const tri::Mat3 Si = tri::unpack(S[m].row(i)), Ti = tri::unpack(T[m].row(i));
-        tri::Mat3 R, Y;
-        bool ok = std::abs(Si.determinant()) > 0.0 && Si.allFinite() && Ti.allFinite();
-        if (ok) ok = tri::polar_decomposition(Ti * Si.inverse(), R, Y) && R.allFinite() && Y.allFinite();
-        if (!ok) {
-          flagged[static_cast<size_t>(i)] = 1;
-          quat.row(i) << 1, 0, 0, 0;
-          log_sym.row(i).setZero();
-          return;
-        }
-        // A nearly singular mapping can round to a non-positive eigenvalue of
-        // Y, whose log is not finite: flagged like an inverted one.
-        const tri::Sym6 L = tri::sym_pack(tri::sym_log(Y));
-        if (!L.allFinite()) {
-          flagged[static_cast<size_t>(i)] = 1;
-          quat.row(i) << 1, 0, 0, 0;
-          log_sym.row(i).setZero();
-          return;
-        }
-        const tri::Quat q = tri::rotation_quaternion(R);
-        quat.row(i) << q.w(), q.x(), q.y(), q.z();
-        log_sym.row(i) = L.transpose();
-      });
-      maps.quat.push_back(std::move(quat));
-      maps.log_sym.push_back(std::move(log_sym));
-      maps.flagged.push_back(std::move(flagged));
-    }
-    return maps;
+    return decompose_each(S, T, [](const tri::Mat3& f, tri::Quat& q, tri::Sym6& L) {
+      tri::Mat3 R, Y;
+      if (!tri::polar_decomposition(f, R, Y) || !R.allFinite() || !Y.allFinite()) return false;
+      // A nearly singular mapping can round to a non-positive eigenvalue of
+      // Y, whose log is not finite: flagged like an inverted one.
+      L = tri::sym_pack(tri::sym_log(Y));
+      if (!L.allFinite()) return false;
+      q = tri::rotation_quaternion(R);
+      return true;
+    });
   }
 
   std::vector<RegionSums> region_sums(const RegionVertices& regions,

@@ -17,10 +17,12 @@
 #include <vector>
 
 #include "compute/chains.h"
+#include "compute/cpu/decompose_each.h"
 #include "compute/cpu/simd.h"
 #include "compute/kernels.h"
 #include "compute/math/parallel_for.h"
 #include "compute/math/triangle_math.h"
+#include "compute/math/vertex_share.h"
 
 namespace keysmith {
 namespace {
@@ -368,14 +370,8 @@ RetargetStatic retarget_static(const RetargetChainData& data) {
       }
     t.vertex_mixing_dense.assign(sum.begin(), sum.end());
   } else {
-    std::vector<Eigen::Triplet<double>> share;
-    for (size_t i = 0; i < t.triangles; ++i)
-      for (int32_t v : {t.v0[i], t.v1[i], t.v2[i]})
-        share.emplace_back(v, static_cast<int>(i), 1.0 / degree[static_cast<size_t>(v)]);
-    Eigen::SparseMatrix<double, Eigen::RowMajor> S(static_cast<Eigen::Index>(t.vertices),
-                                                   static_cast<Eigen::Index>(t.triangles));
-    S.setFromTriplets(share.begin(), share.end());
-    const Eigen::SparseMatrix<double, Eigen::RowMajor> VM = S * M;
+    const Eigen::SparseMatrix<double, Eigen::RowMajor> VM =
+        vertex_triangle_share(rest.F, static_cast<Eigen::Index>(t.vertices)) * M;
     t.vertex_mixing_start.assign(1, 0);
     for (Eigen::Index v = 0; v < VM.outerSize(); ++v) {
       for (Eigen::SparseMatrix<double, Eigen::RowMajor>::InnerIterator it(VM, v); it; ++it)
@@ -398,6 +394,30 @@ struct RetargetShape {
   double* Wv;       // #V x P column-major: each vertex's mean of its triangles' weights
 };
 
+// One block's rows [o, o + live) of a mixing matrix times a shape's region
+// weights (Wb: W(r, m) broadcast to lanes at (r * P + m) * kLanes), into w[m]
+// lane by lane: from the dense block Mb (R x kLanes) when there is one, else
+// from the rows of the sparse form (start, region, value). The triangle and
+// the vertex weights are both this.
+KEYSMITH_INLINE void mixed_weights(const float* Mb, const int32_t* start, const int32_t* region, const float* value,
+                                   size_t o, int live, const float* Wb, int R, int P, V* w) {
+  for (int m = 0; m < P; ++m) w[m] = V{};
+  if (Mb) {
+    for (int r = 0; r < R; ++r) {
+      const V mr = simd::load(Mb + static_cast<size_t>(r) * kLanes);
+      const float* Wr = Wb + static_cast<size_t>(r * P) * kLanes;
+      for (int m = 0; m < P; ++m) w[m] += mr * simd::load(Wr + static_cast<size_t>(m) * kLanes);
+    }
+    return;
+  }
+  for (int l = 0; l < live; ++l)
+    for (int32_t e = start[o + static_cast<size_t>(l)]; e < start[o + static_cast<size_t>(l) + 1]; ++e) {
+      const float v = value[static_cast<size_t>(e)];
+      const float* Wr = Wb + static_cast<size_t>(region[static_cast<size_t>(e)] * P) * kLanes;
+      for (int m = 0; m < P; ++m) w[m][l] += v * Wr[static_cast<size_t>(m) * kLanes];
+    }
+}
+
 // Per block of triangles and shape: the triangle weights w = mixing * W, the
 // blend Blend = Rot Sym (docs/method.md §4) as Blend - I, and each corner's
 // term (Blend J - I) g_c = (Blend - I)(g_c + dJ g_c) + dJ g_c, with dJ g_c the
@@ -417,24 +437,8 @@ KEYSMITH_INLINE void retarget_blocks(const RetargetStatic& t, const RetargetShap
     for (int sh = 0; sh < count; ++sh) {
       const RetargetShape& job = shapes[sh];
       // Triangle weights.
-      for (int m = 0; m < P; ++m) w[m] = V{};
-      if (Mb) {
-        for (int r = 0; r < R; ++r) {
-          const V mr = simd::load(Mb + static_cast<size_t>(r) * kLanes);
-          const float* Wr = job.Wb + static_cast<size_t>(r * P) * kLanes;
-          for (int m = 0; m < P; ++m) w[m] += mr * simd::load(Wr + static_cast<size_t>(m) * kLanes);
-        }
-      } else {
-        for (int l = 0; l < kLanes; ++l) {
-          const size_t i = o + static_cast<size_t>(l);
-          if (i >= t.triangles) break;
-          for (int32_t e = t.mixing_start[i]; e < t.mixing_start[i + 1]; ++e) {
-            const float v = t.mixing_value[static_cast<size_t>(e)];
-            const float* Wr = job.Wb + static_cast<size_t>(t.mixing_region[static_cast<size_t>(e)] * P) * kLanes;
-            for (int m = 0; m < P; ++m) w[m][l] += v * Wr[static_cast<size_t>(m) * kLanes];
-          }
-        }
-      }
+      mixed_weights(Mb, t.mixing_start.data(), t.mixing_region.data(), t.mixing_value.data(), o,
+                    static_cast<int>(std::min<size_t>(kLanes, t.triangles - o)), job.Wb, R, P, w);
       // Rot = prod of q_m^w_m in example order, L = sum of w_m log Y_m.
       V qw = simd::splat(1.0f), qx{}, qy{}, qz{}, L[6] = {};
       for (int m = 0; m < P; ++m) {
@@ -509,21 +513,8 @@ KEYSMITH_INLINE void vertex_weight_blocks(const RetargetStatic& t, const Retarge
     const float* Mb = t.dense ? t.vertex_mixing_dense.data() + b * static_cast<size_t>(R) * kLanes : nullptr;
     for (int sh = 0; sh < count; ++sh) {
       const RetargetShape& job = shapes[sh];
-      for (int m = 0; m < P; ++m) w[m] = V{};
-      if (Mb) {
-        for (int r = 0; r < R; ++r) {
-          const V mr = simd::load(Mb + static_cast<size_t>(r) * kLanes);
-          const float* Wr = job.Wb + static_cast<size_t>(r * P) * kLanes;
-          for (int m = 0; m < P; ++m) w[m] += mr * simd::load(Wr + static_cast<size_t>(m) * kLanes);
-        }
-      } else {
-        for (int l = 0; l < live; ++l)
-          for (int32_t e = t.vertex_mixing_start[o + l]; e < t.vertex_mixing_start[o + l + 1]; ++e) {
-            const float v = t.vertex_mixing_value[static_cast<size_t>(e)];
-            const float* Wr = job.Wb + static_cast<size_t>(t.vertex_mixing_region[static_cast<size_t>(e)] * P) * kLanes;
-            for (int m = 0; m < P; ++m) w[m][l] += v * Wr[static_cast<size_t>(m) * kLanes];
-          }
-      }
+      mixed_weights(Mb, t.vertex_mixing_start.data(), t.vertex_mixing_region.data(), t.vertex_mixing_value.data(), o,
+                    live, job.Wb, R, P, w);
       for (int m = 0; m < P; ++m)
         for (int l = 0; l < live; ++l) job.Wv[static_cast<size_t>(m) * n + o + static_cast<size_t>(l)] = w[m][l];
     }
@@ -707,32 +698,7 @@ class FastCpuBackend final : public KernelBackend {
   }
   MappingDecomposition decompose_mappings(const std::vector<Eigen::MatrixXd>& S,
                                           const std::vector<Eigen::MatrixXd>& T) override {
-    MappingDecomposition maps;
-    for (size_t m = 0; m < S.size(); ++m) {
-      const Eigen::Index rows = S[m].rows();
-      Eigen::MatrixXd quat(rows, 4), log_sym(rows, 6);
-      std::vector<uint8_t> flagged(static_cast<size_t>(rows), 0);
-      parallel_for(rows, [&](long i) {
-        const tri::Mat3 Si = tri::unpack(S[m].row(i)), Ti = tri::unpack(T[m].row(i));
-        tri::Quat q;
-        tri::Sym6 L;
-        const bool ok =
-            std::abs(Si.determinant()) > 0.0 && Si.allFinite() && Ti.allFinite() && polar_log(Ti * Si.inverse(), q, L);
-        if (!ok) {
-          // As the reference: the identity, flagged (compute/kernels.h).
-          flagged[static_cast<size_t>(i)] = 1;
-          quat.row(i) << 1, 0, 0, 0;
-          log_sym.row(i).setZero();
-          return;
-        }
-        quat.row(i) << q.w(), q.x(), q.y(), q.z();
-        log_sym.row(i) = L.transpose();
-      });
-      maps.quat.push_back(std::move(quat));
-      maps.log_sym.push_back(std::move(log_sym));
-      maps.flagged.push_back(std::move(flagged));
-    }
-    return maps;
+    return decompose_each(S, T, polar_log);
   }
   std::vector<RegionSums> region_sums(const RegionVertices& regions,
                                       const std::vector<Eigen::MatrixXd>& example_displacements,

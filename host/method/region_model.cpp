@@ -21,19 +21,6 @@ RegionVertices region_vertices(const Regions& regions, const Eigen::MatrixXi& F)
   return rv;
 }
 
-Eigen::SparseMatrix<double, Eigen::RowMajor> vertex_triangle_share(const Eigen::MatrixXi& F, int vertex_count) {
-  std::vector<Eigen::Triplet<double>> entries;
-  std::vector<int> degree(static_cast<size_t>(vertex_count), 0);
-  for (Eigen::Index i = 0; i < F.rows(); ++i)
-    for (int c = 0; c < 3; ++c) ++degree[static_cast<size_t>(F(i, c))];
-  for (Eigen::Index i = 0; i < F.rows(); ++i)
-    for (int c = 0; c < 3; ++c)
-      entries.emplace_back(F(i, c), static_cast<int>(i), 1.0 / degree[static_cast<size_t>(F(i, c))]);
-  Eigen::SparseMatrix<double, Eigen::RowMajor> S(vertex_count, F.rows());
-  S.setFromTriplets(entries.begin(), entries.end());
-  return S;
-}
-
 RegionSums region_sums(const RegionModel& model, const Eigen::MatrixXd& D) {
   const int R = model.vertices.regions();
   const Eigen::Index P = model.B.cols() / 3;
@@ -63,8 +50,6 @@ RegionModel build_region_model(const Regions& regions, const TargetModel& target
   Eigen::SparseMatrix<double, Eigen::RowMajor> mixing = clock.time(
       "regions", [&] { return region_mixing(target.V0, target.rest.F, regions, soft_border * target.diagonal); });
   model.mixing.swap(mixing);
-  Eigen::SparseMatrix<double, Eigen::RowMajor> share = vertex_triangle_share(target.rest.F, target.weld.welded_count());
-  model.vertex_share.swap(share);
 
   const int P = static_cast<int>(B.size());
   model.B.resize(target.V0.rows(), 3 * P);

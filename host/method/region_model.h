@@ -23,10 +23,6 @@ namespace keysmith {
 // vertex on a border belongs to both), each list in increasing order.
 RegionVertices region_vertices(const Regions& regions, const Eigen::MatrixXi& F);
 
-// Share of each vertex's incident triangles (#V x #F, rows summing to 1):
-// turns per-triangle weights into per-vertex weights.
-Eigen::SparseMatrix<double, Eigen::RowMajor> vertex_triangle_share(const Eigen::MatrixXi& F, int vertex_count);
-
 struct RegionModel {
   Regions regions;
   RegionVertices vertices;
@@ -35,10 +31,9 @@ struct RegionModel {
   Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> B;
   // #F x #regions, rows summing to 1: triangle i blends with mixing.row(i) * W.
   Eigen::SparseMatrix<double, Eigen::RowMajor> mixing;
-  Eigen::SparseMatrix<double, Eigen::RowMajor> vertex_share;  // vertex_triangle_share of the target
-  std::vector<Eigen::MatrixXd> gram;                          // per region, P x P over every example
-  std::vector<int> blended;                                   // the examples a shape's blend may use
-  std::vector<Eigen::MatrixXd> blended_gram;                  // per region, the Gram matrix restricted to them
+  std::vector<Eigen::MatrixXd> gram;          // per region, P x P over every example
+  std::vector<int> blended;                   // the examples a shape's blend may use
+  std::vector<Eigen::MatrixXd> blended_gram;  // per region, the Gram matrix restricted to them
   int examples() const { return gram.empty() ? 0 : static_cast<int>(gram.front().rows()); }
 };
 

@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include "compute/kernels.h"
+#include "compute/math/vertex_share.h"
 #include "host/method/region_model.h"
 #include "host/method/soft_borders.h"
 #include "host/method/target_model.h"
@@ -75,7 +76,7 @@ TEST(RegionModel, SoftMixingRowsSumToOneAndFavourTheOwnRegion) {
 
 TEST(RegionModel, VertexShareRowsSumToOne) {
   const ks::Mesh m = ks::testing::dome_grid(6);
-  const auto S = ks::vertex_triangle_share(m.F, static_cast<int>(m.V.rows()));
+  const auto S = ks::vertex_triangle_share(m.F, m.V.rows());
   for (Eigen::Index v = 0; v < m.V.rows(); ++v) EXPECT_NEAR(row_sum(S, v), 1.0, 1e-15);
 }
 
