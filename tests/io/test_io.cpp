@@ -17,6 +17,7 @@
 
 #include "host/core/errors.h"
 #include "host/io/blendshape_io.h"
+#include "tests/io/gltf_builder.h"
 #include "tests/io/gltf_validator.h"
 #include "tests/io/io_test_sets.h"
 #include "tests/support/test_support.h"
@@ -240,82 +241,38 @@ TEST(GltfIo, NameThatIsNotUtf8IsInputError) {
 // primitive without indices, a sparse accessor on top of a bufferView and one
 // without, and names on the primitive instead of the mesh.
 TEST(GltfIo, ReadsStridesOffsetsSparseAndSeveralPrimitives) {
-  tinygltf::Model model;
-  model.asset.version = "2.0";
-  model.buffers.emplace_back();
-  std::vector<unsigned char>& data = model.buffers[0].data;
-  const auto add_view = [&](const void* bytes, size_t size, int stride) {
-    data.resize((data.size() + 3) / 4 * 4);
-    tinygltf::BufferView bv;
-    bv.buffer = 0;
-    bv.byteOffset = data.size();
-    bv.byteLength = size;
-    bv.byteStride = static_cast<size_t>(stride);
-    data.insert(data.end(), static_cast<const unsigned char*>(bytes), static_cast<const unsigned char*>(bytes) + size);
-    model.bufferViews.push_back(bv);
-    return static_cast<int>(model.bufferViews.size() - 1);
-  };
-  const auto add_accessor = [&](int view, size_t offset, int component, int type, size_t count) {
-    tinygltf::Accessor a;
-    a.bufferView = view;
-    a.byteOffset = offset;
-    a.componentType = component;
-    a.type = type;
-    a.count = count;
-    model.accessors.push_back(a);
-    return static_cast<int>(model.accessors.size() - 1);
-  };
+  keysmith::testing::GltfBuilder b;
+  tinygltf::Model& model = b.model;
   constexpr int kFloat = TINYGLTF_COMPONENT_TYPE_FLOAT;
 
   // Primitive 0: a quad; positions interleaved with 3 unused floats.
   const float interleaved[] = {0, 0, 0, 9, 9, 9, 1, 0, 0, 9, 9, 9, 1, 1, 0, 9, 9, 9, 0, 1, 0, 9, 9, 9};
-  const int p0_pos = add_accessor(add_view(interleaved, sizeof interleaved, 24), 0, kFloat, TINYGLTF_TYPE_VEC3, 4);
+  const int p0_pos = b.add_accessor(b.add_view(interleaved, sizeof interleaved, 24), 0, kFloat, TINYGLTF_TYPE_VEC3, 4);
   const std::uint8_t quad[] = {0, 1, 2, 0, 2, 3};
-  const int p0_idx =
-      add_accessor(add_view(quad, sizeof quad, 0), 0, TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE, TINYGLTF_TYPE_SCALAR, 6);
+  const int p0_idx = b.add_accessor(b.add_view(quad, sizeof quad, 0), 0, TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE,
+                                    TINYGLTF_TYPE_SCALAR, 6);
   // Target 0: base deltas of 0.5 with vertex 2 overwritten (uint8 sparse indices).
   const float half[12] = {0.5f, 0.5f, 0.5f, 0.5f, 0.5f, 0.5f, 0.5f, 0.5f, 0.5f, 0.5f, 0.5f, 0.5f};
-  const int p0_t0 = add_accessor(add_view(half, sizeof half, 0), 0, kFloat, TINYGLTF_TYPE_VEC3, 4);
+  const int p0_t0 = b.add_accessor(b.add_view(half, sizeof half, 0), 0, kFloat, TINYGLTF_TYPE_VEC3, 4);
   const std::uint8_t t0_index[] = {2};
   const float t0_value[] = {1, 2, 3};
-  auto& t0 = model.accessors[static_cast<size_t>(p0_t0)];
-  t0.sparse.isSparse = true;
-  t0.sparse.count = 1;
-  t0.sparse.indices.bufferView = add_view(t0_index, sizeof t0_index, 0);
-  t0.sparse.indices.byteOffset = 0;
-  t0.sparse.indices.componentType = TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE;
-  t0.sparse.values.bufferView = add_view(t0_value, sizeof t0_value, 0);
-  t0.sparse.values.byteOffset = 0;
+  b.make_sparse(p0_t0, t0_index, sizeof t0_index, TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE, t0_value, 1);
   // Target 1: no bufferView, so zeros except vertex 1 (uint32 sparse indices).
-  const int p0_t1 = add_accessor(-1, 0, kFloat, TINYGLTF_TYPE_VEC3, 4);
+  const int p0_t1 = b.add_accessor(-1, 0, kFloat, TINYGLTF_TYPE_VEC3, 4);
   const std::uint32_t t1_index[] = {1};
   const float t1_value[] = {0, 0, -1};
-  auto& t1 = model.accessors[static_cast<size_t>(p0_t1)];
-  t1.sparse.isSparse = true;
-  t1.sparse.count = 1;
-  t1.sparse.indices.bufferView = add_view(t1_index, sizeof t1_index, 0);
-  t1.sparse.indices.byteOffset = 0;
-  t1.sparse.indices.componentType = TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT;
-  t1.sparse.values.bufferView = add_view(t1_value, sizeof t1_value, 0);
-  t1.sparse.values.byteOffset = 0;
+  b.make_sparse(p0_t1, t1_index, sizeof t1_index, TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT, t1_value, 1);
 
   // Primitive 1: one triangle without indices; positions start 12 bytes in.
   const float tri[] = {7, 7, 7, 2, 0, 0, 3, 0, 0, 2, 1, 0};
-  const int tri_view = add_view(tri, sizeof tri, 0);
-  const int p1_pos = add_accessor(tri_view, 12, kFloat, TINYGLTF_TYPE_VEC3, 3);
+  const int tri_view = b.add_view(tri, sizeof tri, 0);
+  const int p1_pos = b.add_accessor(tri_view, 12, kFloat, TINYGLTF_TYPE_VEC3, 3);
   const float tri_delta[] = {0, 0, 1, 0, 0, 2, 0, 0, 3};
-  const int p1_t0 = add_accessor(add_view(tri_delta, sizeof tri_delta, 0), 0, kFloat, TINYGLTF_TYPE_VEC3, 3);
-  const int p1_t1 = add_accessor(-1, 0, kFloat, TINYGLTF_TYPE_VEC3, 3);
+  const int p1_t0 = b.add_accessor(b.add_view(tri_delta, sizeof tri_delta, 0), 0, kFloat, TINYGLTF_TYPE_VEC3, 3);
+  const int p1_t1 = b.add_accessor(-1, 0, kFloat, TINYGLTF_TYPE_VEC3, 3);
   const std::uint16_t t2_index[] = {0, 2};
   const float t2_value[] = {1, 0, 0, 0, 1, 0};
-  auto& t2 = model.accessors[static_cast<size_t>(p1_t1)];
-  t2.sparse.isSparse = true;
-  t2.sparse.count = 2;
-  t2.sparse.indices.bufferView = add_view(t2_index, sizeof t2_index, 0);
-  t2.sparse.indices.byteOffset = 0;
-  t2.sparse.indices.componentType = TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT;
-  t2.sparse.values.bufferView = add_view(t2_value, sizeof t2_value, 0);
-  t2.sparse.values.byteOffset = 0;
+  b.make_sparse(p1_t1, t2_index, sizeof t2_index, TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT, t2_value, 2);
 
   tinygltf::Primitive p0, p1;
   p0.mode = p1.mode = TINYGLTF_MODE_TRIANGLES;

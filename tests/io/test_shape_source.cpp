@@ -20,6 +20,7 @@
 #include "host/core/errors.h"
 #include "host/io/blendshape_io.h"
 #include "host/io/shape_source.h"
+#include "tests/io/gltf_builder.h"
 #include "tests/io/io_test_sets.h"
 #include "tests/support/test_support.h"
 
@@ -167,68 +168,31 @@ void save(const tinygltf::Model& model, const std::string& path, bool embed_buff
 // accessor byteOffset, uint8 indices, a primitive without indices, a sparse
 // accessor over a bufferView and one without, a target without POSITION.
 tinygltf::Model two_primitive_model() {
-  tinygltf::Model model;
-  model.asset.version = "2.0";
-  model.buffers.emplace_back();
-  std::vector<unsigned char>& data = model.buffers[0].data;
-  const auto add_view = [&](const void* bytes, size_t size, size_t stride) {
-    data.resize((data.size() + 3) / 4 * 4);
-    tinygltf::BufferView bv;
-    bv.buffer = 0;
-    bv.byteOffset = data.size();
-    bv.byteLength = size;
-    bv.byteStride = stride;
-    data.insert(data.end(), static_cast<const unsigned char*>(bytes), static_cast<const unsigned char*>(bytes) + size);
-    model.bufferViews.push_back(bv);
-    return static_cast<int>(model.bufferViews.size() - 1);
-  };
-  const auto add_accessor = [&](int view, size_t offset, int component, int type, size_t count) {
-    tinygltf::Accessor a;
-    a.bufferView = view;
-    a.byteOffset = offset;
-    a.componentType = component;
-    a.type = type;
-    a.count = count;
-    model.accessors.push_back(a);
-    return static_cast<int>(model.accessors.size() - 1);
-  };
-  const auto make_sparse = [&](int accessor, const void* indices, size_t index_bytes, int index_type,
-                               const float* values, int count) {
-    tinygltf::Accessor& a = model.accessors[static_cast<size_t>(accessor)];
-    a.sparse.isSparse = true;
-    a.sparse.count = count;
-    const int index_view = add_view(indices, index_bytes, 0);
-    const int value_view = add_view(values, static_cast<size_t>(count) * 12, 0);
-    tinygltf::Accessor& b = model.accessors[static_cast<size_t>(accessor)];
-    b.sparse.indices.bufferView = index_view;
-    b.sparse.indices.byteOffset = 0;
-    b.sparse.indices.componentType = index_type;
-    b.sparse.values.bufferView = value_view;
-    b.sparse.values.byteOffset = 0;
-  };
+  keysmith::testing::GltfBuilder b;
+  tinygltf::Model& model = b.model;
   constexpr int kFloat = TINYGLTF_COMPONENT_TYPE_FLOAT, kVec3 = TINYGLTF_TYPE_VEC3;
 
   const float interleaved[] = {0, 0, 0, 9, 9, 9, 1, 0, 0, 9, 9, 9, 1, 1, 0, 9, 9, 9, 0, 1, 0.25f, 9, 9, 9};
-  const int p0_pos = add_accessor(add_view(interleaved, sizeof interleaved, 24), 0, kFloat, kVec3, 4);
+  const int p0_pos = b.add_accessor(b.add_view(interleaved, sizeof interleaved, 24), 0, kFloat, kVec3, 4);
   const std::uint8_t quad[] = {0, 1, 2, 0, 2, 3};
-  const int p0_idx =
-      add_accessor(add_view(quad, sizeof quad, 0), 0, TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE, TINYGLTF_TYPE_SCALAR, 6);
+  const int p0_idx = b.add_accessor(b.add_view(quad, sizeof quad, 0), 0, TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE,
+                                    TINYGLTF_TYPE_SCALAR, 6);
   const float half[12] = {0.5f, 0.5f, 0.5f, 0.5f, -0.5f, 0.5f, 0.5f, 0.5f, 0.5f, 0.5f, 0.125f, 0.5f};
-  const int p0_t0 = add_accessor(add_view(half, sizeof half, 0), 0, kFloat, kVec3, 4);
+  const int p0_t0 = b.add_accessor(b.add_view(half, sizeof half, 0), 0, kFloat, kVec3, 4);
   const std::uint8_t t0_index[] = {2};
   const float t0_value[] = {1, 2, 3};
-  make_sparse(p0_t0, t0_index, sizeof t0_index, TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE, t0_value, 1);
-  const int p0_t1 = add_accessor(-1, 0, kFloat, kVec3, 4);
+  b.make_sparse(p0_t0, t0_index, sizeof t0_index, TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE, t0_value, 1);
+  const int p0_t1 = b.add_accessor(-1, 0, kFloat, kVec3, 4);
   const std::uint32_t t1_index[] = {1, 3};
   const float t1_value[] = {0, 0, -1, 0.5f, 0, 0};
-  make_sparse(p0_t1, t1_index, sizeof t1_index, TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT, t1_value, 2);
+  b.make_sparse(p0_t1, t1_index, sizeof t1_index, TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT, t1_value, 2);
 
   const float tri[] = {7, 7, 7, 2, 0, 0, 3, 0, 0, 2, 1, 0};
-  const int p1_pos = add_accessor(add_view(tri, sizeof tri, 0), 12, kFloat, kVec3, 3);
+  const int p1_pos = b.add_accessor(b.add_view(tri, sizeof tri, 0), 12, kFloat, kVec3, 3);
   const std::uint16_t t2_index[] = {0, 2};
   const float t2_value[] = {1, 0, 0, 0, 1, 0};
-  const int p1_t1 = add_accessor(-1, 0, kFloat, kVec3, 3);
-  make_sparse(p1_t1, t2_index, sizeof t2_index, TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT, t2_value, 2);
+  const int p1_t1 = b.add_accessor(-1, 0, kFloat, kVec3, 3);
+  b.make_sparse(p1_t1, t2_index, sizeof t2_index, TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT, t2_value, 2);
 
   tinygltf::Primitive p0, p1;
   p0.mode = p1.mode = TINYGLTF_MODE_TRIANGLES;
