@@ -279,21 +279,31 @@ struct Document::Buffer {
 
 Document::~Document() = default;
 
-Document::Document(const std::string& path) : path_(path) {
-  const std::shared_ptr<const File> file = open_file(path, path, "");
-  const std::uint64_t size = file->size();
+namespace {
 
+// The JSON text of a .glb or .gltf file, and where a GLB's BIN chunk lies.
+struct Container {
+  bool binary = false;
+  std::string text;
+  bool has_bin = false;
+  std::uint64_t bin_offset = 0, bin_size = 0;
+};
+
+Container read_container(const File& file, const std::string& path) {
+  const std::uint64_t size = file.size();
   // The GLB container, checked as tinygltf checks it; "binary" is decided by
   // the magic, not the extension, as tinygltf's callers here always did.
   unsigned char header[20] = {};
   const size_t header_bytes = static_cast<size_t>(std::min<std::uint64_t>(size, sizeof header));
-  if (const std::string why = file->read(0, header_bytes, header); !why.empty()) fail(path, "cannot read file: " + why);
+  if (const std::string why = file.read(0, header_bytes, header); !why.empty()) fail(path, "cannot read file: " + why);
   const bool binary = header_bytes >= 4 && std::memcmp(header, "glTF", 4) == 0;
   const Fields fields(path, binary);
 
-  std::string text;
-  std::uint64_t bin_offset = 0, bin_size = 0;
-  bool has_bin = false;
+  Container c;
+  c.binary = binary;
+  std::string& text = c.text;
+  std::uint64_t &bin_offset = c.bin_offset, &bin_size = c.bin_size;
+  bool& has_bin = c.has_bin;
   if (binary) {
     if (size < 20) fields.bad("the file has " + std::to_string(size) + " bytes, too few for a GLB header");
     const std::uint64_t length = read_u32(header + 8);
@@ -309,7 +319,7 @@ Document::Document(const std::string& path) : path_(path) {
       // A BIN chunk: 8 bytes of chunk header, then at least 4 of data.
       if (json_end + 12 > length) fields.bad("no room for the BIN chunk after the JSON chunk");
       unsigned char chunk[8];
-      if (const std::string why = file->read(json_end, sizeof chunk, chunk); !why.empty())
+      if (const std::string why = file.read(json_end, sizeof chunk, chunk); !why.empty())
         fail(path, "cannot read file: " + why);
       bin_size = read_u32(chunk);
       if (bin_size < 4 || bin_size % 4 != 0)
@@ -320,23 +330,131 @@ Document::Document(const std::string& path) : path_(path) {
       has_bin = true;
     }
     text.resize(static_cast<size_t>(json_length));
-    if (const std::string why = file->read(20, text.size(), reinterpret_cast<unsigned char*>(text.data()));
-        !why.empty())
+    if (const std::string why = file.read(20, text.size(), reinterpret_cast<unsigned char*>(text.data())); !why.empty())
       fail(path, "cannot read file: " + why);
   } else {
     text.resize(static_cast<size_t>(size));
-    if (const std::string why = file->read(0, text.size(), reinterpret_cast<unsigned char*>(text.data())); !why.empty())
+    if (const std::string why = file.read(0, text.size(), reinterpret_cast<unsigned char*>(text.data())); !why.empty())
       fail(path, "cannot read file: " + why);
   }
+
+  return c;
+}
+
+std::vector<BufferView> read_views(const json& root, const Fields& fields) {
+  std::vector<BufferView> views_;
+  if (const json* list = Fields::array(root, "bufferViews"))
+    for (size_t v = 0; v < list->size(); ++v) {
+      const std::string what = "bufferView " + std::to_string(v);
+      const json& o = fields.object((*list)[v], what);
+      BufferView view;
+      view.buffer = fields.need_int(o, "buffer", what);
+      view.byte_offset = Fields::opt_unsigned(o, "byteOffset", 0);
+      view.byte_length = fields.need_unsigned(o, "byteLength", what);
+      view.byte_stride = Fields::opt_unsigned(o, "byteStride", 0);
+      if (view.byte_stride > 252 || view.byte_stride % 4 != 0)
+        fields.bad(what + " has byteStride " + std::to_string(view.byte_stride) + ", not a multiple of 4 up to 252");
+      views_.push_back(view);
+    }
+
+  return views_;
+}
+
+std::vector<Accessor> read_accessors(const json& root, const Fields& fields) {
+  std::vector<Accessor> accessors_;
+  if (const json* list = Fields::array(root, "accessors"))
+    for (size_t a = 0; a < list->size(); ++a) {
+      const std::string what = "accessor " + std::to_string(a);
+      const json& o = fields.object((*list)[a], what);
+      Accessor accessor;
+      accessor.buffer_view = Fields::opt_int(o, "bufferView", -1);
+      accessor.byte_offset = Fields::opt_unsigned(o, "byteOffset", 0);
+      accessor.normalized = Fields::opt_bool(o, "normalized", false);
+      const std::uint64_t component_type = fields.need_unsigned(o, "componentType", what);
+      if (component_type < TINYGLTF_COMPONENT_TYPE_BYTE || component_type > TINYGLTF_COMPONENT_TYPE_DOUBLE)
+        fields.bad(what + " has an invalid componentType " + std::to_string(component_type));
+      accessor.component_type = static_cast<int>(component_type);
+      accessor.count = fields.need_unsigned(o, "count", what);
+      const auto type = o.find("type");
+      if (type == o.end() || !type->is_string()) fields.bad(what + " has no 'type' string");
+      accessor.type = accessor_type(type->get<std::string>());
+      if (accessor.type == 0) fields.bad(what + " has an unsupported type '" + type->get<std::string>() + "'");
+      if (const auto sparse = o.find("sparse"); sparse != o.end()) {
+        const std::string sparse_what = what + " sparse";
+        const json& s = fields.object(*sparse, sparse_what);
+        const auto indices = s.find("indices");
+        const auto values = s.find("values");
+        if (indices == s.end()) fields.bad(sparse_what + " has no 'indices'");
+        if (values == s.end()) fields.bad(sparse_what + " has no 'values'");
+        Accessor::Sparse& sp = accessor.sparse;
+        sp.present = true;
+        sp.count = fields.need_int(s, "count", sparse_what);
+        sp.indices_view = fields.need_int(*indices, "bufferView", sparse_what + " indices");
+        sp.indices_offset = Fields::opt_int(*indices, "byteOffset", 0);
+        sp.indices_component_type = fields.need_int(*indices, "componentType", sparse_what + " indices");
+        sp.values_view = fields.need_int(*values, "bufferView", sparse_what + " values");
+        sp.values_offset = Fields::opt_int(*values, "byteOffset", 0);
+      }
+      accessors_.push_back(accessor);
+    }
+
+  return accessors_;
+}
+
+// Mesh 0 only: the others are never read.
+std::optional<Mesh> read_mesh(const json& root, const Fields& fields, const std::string& path) {
+  if (const json* meshes = Fields::array(root, "meshes"); meshes && !meshes->empty()) {
+    const json& m = fields.object((*meshes)[0], "mesh 0");
+    Mesh mesh;
+    mesh.target_names = target_names(m, path, "mesh");
+    if (const json* primitives = Fields::array(m, "primitives"))
+      for (const json& o : *primitives) {
+        // tinygltf drops a primitive without an attributes object of
+        // integers, and a morph target that is not an object, and ignores a
+        // target attribute that is not an integer: so does this.
+        const auto attributes = o.is_object() ? o.find("attributes") : o.end();
+        if (!o.is_object() || attributes == o.end() || !attributes->is_object()) continue;
+        Primitive prim;
+        bool integers = true;
+        for (const auto& [name, value] : attributes->items()) {
+          const std::optional<int> index = Fields::as_int(value);
+          if (index) prim.attributes[name] = *index;
+          integers = integers && index.has_value();
+        }
+        if (!integers) continue;
+        prim.mode = Fields::opt_int(o, "mode", TINYGLTF_MODE_TRIANGLES);
+        prim.indices = Fields::opt_int(o, "indices", -1);
+        if (const json* targets = Fields::array(o, "targets"))
+          for (const json& t : *targets) {
+            if (!t.is_object()) continue;
+            const auto position = t.find("POSITION");
+            prim.target_positions.push_back(position == t.end() ? -1 : Fields::as_int(*position).value_or(-1));
+          }
+        if (mesh.primitives.empty() && !mesh.target_names) mesh.target_names = target_names(o, path, "primitive 0");
+        mesh.primitives.push_back(std::move(prim));
+      }
+    return mesh;
+  }
+  return std::nullopt;
+}
+
+}  // namespace
+
+Document::Document(const std::string& path) : path_(path) {
+  const std::shared_ptr<const File> file = open_file(path, path, "");
+  Container c = read_container(*file, path);
+  const bool binary = c.binary, has_bin = c.has_bin;
+  const std::uint64_t bin_offset = c.bin_offset, bin_size = c.bin_size;
+  const Fields fields(path, binary);
 
   // Only what is needed is kept; the JSON tree goes at the end of this scope.
   json root;
   try {
-    root = json::parse(text.begin(), text.end());
+    root = json::parse(c.text.begin(), c.text.end());
   } catch (const std::exception& e) {
     fields.bad(one_line(e.what()));
   }
-  std::string().swap(text);
+  std::string().swap(c.text);
   if (!root.is_object()) fields.bad("the JSON is not an object");
   {
     const auto asset = root.find("asset");
@@ -380,89 +498,9 @@ Document::Document(const std::string& path) : path_(path) {
       buffers_.push_back(std::move(buffer));
     }
 
-  if (const json* list = Fields::array(root, "bufferViews"))
-    for (size_t v = 0; v < list->size(); ++v) {
-      const std::string what = "bufferView " + std::to_string(v);
-      const json& o = fields.object((*list)[v], what);
-      BufferView view;
-      view.buffer = fields.need_int(o, "buffer", what);
-      view.byte_offset = Fields::opt_unsigned(o, "byteOffset", 0);
-      view.byte_length = fields.need_unsigned(o, "byteLength", what);
-      view.byte_stride = Fields::opt_unsigned(o, "byteStride", 0);
-      if (view.byte_stride > 252 || view.byte_stride % 4 != 0)
-        fields.bad(what + " has byteStride " + std::to_string(view.byte_stride) + ", not a multiple of 4 up to 252");
-      views_.push_back(view);
-    }
-
-  if (const json* list = Fields::array(root, "accessors"))
-    for (size_t a = 0; a < list->size(); ++a) {
-      const std::string what = "accessor " + std::to_string(a);
-      const json& o = fields.object((*list)[a], what);
-      Accessor accessor;
-      accessor.buffer_view = Fields::opt_int(o, "bufferView", -1);
-      accessor.byte_offset = Fields::opt_unsigned(o, "byteOffset", 0);
-      accessor.normalized = Fields::opt_bool(o, "normalized", false);
-      const std::uint64_t component_type = fields.need_unsigned(o, "componentType", what);
-      if (component_type < TINYGLTF_COMPONENT_TYPE_BYTE || component_type > TINYGLTF_COMPONENT_TYPE_DOUBLE)
-        fields.bad(what + " has an invalid componentType " + std::to_string(component_type));
-      accessor.component_type = static_cast<int>(component_type);
-      accessor.count = fields.need_unsigned(o, "count", what);
-      const auto type = o.find("type");
-      if (type == o.end() || !type->is_string()) fields.bad(what + " has no 'type' string");
-      accessor.type = accessor_type(type->get<std::string>());
-      if (accessor.type == 0) fields.bad(what + " has an unsupported type '" + type->get<std::string>() + "'");
-      if (const auto sparse = o.find("sparse"); sparse != o.end()) {
-        const std::string sparse_what = what + " sparse";
-        const json& s = fields.object(*sparse, sparse_what);
-        const auto indices = s.find("indices");
-        const auto values = s.find("values");
-        if (indices == s.end()) fields.bad(sparse_what + " has no 'indices'");
-        if (values == s.end()) fields.bad(sparse_what + " has no 'values'");
-        Accessor::Sparse& sp = accessor.sparse;
-        sp.present = true;
-        sp.count = fields.need_int(s, "count", sparse_what);
-        sp.indices_view = fields.need_int(*indices, "bufferView", sparse_what + " indices");
-        sp.indices_offset = Fields::opt_int(*indices, "byteOffset", 0);
-        sp.indices_component_type = fields.need_int(*indices, "componentType", sparse_what + " indices");
-        sp.values_view = fields.need_int(*values, "bufferView", sparse_what + " values");
-        sp.values_offset = Fields::opt_int(*values, "byteOffset", 0);
-      }
-      accessors_.push_back(accessor);
-    }
-
-  // Mesh 0 only: the others are never read.
-  if (const json* meshes = Fields::array(root, "meshes"); meshes && !meshes->empty()) {
-    const json& m = fields.object((*meshes)[0], "mesh 0");
-    Mesh mesh;
-    mesh.target_names = target_names(m, path, "mesh");
-    if (const json* primitives = Fields::array(m, "primitives"))
-      for (const json& o : *primitives) {
-        // tinygltf drops a primitive without an attributes object of
-        // integers, and a morph target that is not an object, and ignores a
-        // target attribute that is not an integer: so does this.
-        const auto attributes = o.is_object() ? o.find("attributes") : o.end();
-        if (!o.is_object() || attributes == o.end() || !attributes->is_object()) continue;
-        Primitive prim;
-        bool integers = true;
-        for (const auto& [name, value] : attributes->items()) {
-          const std::optional<int> index = Fields::as_int(value);
-          if (index) prim.attributes[name] = *index;
-          integers = integers && index.has_value();
-        }
-        if (!integers) continue;
-        prim.mode = Fields::opt_int(o, "mode", TINYGLTF_MODE_TRIANGLES);
-        prim.indices = Fields::opt_int(o, "indices", -1);
-        if (const json* targets = Fields::array(o, "targets"))
-          for (const json& t : *targets) {
-            if (!t.is_object()) continue;
-            const auto position = t.find("POSITION");
-            prim.target_positions.push_back(position == t.end() ? -1 : Fields::as_int(*position).value_or(-1));
-          }
-        if (mesh.primitives.empty() && !mesh.target_names) mesh.target_names = target_names(o, path, "primitive 0");
-        mesh.primitives.push_back(std::move(prim));
-      }
-    mesh_ = std::move(mesh);
-  }
+  views_ = read_views(root, fields);
+  accessors_ = read_accessors(root, fields);
+  mesh_ = read_mesh(root, fields, path);
 }
 
 ByteRun Document::element_run(int view, std::uint64_t offset, int component_type, int components, std::uint64_t count,
