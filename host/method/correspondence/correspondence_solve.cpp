@@ -290,6 +290,101 @@ Fit fit_source(const Eigen::MatrixXd& S0, const Eigen::MatrixXi& SF, const std::
   return fit;
 }
 
+// §1's rows in both directions: every candidate target triangle to the
+// nearest compatible deformed-source triangle (any distance), and every
+// source triangle to a compatible target triangle within `radius`; sorted by
+// target, then source, without repeats, into c's row lists; q counts them.
+void triangle_rows(const TargetPieces& tp, const std::vector<int>& candidates, const ClosestPointIndex& target_index,
+                   const Eigen::MatrixXd& X, const Eigen::MatrixXi& SF, const std::vector<int>& source_triangles,
+                   const ClosestPointIndex& source_index, double unlimited, double radius, double min_cos,
+                   bool reject_boundary, int target_triangle_count, Correspondence& c, CorrespondenceQuality& q) {
+  std::vector<std::pair<int, int>> rows;  // (source, target)
+  {
+    Eigen::MatrixXd P, N;
+    centroid_queries(tp.V, tp.F, target_index.triangle_normals(), candidates, P, N);
+    const auto hits = source_index.closest_rows(P, N, unlimited, min_cos);
+    for (size_t k = 0; k < hits.size(); ++k)
+      if (hits[k].found()) rows.emplace_back(hits[k].triangle, candidates[k]);
+  }
+  {
+    Eigen::MatrixXd P, N;
+    centroid_queries(X, SF, source_index.triangle_normals(), source_triangles, P, N);
+    const auto hits = target_index.closest_rows(P, N, radius, min_cos);
+    for (size_t k = 0; k < hits.size(); ++k)
+      if (hits[k].found() && !(reject_boundary && hits[k].on_boundary))
+        rows.emplace_back(source_triangles[k], hits[k].triangle);
+  }
+  std::sort(rows.begin(), rows.end(), [](const auto& a, const auto& b) {
+    return a.second != b.second ? a.second < b.second : a.first < b.first;
+  });
+  rows.erase(std::unique(rows.begin(), rows.end()), rows.end());
+  c.source_triangle.resize(static_cast<Eigen::Index>(rows.size()));
+  c.target_triangle.resize(c.source_triangle.size());
+  std::vector<uint8_t> matched(static_cast<size_t>(target_triangle_count), 0);
+  for (size_t p = 0; p < rows.size(); ++p) {
+    c.source_triangle(static_cast<Eigen::Index>(p)) = rows[p].first;
+    c.target_triangle(static_cast<Eigen::Index>(p)) = rows[p].second;
+    matched[static_cast<size_t>(rows[p].second)] = 1;
+  }
+  q.rows = static_cast<int>(rows.size());
+  q.matched_triangles = static_cast<int>(std::count(matched.begin(), matched.end(), 1));
+}
+
+// §1's source point of every target vertex of a corresponded piece: the
+// nearest compatible deformed-source point, as a source triangle's corners
+// and barycentric weights (zero weights elsewhere).
+void vertex_sources(const TargetPieces& tp, const std::vector<int>& candidates, const ClosestPointIndex& source_index,
+                    const Eigen::MatrixXi& source_F, Eigen::Index target_vertex_count, double unlimited, double min_cos,
+                    Correspondence& c) {
+  Eigen::MatrixXi candidate_F(static_cast<Eigen::Index>(candidates.size()), 3);
+  for (size_t k = 0; k < candidates.size(); ++k)
+    candidate_F.row(static_cast<Eigen::Index>(k)) = tp.F.row(candidates[k]);
+  const Eigen::MatrixXd TN = vertex_normals(tp.V, candidate_F, kQuerySeams);
+  const Eigen::Index tv = target_vertex_count;
+  Eigen::MatrixXd P(tv, 3), N(tv, 3);
+  for (Eigen::Index v = 0; v < tv; ++v) {
+    P.row(v) = tp.V.row(tp.weld.to_welded(v));
+    N.row(v) = TN.row(tp.weld.to_welded(v));
+  }
+  const auto hits = source_index.closest_rows(P, N, unlimited, min_cos);
+  c.vertex_source.setZero(tv, 3);
+  c.vertex_weight.setZero(tv, 3);
+  for (Eigen::Index v = 0; v < tv; ++v) {
+    const ClosestHit& h = hits[static_cast<size_t>(v)];
+    if (!tp.corresponded[static_cast<size_t>(tp.piece(tp.weld.to_welded(v)))] || !h.found()) continue;
+    for (int k = 0; k < 3; ++k) {
+      c.vertex_source(v, k) = source_F(h.triangle, k);
+      c.vertex_weight(v, k) = h.barycentric(k);
+    }
+  }
+}
+
+// Warnings where the fit is poor, into q.warnings.
+void add_quality_warnings(CorrespondenceQuality& q, const SimilarityFit& similarity, const std::vector<Marker>& markers,
+                          const std::string& markers_path) {
+  if (q.matched_share() < 1.0)
+    q.warnings.push_back(std::to_string(q.corresponded_triangles - q.matched_triangles) +
+                         " target triangles of the corresponded pieces found no source triangle with a compatible "
+                         "normal: they take no gradient");
+  if (q.residual_mean > 0.1)
+    q.warnings.push_back("fit residual mean " + percent(q.residual_mean) +
+                         " of the target diagonal is high: the source cannot follow the target's shape there, or "
+                         "markers are off");
+  if (q.fitted_vertices < q.source_vertices / 10)
+    q.warnings.push_back("only " + std::to_string(q.fitted_vertices) + " of " + std::to_string(q.source_vertices) +
+                         " source vertices reached the target surface: check the markers");
+  // 10% of the diagonal: beyond any shape difference of two faces under a
+  // similarity (a chibi's huge eyes stay below it), so a swapped or mistyped pair.
+  if (q.marker_max > 10.0) {
+    Eigen::Index worst = 0;
+    similarity.residual.maxCoeff(&worst);
+    const Marker& m = markers[static_cast<size_t>(worst)];
+    q.warnings.push_back(markers_path + ": marker " + (m.label.empty() ? "" : "'" + m.label + "' ") + "(line " +
+                         std::to_string(m.line) + ") is " + percent(q.marker_max) +
+                         " of the target diagonal from its partner after the alignment: check that pair");
+  }
+}
+
 }  // namespace
 
 CorrespondenceSolve solve_correspondence(const Mesh& source, const Mesh& target, const std::vector<Marker>& markers,
@@ -412,84 +507,14 @@ CorrespondenceSolve solve_correspondence(const Mesh& source, const Mesh& target,
 
   // 3. Triangle rows in both directions.
   const double unlimited = 10.0 * (diagonal + bounding_box_diagonal(X));
-  std::vector<std::pair<int, int>> rows;  // (source, target)
-  {
-    Eigen::MatrixXd P, N;
-    centroid_queries(tp.V, tp.F, target_index.triangle_normals(), candidates, P, N);
-    const auto hits = source_index.closest_rows(P, N, unlimited, min_cos);
-    for (size_t k = 0; k < hits.size(); ++k)
-      if (hits[k].found()) rows.emplace_back(hits[k].triangle, candidates[k]);
-  }
-  {
-    Eigen::MatrixXd P, N;
-    centroid_queries(X, SF, source_index.triangle_normals(), source_triangles, P, N);
-    const auto hits = target_index.closest_rows(P, N, radius, min_cos);
-    for (size_t k = 0; k < hits.size(); ++k)
-      if (hits[k].found() && !(o.reject_boundary && hits[k].on_boundary))
-        rows.emplace_back(source_triangles[k], hits[k].triangle);
-  }
-  std::sort(rows.begin(), rows.end(), [](const auto& a, const auto& b) {
-    return a.second != b.second ? a.second < b.second : a.first < b.first;
-  });
-  rows.erase(std::unique(rows.begin(), rows.end()), rows.end());
-  c.source_triangle.resize(static_cast<Eigen::Index>(rows.size()));
-  c.target_triangle.resize(c.source_triangle.size());
-  std::vector<uint8_t> matched(static_cast<size_t>(target.F.rows()), 0);
-  for (size_t p = 0; p < rows.size(); ++p) {
-    c.source_triangle(static_cast<Eigen::Index>(p)) = rows[p].first;
-    c.target_triangle(static_cast<Eigen::Index>(p)) = rows[p].second;
-    matched[static_cast<size_t>(rows[p].second)] = 1;
-  }
-  q.rows = static_cast<int>(rows.size());
-  q.matched_triangles = static_cast<int>(std::count(matched.begin(), matched.end(), 1));
+  triangle_rows(tp, candidates, target_index, X, SF, source_triangles, source_index, unlimited, radius, min_cos,
+                o.reject_boundary, static_cast<int>(target.F.rows()), c, q);
 
   // 4. The source point of every target vertex of a corresponded piece.
-  {
-    Eigen::MatrixXi candidate_F(static_cast<Eigen::Index>(candidates.size()), 3);
-    for (size_t k = 0; k < candidates.size(); ++k)
-      candidate_F.row(static_cast<Eigen::Index>(k)) = tp.F.row(candidates[k]);
-    const Eigen::MatrixXd TN = vertex_normals(tp.V, candidate_F, kQuerySeams);
-    const Eigen::Index tv = target.V.rows();
-    Eigen::MatrixXd P(tv, 3), N(tv, 3);
-    for (Eigen::Index v = 0; v < tv; ++v) {
-      P.row(v) = tp.V.row(tp.weld.to_welded(v));
-      N.row(v) = TN.row(tp.weld.to_welded(v));
-    }
-    const auto hits = source_index.closest_rows(P, N, unlimited, min_cos);
-    c.vertex_source.setZero(tv, 3);
-    c.vertex_weight.setZero(tv, 3);
-    for (Eigen::Index v = 0; v < tv; ++v) {
-      const ClosestHit& h = hits[static_cast<size_t>(v)];
-      if (!tp.corresponded[static_cast<size_t>(tp.piece(tp.weld.to_welded(v)))] || !h.found()) continue;
-      for (int k = 0; k < 3; ++k) {
-        c.vertex_source(v, k) = source.F(h.triangle, k);
-        c.vertex_weight(v, k) = h.barycentric(k);
-      }
-    }
-  }
+  vertex_sources(tp, candidates, source_index, source.F, target.V.rows(), unlimited, min_cos, c);
 
   // Warnings where the fit is poor.
-  if (q.matched_share() < 1.0)
-    q.warnings.push_back(std::to_string(q.corresponded_triangles - q.matched_triangles) +
-                         " target triangles of the corresponded pieces found no source triangle with a compatible "
-                         "normal: they take no gradient");
-  if (q.residual_mean > 0.1)
-    q.warnings.push_back("fit residual mean " + percent(q.residual_mean) +
-                         " of the target diagonal is high: the source cannot follow the target's shape there, or "
-                         "markers are off");
-  if (q.fitted_vertices < q.source_vertices / 10)
-    q.warnings.push_back("only " + std::to_string(q.fitted_vertices) + " of " + std::to_string(q.source_vertices) +
-                         " source vertices reached the target surface: check the markers");
-  // 10% of the diagonal: beyond any shape difference of two faces under a
-  // similarity (a chibi's huge eyes stay below it), so a swapped or mistyped pair.
-  if (q.marker_max > 10.0) {
-    Eigen::Index worst = 0;
-    similarity.residual.maxCoeff(&worst);
-    const Marker& m = markers[static_cast<size_t>(worst)];
-    q.warnings.push_back(markers_path + ": marker " + (m.label.empty() ? "" : "'" + m.label + "' ") + "(line " +
-                         std::to_string(m.line) + ") is " + percent(q.marker_max) +
-                         " of the target diagonal from its partner after the alignment: check that pair");
-  }
+  add_quality_warnings(q, similarity, markers, markers_path);
   q.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return out;
 }
