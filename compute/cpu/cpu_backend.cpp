@@ -57,15 +57,16 @@ class CpuBackend final : public KernelBackend {
 
   MappingDecomposition decompose_mappings(const std::vector<Eigen::MatrixXd>& S,
                                           const std::vector<Eigen::MatrixXd>& T) override {
-    return decompose_each(S, T, [](const tri::Mat3& f, tri::Quat& q, tri::Sym6& L) {
+    return decompose_each<1>(S, T, [](SplitBlock<1>& block) {
+      if (!block.ok[0]) return;
       tri::Mat3 R, Y;
-      if (!tri::polar_decomposition(f, R, Y) || !R.allFinite() || !Y.allFinite()) return false;
+      block.ok[0] = tri::polar_decomposition(block.f[0], R, Y) && R.allFinite() && Y.allFinite();
+      if (!block.ok[0]) return;
       // A nearly singular mapping can round to a non-positive eigenvalue of
       // Y, whose log is not finite: flagged like an inverted one.
-      L = tri::sym_pack(tri::sym_log(Y));
-      if (!L.allFinite()) return false;
-      q = tri::rotation_quaternion(R);
-      return true;
+      block.log_Y[0] = tri::sym_pack(tri::sym_log(Y));
+      block.ok[0] = block.log_Y[0].allFinite();
+      if (block.ok[0]) block.q[0] = tri::rotation_quaternion(R);
     });
   }
 

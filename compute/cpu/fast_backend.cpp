@@ -614,62 +614,130 @@ class FastRetargetChain final : public RetargetChain {
 // scaled Newton iteration, R <- (g R + (g R)^-T) / 2 (quadratic convergence;
 // a face's mappings are near rotations and need 4 to 6 steps), and log Y by
 // cyclic Jacobi rotations (backward stable, also for the nearly equal
-// eigenvalues of a mapping close to a uniform scale). Agrees with the
+// eigenvalues of a mapping close to a uniform scale), kDoubleLanes triangles
+// at a time: each lane iterates until its own test stops it, as one triangle
+// alone would, and a stopped lane is carried unchanged. Agrees with the
 // reference to about 1e-13 (tests/compute/test_fast_backend.cpp); the chains
 // round it to float anyway.
-// One Jacobi rotation zeroing a_pq of a symmetric 3x3 (Golub & Van Loan,
-// Alg. 8.4.1, with the updates of Numerical Recipes §11.1); r is the third
-// index, vp and vq the eigenvector columns.
-void jacobi_rotate(double& app, double& aqq, double& apq, double& arp, double& arq, tri::Vec3& vp, tri::Vec3& vq) {
-  const double theta = (aqq - app) / (2.0 * apq);
-  const double t = (theta >= 0 ? 1.0 : -1.0) / (std::abs(theta) + std::sqrt(theta * theta + 1.0));
-  const double c = 1.0 / std::sqrt(t * t + 1.0), s = t * c;
+using simd::kDoubleLanes;
+using simd::MD;
+using simd::VD;
+
+// One Jacobi rotation zeroing a_pq of a symmetric 3x3 in the lanes of `on`
+// (Golub & Van Loan, Alg. 8.4.1, with the updates of Numerical Recipes
+// §11.1); r is the third index, vp and vq the eigenvector columns. Other
+// lanes get t = 0, the identity rotation, which leaves them bit for bit.
+KEYSMITH_INLINE void jacobi_rotate(VD& app, VD& aqq, VD& apq, VD& arp, VD& arq, VD* vp, VD* vq, MD on) {
+  const VD theta = (aqq - app) / (2.0 * (on ? apq : simd::splat(1.0)));
+  const VD magnitude = theta < 0.0 ? -theta : theta;
+  VD t = (theta >= 0.0 ? simd::splat(1.0) : simd::splat(-1.0)) / (magnitude + simd::sqrt(theta * theta + 1.0));
+  t = on ? t : VD{};
+  const VD c = 1.0 / simd::sqrt(t * t + 1.0), s = t * c;
   app -= t * apq;
   aqq += t * apq;
-  apq = 0.0;
-  const double rp = arp, rq = arq;
+  apq = on ? VD{} : apq;
+  const VD rp = arp, rq = arq;
   arp = c * rp - s * rq;
   arq = s * rp + c * rq;
-  const tri::Vec3 up = vp, uq = vq;
-  vp = c * up - s * uq;
-  vq = s * up + c * uq;
+  for (int k = 0; k < 3; ++k) {
+    const VD up = vp[k], uq = vq[k];
+    vp[k] = c * up - s * uq;
+    vq[k] = s * up + c * uq;
+  }
 }
 
-bool polar_log(const tri::Mat3& A, tri::Quat& q, tri::Sym6& log_Y) {
-  if (!(A.determinant() > 0.0) || !A.allFinite()) return false;
-  tri::Mat3 R = A;
-  for (int step = 0; step < 30; ++step) {
+// The split of kDoubleLanes mappings, entries row-major per lane: a[3 r + c]
+// holds A(r, c) of each lane. Writes R and log Y (packed as tri::Sym6) and
+// clears ok where a mapping is not a proper rotation times a positive
+// stretch.
+KEYSMITH_SIMD_CLONES void polar_log_lanes(const double* a, double* R_out, double* log_out, long long* ok_out) {
+  VD A[9], R[9];
+  for (int e = 0; e < 9; ++e) A[e] = simd::load(a + e * kDoubleLanes);
+  const VD det_A =
+      A[0] * (A[4] * A[8] - A[5] * A[7]) - A[1] * (A[3] * A[8] - A[5] * A[6]) + A[2] * (A[3] * A[7] - A[4] * A[6]);
+  MD finite = det_A > 0.0;
+  for (int e = 0; e < 9; ++e) finite &= (A[e] - A[e]) == 0.0;  // false for inf and NaN
+  MD ok = finite;
+  for (int e = 0; e < 9; ++e) R[e] = A[e] = ok ? A[e] : simd::splat(e % 4 == 0 ? 1.0 : 0.0);
+
+  MD active = ok;
+  for (int step = 0; step < 30 && simd::any(active); ++step) {
     // R^-T = cofactors / det.
-    tri::Mat3 C;
-    C.row(0) = R.row(1).cross(R.row(2));
-    C.row(1) = R.row(2).cross(R.row(0));
-    C.row(2) = R.row(0).cross(R.row(1));
-    const double det = R.row(0).dot(C.row(0));
-    const double g = std::sqrt(std::sqrt(C.squaredNorm() / (det * det * R.squaredNorm())));
-    const tri::Mat3 next = 0.5 * (g * R + C / (g * det));
-    const double change = (next - R).squaredNorm();
-    R = next;
-    if (change <= 1e-30 * 3.0) break;
+    VD C[9];
+    for (int r = 0; r < 3; ++r) {
+      const int p = 3 * ((r + 1) % 3), q = 3 * ((r + 2) % 3);
+      C[3 * r + 0] = R[p + 1] * R[q + 2] - R[p + 2] * R[q + 1];
+      C[3 * r + 1] = R[p + 2] * R[q + 0] - R[p + 0] * R[q + 2];
+      C[3 * r + 2] = R[p + 0] * R[q + 1] - R[p + 1] * R[q + 0];
+    }
+    const VD det = R[0] * C[0] + R[1] * C[1] + R[2] * C[2];
+    VD c2{}, r2{};
+    for (int e = 0; e < 9; ++e) c2 += C[e] * C[e], r2 += R[e] * R[e];
+    const VD g = simd::sqrt(simd::sqrt(c2 / (det * det * r2)));
+    VD change{};
+    for (int e = 0; e < 9; ++e) {
+      const VD next = 0.5 * (g * R[e] + C[e] / (g * det));
+      change += (next - R[e]) * (next - R[e]);
+      R[e] = active ? next : R[e];
+    }
+    active &= ~(change <= 1e-30 * 3.0);
   }
-  const tri::Mat3 Yf = R.transpose() * A;
-  // Y = V diag(l) V^T by cyclic Jacobi on (xx, yy, zz, xy, xz, yz).
-  double a00 = Yf(0, 0), a11 = Yf(1, 1), a22 = Yf(2, 2);
-  double a01 = 0.5 * (Yf(0, 1) + Yf(1, 0)), a02 = 0.5 * (Yf(0, 2) + Yf(2, 0)), a12 = 0.5 * (Yf(1, 2) + Yf(2, 1));
-  tri::Vec3 v0 = tri::Vec3::UnitX(), v1 = tri::Vec3::UnitY(), v2 = tri::Vec3::UnitZ();
-  const double scale = a00 * a00 + a11 * a11 + a22 * a22;
+
+  // Y = R^T A, symmetrised; Y = V diag(l) V^T by cyclic Jacobi on (xx, yy, zz, xy, xz, yz).
+  VD Y[9];
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) Y[3 * r + c] = R[r] * A[c] + R[3 + r] * A[3 + c] + R[6 + r] * A[6 + c];
+  VD a00 = Y[0], a11 = Y[4], a22 = Y[8];
+  VD a01 = 0.5 * (Y[1] + Y[3]), a02 = 0.5 * (Y[2] + Y[6]), a12 = 0.5 * (Y[5] + Y[7]);
+  VD v0[3] = {simd::splat(1.0), VD{}, VD{}}, v1[3] = {VD{}, simd::splat(1.0), VD{}},
+     v2[3] = {VD{}, VD{}, simd::splat(1.0)};
+  const VD scale = a00 * a00 + a11 * a11 + a22 * a22;
+  active = ok;
   for (int sweep = 0; sweep < 12; ++sweep) {
-    if (a01 * a01 + a02 * a02 + a12 * a12 <= 1e-34 * scale) break;
-    if (a01 != 0.0) jacobi_rotate(a00, a11, a01, a02, a12, v0, v1);  // (0,1), r = 2
-    if (a02 != 0.0) jacobi_rotate(a00, a22, a02, a01, a12, v0, v2);  // (0,2), r = 1
-    if (a12 != 0.0) jacobi_rotate(a11, a22, a12, a01, a02, v1, v2);  // (1,2), r = 0
+    active &= ~(a01 * a01 + a02 * a02 + a12 * a12 <= 1e-34 * scale);
+    if (!simd::any(active)) break;
+    jacobi_rotate(a00, a11, a01, a02, a12, v0, v1, active & (a01 != 0.0));  // (0,1), r = 2
+    jacobi_rotate(a00, a22, a02, a01, a12, v0, v2, active & (a02 != 0.0));  // (0,2), r = 1
+    jacobi_rotate(a11, a22, a12, a01, a02, v1, v2, active & (a12 != 0.0));  // (1,2), r = 0
   }
-  if (!(a00 > 0.0 && a11 > 0.0 && a22 > 0.0)) return false;
-  tri::Mat3 Q;  // the eigenvectors
-  Q << v0, v1, v2;
-  const tri::Vec3 l(std::log(a00), std::log(a11), std::log(a22));
-  log_Y = tri::sym_pack(Q * l.asDiagonal() * Q.transpose());
-  q = tri::rotation_quaternion(R);
-  return R.allFinite() && log_Y.allFinite();
+  ok &= (a00 > 0.0) & (a11 > 0.0) & (a22 > 0.0);
+  VD l0, l1, l2;
+  for (int l = 0; l < kDoubleLanes; ++l) {
+    const bool use = ok[l] != 0;  // log of a non-positive eigenvalue: not wanted, not computed
+    l0[l] = use ? __builtin_log(a00[l]) : 0.0;
+    l1[l] = use ? __builtin_log(a11[l]) : 0.0;
+    l2[l] = use ? __builtin_log(a22[l]) : 0.0;
+  }
+  // log Y = sum_k l_k v_k v_k^T, packed (xx, yy, zz, xy, xz, yz).
+  constexpr int kRow[6] = {0, 1, 2, 0, 0, 1}, kCol[6] = {0, 1, 2, 1, 2, 2};
+  for (int e = 0; e < 6; ++e) {
+    const int i = kRow[e], j = kCol[e];
+    const VD L = l0 * v0[i] * v0[j] + l1 * v1[i] * v1[j] + l2 * v2[i] * v2[j];
+    ok &= (L - L) == 0.0;
+    simd::store(log_out + e * kDoubleLanes, L);
+  }
+  for (int e = 0; e < 9; ++e) {
+    ok &= (R[e] - R[e]) == 0.0;
+    simd::store(R_out + e * kDoubleLanes, R[e]);
+  }
+  for (int l = 0; l < kDoubleLanes; ++l) ok_out[l] = ok[l];
+}
+
+// decompose_each's split for the fast backend: the block through the lanes.
+void polar_log(SplitBlock<kDoubleLanes>& block) {
+  double a[9 * kDoubleLanes], R[9 * kDoubleLanes], L[6 * kDoubleLanes];
+  long long ok[kDoubleLanes];
+  for (int l = 0; l < kDoubleLanes; ++l)
+    for (int e = 0; e < 9; ++e) a[e * kDoubleLanes + l] = block.f[l](e / 3, e % 3);
+  polar_log_lanes(a, R, L, ok);
+  for (int l = 0; l < kDoubleLanes; ++l) {
+    block.ok[l] = block.ok[l] && ok[l] != 0;
+    if (!block.ok[l]) continue;
+    tri::Mat3 Rl;
+    for (int e = 0; e < 9; ++e) Rl(e / 3, e % 3) = R[e * kDoubleLanes + l];
+    for (int e = 0; e < 6; ++e) block.log_Y[l](e) = L[e * kDoubleLanes + l];
+    block.q[l] = tri::rotation_quaternion(Rl);
+  }
 }
 
 // ---------------------------------------------------------------- backend
@@ -698,7 +766,7 @@ class FastCpuBackend final : public KernelBackend {
   }
   MappingDecomposition decompose_mappings(const std::vector<Eigen::MatrixXd>& S,
                                           const std::vector<Eigen::MatrixXd>& T) override {
-    return decompose_each(S, T, polar_log);
+    return decompose_each<kDoubleLanes>(S, T, polar_log);
   }
   std::vector<RegionSums> region_sums(const RegionVertices& regions,
                                       const std::vector<Eigen::MatrixXd>& example_displacements,

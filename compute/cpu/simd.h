@@ -51,6 +51,29 @@ KEYSMITH_INLINE float max_lane(V a) {
   return m;
 }
 
+// The set-up kernels' double lanes: kDoubleLanes doubles in one value (one
+// AVX2 register), and the masks their comparisons give (all bits set in a
+// lane where the comparison holds, zero elsewhere), usable in `m ? a : b`.
+inline constexpr int kDoubleLanes = 4;
+typedef double VD __attribute__((vector_size(kDoubleLanes * sizeof(double))));
+typedef long long MD __attribute__((vector_size(kDoubleLanes * sizeof(long long))));
+KEYSMITH_INLINE VD load(const double* p) {
+  VD v;
+  __builtin_memcpy(&v, p, sizeof v);
+  return v;
+}
+KEYSMITH_INLINE void store(double* p, VD v) { __builtin_memcpy(p, &v, sizeof v); }
+KEYSMITH_INLINE VD splat(double x) { return VD{} + x; }
+KEYSMITH_INLINE VD sqrt(VD x) {
+  for (int l = 0; l < kDoubleLanes; ++l) x[l] = __builtin_sqrt(x[l]);
+  return x;
+}
+KEYSMITH_INLINE bool any(MD m) {
+  for (int l = 0; l < kDoubleLanes; ++l)
+    if (m[l]) return true;
+  return false;
+}
+
 // sin(h) and cos(h) for 0 <= h <= pi/2 (a quaternion power's half angle):
 // Taylor series of the half angle, accurate to 2e-9 there, then the double
 // angle formulas. Branch-free.

@@ -18,6 +18,9 @@ namespace {
 // normal is within 90 degrees of the reflected vertex normal, so an upper lid
 // does not find the back of the lower one.
 constexpr double kSearchRadius = 0.1;
+// The final map searches this fraction of the diagonal (or four times the
+// fit's typical residual) first.
+constexpr double kNearRadius = 1e-4;
 // The plane is fitted on at most this many vertices (evenly spaced in the
 // file's order); the final map covers every vertex.
 constexpr int kFitSamples = 4000;
@@ -183,8 +186,25 @@ MirrorMap find_mirror_map(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F) {
   if (map.normal(axis) < 0) map.normal = -map.normal, map.offset = -map.offset;
   const Plane plane{map.normal, map.offset};
 
-  auto hits = index.closest_rows(reflect_rows(plane, V, false), reflect_rows(plane, normals, true),
-                                 kSearchRadius * diagonal, 0.0);
+  // Each vertex's image: first within a small ball (of a symmetric mesh most
+  // images lie within the fit's typical residual, and a small ball prunes most
+  // of the traversal), then within the full radius for the vertices with none
+  // in it. The closest compatible point is the same either way.
+  const Eigen::MatrixXd images = reflect_rows(plane, V, false), image_normals = reflect_rows(plane, normals, true);
+  const double near = std::min(std::max(4.0 * best.score, kNearRadius * diagonal), kSearchRadius * diagonal);
+  auto hits = index.closest_rows(images, image_normals, near, 0.0);
+  std::vector<Eigen::Index> far;
+  for (Eigen::Index v = 0; v < V.rows(); ++v)
+    if (!hits[static_cast<size_t>(v)].found()) far.push_back(v);
+  if (!far.empty() && near < kSearchRadius * diagonal) {
+    Eigen::MatrixXd far_images(static_cast<Eigen::Index>(far.size()), 3), far_normals(far_images.rows(), 3);
+    for (size_t k = 0; k < far.size(); ++k) {
+      far_images.row(static_cast<Eigen::Index>(k)) = images.row(far[k]);
+      far_normals.row(static_cast<Eigen::Index>(k)) = image_normals.row(far[k]);
+    }
+    const auto wide = index.closest_rows(far_images, far_normals, kSearchRadius * diagonal, 0.0);
+    for (size_t k = 0; k < far.size(); ++k) hits[static_cast<size_t>(far[k])] = wide[k];
+  }
   map.triangle.resize(static_cast<size_t>(V.rows()));
   map.barycentric.resize(V.rows(), 3);
   map.residual.resize(V.rows());

@@ -151,10 +151,21 @@ TrainedMappings train_mappings(const TrainingSet& set, const ShapeSource& source
     out.B.push_back(out.s[static_cast<size_t>(m)] - model.V0);
     out.E.push_back(t.back() - out.s[static_cast<size_t>(m)]);
   }
+  // One example at a time: its two gradient fields (7.5 MB on ICT's full
+  // head) are freed before the next's are made, so the memory is reused
+  // instead of fresh for every example (fresh pages fault in at about 10 us
+  // each on virtual machines).
   out.maps = clock.time("training", [&] {
-    const auto S = backend.deformation_gradients(model.rest, out.s);
-    const auto T = backend.deformation_gradients(model.rest, t);
-    return backend.decompose_mappings(S, T);
+    MappingDecomposition maps;
+    for (int m = 0; m < set.size(); ++m) {
+      const auto S = backend.deformation_gradients(model.rest, {out.s[static_cast<size_t>(m)]});
+      const auto T = backend.deformation_gradients(model.rest, {t[static_cast<size_t>(m)]});
+      MappingDecomposition one = backend.decompose_mappings(S, T);
+      maps.quat.push_back(std::move(one.quat.front()));
+      maps.log_sym.push_back(std::move(one.log_sym.front()));
+      maps.flagged.push_back(std::move(one.flagged.front()));
+    }
+    return maps;
   });
   for (int m = 0; m < set.size(); ++m) {
     const auto flagged = std::count(out.maps.flagged[m].begin(), out.maps.flagged[m].end(), 1);
