@@ -279,6 +279,21 @@ TEST(FastBackend, DecompositionMatchesTheReference) {
     EXPECT_LT((got.log_sym[m] - want.log_sym[m]).cwiseAbs().maxCoeff(), kDecompositionTol);
   }
   EXPECT_GT(std::count(got.flagged[0].begin(), got.flagged[0].end(), 1), 0);
+
+  // The fast split takes triangles four at a time: a count that leaves a
+  // partial last block gives the same rows.
+  std::vector<Eigen::MatrixXd> S_odd, T_odd;
+  for (size_t m = 0; m < S.size(); ++m) {
+    S_odd.push_back(S[m].topRows(S[m].rows() - 3));
+    T_odd.push_back(T[m].topRows(T[m].rows() - 3));
+  }
+  const auto odd = fast->decompose_mappings(S_odd, T_odd);
+  for (int m = 0; m < want.examples(); ++m) {
+    const Eigen::Index rows = S_odd[static_cast<size_t>(m)].rows();
+    ASSERT_EQ(odd.quat[m].rows(), rows);
+    EXPECT_EQ(odd.quat[m], got.quat[m].topRows(rows));
+    EXPECT_EQ(odd.log_sym[m], got.log_sym[m].topRows(rows));
+  }
 }
 
 TEST(FastBackend, RetargetOfTheBundledFaceIsWithinTheBarOfTheReference) {
