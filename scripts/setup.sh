@@ -16,6 +16,7 @@ packages=(
   libvulkan-dev mesa-vulkan-drivers vulkan-tools   # Vulkan loader, lavapipe (CPU driver)
   glslang-tools            # GLSL -> SPIR-V at build time
   libgtest-dev googletest  # unit tests
+  python3                  # the bad-input corpus (tests/corpus)
   slurm-wlm munge          # the cluster demo (scripts/slurm_demo.sh): a private single-node Slurm
 )
 

@@ -33,3 +33,10 @@ add_test(NAME Layering.IncludesRunDownwards
 # be set up, except under CI.
 add_test(NAME Cluster.SlurmShardsMergeToTheSingleRun COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/slurm_demo.sh)
 set_tests_properties(Cluster.SlurmShardsMergeToTheSingleRun PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
+
+# The bad-input corpus (tests/corpus): malformed files for every reader and
+# command, each with its exit code, the words of its one-line error, and
+# nothing left behind, generated where the test runs.
+add_test(NAME Corpus.BadInputsAreRefusedCleanly
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/corpus/run.sh $<TARGET_FILE:keysmith> ${CMAKE_CURRENT_BINARY_DIR}/corpus)
+set_tests_properties(Corpus.BadInputsAreRefusedCleanly PROPERTIES TIMEOUT 600)

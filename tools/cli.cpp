@@ -1,5 +1,6 @@
 #include "tools/cli.h"
 
+#include <cmath>
 #include <cstdio>
 #include <limits>
 #include <new>
@@ -54,6 +55,26 @@ UsageError out_of_range(const std::string& option, const std::string& text, cons
 
 }  // namespace
 
+std::string one_line(const std::string& text) {
+  static const char* hex = "0123456789abcdef";
+  std::string out;
+  out.reserve(text.size());
+  for (const char ch : text) {
+    const auto c = static_cast<unsigned char>(ch);
+    if (c == '\n')
+      out += "\\n";
+    else if (c == '\r')
+      out += "\\r";
+    else if (c == '\t')
+      out += "\\t";
+    else if (c < 0x20 || c == 0x7f)
+      out += std::string("\\x") + hex[c >> 4] + hex[c & 15];
+    else
+      out += ch;
+  }
+  return out;
+}
+
 int parse_int(const std::string& option, const std::string& text, int lo, int hi) {
   size_t used = 0;
   int x = 0;
@@ -75,8 +96,9 @@ double parse_number(const std::string& option, const std::string& text, double l
   } catch (const std::exception&) {
     used = 0;
   }
-  if (used == 0 || used != text.size() || !(x >= lo && x <= hi))
-    throw out_of_range(option, text, "a number", lo, hi, hi < std::numeric_limits<double>::infinity());
+  // inf and nan are refused whatever the range: no option means anything by them.
+  if (used == 0 || used != text.size() || !std::isfinite(x) || !(x >= lo && x <= hi))
+    throw out_of_range(option, text, "a finite number", lo, hi, hi < std::numeric_limits<double>::infinity());
   return x;
 }
 
@@ -178,22 +200,22 @@ int run_command(int argc, char** argv, const std::vector<Command>& commands, con
     }
     throw UsageError("unknown command '" + command + "'");
   } catch (const UsageError& e) {
-    std::fprintf(stderr, "error: %s\n%s", e.what(), "run `keysmith --help` for usage\n");
+    std::fprintf(stderr, "error: %s\n%s", one_line(e.what()).c_str(), "run `keysmith --help` for usage\n");
     return code(ExitCode::usage);
   } catch (const InputError& e) {
-    std::fprintf(stderr, "error: %s\n", e.what());
+    std::fprintf(stderr, "error: %s\n", one_line(e.what()).c_str());
     return code(ExitCode::bad_input);
   } catch (const NumericalError& e) {
-    std::fprintf(stderr, "error: %s\n", e.what());
+    std::fprintf(stderr, "error: %s\n", one_line(e.what()).c_str());
     return code(ExitCode::numerical);
   } catch (const DeviceError& e) {
-    std::fprintf(stderr, "error: %s\n", e.what());
+    std::fprintf(stderr, "error: %s\n", one_line(e.what()).c_str());
     return code(ExitCode::device);
   } catch (const std::bad_alloc&) {
     std::fprintf(stderr, "error: out of memory\n");
     return code(ExitCode::numerical);
   } catch (const std::exception& e) {
-    std::fprintf(stderr, "error: %s\n", e.what());
+    std::fprintf(stderr, "error: %s\n", one_line(e.what()).c_str());
     return code(ExitCode::numerical);
   }
 }

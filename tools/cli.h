@@ -38,6 +38,11 @@ struct Options {
                                    double max = std::numeric_limits<double>::infinity()) const;
 };
 
+// `text` safe to print as one line: newlines, tabs and other control
+// characters (in file or shape names, say) escaped as \n, \t, \x1b, so a
+// message can neither split over lines nor forge one.
+std::string one_line(const std::string& text);
+
 // `text`, the value (or a part of the value) of --`option`, as a whole number /
 // a number in lo..hi; the whole text must be the number. Otherwise a
 // UsageError naming the option, the range and the text: "--samples needs a

@@ -21,6 +21,7 @@
 #include "host/batch/shards.h"
 #include "host/core/atomic_file.h"
 #include "host/core/errors.h"
+#include "host/core/input_file.h"
 #include "host/method/poisson_system.h"
 #include "tools/cli.h"
 #include "tools/exit_code.h"
@@ -48,13 +49,10 @@ struct ManifestJob {
 // Throws InputError "<manifest>: job 2: <field>: <cause>".
 std::vector<ManifestJob> read_manifest(const std::string& path, const std::optional<int>& threads, bool resume,
                                        bool quiet) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw InputError(path + ": cannot read the manifest");
-  std::stringstream text;
-  text << in.rdbuf();
+  const std::string text = ks::read_regular_file(path);
   json root;
   try {
-    root = json::parse(text.str());
+    root = json::parse(text);
   } catch (const std::exception& e) {
     throw InputError(path + ": not JSON: " + std::string(e.what()));
   }

@@ -61,7 +61,7 @@ class JobSink final : public ks::ResultSink {
       if (report_) report_->add_entry(e.report);
       if (!e.output) {
         ++resumed_failed_;
-        error_lines_.push_back("error: " + e.error + "\n");
+        error_lines_.push_back("error: " + one_line(e.error) + "\n");
       }
     }
     return kept;
@@ -88,12 +88,13 @@ class JobSink final : public ks::ResultSink {
       entry.output = output_->add(shape.name, shape.X, std::move(shape.prepared));
     } else {
       entry.error = source_path_ + ": shape '" + shape.source_name + "' failed: " + shape.error;
-      const std::string line = "error: " + entry.error + "\n";
+      const std::string line = "error: " + one_line(entry.error) + "\n";
       if (progress_)
         progress_->print_line(line);
       else
         std::fputs(line.c_str(), stderr);
       ++batch_failed_;
+      if (shape.unreadable) ++unreadable_;
     }
     entry.report = ks::shape_report_entry(shape);
     if (report_) report_->add_entry(entry.report);
@@ -108,11 +109,23 @@ class JobSink final : public ks::ResultSink {
     batch_done_ = batch_failed_ = 0;
   }
 
-  void finish(const ks::JobResult& result) {
-    output_->finish();
+  // The report first, then the output: if the output cannot be written the
+  // report goes again, so that a failure leaves neither.
+  void finish(const ks::JobResult& result, const std::optional<std::string>& report_path) {
     if (report_) report_->finish(result);
+    try {
+      output_->finish();
+    } catch (...) {
+      if (report_path) {
+        std::error_code ignored;
+        std::filesystem::remove(*report_path, ignored);
+      }
+      throw;
+    }
     state_.remove();
   }
+  // Failed shapes whose input could not be read, of this run (not resumed ones).
+  int unreadable() const { return unreadable_; }
 
  private:
   std::unique_ptr<ks::OutputWriter> output_;
@@ -121,9 +134,44 @@ class JobSink final : public ks::ResultSink {
   ks::JobState& state_;
   Progress* progress_ = nullptr;
   std::vector<std::string> error_lines_;
-  int resumed_failed_ = 0;
+  int resumed_failed_ = 0, unreadable_ = 0;
   size_t batch_done_ = 0, batch_failed_ = 0;
 };
+
+}  // namespace
+
+namespace {
+
+// Refuses, before any work, outputs that could not be written or would
+// overwrite an input: a missing folder, a folder where a file goes, the
+// source itself. Found at the end, they would cost the whole job.
+void check_output_paths(const JobSpec& spec) {
+  namespace fs = std::filesystem;
+  const Options& o = spec.options;
+  std::vector<std::pair<std::string, std::string>> outputs = {{"--out", spec.out}};
+  if (auto report = o.get("report")) outputs.emplace_back("--report", *report);
+  std::vector<std::pair<std::string, std::string>> inputs = {{"--source", spec.source}, {"--target", spec.target}};
+  for (const char* option : {"markers", "pairs", "regions", "correspondence"})
+    if (auto path = o.get(option)) inputs.emplace_back(std::string("--") + option, *path);
+  for (const auto& [option, path] : outputs) {
+    std::error_code ec;
+    const fs::path parent = fs::absolute(path, ec).parent_path();
+    if (!fs::is_directory(parent, ec))
+      throw ks::InputError(path + ": cannot write " + option + ": the folder " + parent.string() + " does not exist");
+    const bool glb_out = option != "--out" || ks::is_glb_output(path);
+    if (glb_out && fs::is_directory(path, ec))
+      throw ks::InputError(path + ": cannot write " + option + ": it is a folder");
+    for (const auto& [input_option, input] : inputs)
+      if (fs::exists(path, ec) && fs::exists(input, ec) && fs::equivalent(path, input, ec))
+        throw ks::InputError(path + ": " + option + " names the " + input_option +
+                             " input; keysmith never overwrites its inputs");
+  }
+  if (outputs.size() == 2 && fs::exists(outputs[0].second) && fs::exists(outputs[1].second)) {
+    std::error_code ec;
+    if (fs::equivalent(outputs[0].second, outputs[1].second, ec))
+      throw ks::InputError(outputs[1].second + ": --report and --out name the same file");
+  }
+}
 
 }  // namespace
 
@@ -270,6 +318,8 @@ int execute_job(const JobSpec& spec, SharedWork& shared, const std::string& labe
   ks::JobOptions job = spec.job;
   if (spec.threads) ks::ThreadPool::instance().set_threads(*spec.threads);
 
+  check_output_paths(spec);
+
   // The source is read shape by shape as the batches need it; the target (the
   // artist's examples) at once, and prepared (welded, factored) once for all
   // the jobs that share it.
@@ -359,10 +409,16 @@ int execute_job(const JobSpec& spec, SharedWork& shared, const std::string& labe
   result.failed += result.resumed_failed;
   const int failed = result.failed_count();
   if (outcome) outcome->shapes = result.shape_count, outcome->failed = failed;
-  if (result.shape_count > 0 && failed == result.shape_count)
+  if (result.shape_count > 0 && failed == result.shape_count) {
+    // Nothing to resume either: the same inputs fail the same way, and
+    // changed ones start afresh.
+    state.remove();
+    if (sink.unreadable() == failed)
+      throw ks::InputError(source_path + ": every shape failed to read (each named above); nothing written");
     throw ks::NumericalError("every shape failed; nothing written");
+  }
   const auto start = std::chrono::steady_clock::now();
-  sink.finish(result);
+  sink.finish(result, o.get("report"));
   result.timings.emplace_back("write", std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
 
   if (!quiet) {

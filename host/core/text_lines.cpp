@@ -1,10 +1,6 @@
 #include "host/core/text_lines.h"
 
-#include <cerrno>
-#include <cstring>
-#include <fstream>
-
-#include "host/core/errors.h"
+#include "host/core/input_file.h"
 
 namespace keysmith {
 
@@ -17,19 +13,19 @@ std::string_view trim_blanks(std::string_view s) {
 
 void read_text_lines(const std::string& path, Comments comments,
                      const std::function<void(int number, std::string_view text)>& visit) {
-  std::ifstream in(path);
-  if (!in) throw InputError(path + ": cannot open file: " + std::strerror(errno));
-  std::string raw;
+  const std::string content = read_regular_file(path);
   int number = 0;
-  while (std::getline(in, raw)) {
+  for (size_t pos = 0; pos < content.size();) {
+    size_t end = content.find('\n', pos);
+    if (end == std::string::npos) end = content.size();
+    std::string_view text(content.data() + pos, end - pos);
+    pos = end + 1;
     ++number;
-    std::string_view text(raw);
     if (comments == Comments::trailing) text = text.substr(0, text.find('#'));
     text = trim_blanks(text);
     if (text.empty() || text.front() == '#') continue;
     visit(number, text);
   }
-  if (in.bad()) throw InputError(path + ": cannot read file");
 }
 
 }  // namespace keysmith

@@ -17,9 +17,10 @@ enum class Comments {
 
 // Calls `visit(number, text)` for every line of the file at `path` (numbered
 // from 1) that holds something once comments and the blanks around it are
-// removed; `text` is valid during the call only. Throws InputError
-// "<path>: cannot open file: <reason>" or "<path>: cannot read file";
-// exceptions from `visit` pass through.
+// removed; `text` is valid during the call only. Only a regular file is
+// read (input_file.h); throws its InputError "<path>: cannot open file:
+// <reason>" or "<path>: cannot read file: <reason>"; exceptions from `visit`
+// pass through.
 void read_text_lines(const std::string& path, Comments comments,
                      const std::function<void(int number, std::string_view text)>& visit);
 

@@ -2,10 +2,13 @@
 // over a shape source.
 #include "host/io/blendshape_io.h"
 
+#include <Eigen/Geometry>
+#include <sstream>
 #include <string>
 #include <unordered_map>
 
 #include "host/core/errors.h"
+#include "host/core/mesh.h"
 #include "host/io/shape_source.h"
 
 namespace keysmith {
@@ -52,6 +55,24 @@ void validate_neutral(const Mesh& mesh, const std::string& path) {
              ", the mesh has " + std::to_string(vertex_count) + " vertices");
   if (const Eigen::Index i = first_non_finite_row(mesh.V); i >= 0)
     fail("neutral vertex " + std::to_string(i) + " has a non-finite coordinate");
+  for (Eigen::Index i = 0; i < mesh.V.rows(); ++i)
+    if (const double m = mesh.V.row(i).cwiseAbs().maxCoeff(); m > kMaxCoordinate) {
+      std::ostringstream cause;
+      cause << "neutral vertex " << i << " has a coordinate of magnitude " << m << ", beyond the " << kMaxCoordinate
+            << " keysmith accepts";
+      fail(cause.str());
+    }
+  // A mesh whose every triangle has no area (all vertices on one point or
+  // one line) has no gradients to transfer; some degenerate triangles among
+  // good ones are common and are left out of the solve instead.
+  bool any_area = false;
+  for (Eigen::Index f = 0; f < mesh.F.rows() && !any_area; ++f) {
+    const Eigen::RowVector3d a = mesh.V.row(mesh.F(f, 0)), b = mesh.V.row(mesh.F(f, 1)), c = mesh.V.row(mesh.F(f, 2));
+    any_area = (b - a).cross(c - a).squaredNorm() > 0.0;
+  }
+  if (!any_area)
+    fail("the mesh is degenerate: every one of its " + std::to_string(mesh.F.rows()) +
+         " triangles has zero area (its vertices lie on one point or line)");
 }
 
 void validate_shape_names(const std::vector<std::string>& names, const std::string& path) {
@@ -67,6 +88,19 @@ void validate_shape(const Eigen::MatrixXd& S, Eigen::Index vertex_count, int k, 
                      std::to_string(vertex_count));
   if (const Eigen::Index i = first_non_finite_row(S); i >= 0)
     throw InputError(label + " vertex " + std::to_string(i) + " has a non-finite coordinate");
+}
+
+void validate_expression(const Eigen::MatrixXd& S, const Mesh& neutral, int k, const std::string& name,
+                         const std::string& path) {
+  validate_shape(S, neutral.V.rows(), k, name, path);
+  const double limit = kMaxMotion * bounding_box_diagonal(neutral.V);
+  for (Eigen::Index i = 0; i < S.rows(); ++i)
+    if (const double d = (S.row(i) - neutral.V.row(i)).norm(); !(d <= limit)) {
+      std::ostringstream cause;
+      cause << path << ": shape " << k << " " << in_quotes(name) << " vertex " << i << " moves " << d << ", beyond "
+            << kMaxMotion << " times the neutral's diagonal (a magnitude no expression has)";
+      throw InputError(cause.str());
+    }
 }
 
 void validate_blendshape_set(const BlendshapeSet& set, const std::string& path) {

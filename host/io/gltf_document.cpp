@@ -8,8 +8,6 @@
 // pread when decoded.
 #include "host/io/gltf_document.h"
 
-#include <fcntl.h>
-#include <sys/stat.h>
 #include <tiny_gltf.h>
 #include <unistd.h>
 
@@ -27,6 +25,7 @@
 #include <vector>
 
 #include "host/core/errors.h"
+#include "host/core/input_file.h"
 
 namespace keysmith::gltf {
 
@@ -87,17 +86,43 @@ class File {
   std::uint64_t size_;
 };
 
-// Opens `file` for reading; throws InputError "<path>: <what>: cannot open file: <reason>".
+// Opens `file` for reading (a regular file only: input_file.h); throws
+// InputError "<path>: <what>cannot open file: <reason>".
 std::shared_ptr<const File> open_file(const std::string& file, const std::string& path, const std::string& what) {
-  const int fd = ::open(file.c_str(), O_RDONLY | O_CLOEXEC);
-  if (fd < 0) fail(path, what + "cannot open file: " + std::strerror(errno));
-  struct stat st {};
-  if (::fstat(fd, &st) != 0 || !S_ISREG(st.st_mode)) {
-    const std::string reason = S_ISDIR(st.st_mode) ? "it is a folder" : std::strerror(errno);
-    ::close(fd);
-    fail(path, what + "cannot read file: " + reason);
+  std::uint64_t size = 0;
+  std::string why;
+  const int fd = open_regular_file(file, size, why);
+  if (fd < 0) fail(path, what + "cannot open file: " + why);
+  return std::make_shared<const File>(file, fd, size);
+}
+
+// Arrays and objects nested deeper than this are refused: glTF itself nests
+// six levels, and what tools write into `extras` a few more; a deeper file
+// is damaged or hostile (a JSON tree is walked recursively when dropped and
+// dumped, so depth costs stack).
+constexpr int kMaxJsonDepth = 256;
+
+// Whether the JSON text nests arrays and objects deeper than `limit`
+// (brackets inside strings do not count).
+bool nests_deeper_than(const std::string& text, int limit) {
+  int depth = 0;
+  bool in_string = false;
+  for (size_t i = 0; i < text.size(); ++i) {
+    const char c = text[i];
+    if (in_string) {
+      if (c == '\\')
+        ++i;
+      else if (c == '"')
+        in_string = false;
+    } else if (c == '"') {
+      in_string = true;
+    } else if (c == '[' || c == '{') {
+      if (++depth > limit) return true;
+    } else if (c == ']' || c == '}') {
+      --depth;
+    }
   }
-  return std::make_shared<const File>(file, fd, static_cast<std::uint64_t>(st.st_size));
+  return false;
 }
 
 std::uint32_t read_u32(const unsigned char* p) {
@@ -306,6 +331,8 @@ Container read_container(const File& file, const std::string& path) {
   bool& has_bin = c.has_bin;
   if (binary) {
     if (size < 20) fields.bad("the file has " + std::to_string(size) + " bytes, too few for a GLB header");
+    if (const std::uint32_t version = read_u32(header + 4); version != 2)
+      fields.bad("GLB container version " + std::to_string(version) + "; only version 2 (glTF 2.0) is read");
     const std::uint64_t length = read_u32(header + 8);
     const std::uint64_t json_length = read_u32(header + 12);
     const std::uint32_t json_type = read_u32(header + 16);
@@ -448,6 +475,8 @@ Document::Document(const std::string& path) : path_(path) {
   const Fields fields(path, binary);
 
   // Only what is needed is kept; the JSON tree goes at the end of this scope.
+  if (nests_deeper_than(c.text, kMaxJsonDepth))
+    fields.bad("the JSON is nested more than " + std::to_string(kMaxJsonDepth) + " levels deep");
   json root;
   try {
     root = json::parse(c.text.begin(), c.text.end());
@@ -489,6 +518,11 @@ Document::Document(const std::string& path) : path_(path) {
         fields.bad(what + " has no uri");
       } else {
         const std::string name = percent_decoded(uri);
+        // Only files in the glTF's own folder or below: a buffer URI may not
+        // make keysmith read (or report the size of) any other file.
+        const std::filesystem::path relative = std::filesystem::path(name).lexically_normal();
+        if (relative.has_root_path() || relative.empty() || *relative.begin() == "..")
+          fields.bad(what + " '" + name + "' is outside the glTF file's folder");
         const std::string external = base.empty() ? name : (std::filesystem::path(base) / name).string();
         buffer.file = open_file(external, path, what + " '" + name + "': ");
         if (buffer.file->size() != buffer.byte_length)
@@ -551,6 +585,20 @@ AccessorPlan Document::plan(int index) const {
   // refused before anything is allocated for it.
   if (a.count > static_cast<std::uint64_t>(std::numeric_limits<int>::max()) / static_cast<std::uint64_t>(components))
     fail(path_, what + " has an implausible count " + std::to_string(a.count));
+
+  // An accessor without a bufferView is zeros (then its sparse values): it
+  // costs memory the file does not hold, so it may not be larger than all of
+  // the file's buffers together (a morph target's sparse accessor is as large
+  // as the base positions, which are in a buffer).
+  if (a.buffer_view < 0) {
+    const int component_size = tinygltf::GetComponentSizeInBytes(static_cast<std::uint32_t>(a.component_type));
+    std::uint64_t buffered = 0;
+    for (const Buffer& b : buffers_) buffered += b.byte_length;
+    if (component_size > 0 &&
+        a.count > buffered / (static_cast<std::uint64_t>(components) * static_cast<std::uint64_t>(component_size)))
+      fail(path_, what + " has no bufferView and " + std::to_string(a.count) +
+                      " elements: more than the file's buffers hold (" + std::to_string(buffered) + " bytes)");
+  }
 
   AccessorPlan plan;
   plan.index = index;
@@ -618,6 +666,11 @@ std::vector<double> Document::read(const AccessorPlan& plan, const std::string& 
     read_run(*plan.sparse_values, sparse.data(), context);
     for (std::uint64_t j = 0; j < n; ++j) {
       const auto element = static_cast<std::uint64_t>(indices[static_cast<size_t>(j)]);
+      if (j > 0 && !(indices[static_cast<size_t>(j)] > indices[static_cast<size_t>(j - 1)]))
+        fail(path_, "accessor " + std::to_string(plan.index) + " sparse indices are not strictly increasing (" +
+                        std::to_string(static_cast<std::uint64_t>(indices[static_cast<size_t>(j - 1)])) + " then " +
+                        std::to_string(element) + ", glTF 2.0 requires increasing indices)" +
+                        (context.empty() ? "" : ", in " + context));
       if (element >= plan.count)
         fail(path_, "accessor " + std::to_string(plan.index) + " sparse index " + std::to_string(element) +
                         " is out of range (count " + std::to_string(plan.count) + ")" +

@@ -178,7 +178,7 @@ class GltfShapeSource final : public ShapeSource {
         for (Eigen::Index c = 0; c < 3; ++c)
           S(v0 + i, c) = neutral_.V(v0 + i, c) + delta[static_cast<size_t>(i * 3 + c)];
     }
-    validate_shape(S, neutral_.V.rows(), k, names_[index], path());
+    validate_expression(S, neutral_, k, names_[index], path());
     return S;
   }
 

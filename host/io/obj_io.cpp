@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "host/core/errors.h"
+#include "host/core/input_file.h"
 #include "host/io/blendshape_io.h"
 #include "host/io/shape_source.h"
 
@@ -53,10 +54,7 @@ bool parse_number(std::string_view word, T& value) {
 }
 
 Mesh parse_obj(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) fail(path, std::string("cannot open file: ") + std::strerror(errno));
-  const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  if (in.bad()) fail(path, "cannot read file");
+  const std::string text = read_regular_file(path);
 
   std::vector<double> coords;
   std::vector<int> triangles;
@@ -188,9 +186,15 @@ class ObjFolderSource final : public ShapeSource {
     if (!fs::exists(neutral_path, ec)) fail(folder, std::string("no ") + kNeutralFile + " in the folder");
 
     for (fs::directory_iterator it(folder, ec), end; !ec && it != end; it.increment(ec)) {
+      if (!has_obj_extension(it->path()) || it->path().filename() == kNeutralFile) continue;
+      // An entry named like an expression that is not a file (a folder, a
+      // FIFO) is refused here rather than skipped, so that no expression of
+      // the set goes missing without a word.
       std::error_code type_ec;
-      if (it->is_regular_file(type_ec) && has_obj_extension(it->path()) && it->path().filename() != kNeutralFile)
-        files_.push_back(it->path());
+      if (!it->is_regular_file(type_ec))
+        fail(it->path().string(), it->is_directory(type_ec) ? "is a folder, not an OBJ file"
+                                                            : "is not a regular file (a FIFO, device or socket)");
+      files_.push_back(it->path());
     }
     if (ec) fail(folder, "cannot list folder: " + ec.message());
     // In natural order, so that a capture sequence's frame_2 comes before
@@ -220,9 +224,11 @@ class ObjFolderSource final : public ShapeSource {
                      std::to_string(neutral_.V.rows()));
     // Faces of an expression are redundant, but a different face list means
     // the file is not a blendshape of this neutral.
-    if (expression.F.rows() > 0 && expression.F != neutral_.F)
-      fail(file, std::string("faces differ from those of ") + kNeutralFile);
-    validate_shape(expression.V, neutral_.V.rows(), k, names_[index], folder_);
+    if (expression.F.rows() > 0 && (expression.F.rows() != neutral_.F.rows() || expression.F != neutral_.F))
+      fail(file, "faces differ from those of " + std::string(kNeutralFile) + " (" +
+                     std::to_string(expression.F.rows()) + " triangles, " + kNeutralFile + " has " +
+                     std::to_string(neutral_.F.rows()) + ")");
+    validate_expression(expression.V, neutral_, k, names_[index], file);
     return std::move(expression.V);
   }
 

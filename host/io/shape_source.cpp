@@ -33,7 +33,7 @@ class MemoryShapeSource final : public ShapeSource {
     if (k < 0 || k >= shape_count())
       throw std::out_of_range(path_ + ": shape " + std::to_string(k) + " of " + std::to_string(shape_count()));
     const auto index = static_cast<size_t>(k);
-    validate_shape(set_.shapes[index], set_.neutral.V.rows(), k, set_.names[index], path_);
+    validate_expression(set_.shapes[index], set_.neutral, k, set_.names[index], path_);
     return set_.shapes[index];
   }
 

@@ -34,6 +34,8 @@ Selection select_shapes(const ShapeSource& source, const std::vector<NamePair>& 
   for (const std::string& want : options.only)
     if (source.find(want) < 0)
       throw InputError(source.path() + ": --only names '" + want + "', which is not a source expression");
+  if (source.shape_count() == 0)
+    throw InputError(source.path() + ": no morph targets (expressions) to transfer: the file holds only a neutral");
   Selection s;
   std::set<std::string> used;
   for (int k = 0; k < source.shape_count(); ++k) {
@@ -162,6 +164,7 @@ void finish_shape(ShapeResult& shape, const TargetModel& target, const Eigen::Ma
   if (!error.empty()) {
     shape.status = ShapeStatus::failed;
     shape.error = error;
+    shape.unreadable = true;
     return;
   }
   if (!D.allFinite()) {

@@ -75,6 +75,7 @@ struct ShapeResult {
   std::string source_name;
   ShapeStatus status = ShapeStatus::ok;
   std::string error;             // why it failed
+  bool unreadable = false;       // failed because its input could not be read (bad input, not a failed solve)
   bool training = false;         // an artist-made example (output is the artist's shape)
   std::string mirrored_from;     // non-empty: a mirrored example, made from this example (output is the mirror image)
   Eigen::MatrixXd X;             // #V(target file) x 3 result positions

@@ -514,7 +514,7 @@ TEST(ObjIo, NanCoordinateIsInputError) {
   write_text(dir.file("Neutral.obj"), "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n");
   write_text(dir.file("broken.obj"), "v 0 0 0\nv nan 0 0\nv 0 1 0\n");
   const std::string what = error_of([&] { keysmith::read_obj_folder(dir.path().string()); });
-  EXPECT_EQ(what, dir.path().string() + ": shape 0 'broken' vertex 1 has a non-finite coordinate");
+  EXPECT_EQ(what, dir.file("broken.obj") + ": shape 0 'broken' vertex 1 has a non-finite coordinate");
 }
 
 TEST(ObjIo, MissingNeutralIsInputError) {

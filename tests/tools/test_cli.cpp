@@ -258,7 +258,7 @@ TEST_F(Cli, NumericOptionsNameTheRangeAndTheValue) {
   EXPECT_NE(trailing.err.find("got '3x'"), std::string::npos) << trailing.err;
   const CliRun weight = run(regions + " --position-weight -1");
   EXPECT_EQ(weight.code, 1) << weight.err;
-  EXPECT_NE(weight.err.find("--position-weight needs a number of at least 0, got '-1'"), std::string::npos)
+  EXPECT_NE(weight.err.find("--position-weight needs a finite number of at least 0, got '-1'"), std::string::npos)
       << weight.err;
   // A bounded range, in the render commands.
   const std::string render = "render " + kExample + "/target.glb --out " + path("images");

@@ -1,5 +1,6 @@
 #include "host/method/correspondence/correspondence_cache.h"
 
+#include <Eigen/LU>
 #include <cerrno>
 #include <cinttypes>
 #include <cstdio>
@@ -10,12 +11,17 @@
 
 #include "host/core/atomic_file.h"
 #include "host/core/errors.h"
+#include "host/core/input_file.h"
+#include "host/io/blendshape_io.h"
 
 namespace keysmith {
 namespace {
 
 constexpr const char* kMagic = "keysmith-correspondence";
 constexpr int kVersion = 1;
+// A similarity's scale lies between kMinScale and 1 / kMinScale (a millimetre
+// character onto a kilometre one is 1e-6).
+constexpr double kMinScale = 1e-9;
 
 // FNV-1a over raw bytes.
 struct Hasher {
@@ -111,11 +117,9 @@ std::optional<CachedCorrespondence> load_correspondence(const std::string& path,
     if (why) *why = text;
     return std::nullopt;
   };
-  std::ifstream in(path);
-  if (!in) {
-    if (!std::filesystem::exists(path)) return say(path + " does not exist yet");
-    throw InputError(path + ": cannot open file: " + std::strerror(errno));
-  }
+  std::error_code ec;
+  if (!std::filesystem::exists(std::filesystem::symlink_status(path, ec))) return say(path + " does not exist yet");
+  std::istringstream in(read_regular_file(path));
   Reader r(path, in);
   {
     auto f = r.next("");
@@ -146,6 +150,14 @@ std::optional<CachedCorrespondence> load_correspondence(const std::string& path,
     for (int i = 0; i < 3; ++i)
       for (int j = 0; j < 3; ++j) r.read(f, c.rotation(i, j));
     r.read(f, c.translation(0), c.translation(1), c.translation(2));
+    // A similarity no pair of characters has (a scale of 1e300, a rotation
+    // that is not one) would turn the source into infinities: refused as
+    // damage, like malformed numbers.
+    const double orthogonality = (c.rotation.transpose() * c.rotation - Eigen::Matrix3d::Identity()).norm();
+    if (!(c.scale > kMinScale && c.scale < 1.0 / kMinScale) || !(orthogonality < 1e-6) ||
+        !(c.rotation.determinant() > 0) || !(c.translation.cwiseAbs().maxCoeff() <= kMaxCoordinate))
+      r.fail("implausible similarity (scale " + std::to_string(c.scale) +
+             ": a scale from 1e-9 to 1e9, a rotation and a finite translation expected)");
   }
   {
     auto f = r.next("quality");
