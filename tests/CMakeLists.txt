@@ -40,3 +40,7 @@ set_tests_properties(Cluster.SlurmShardsMergeToTheSingleRun PROPERTIES SKIP_RETU
 add_test(NAME Corpus.BadInputsAreRefusedCleanly
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/corpus/run.sh $<TARGET_FILE:keysmith> ${CMAKE_CURRENT_BINARY_DIR}/corpus)
 set_tests_properties(Corpus.BadInputsAreRefusedCleanly PROPERTIES TIMEOUT 600)
+add_test(NAME Corpus.FullDiskIsAnErrorAndLeavesNothing
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/corpus/full_disk.sh $<TARGET_FILE:keysmith>
+                 $<TARGET_FILE:keysmith-render> ${PROJECT_SOURCE_DIR})
+set_tests_properties(Corpus.FullDiskIsAnErrorAndLeavesNothing PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 120)

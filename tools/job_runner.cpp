@@ -3,6 +3,7 @@
 
 #include <chrono>
 #include <cstdio>
+#include <exception>
 #include <filesystem>
 #include <memory>
 #include <optional>
@@ -361,6 +362,19 @@ int execute_job(const JobSpec& spec, SharedWork& shared, const std::string& labe
   if (shard) state_fingerprint.add_value("--shard", *o.get("shard"));
   if (outcome) outcome->fingerprint = state_fingerprint.id();
   ks::JobState state(out_path, state_fingerprint, spec.resume);
+  // A job that stops before a finished shape is on record (bad input found
+  // late, a full disk at once) leaves no state behind: there is nothing to
+  // resume. One that stops later keeps it, and says so.
+  struct DropEmptyState {
+    ks::JobState& state;
+    ~DropEmptyState() {
+      if (!state.has_entries())
+        state.remove();
+      else if (std::uncaught_exceptions() > 0)
+        std::fprintf(stderr, "note: the shapes finished so far are kept in %s/ for --resume\n",
+                     one_line(state.folder()).c_str());
+    }
+  } drop_empty_state{state};
   if (spec.resume && !state.restart_reason().empty() && !quiet)
     std::printf("note: --resume: starting %s afresh: %s\n", out_path.c_str(), state.restart_reason().c_str());
   ks::GlbWriter::Storage storage;
@@ -373,14 +387,6 @@ int execute_job(const JobSpec& spec, SharedWork& shared, const std::string& labe
   storage.data_path = state.data_path();
   if (shard) storage.asset_extras = ks::shard_extras({run.id(), *shard, outputs.size(), whole_reserve});
   JobSink sink(out_path, target.neutral, storage, o.get("report"), source_path, state);
-  // A job that stops before finishing a shape (bad input found late, say)
-  // leaves no state behind: there is nothing to resume.
-  struct DropEmptyState {
-    ks::JobState& state;
-    ~DropEmptyState() {
-      if (!state.has_entries()) state.remove();
-    }
-  } drop_empty_state{state};
   const size_t resumed = sink.resume();
   job.first_shape = static_cast<int>(part.begin + resumed);
   job.end_shape = static_cast<int>(part.end);

@@ -7,6 +7,7 @@
 #include <cstring>
 #include <nlohmann/json.hpp>
 
+#include "host/core/atomic_file.h"
 #include "host/core/errors.h"
 #include "host/core/huge_pages.h"
 
@@ -154,6 +155,7 @@ JobReportWriter::JobReportWriter(std::string path, std::string entries_path)
     : path_(std::move(path)),
       entries_path_(entries_path.empty() ? path_ + ".tmp-" + std::to_string(::getpid()) + ".shapes"
                                          : std::move(entries_path)) {
+  remove_stale_temporaries(path_);
   entries_ = std::fopen(entries_path_.c_str(), "wb");
   if (!entries_) throw InputError(path_ + ": cannot write: " + std::strerror(errno));
 }

@@ -122,6 +122,7 @@ void JobState::flush() {
   if (std::fwrite(queued_.data(), 1, queued_.size(), journal_) != queued_.size() || std::fflush(journal_) != 0)
     cannot_write(journal_path_, "disk full or I/O error");
   queued_.clear();
+  journaled_ = added_;
 }
 
 void JobState::remove() {

@@ -62,8 +62,9 @@ class JobState {
   // Queues one shape's entry; flush() appends the queued lines in one write.
   void add(const Entry& entry);
   void flush();
-  // Whether any shape is finished (resumed or added).
-  bool has_entries() const { return !finished_.empty() || added_ > 0; }
+  // Whether any finished shape is on record in the journal (resumed, or
+  // added and flushed): what a --resume could take over.
+  bool has_entries() const { return !finished_.empty() || journaled_ > 0; }
   // The job is complete: removes the folder.
   void remove();
 
@@ -72,7 +73,7 @@ class JobState {
   std::vector<Entry> finished_;
   std::vector<long> line_end_;  // the journal's byte offset after each finished entry
   std::string queued_;
-  size_t added_ = 0;
+  size_t added_ = 0, journaled_ = 0;
   std::FILE* journal_ = nullptr;
   std::string restart_reason_;
   bool resumed_ = false;

@@ -12,6 +12,14 @@ namespace keysmith {
 // One atomic write of a given destination per process at a time.
 std::string temporary_path(const std::string& path);
 
+// Removes what killed runs (kill -9, a node lost) left beside `path`: the
+// files and folders "<name>.tmp-<pid>..." and ".<stem>.tmp-<pid>..." whose
+// process no longer runs on this machine. A writer calls it before it starts,
+// so stale temporaries do not pile up beside outputs that are rewritten. Two
+// machines writing one output on a shared file system would remove each
+// other's; keysmith's outputs have one writer each (shards write parts).
+void remove_stale_temporaries(const std::string& path);
+
 // Writes `content` to `path` atomically; throws InputError("<path>: cannot
 // write: <reason>") on failure, leaving no temporary file behind.
 void write_text_atomically(const std::string& path, const std::string& content);

@@ -248,6 +248,7 @@ GlbWriter::GlbWriter(const std::string& path, const Mesh& neutral, const Storage
   Impl& w = *impl_;
   w.path = path;
   w.asset_extras = storage.asset_extras;
+  remove_stale_temporaries(path);
   const std::uint64_t reserve_json = storage.reserve_json;
   validate_neutral(neutral, path);
   w.neutral = neutral.V;

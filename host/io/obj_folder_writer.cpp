@@ -7,6 +7,7 @@
 #include <fstream>
 #include <iterator>
 
+#include "host/core/atomic_file.h"
 #include "host/core/errors.h"
 #include "host/core/hash.h"
 #include "host/io/blendshape_io.h"
@@ -34,6 +35,7 @@ ObjFolderWriter::ObjFolderWriter(const std::string& folder, const Mesh& neutral,
       vertex_count_(neutral.V.rows()),
       persistent_(!staging.empty()) {
   validate_neutral(neutral, folder);
+  remove_stale_temporaries(folder);
   std::error_code ec;
   if (!persistent_) fs::remove_all(staging_, ec);
   fs::create_directory(staging_, ec);

@@ -2,13 +2,18 @@
 
 #include <unistd.h>
 
+#include <OpenImageIO/filesystem.h>
 #include <OpenImageIO/imageio.h>
 
 #include <algorithm>
+#include <cerrno>
+#include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <memory>
 #include <vector>
 
+#include "host/core/atomic_file.h"
 #include "host/core/errors.h"
 
 namespace keysmith {
@@ -17,14 +22,18 @@ namespace {
 
 namespace fs = std::filesystem;
 
-// Writes `channels` interleaved floats per pixel as `format` to a temporary
-// file that keeps the destination's extension (OpenImageIO chooses the file
-// format from it), then renames it over `path`.
+// Encodes `channels` interleaved floats per pixel as `format` in memory
+// (OpenImageIO's PNG writer does not report a full disk: it leaves a 0-byte
+// or truncated file and says nothing), writes the bytes to a temporary file
+// that keeps the destination's extension with every write checked, then
+// renames it over `path`.
 void write_atomically(const std::string& path, int width, int height, int channels, const std::vector<float>& data,
                       OIIO::TypeDesc format) {
   const fs::path dest(path);
-  const fs::path temp = dest.parent_path() /
-                        ("." + dest.stem().string() + ".tmp-" + std::to_string(::getpid()) + dest.extension().string());
+  remove_stale_temporaries(path);
+  std::string name(1, '.');  // built piece by piece: GCC 12 warns (-Wrestrict, wrongly) on "." + string
+  name += dest.stem().string() + ".tmp-" + std::to_string(::getpid()) + dest.extension().string();
+  const fs::path temp = dest.parent_path() / name;
   auto fail = [&](const std::string& reason) {
     std::error_code ignored;
     fs::remove(temp, ignored);
@@ -32,13 +41,24 @@ void write_atomically(const std::string& path, int width, int height, int channe
   };
   std::unique_ptr<OIIO::ImageOutput> out = OIIO::ImageOutput::create(temp.string());
   if (!out) fail("no image writer for this extension (" + OIIO::geterror() + ")");
+  if (!out->supports("ioproxy")) fail("the " + std::string(out->format_name()) + " writer cannot encode to memory");
+  std::vector<unsigned char> encoded;
+  OIIO::Filesystem::IOVecOutput memory(encoded);
   OIIO::ImageSpec spec(width, height, channels, format);
   if (channels == 4) spec.alpha_channel = 3;
   spec.attribute("png:compressionLevel", 9);  // the smallest PNGs (docs, goldens); zlib's slowest level is still fast
-  if (!out->open(temp.string(), spec)) fail(out->geterror());
+  if (!out->set_ioproxy(&memory) || !out->open(temp.string(), spec)) fail(out->geterror());
   const bool written = out->write_image(OIIO::TypeDesc::FLOAT, data.data());
   const bool closed = out->close();
-  if (!written || !closed) fail(out->geterror());
+  if (!written || !closed || encoded.empty()) fail(out->geterror());
+  {
+    std::FILE* file = std::fopen(temp.c_str(), "wb");
+    if (!file) fail(std::strerror(errno));
+    const bool complete = std::fwrite(encoded.data(), 1, encoded.size(), file) == encoded.size();
+    const int write_errno = errno;
+    // fclose flushes: a full disk may show only there.
+    if (std::fclose(file) != 0 || !complete) fail(complete ? std::strerror(errno) : std::strerror(write_errno));
+  }
   std::error_code ec;
   fs::rename(temp, dest, ec);
   if (ec) fail(ec.message());
