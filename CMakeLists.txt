@@ -16,6 +16,24 @@ find_package(embree 3 REQUIRED)       # closest points (correspondence, mirror m
 
 set(KEYSMITH_WARNINGS -Wall -Wextra -Wpedantic -Wshadow -Wconversion -Wno-sign-conversion)
 
+# KEYSMITH_SANITIZE: AddressSanitizer and UndefinedBehaviorSanitizer in every
+# target (scripts/sanitize.sh builds the CLI and the unit tests so, runs the
+# fast tier and the bad-input corpus, then the fuzzers). KEYSMITH_FUZZ
+# (clang): the libFuzzer harnesses of the readers (tests/fuzz), the library
+# instrumented for them.
+option(KEYSMITH_SANITIZE "build everything with ASan + UBSan" OFF)
+option(KEYSMITH_FUZZ "build the libFuzzer harnesses (clang)" OFF)
+if(KEYSMITH_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+if(KEYSMITH_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "KEYSMITH_FUZZ needs clang (libFuzzer): configure with CXX=clang++")
+  endif()
+  add_compile_options(-fsanitize=fuzzer-no-link)
+endif()
+
 # The library: the per-triangle kernels (compute/) and the host model, I/O,
 # method and analysis (host/). Each folder adds its own sources; the renderer
 # is a library of its own (host/render).
@@ -33,4 +51,7 @@ add_subdirectory(tools)
 include(CTest)
 if(BUILD_TESTING)
   add_subdirectory(tests)
+endif()
+if(KEYSMITH_FUZZ)
+  add_subdirectory(tests/fuzz)
 endif()

@@ -17,6 +17,7 @@ packages=(
   glslang-tools            # GLSL -> SPIR-V at build time
   libgtest-dev googletest  # unit tests
   python3                  # the bad-input corpus (tests/corpus)
+  clang libclang-rt-14-dev # the sanitizer build and the fuzzers (scripts/sanitize.sh)
   slurm-wlm munge          # the cluster demo (scripts/slurm_demo.sh): a private single-node Slurm
 )
 

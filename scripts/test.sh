@@ -11,5 +11,8 @@ bash scripts/setup.sh
 lavapipe=$(ls /usr/share/vulkan/icd.d/lvp_icd.*.json 2>/dev/null | head -n 1 || true)
 export VK_ICD_FILENAMES="${VK_ICD_FILENAMES:-$lavapipe}"
 if [ -n "${CI:-}" ]; then export KEYSMITH_REQUIRE_VULKAN=1; fi
-cd build
-ctest --output-on-failure -j"$(nproc)" --timeout 900
+(cd build && ctest --output-on-failure -j"$(nproc)" --timeout 900)
+# The sanitizer tier (scripts/sanitize.sh: an ASan + UBSan build, the unit
+# tests' fast tier, the bad-input corpus and the fuzzers on it): under CI
+# always, elsewhere with KEYSMITH_SANITIZE=1 (it adds 10-20 minutes).
+if [ -n "${CI:-}" ] || [ "${KEYSMITH_SANITIZE:-}" = 1 ]; then bash scripts/sanitize.sh; fi

@@ -10,6 +10,7 @@ set(KEYSMITH_TEST_DEFINITIONS
     KEYSMITH_BINARY="$<TARGET_FILE:keysmith>")
 
 file(GLOB_RECURSE KEYSMITH_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
+list(FILTER KEYSMITH_TEST_SOURCES EXCLUDE REGEX "/fuzz/")  # libFuzzer harnesses: tests/fuzz
 list(FILTER KEYSMITH_TEST_SOURCES EXCLUDE REGEX "/render/")
 add_executable(keysmith_tests ${KEYSMITH_TEST_SOURCES})
 target_link_libraries(keysmith_tests PRIVATE keysmith_core GTest::gtest GTest::gtest_main)

@@ -69,7 +69,9 @@ Fingerprint Fingerprint::from_json(const std::string& text) {
 std::string Fingerprint::difference(const Fingerprint& before) const {
   if (before.empty()) return "the saved state is unreadable";
   for (size_t i = 0; i < entries_.size(); ++i) {
-    const auto& [role, value] = entries_[i];
+    // Named, not a structured binding: clang 14 cannot capture those in a lambda.
+    const std::string& role = entries_[i].first;
+    const std::string& value = entries_[i].second;
     const auto it =
         std::find_if(before.entries_.begin(), before.entries_.end(), [&](const auto& e) { return e.first == role; });
     if (it == before.entries_.end()) return role + " was not given before";
@@ -77,9 +79,11 @@ std::string Fingerprint::difference(const Fingerprint& before) const {
       return is_file_[i] ? "the " + role + " changed"
                          : role + " changed (" + it->second + " before, " + value + " now)";
   }
-  for (const auto& [role, value] : before.entries_)
+  for (const auto& entry : before.entries_) {
+    const std::string& role = entry.first;
     if (std::none_of(entries_.begin(), entries_.end(), [&](const auto& e) { return e.first == role; }))
       return role + " was given before and is not now";
+  }
   return "";
 }
 

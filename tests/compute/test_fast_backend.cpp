@@ -28,15 +28,15 @@ namespace {
 // change, not to the identity; the right-hand side at a vertex sums about six
 // corner terms with cancellation, so the error is measured relative to the
 // largest corner term at that vertex's triangles (the sum of magnitudes, as
-// for the Vulkan kernels). Each bound is about 10x the largest error measured
+// for the Vulkan kernels), floored at 1e-6 of the shape's largest. Each bound is about 10x the largest error measured
 // (recorded as test properties).
 //
 // Transfer: dQ = [de1 de2 dn] V^-1 from float edges, then six float sums;
-// measured 3.9e-6.
+// measured 5.5e-6.
 constexpr double kTransferTol = 2e-5;
 // Retarget: the triangle weights (a sum of #regions products), P quaternion
 // powers, expm1 by Taylor and squaring, R - I, then the corner terms; measured
-// 3.9e-6.
+// 3.1e-6.
 constexpr double kRetargetTol = 2e-5;
 // Vertex weights: means of sums of #regions float products of weights in
 // [0, 1]; absolute. Measured 1.5e-7.
@@ -65,17 +65,25 @@ Eigen::VectorXd corner_scale(const ks::RestFrames& target, const ks::TrianglePai
       const int p = rows.vertex_rows_row[static_cast<size_t>(e)];
       ks::tri::Vec3 g[3];
       ks::tri::gradient_operator(ks::tri::unpack(target.Vinv.row(rows.target[p])), g[0], g[1], g[2]);
-      const ks::tri::Vec3 term = ks::tri::unpack(dF.row(rows.source[p])) * g[rows.vertex_rows_corner[static_cast<size_t>(e)]];
+      const ks::tri::Vec3 term =
+          ks::tri::unpack(dF.row(rows.source[p])) * g[rows.vertex_rows_corner[static_cast<size_t>(e)]];
       scale(v) = std::max(scale(v), term.cwiseAbs().maxCoeff());
     }
   return scale;
 }
 
+// The largest error of a vertex's right-hand side relative to its scale,
+// where a scale below kScaleFloor of the shape's largest is taken as that:
+// in the tail of a bump a vertex's corner terms are 1e-10 of the shape's,
+// and an absolute error of 1e-14 there (measured) is nothing a result can
+// show, though it is 1e-4 of so small a term.
+constexpr double kScaleFloor = 1e-6;
 double scaled_error(const Eigen::MatrixXd& got, const Eigen::MatrixXd& want, const Eigen::VectorXd& scale) {
+  const double floor = std::max(kScaleFloor * scale.maxCoeff(), 1e-300);
   double worst = 0;
   for (Eigen::Index v = 0; v < want.rows(); ++v) {
     const double e = (got.row(v) - want.row(v)).cwiseAbs().maxCoeff();
-    worst = std::max(worst, e / std::max(scale(v), 1e-30));
+    worst = std::max(worst, e / std::max(scale(v), floor));
   }
   return worst;
 }
@@ -97,9 +105,13 @@ Scene scene(int n, int shapes, unsigned seed) {
   std::uniform_real_distribution<double> u(-1, 1);
   for (int k = 0; k < shapes; ++k) {
     Eigen::MatrixXd D = Eigen::MatrixXd::Zero(s.mesh.V.rows(), 3);
-    for (int b = 0; b < 4; ++b)
-      D += ks::testing::bump(s.mesh.V, u(rng), u(rng), 0.2 + 0.3 * std::abs(u(rng)),
-                             {0.1 * u(rng), 0.1 * u(rng), 0.1 * u(rng)});
+    for (int b = 0; b < 4; ++b) {
+      // Drawn in a stated order: the order of a call's arguments is the
+      // compiler's, and the scene must not depend on it.
+      const double cx = u(rng), cy = u(rng), radius = 0.2 + 0.3 * std::abs(u(rng));
+      const double dx = 0.1 * u(rng), dy = 0.1 * u(rng), dz = 0.1 * u(rng);
+      D += ks::testing::bump(s.mesh.V, cx, cy, radius, {dx, dy, dz});
+    }
     s.D.push_back(D);
   }
   return s;
@@ -169,7 +181,8 @@ TEST(FastBackend, TransferChainMatchesTheReferenceOnRandomShapes) {
   double worst = 0;
   for (size_t k = 0; k < s.D.size(); ++k) {
     const auto Q = ref->deformation_gradients(s.rest, {s.mesh.V + s.D[k]})[0];
-    worst = std::max(worst, scaled_error(got[k], want[k], corner_scale(s.rest, s.rows, identity_minus(Q, s.rest.valid))));
+    worst =
+        std::max(worst, scaled_error(got[k], want[k], corner_scale(s.rest, s.rows, identity_minus(Q, s.rest.valid))));
   }
   RecordProperty("max_scaled_error", sci(worst));
   EXPECT_LT(worst, kTransferTol);
@@ -209,8 +222,8 @@ TEST(FastBackend, ACollapsedSourceTriangleStaysFinite) {
   Scene s = scene(8, 1, 5);
   // Triangle 10 collapses onto its first vertex.
   for (int c = 1; c < 3; ++c)
-    s.D[0].row(s.mesh.F(10, c)) = s.mesh.V.row(s.mesh.F(10, 0)) + s.D[0].row(s.mesh.F(10, 0)) -
-                                  s.mesh.V.row(s.mesh.F(10, c));
+    s.D[0].row(s.mesh.F(10, c)) =
+        s.mesh.V.row(s.mesh.F(10, 0)) + s.D[0].row(s.mesh.F(10, 0)) - s.mesh.V.row(s.mesh.F(10, c));
   auto ref = ks::make_reference_backend();
   auto fast = ks::make_fast_cpu_backend();
   const ks::TransferChainData data{&s.rest, &s.mesh.V, &s.rest, &s.rows};
@@ -219,8 +232,7 @@ TEST(FastBackend, ACollapsedSourceTriangleStaysFinite) {
   fast->transfer_chain(data)->rhs(s.D, got);
   ASSERT_TRUE(got[0].allFinite());
   const auto Q = ref->deformation_gradients(s.rest, {s.mesh.V + s.D[0]})[0];
-  EXPECT_LT(scaled_error(got[0], want[0], corner_scale(s.rest, s.rows, identity_minus(Q, s.rest.valid))),
-            kTransferTol);
+  EXPECT_LT(scaled_error(got[0], want[0], corner_scale(s.rest, s.rows, identity_minus(Q, s.rest.valid))), kTransferTol);
 }
 
 TEST(FastBackend, RetargetChainMatchesTheReferenceWithSoftAndHardBorders) {
@@ -244,7 +256,8 @@ TEST(FastBackend, RetargetChainMatchesTheReferenceWithSoftAndHardBorders) {
         const Eigen::MatrixXd W_triangle = M * W[k];
         const auto J = ref->deformation_gradients(s.rest, {s.mesh.V + s.D[k]});
         const auto C = ref->blend_gradients(maps, {W_triangle}, J)[0];
-        worst = std::max(worst, scaled_error(got[k], want[k], corner_scale(s.rest, s.rows, identity_minus(C, s.rest.valid))));
+        worst = std::max(worst,
+                         scaled_error(got[k], want[k], corner_scale(s.rest, s.rows, identity_minus(C, s.rest.valid))));
         worst_weight = std::max(worst_weight, (got_Wv[k] - want_Wv[k]).cwiseAbs().maxCoeff());
       }
       worst_of_all = std::max(worst_of_all, worst);

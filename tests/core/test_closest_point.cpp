@@ -95,7 +95,10 @@ TEST(ClosestPoint, RowsAgreeWithSingleQueries) {
   std::mt19937 rng(7);
   std::uniform_real_distribution<double> u(-0.5, 1.5);
   Eigen::MatrixXd P(200, 3), N(200, 3);
-  for (Eigen::Index i = 0; i < P.rows(); ++i) P.row(i) << u(rng), u(rng), u(rng), N.row(i) = kUp.transpose();
+  for (Eigen::Index i = 0; i < P.rows(); ++i) {
+    P.row(i) << u(rng), u(rng), u(rng);
+    N.row(i) = kUp.transpose();
+  }
   const auto hits = index.closest_rows(P, N, 0.8, kMinCos30);
   for (Eigen::Index i = 0; i < P.rows(); ++i) {
     const ks::ClosestHit one = index.closest(P.row(i).transpose(), kUp, 0.8, kMinCos30);

@@ -496,6 +496,32 @@ def main():
     out_input[out_input.index("--out") + 1] = P("source.glb")
     case("output/out_is_input", out_input, 2, ["source.glb"])
 
+    # ------------------------------------------------ the other commands
+    junk = P("junk.glb")
+    write(junk, b"not a mesh at all")
+    os.mkfifo(P("other_fifo.glb"))
+    case("evaluate/result_junk", ["evaluate", "--result", junk, "--reference", P("target.glb")], 2, ["junk.glb"])
+    case("evaluate/reference_fifo", ["evaluate", "--result", P("target.glb"), "--reference", P("other_fifo.glb")], 2,
+         ["other_fifo.glb", "regular file"], timeout=20)
+    case("evaluate/report_folder_missing", ["evaluate", "--result", P("target.glb"), "--reference", P("target.glb"),
+                                            "--report", "{OUT}/no/such/r.json"], 2, ["no/such"])
+    case("markers/command_source_junk", ["markers", "--source", junk, "--target", P("other_target.glb"), "--out",
+                                         "{OUT}/m.txt"], 2, ["junk.glb"])
+    case("markers/command_seed_folder", ["markers", "--source", P("source.glb"), "--target", P("other_target.glb"),
+                                         "--markers", P("folder.glb"), "--out", "{OUT}/m.txt"], 2, ["folder"])
+    case("regions/command_target_fifo", ["regions", "--target", P("other_fifo.glb"), "--out", "{OUT}/r.txt"], 2,
+         ["other_fifo.glb"], timeout=20)
+    case("regions/command_count_zero", ["regions", "--target", P("target.glb"), "--out", "{OUT}/r.txt", "--count",
+                                        "0"], 1, ["--count"])
+    case("suggest/source_collapsed", ["suggest", "--source", P("collapsed.glb")], 2, ["collapsed.glb", "degenerate"])
+    case("merge/part_junk", ["merge", "--out", "{OUT}/m.glb", junk], 2, ["junk.glb"])
+    case("merge/part_not_a_shard", ["merge", "--out", "{OUT}/m.glb", P("source.glb")], 2, ["source.glb"])
+    case("render/input_junk", ["render", junk, "--out", "{OUT}/r"], 2, ["junk.glb"])
+    case("render/size_inf", ["render", P("source.glb"), "--out", "{OUT}/r", "--size", "infxinf"], 1, ["--size"])
+    case("diff/b_fifo", ["diff", P("source.glb"), P("other_fifo.glb")], 2, ["other_fifo.glb"], timeout=20)
+    case("sheet/column_missing", ["sheet", "--columns", "a=" + P("no_such.glb"), "--out", "{OUT}/s.png"], 2,
+         ["no_such.glb"])
+
     # ------------------------------------------------ batch manifests
     write(P("jobs_syntax.json"), b'{"jobs": [')
     case("batch/syntax", ["batch", P("jobs_syntax.json")], 2, ["jobs_syntax.json"])

@@ -13,8 +13,10 @@ must:
   - stay under its memory limit (the process's own peak resident size, from
     wait4), 300 MiB unless it says otherwise: the inputs are tiny, so a
     memory bomb shows up as gigabytes.
-Exits 1 when a case fails, naming it and why; KEYSMITH_CORPUS_JOBS sets the
-cases run at once (default: the number of cores).
+Exits 1 when a case fails, naming it and why. KEYSMITH_CORPUS_JOBS sets the
+cases run at once (default: the number of cores); KEYSMITH_CORPUS_MEMORY_SCALE
+multiplies the memory limits and KEYSMITH_CORPUS_AS_MIB=0 lifts the address
+space cap, both for sanitizer builds (scripts/sanitize.sh).
 """
 import argparse
 import concurrent.futures
@@ -141,9 +143,9 @@ def run_case_measured(wrapper, binary, c, work_root, mem_file):
         os.remove(mem_file)
     except (OSError, ValueError):
         peak_mib = None
-    limit = c.get("max_mib", DEFAULT_MAX_MIB)
+    limit = c.get("max_mib", DEFAULT_MAX_MIB) * float(os.environ.get("KEYSMITH_CORPUS_MEMORY_SCALE", "1"))
     if peak_mib is not None and peak_mib > limit:
-        problems.append("peak memory %.0f MiB, the limit is %d MiB" % (peak_mib, limit))
+        problems.append("peak memory %.0f MiB, the limit is %.0f MiB" % (peak_mib, limit))
     return problems, elapsed, err
 
 

@@ -179,15 +179,20 @@ std::optional<CachedCorrespondence> load_correspondence(const std::string& path,
     int count = 0;
     r.read(f, count);
     if (count < 0) r.fail("negative row count");
-    c.source_triangle.resize(count);
-    c.target_triangle.resize(count);
+    // Grown row by row, not sized by the count: a damaged count costs no
+    // more memory than the file's own lines.
+    std::vector<int> source_triangle, target_triangle;
     for (int p = 0; p < count; ++p) {
       auto row = r.next("");
-      r.read(row, c.source_triangle(p), c.target_triangle(p));
-      if (c.source_triangle(p) < 0 || c.source_triangle(p) >= key.source_triangles || c.target_triangle(p) < 0 ||
-          c.target_triangle(p) >= key.target_triangles)
+      int s = 0, t = 0;
+      r.read(row, s, t);
+      if (s < 0 || s >= key.source_triangles || t < 0 || t >= key.target_triangles)
         r.fail("triangle index out of range");
+      source_triangle.push_back(s);
+      target_triangle.push_back(t);
     }
+    c.source_triangle = Eigen::Map<const Eigen::VectorXi>(source_triangle.data(), count);
+    c.target_triangle = Eigen::Map<const Eigen::VectorXi>(target_triangle.data(), count);
   }
   {
     auto f = r.next("vertices");
