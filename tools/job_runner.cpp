@@ -139,10 +139,6 @@ class JobSink final : public ks::ResultSink {
   size_t batch_done_ = 0, batch_failed_ = 0;
 };
 
-}  // namespace
-
-namespace {
-
 // Refuses, before any work, outputs that could not be written or would
 // overwrite an input: a missing folder, a folder where a file goes, the
 // source itself. Found at the end, they would cost the whole job.
@@ -167,10 +163,12 @@ void check_output_paths(const JobSpec& spec) {
         throw ks::InputError(path + ": " + option + " names the " + input_option +
                              " input; keysmith never overwrites its inputs");
   }
-  if (outputs.size() == 2 && fs::exists(outputs[0].second) && fs::exists(outputs[1].second)) {
+  if (outputs.size() == 2) {
+    const std::string &out = outputs[0].second, &report = outputs[1].second;
     std::error_code ec;
-    if (fs::equivalent(outputs[0].second, outputs[1].second, ec))
-      throw ks::InputError(outputs[1].second + ": --report and --out name the same file");
+    const bool same = fs::absolute(out, ec).lexically_normal() == fs::absolute(report, ec).lexically_normal() ||
+                      (fs::exists(out, ec) && fs::exists(report, ec) && fs::equivalent(out, report, ec));
+    if (same) throw ks::InputError(report + ": --report and --out name the same file");
   }
 }
 

@@ -489,6 +489,7 @@ def main():
     case("output/report_folder_missing", transfer(extra=["--report", "{OUT}/no/such/r.json"]), 2, ["no/such"])
     os.makedirs(P("a_folder.json"))
     case("output/report_is_folder", transfer(extra=["--report", P("a_folder.json")]), 2, ["a_folder.json"])
+    case("output/report_is_out", transfer(extra=["--report", "{OUT}/out.glb"]), 2, ["same file"])
     out_folder = transfer()
     out_folder[out_folder.index("--out") + 1] = P("folder.glb")
     case("output/out_is_folder", out_folder, 2, ["folder.glb"])
