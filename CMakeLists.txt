@@ -42,6 +42,8 @@ target_include_directories(keysmith_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(keysmith_core PUBLIC Eigen3::Eigen TinyGLTF::TinyGLTF nlohmann_json::nlohmann_json Threads::Threads
                       embree)
 target_compile_options(keysmith_core PRIVATE ${KEYSMITH_WARNINGS})
+# The version `keysmith --version` prints and every output and report records.
+target_compile_definitions(keysmith_core PUBLIC KEYSMITH_VERSION="${PROJECT_VERSION}")
 
 add_subdirectory(shaders)
 add_subdirectory(compute)

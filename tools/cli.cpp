@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <limits>
 #include <new>
 #include <sstream>
@@ -184,6 +185,10 @@ int run_command(int argc, char** argv, const std::vector<Command>& commands, con
   try {
     if (command == "--help" || command == "-h" || command == "help") {
       std::fputs(usage, stdout);
+      return code(ExitCode::success);
+    }
+    if (command == "--version") {
+      std::printf("%s %s\n", std::filesystem::path(argv[0]).filename().c_str(), KEYSMITH_VERSION);
       return code(ExitCode::success);
     }
     for (const Command& c : commands) {

@@ -21,7 +21,7 @@ using namespace keysmith::cli;
 namespace {
 
 constexpr const char* kUsage =
-    "usage: keysmith <command> [options]\n"
+    "usage: keysmith <command> [options]       (keysmith --version: the version)\n"
     "\n"
     "commands:\n"
     "  inspect FILE                      meshes, counts, morph target names, bounding box\n"

@@ -65,6 +65,7 @@ namespace {
 nlohmann::json job_summary(const JobResult& result) {
   using nlohmann::json;
   json j;
+  j["keysmith_version"] = KEYSMITH_VERSION;
   j["command"] = result.command;
   j["backend"] = result.backend;
   j["huge_pages"] = transparent_huge_pages();  // explains timings (host/core/huge_pages.h)

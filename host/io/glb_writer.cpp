@@ -488,7 +488,7 @@ void GlbWriter::finish() {
   mesh += "}";
   std::string content = "{\"accessors\":[" + w.accessors + "],\"asset\":{";
   if (!w.asset_extras.empty()) content += "\"extras\":" + w.asset_extras + ",";
-  content += "\"generator\":\"keysmith\",\"version\":\"2.0\"}";
+  content += "\"generator\":\"keysmith " KEYSMITH_VERSION "\",\"version\":\"2.0\"}";
   content += ",\"bufferViews\":[" + w.views + "],\"buffers\":[{\"byteLength\":" + std::to_string(w.data_size) + "}]";
   content += ",\"meshes\":[" + mesh + "],\"nodes\":[{\"mesh\":0}],\"scene\":0,\"scenes\":[{\"nodes\":[0]}]}";
 

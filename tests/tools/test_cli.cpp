@@ -6,6 +6,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <sstream>
 #include <string>
 
@@ -83,6 +84,22 @@ TEST_F(Cli, BundledExampleRuns) {
   EXPECT_NE(e.out.find("mean over shapes"), std::string::npos);
 }
 
+TEST_F(Cli, VersionIsPrintedAndRecordedInTheOutputAndReport) {
+  const CliRun v = run("--version");
+  EXPECT_EQ(v.code, 0);
+  EXPECT_EQ(v.out, std::string("keysmith ") + KEYSMITH_VERSION + "\n");
+  const CliRun t = run("transfer --source " + kExample + "/source.glb --target " + kExample + "/target.glb --out " +
+                       path("t.glb") + " --report " + path("t.json") + " --backend cpu --quiet");
+  ASSERT_EQ(t.code, 0) << t.err;
+  std::ifstream glb(path("t.glb"), std::ios::binary);
+  const std::string bytes((std::istreambuf_iterator<char>(glb)), std::istreambuf_iterator<char>());
+  EXPECT_NE(bytes.find(std::string("\"generator\":\"keysmith ") + KEYSMITH_VERSION + "\""), std::string::npos);
+  std::ifstream report(path("t.json"));
+  const std::string text((std::istreambuf_iterator<char>(report)), std::istreambuf_iterator<char>());
+  EXPECT_NE(text.find(std::string("\"keysmith_version\": \"") + KEYSMITH_VERSION + "\""), std::string::npos)
+      << text.substr(0, 300);
+}
+
 TEST_F(Cli, InspectPrintsCounts) {
   const CliRun r = run("inspect " + kExample + "/target.glb");
   ASSERT_EQ(r.code, 0) << r.err;
@@ -141,9 +158,8 @@ TEST_F(Cli, DuplicateTargetNames) {
 }
 
 TEST_F(Cli, EveryCommandHasHelp) {
-  for (const std::string command :
-       {"inspect", "transfer", "retarget", "evaluate", "markers", "regions", "suggest", "render", "diff", "sheet", "batch",
-        "merge"}) {
+  for (const std::string command : {"inspect", "transfer", "retarget", "evaluate", "markers", "regions", "suggest",
+                                    "render", "diff", "sheet", "batch", "merge"}) {
     // Given with other options too, and before any of them is checked.
     const CliRun r = run(command + " --out " + path("x.glb") + " --help");
     EXPECT_EQ(r.code, 0) << command << ": " << r.err;
