@@ -1,11 +1,13 @@
 #include "tools/cli.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <limits>
 #include <new>
 #include <sstream>
+#include <vector>
 
 #include "host/core/errors.h"
 #include "host/io/blendshape_io.h"
@@ -103,6 +105,34 @@ double parse_number(const std::string& option, const std::string& text, double l
   return x;
 }
 
+namespace {
+
+// Edit distance (insertions, deletions, substitutions, adjacent swaps).
+size_t edit_distance(const std::string& a, const std::string& b) {
+  std::vector<std::vector<size_t>> d(a.size() + 1, std::vector<size_t>(b.size() + 1));
+  for (size_t i = 0; i <= a.size(); ++i) d[i][0] = i;
+  for (size_t j = 0; j <= b.size(); ++j) d[0][j] = j;
+  for (size_t i = 1; i <= a.size(); ++i)
+    for (size_t j = 1; j <= b.size(); ++j) {
+      d[i][j] = std::min({d[i - 1][j] + 1, d[i][j - 1] + 1, d[i - 1][j - 1] + (a[i - 1] == b[j - 1] ? 0 : 1)});
+      if (i > 1 && j > 1 && a[i - 1] == b[j - 2] && a[i - 2] == b[j - 1])
+        d[i][j] = std::min(d[i][j], d[i - 2][j - 2] + 1);
+    }
+  return d[a.size()][b.size()];
+}
+
+}  // namespace
+
+std::string did_you_mean(const std::string& name, const std::set<std::string>& options,
+                         const std::set<std::string>& flags) {
+  std::string best;
+  size_t best_distance = std::max<size_t>(1, std::min<size_t>(2, name.size() / 3)) + 1;
+  for (const std::set<std::string>* list : {&options, &flags})
+    for (const std::string& candidate : *list)
+      if (const size_t d = edit_distance(name, candidate); d < best_distance) best_distance = d, best = candidate;
+  return best.empty() ? "" : " (did you mean --" + best + "?)";
+}
+
 Options parse(int argc, char** argv, int first, const std::set<std::string>& allowed,
               const std::set<std::string>& allowed_flags) {
   Options o;
@@ -118,14 +148,17 @@ Options parse(int argc, char** argv, int first, const std::set<std::string>& all
       continue;
     }
     const auto eq = name.find('=');
+    if (eq != std::string::npos) name = name.substr(0, eq);
+    if (allowed_flags.count(name)) throw UsageError("--" + name + " takes no value");
+    // Before its value is looked for: a misspelt flag at the end of the line
+    // is unknown, not an option without a value.
+    if (!allowed.count(name)) throw UsageError("unknown option --" + name + did_you_mean(name, allowed, allowed_flags));
     if (eq != std::string::npos) {
-      value = name.substr(eq + 1);
-      name = name.substr(0, eq);
+      value = a.substr(2 + eq + 1);
     } else {
       if (i + 1 >= argc) throw UsageError("--" + name + " needs a value");
       value = argv[++i];
     }
-    if (!allowed.count(name)) throw UsageError("unknown option --" + name);
     if (o.values.count(name)) throw UsageError("--" + name + " given twice");
     o.values[name] = value;
   }

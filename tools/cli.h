@@ -38,6 +38,11 @@ struct Options {
                                    double max = std::numeric_limits<double>::infinity()) const;
 };
 
+// " (did you mean --soft-border?)" for the option or flag nearest to a
+// misspelt `name` (at most two edits away, one for short names), else "".
+std::string did_you_mean(const std::string& name, const std::set<std::string>& options,
+                         const std::set<std::string>& flags);
+
 // `text` safe to print as one line: newlines, tabs and other control
 // characters (in file or shape names, say) escaped as \n, \t, \x1b, so a
 // message can neither split over lines nor forge one.

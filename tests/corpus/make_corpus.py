@@ -482,6 +482,9 @@ def main():
     case("option/batch_zero", transfer(extra=["--batch", "0"]), 1, ["--batch"])
     case("option/threads_negative", transfer(extra=["--threads", "-2"]), 1, ["--threads"])
     case("option/unknown", transfer(extra=["--sofft-border", "1"]), 1, ["--sofft-border"])
+    case("option/misspelt", retarget(extra=["--sofft-border", "1"]), 1, ["did you mean --soft-border?"])
+    case("option/misspelt_flag_last", transfer(extra=["--quite"]), 1, ["did you mean --quiet?"])
+    case("option/flag_with_value", transfer(extra=["--quiet=1"]), 1, ["takes no value"])
     case("option/missing_value", ["transfer", "--source"], 1, ["--source"])
     out_missing = transfer()
     out_missing[out_missing.index("--out") + 1] = "{OUT}/no/such/folder/out.glb"
