@@ -126,7 +126,7 @@ TEST(GltfIo, ChoosesSparseOrDensePerTarget) {
   EXPECT_LT(lo[0], -0.09);
   EXPECT_GT(hi[2], 0.24);
   EXPECT_EQ(model.meshes[0].weights, (std::vector<double>{0, 0, 0}));
-  EXPECT_EQ(model.asset.generator, "keysmith");
+  EXPECT_EQ(model.asset.generator, std::string("keysmith ") + KEYSMITH_VERSION);
 }
 
 TEST(GltfIo, WrittenSmallSetPassesKhronosValidator) {
