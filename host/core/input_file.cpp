@@ -61,12 +61,4 @@ std::string read_regular_file(const std::string& path) {
   return text;
 }
 
-void check_regular_file(const std::string& path) {
-  std::uint64_t size = 0;
-  std::string why;
-  const int fd = open_regular_file(path, size, why);
-  if (fd < 0) throw InputError(path + ": cannot open file: " + why);
-  ::close(fd);
-}
-
 }  // namespace keysmith

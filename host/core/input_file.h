@@ -18,8 +18,4 @@ int open_regular_file(const std::string& path, std::uint64_t& size, std::string&
 // "<path>: cannot open file: <why>" or "<path>: cannot read file: <reason>".
 std::string read_regular_file(const std::string& path);
 
-// Throws the same InputError as read_regular_file when `path` is not a
-// readable regular file; reads nothing.
-void check_regular_file(const std::string& path);
-
 }  // namespace keysmith

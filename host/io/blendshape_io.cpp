@@ -90,10 +90,10 @@ void validate_shape(const Eigen::MatrixXd& S, Eigen::Index vertex_count, int k, 
     throw InputError(label + " vertex " + std::to_string(i) + " has a non-finite coordinate");
 }
 
-void validate_expression(const Eigen::MatrixXd& S, const Mesh& neutral, int k, const std::string& name,
-                         const std::string& path) {
+void validate_expression(const Eigen::MatrixXd& S, const Mesh& neutral, double neutral_diagonal, int k,
+                         const std::string& name, const std::string& path) {
   validate_shape(S, neutral.V.rows(), k, name, path);
-  const double limit = kMaxMotion * bounding_box_diagonal(neutral.V);
+  const double limit = kMaxMotion * neutral_diagonal;
   for (Eigen::Index i = 0; i < S.rows(); ++i)
     if (const double d = (S.row(i) - neutral.V.row(i)).norm(); !(d <= limit)) {
       std::ostringstream cause;

@@ -69,7 +69,9 @@ inline constexpr double kMaxMotion = 100.0;
 // What a reader checks of an expression it read: validate_shape, then the
 // motion bound ("<path>: shape 3 'smile' vertex 7 moves 1e+36, beyond 100
 // times the neutral's diagonal (a magnitude no expression has)").
-void validate_expression(const Eigen::MatrixXd& S, const Mesh& neutral, int k, const std::string& name,
-                         const std::string& path);
+// `neutral_diagonal` is bounding_box_diagonal(neutral.V), which a source
+// computes once, not per shape.
+void validate_expression(const Eigen::MatrixXd& S, const Mesh& neutral, double neutral_diagonal, int k,
+                         const std::string& name, const std::string& path);
 
 }  // namespace keysmith

@@ -17,6 +17,7 @@
 #include <vector>
 
 #include "host/core/errors.h"
+#include "host/core/mesh.h"
 #include "host/io/blendshape_io.h"
 #include "host/io/glb_writer.h"
 #include "host/io/gltf_document.h"
@@ -150,6 +151,7 @@ class GltfShapeSource final : public ShapeSource {
     }
     validate_neutral(neutral_, path);
     validate_shape_names(names_, path);
+    diagonal_ = bounding_box_diagonal(neutral_.V);
   }
 
   const std::string& path() const override { return doc_.path(); }
@@ -178,13 +180,14 @@ class GltfShapeSource final : public ShapeSource {
         for (Eigen::Index c = 0; c < 3; ++c)
           S(v0 + i, c) = neutral_.V(v0 + i, c) + delta[static_cast<size_t>(i * 3 + c)];
     }
-    validate_expression(S, neutral_, k, names_[index], path());
+    validate_expression(S, neutral_, diagonal_, k, names_[index], path());
     return S;
   }
 
  private:
   gltf::Document doc_;
   Mesh neutral_;
+  double diagonal_ = 0;  // of the neutral, for validate_expression
   std::vector<std::string> names_;
   std::vector<Eigen::Index> part_first_;  // first vertex of each primitive
   // Per shape k and primitive p, at k * #primitives + p: where its POSITION

@@ -17,6 +17,7 @@
 
 #include "host/core/errors.h"
 #include "host/core/input_file.h"
+#include "host/core/mesh.h"
 #include "host/io/blendshape_io.h"
 #include "host/io/shape_source.h"
 
@@ -207,6 +208,7 @@ class ObjFolderSource final : public ShapeSource {
     for (const fs::path& p : files_) names_.push_back(p.stem().string());
     validate_neutral(neutral_, folder_);
     validate_shape_names(names_, folder_);
+    diagonal_ = bounding_box_diagonal(neutral_.V);
   }
 
   const std::string& path() const override { return folder_; }
@@ -228,7 +230,7 @@ class ObjFolderSource final : public ShapeSource {
       fail(file, "faces differ from those of " + std::string(kNeutralFile) + " (" +
                      std::to_string(expression.F.rows()) + " triangles, " + kNeutralFile + " has " +
                      std::to_string(neutral_.F.rows()) + ")");
-    validate_expression(expression.V, neutral_, k, names_[index], file);
+    validate_expression(expression.V, neutral_, diagonal_, k, names_[index], file);
     return std::move(expression.V);
   }
 
@@ -236,6 +238,7 @@ class ObjFolderSource final : public ShapeSource {
   std::string folder_;
   std::vector<fs::path> files_;
   Mesh neutral_;
+  double diagonal_ = 0;  // of the neutral, for validate_expression
   std::vector<std::string> names_;
 };
 

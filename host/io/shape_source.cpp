@@ -9,6 +9,7 @@
 #include <string>
 
 #include "host/core/errors.h"
+#include "host/core/mesh.h"
 #include "host/io/blendshape_io.h"
 
 namespace keysmith {
@@ -23,6 +24,7 @@ class MemoryShapeSource final : public ShapeSource {
                        std::to_string(set.shapes.size()) + " shapes");
     validate_neutral(set.neutral, path_);
     validate_shape_names(set.names, path_);
+    diagonal_ = bounding_box_diagonal(set.neutral.V);
   }
 
   const std::string& path() const override { return path_; }
@@ -33,13 +35,14 @@ class MemoryShapeSource final : public ShapeSource {
     if (k < 0 || k >= shape_count())
       throw std::out_of_range(path_ + ": shape " + std::to_string(k) + " of " + std::to_string(shape_count()));
     const auto index = static_cast<size_t>(k);
-    validate_expression(set_.shapes[index], set_.neutral, k, set_.names[index], path_);
+    validate_expression(set_.shapes[index], set_.neutral, diagonal_, k, set_.names[index], path_);
     return set_.shapes[index];
   }
 
  private:
   const BlendshapeSet& set_;
   std::string path_;
+  double diagonal_ = 0;  // of the neutral, for validate_expression
 };
 
 }  // namespace

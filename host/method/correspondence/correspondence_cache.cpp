@@ -1,12 +1,10 @@
 #include "host/method/correspondence/correspondence_cache.h"
 
 #include <Eigen/LU>
-#include <cerrno>
 #include <cinttypes>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
-#include <fstream>
 #include <sstream>
 
 #include "host/core/atomic_file.h"
