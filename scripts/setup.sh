@@ -19,6 +19,7 @@ packages=(
   python3                  # the bad-input corpus (tests/corpus)
   clang libclang-rt-14-dev # the sanitizer build and the fuzzers (scripts/sanitize.sh)
   slurm-wlm munge          # the cluster demo (scripts/slurm_demo.sh): a private single-node Slurm
+  blender python3-numpy    # the Blender round trip (tests/blender): Blender 3.4 headless
 )
 
 if [ -z "${KEYSMITH_NO_APT:-}" ]; then

@@ -45,3 +45,14 @@ add_test(NAME Corpus.FullDiskIsAnErrorAndLeavesNothing
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/corpus/full_disk.sh $<TARGET_FILE:keysmith>
                  $<TARGET_FILE:keysmith-render> ${PROJECT_SOURCE_DIR})
 set_tests_properties(Corpus.FullDiskIsAnErrorAndLeavesNothing PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 120)
+
+# Artists' tools (tests/blender): keysmith's GLB through Debian's Blender 3.4
+# and back with Blender's default export keeps every vertex, its order and
+# every shape, and serves as a target with the original markers; a file
+# without normals comes back split and is refused. Debian's python3 (with
+# python3-numpy), not another python3 on the PATH. Skipped (exit 77) without
+# Blender, except under CI.
+add_test(NAME Blender.RoundTripKeepsVerticesShapesAndResults
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/blender/test_roundtrip.py
+                 --keysmith $<TARGET_FILE:keysmith>)
+set_tests_properties(Blender.RoundTripKeepsVerticesShapesAndResults PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)

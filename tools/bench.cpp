@@ -46,7 +46,7 @@ namespace {
 constexpr const char* kUsage =
     "usage: bench [--data DIR] [--backend auto|cpu|vulkan|reference]\n"
     "             [--shapes arkit|generated:N] [--command transfer|retarget|both]\n"
-    "             [--batch B] [--out DIR] [--json FILE]\n"
+    "             [--batch B] [--out DIR] [--json FILE] [--no-normals]\n"
     "Speed and memory of transfer and retarget on ICT-FaceKit's full head (from\n"
     "--data, default ../shared/data) with 5 training examples, and the floor (one\n"
     "back-substitution of the factored system) timed in the same run.\n"
@@ -55,6 +55,8 @@ constexpr const char* kUsage =
     "  --command  which jobs to time (default both)\n"
     "  --out      folder for the output GLBs (default: a temporary one, removed)\n"
     "  --json     write the measurements as JSON\n"
+    "  --no-normals  write the GLBs without normals (as keysmith --no-normals; normals\n"
+    "             are also left out, as keysmith does, where they could pass 4 GiB)\n"
     "scripts/bench.sh runs the matrix of BENCHMARKS.md.\n";
 
 double peak_rss_mib() {
@@ -106,8 +108,8 @@ class GeneratedSource final : public ks::ShapeSource {
 // Writes results as `keysmith` does: a streamed GLB.
 class GlbSink final : public ks::ResultSink {
  public:
-  GlbSink(const std::string& path, const ks::Mesh& neutral, const std::vector<std::string>& names)
-      : glb_(path, neutral, ks::GlbWriter::json_reserve_for(neutral.V.rows(), names)) {}
+  GlbSink(const std::string& path, const ks::Mesh& neutral, const std::vector<std::string>& names, bool normals)
+      : glb_(path, neutral, storage(neutral, names, normals)) {}
   void prepare(ks::ShapeResult& shape) const override {
     shape.prepared = std::make_shared<ks::GlbWriter::Prepared>(glb_.prepare(shape.name, shape.X, shape.sequence));
   }
@@ -116,6 +118,17 @@ class GlbSink final : public ks::ResultSink {
       glb_.add(std::move(*std::static_pointer_cast<ks::GlbWriter::Prepared>(shape.prepared)));
   }
   void finish() { glb_.finish(); }
+
+  // As the job runner decides it (tools/job_runner.cpp).
+  static ks::GlbWriter::Storage storage(const ks::Mesh& neutral, const std::vector<std::string>& names, bool normals) {
+    size_t longest = 0;
+    for (const std::string& name : names) longest = std::max(longest, name.size());
+    ks::GlbWriter::Storage s;
+    s.reserve_json = ks::GlbWriter::json_reserve_for(neutral.V.rows(), names);
+    s.normals = normals && ks::GlbWriter::normals_fit(neutral.V.rows(), neutral.F.rows(), names.size(), longest);
+    return s;
+  }
+  bool normals() const { return glb_.writes_normals(); }
 
  private:
   ks::GlbWriter glb_;
@@ -131,7 +144,8 @@ int main(int argc, char** argv) {
     }
   ks::restart_with_huge_pages(argv);  // as keysmith does (host/core/huge_pages.h)
   try {
-    const auto o = ks::cli::parse(argc, argv, 1, {"data", "backend", "shapes", "batch", "json", "command", "out"});
+    const auto o =
+        ks::cli::parse(argc, argv, 1, {"data", "backend", "shapes", "batch", "json", "command", "out"}, {"no-normals"});
     const std::string data = o.get("data").value_or("../shared/data");
     const std::string shapes = o.get("shapes").value_or("arkit");
     const std::string which = o.get("command").value_or("both");
@@ -184,7 +198,7 @@ int main(int argc, char** argv) {
     for (const std::string command : {"transfer", "retarget"}) {
       if (which != "both" && which != command) continue;
       const auto job_start = Clock::now();
-      GlbSink sink((out_dir / (command + ".glb")).string(), target.neutral, source->names());
+      GlbSink sink((out_dir / (command + ".glb")).string(), target.neutral, source->names(), !o.has("no-normals"));
       const ks::JobResult r =
           command == "transfer"
               ? ks::run_transfer(*source, target, target_path, names, nullptr, *backend, job, &sink)
@@ -193,8 +207,8 @@ int main(int argc, char** argv) {
       sink.finish();
       const double write_seconds = seconds_since(write_start), seconds = seconds_since(job_start);
       const int n = r.shape_count;
-      std::printf("%s: %.3f s, %.1f shapes/s, set-up %.3f s, %d failed\n", command.c_str(), seconds, n / seconds,
-                  r.setup_seconds, r.failed_count());
+      std::printf("%s: %.3f s, %.1f shapes/s, set-up %.3f s, %d failed, normals %s\n", command.c_str(), seconds,
+                  n / seconds, r.setup_seconds, r.failed_count(), sink.normals() ? "written" : "not written");
       nlohmann::json stages = nlohmann::json::object();
       for (const auto& [stage, s] : r.timings) {
         std::printf("  %-18s %8.3f s  %6.2f ms/shape\n", stage.c_str(), s, 1000.0 * s / n);
@@ -205,6 +219,7 @@ int main(int argc, char** argv) {
                          {"shapes_per_second", n / seconds},
                          {"setup_seconds", r.setup_seconds},
                          {"finish_seconds", write_seconds},
+                         {"normals", sink.normals()},
                          {"stages", stages}};
     }
 

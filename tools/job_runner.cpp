@@ -198,6 +198,7 @@ ks::Fingerprint job_fingerprint(const std::string& command, const Options& o, co
   for (const char* value : {"only", "examples", "region-count", "weights", "soft-border", "mirror"})
     f.add_value(std::string("--") + value, o.get(value).value_or(""));
   f.add_value("--no-mirror", o.has("no-mirror") ? "yes" : "no");
+  f.add_value("--no-normals", o.has("no-normals") ? "yes" : "no");
   return f;
 }
 
@@ -216,7 +217,7 @@ std::set<std::string> job_value_options(const std::string& command) {
 }
 
 std::set<std::string> job_flags(const std::string& command) {
-  std::set<std::string> flags = {"quiet", "resume"};
+  std::set<std::string> flags = {"quiet", "resume", "no-normals"};
   if (command == "retarget") flags.insert("no-mirror");
   return flags;
 }
@@ -383,7 +384,21 @@ int execute_job(const JobSpec& spec, SharedWork& shared, const std::string& labe
                                                                        outputs.begin() + static_cast<long>(part.end)))
             : whole_reserve;
   storage.data_path = state.data_path();
-  if (shard) storage.asset_extras = ks::shard_extras({run.id(), *shard, outputs.size(), whole_reserve});
+  // Normals unless asked not to, or unless the whole run's shapes could pass
+  // the GLB's 4 GiB with them (decided on the counts alone, so that every
+  // shard of a run decides alike).
+  size_t longest_name = 0;
+  for (const std::string& name : outputs) longest_name = std::max(longest_name, name.size());
+  const bool normals_fit =
+      ks::GlbWriter::normals_fit(target.vertex_count(), target.triangle_count(), outputs.size(), longest_name);
+  storage.normals = ks::is_glb_output(out_path) && !o.has("no-normals") && normals_fit;
+  std::string normals_note;
+  if (ks::is_glb_output(out_path) && !o.has("no-normals") && !normals_fit)
+    normals_note = "no normals written: " + std::to_string(outputs.size()) + " shapes of " +
+                   std::to_string(target.vertex_count()) +
+                   " vertices with their normals could pass the 4 GiB a GLB holds (--shard splits a run)";
+  if (shard)
+    storage.asset_extras = ks::shard_extras({run.id(), *shard, outputs.size(), whole_reserve, storage.normals});
   JobSink sink(out_path, target.neutral, storage, o.get("report"), source_path, state);
   const size_t resumed = sink.resume();
   job.first_shape = static_cast<int>(part.begin + resumed);
@@ -400,6 +415,7 @@ int execute_job(const JobSpec& spec, SharedWork& shared, const std::string& labe
                              : ks::run_retarget(*source, model, target_path, names, regions ? &*regions : nullptr,
                                                 given, backend, job, &sink);
   result.notes.insert(result.notes.begin(), backend_notes.begin(), backend_notes.end());
+  if (!normals_note.empty()) result.notes.push_back(normals_note);
   if (correspondence) {
     result.notes.push_back(correspondence->note);
     for (const std::string& line : ks::quality_notes(correspondence->quality)) result.notes.push_back(line);

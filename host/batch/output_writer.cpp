@@ -10,6 +10,15 @@ namespace {
 
 using json = nlohmann::json;
 
+json form_json(const GlbWriter::Form& form) {
+  return json{{"dense", form.dense}, {"listed", form.listed}, {"accessor", form.accessor}};
+}
+
+GlbWriter::Form form_of(const json& j) {
+  return GlbWriter::Form{j.at("dense").get<bool>(), j.at("listed").get<std::uint32_t>(),
+                         j.at("accessor").get<std::string>()};
+}
+
 class GlbOutput final : public OutputWriter {
  public:
   GlbOutput(const std::string& out, const Mesh& neutral, const GlbWriter::Storage& storage)
@@ -22,9 +31,9 @@ class GlbOutput final : public OutputWriter {
   std::string add(const std::string& name, const Eigen::MatrixXd& positions, std::shared_ptr<void> prepared) override {
     const GlbWriter::Record r = prepared ? glb_.add(std::move(*std::static_pointer_cast<GlbWriter::Prepared>(prepared)))
                                          : glb_.add(name, positions);
-    return json{{"name", r.name},         {"dense", r.dense}, {"listed", r.listed},
-                {"accessor", r.accessor}, {"bytes", r.bytes}, {"hash", r.hash}}
-        .dump();
+    json record{{"name", r.name}, {"position", form_json(r.position)}, {"bytes", r.bytes}, {"hash", r.hash}};
+    if (r.has_normal) record["normal"] = form_json(r.normal);
+    return record.dump();
   }
 
   size_t resume(const std::vector<std::string>& records) override {
@@ -34,9 +43,9 @@ class GlbOutput final : public OutputWriter {
         const json j = json::parse(text);
         GlbWriter::Record r;
         r.name = j.at("name").get<std::string>();
-        r.dense = j.at("dense").get<bool>();
-        r.listed = j.at("listed").get<std::uint32_t>();
-        r.accessor = j.at("accessor").get<std::string>();
+        r.position = form_of(j.at("position"));
+        r.has_normal = j.contains("normal");
+        if (r.has_normal) r.normal = form_of(j.at("normal"));
         r.bytes = j.at("bytes").get<std::uint64_t>();
         r.hash = j.at("hash").get<std::uint64_t>();
         done.push_back(std::move(r));

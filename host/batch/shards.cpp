@@ -32,11 +32,8 @@ ShapeRange shard_range(const Shard& shard, size_t total) {
 
 std::string shard_extras(const ShardStamp& stamp) {
   nlohmann::json j;
-  j["keysmith_shard"] = {{"run", stamp.run},
-                         {"index", stamp.shard.index},
-                         {"count", stamp.shard.count},
-                         {"total", stamp.total},
-                         {"reserve_json", stamp.reserve_json}};
+  j["keysmith_shard"] = {{"run", stamp.run},     {"index", stamp.shard.index},         {"count", stamp.shard.count},
+                         {"total", stamp.total}, {"reserve_json", stamp.reserve_json}, {"normals", stamp.normals}};
   return j.dump();
 }
 
@@ -50,6 +47,7 @@ std::optional<ShardStamp> read_shard_stamp(const std::string& asset_extras) {
     s.shard.count = j.at("count").get<int>();
     s.total = j.at("total").get<size_t>();
     s.reserve_json = j.at("reserve_json").get<std::uint64_t>();
+    s.normals = j.value("normals", false);  // parts written before normals had none
     if (s.shard.index < 1 || s.shard.index > s.shard.count) return std::nullopt;
     return s;
   } catch (const std::exception&) {
@@ -93,7 +91,8 @@ void merge_shards(const std::string& out, const std::vector<std::string>& parts)
     if (i > static_cast<int>(list.size()) || list[static_cast<size_t>(i - 1)].stamp.shard.index != i)
       throw InputError(out + ": shard " + std::to_string(i) + "/" + std::to_string(count) + " is missing");
 
-  GlbWriter writer(out, list.front().file->neutral(), list.front().stamp.reserve_json);
+  GlbWriter writer(out, list.front().file->neutral(),
+                   GlbWriter::Storage{list.front().stamp.reserve_json, "", "", list.front().stamp.normals});
   int k = 0;
   for (const Part& p : list)
     for (int t = 0; t < static_cast<int>(p.file->names().size()); ++t, ++k)

@@ -38,6 +38,7 @@ struct ShardStamp {
   Shard shard;
   size_t total = 0;
   std::uint64_t reserve_json = 0;
+  bool normals = false;  // the run writes normals (GlbWriter::Storage::normals)
 };
 std::string shard_extras(const ShardStamp& stamp);  // the asset.extras object, JSON text
 std::optional<ShardStamp> read_shard_stamp(const std::string& asset_extras);

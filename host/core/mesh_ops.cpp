@@ -3,6 +3,7 @@
 #include <Eigen/Geometry>
 
 #include <algorithm>
+#include <cmath>
 #include <map>
 #include <numeric>
 #include <unordered_map>
@@ -10,29 +11,68 @@
 namespace keysmith {
 
 Eigen::MatrixXd vertex_normals(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F, Seams seams) {
-  Eigen::MatrixXd N = Eigen::MatrixXd::Zero(V.rows(), 3);
-  for (Eigen::Index t = 0; t < F.rows(); ++t) {
-    const Eigen::Vector3d a = V.row(F(t, 0)), b = V.row(F(t, 1)), c = V.row(F(t, 2));
-    const Eigen::RowVector3d n = (b - a).cross(c - a).transpose();  // length = twice the area: area weighting
-    for (int k = 0; k < 3; ++k) N.row(F(t, k)) += n;
-  }
-  if (seams == Seams::shared) {
-    // Exact equality of positions, since a seam's copies are bit-identical.
-    std::map<std::array<double, 3>, std::vector<Eigen::Index>> at;
-    for (Eigen::Index v = 0; v < V.rows(); ++v) at[{V(v, 0), V(v, 1), V(v, 2)}].push_back(v);
-    const Eigen::MatrixXd own = N;
-    for (const auto& [position, group] : at) {
-      if (group.size() < 2) continue;
-      for (Eigen::Index v : group)
-        for (Eigen::Index w : group)
-          if (w != v && own.row(v).dot(own.row(w)) > 0) N.row(v) += own.row(w);
+  if (seams == Seams::shared) return vertex_normals(V, F, coincident_vertex_groups(V));
+  return vertex_normals(V, F, std::vector<std::vector<int>>{});
+}
+
+std::vector<std::vector<int>> coincident_vertex_groups(const Eigen::MatrixXd& V) {
+  // Exact equality of positions, since a seam's copies are bit-identical.
+  std::map<std::array<double, 3>, std::vector<int>> at;
+  for (Eigen::Index v = 0; v < V.rows(); ++v) at[{V(v, 0), V(v, 1), V(v, 2)}].push_back(static_cast<int>(v));
+  std::vector<std::vector<int>> groups;
+  for (auto& [position, group] : at)
+    if (group.size() > 1) groups.push_back(std::move(group));
+  return groups;
+}
+
+Eigen::MatrixXd vertex_normals(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F,
+                               const std::vector<std::vector<int>>& seam_groups) {
+  const auto n = static_cast<size_t>(V.rows());
+  std::vector<double> p(3 * n), normals(3 * n);
+  std::vector<int> triangles(3 * static_cast<size_t>(F.rows()));
+  for (size_t v = 0; v < n; ++v)
+    for (size_t c = 0; c < 3; ++c) p[3 * v + c] = V(static_cast<Eigen::Index>(v), static_cast<Eigen::Index>(c));
+  for (Eigen::Index t = 0; t < F.rows(); ++t)
+    for (Eigen::Index c = 0; c < 3; ++c) triangles[static_cast<size_t>(3 * t + c)] = F(t, c);
+  vertex_normals(p.data(), n, triangles.data(), static_cast<size_t>(F.rows()), seam_groups, normals.data());
+  Eigen::MatrixXd N(V.rows(), 3);
+  for (size_t v = 0; v < n; ++v)
+    for (size_t c = 0; c < 3; ++c) N(static_cast<Eigen::Index>(v), static_cast<Eigen::Index>(c)) = normals[3 * v + c];
+  return N;
+}
+
+void vertex_normals(const double* p, size_t vertex_count, const int* triangles, size_t triangle_count,
+                    const std::vector<std::vector<int>>& seam_groups, double* sum) {
+  std::fill(sum, sum + 3 * vertex_count, 0.0);
+  for (size_t t = 0; t < triangle_count; ++t) {
+    const size_t ia = 3 * static_cast<size_t>(triangles[3 * t]), ib = 3 * static_cast<size_t>(triangles[3 * t + 1]),
+                 ic = 3 * static_cast<size_t>(triangles[3 * t + 2]);
+    const double e0 = p[ib] - p[ia], e1 = p[ib + 1] - p[ia + 1], e2 = p[ib + 2] - p[ia + 2];
+    const double f0 = p[ic] - p[ia], f1 = p[ic + 1] - p[ia + 1], f2 = p[ic + 2] - p[ia + 2];
+    // (b - a) x (c - a): its length is twice the area, the area weighting.
+    const double n0 = e1 * f2 - e2 * f1, n1 = e2 * f0 - e0 * f2, n2 = e0 * f1 - e1 * f0;
+    for (const size_t i : {ia, ib, ic}) {
+      sum[i] += n0;
+      sum[i + 1] += n1;
+      sum[i + 2] += n2;
     }
   }
-  for (Eigen::Index v = 0; v < N.rows(); ++v) {
-    const double len = N.row(v).norm();
-    if (len > 0) N.row(v) /= len;
+  // Copies whose own normals face apart (lips touching at rest) stay apart.
+  std::vector<std::array<double, 3>> own;
+  for (const std::vector<int>& group : seam_groups) {
+    own.clear();
+    for (const int v : group) own.push_back({sum[3 * v], sum[3 * v + 1], sum[3 * v + 2]});
+    for (size_t i = 0; i < group.size(); ++i)
+      for (size_t j = 0; j < group.size(); ++j)
+        if (j != i && own[i][0] * own[j][0] + own[i][1] * own[j][1] + own[i][2] * own[j][2] > 0)
+          for (size_t c = 0; c < 3; ++c) sum[3 * static_cast<size_t>(group[i]) + c] += own[j][c];
   }
-  return N;
+  for (size_t v = 0; v < vertex_count; ++v) {
+    double* r = sum + 3 * v;
+    const double len = std::sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2]);
+    if (len > 0)
+      for (size_t c = 0; c < 3; ++c) r[c] /= len;
+  }
 }
 
 Eigen::VectorXd triangle_areas(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F) {

@@ -24,6 +24,25 @@ enum class Seams {
 // lips that touch at rest (normals facing apart) keep their own normals.
 Eigen::MatrixXd vertex_normals(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F, Seams seams);
 
+// The groups of two or more vertices at exactly the same position (a seam's
+// copies are bit-identical), each in ascending order, the groups in the order
+// of their positions: what Seams::shared joins.
+std::vector<std::vector<int>> coincident_vertex_groups(const Eigen::MatrixXd& V);
+
+// vertex_normals with Seams::shared's joining over given groups, for many
+// shapes of one mesh: the groups are found once on the neutral (whose seams
+// every shape keeps), not again per shape. With the groups of V itself the
+// result is vertex_normals(V, F, Seams::shared), bit for bit.
+Eigen::MatrixXd vertex_normals(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F,
+                               const std::vector<std::vector<int>>& seam_groups);
+
+// The same for interleaved rows (x y z per vertex; three indices per
+// triangle), written to `normals` (3 x vertex_count values): for a caller
+// that runs it for every shape into buffers it keeps (a GLB writer), without
+// the allocations (and page faults) of fresh matrices.
+void vertex_normals(const double* positions, size_t vertex_count, const int* triangles, size_t triangle_count,
+                    const std::vector<std::vector<int>>& seam_groups, double* normals);
+
 // Triangle areas (#F): 0.5 |(b - a) x (c - a)| for corners a, b, c = F(t, 0..2).
 Eigen::VectorXd triangle_areas(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F);
 

@@ -34,6 +34,7 @@
 #include "host/core/atomic_file.h"
 #include "host/core/errors.h"
 #include "host/core/hash.h"
+#include "host/core/mesh_ops.h"
 #include "host/io/blendshape_io.h"
 
 namespace keysmith {
@@ -116,6 +117,15 @@ std::vector<float> to_float32(const Eigen::MatrixXd& V, const Eigen::MatrixXd* b
   return out;
 }
 
+// Float32 VEC3 accessor without bounds (normals and their deltas).
+json vec3_accessor(std::uint64_t element_count) {
+  json a = json::object();
+  a["componentType"] = TINYGLTF_COMPONENT_TYPE_FLOAT;
+  a["count"] = element_count;
+  a["type"] = "VEC3";
+  return a;
+}
+
 // Float32 VEC3 accessor with the exact float32 min/max the validator checks.
 json vec3_accessor(const float* xyz, size_t count, bool include_zero, std::uint64_t element_count) {
   float lo[3], hi[3];
@@ -136,6 +146,40 @@ json vec3_accessor(const float* xyz, size_t count, bool include_zero, std::uint6
   return a;
 }
 
+// The normal a file stores for a vertex whose own is zero (no triangle, or
+// only degenerate ones): glTF wants every normal of unit length.
+const Eigen::RowVector3d kFallbackNormal(0.0, 0.0, 1.0);
+
+// A morph attribute's delta (#V x 3 float32) in the smaller of its two forms:
+// every vertex (dense), or a sparse accessor listing the vertices that move.
+// `bounds`: with the min/max a POSITION accessor must carry.
+GlbWriter::Attribute stored_form(std::vector<float> delta, size_t n, bool bounds) {
+  GlbWriter::Attribute a;
+  for (size_t i = 0; i < n; ++i)
+    if (delta[3 * i] != 0.0f || delta[3 * i + 1] != 0.0f || delta[3 * i + 2] != 0.0f)
+      a.nonzero.push_back(static_cast<std::uint32_t>(i));
+  // glTF requires sparse.count >= 1, so an all-zero delta stores vertex 0's
+  // zero explicitly.
+  if (a.nonzero.empty()) a.nonzero.push_back(0);
+  const size_t index_size = n < 65536 ? 2 : 4;
+  const std::uint64_t sparse_bytes = aligned4(a.nonzero.size() * index_size) + a.nonzero.size() * 12;
+  const std::uint64_t dense_bytes = n * 12;
+  a.dense = dense_bytes <= sparse_bytes;
+  if (a.dense) {
+    a.nonzero.clear();
+    a.accessor = (bounds ? vec3_accessor(delta.data(), n, false, n) : vec3_accessor(n)).dump();
+    a.values = std::move(delta);
+  } else {
+    a.values.reserve(a.nonzero.size() * 3);
+    for (const std::uint32_t i : a.nonzero) a.values.insert(a.values.end(), &delta[3 * i], &delta[3 * i] + 3);
+    // min/max cover all #V elements, so the implicit zeros count whenever some
+    // vertices are left out.
+    a.accessor =
+        (bounds ? vec3_accessor(a.values.data(), a.nonzero.size(), a.nonzero.size() < n, n) : vec3_accessor(n)).dump();
+  }
+  return a;
+}
+
 // Appends `item` to a comma-separated list that holds `count` items, and counts it.
 void append_item(std::string& list, int& count, const std::string& item) {
   if (count++ > 0) list += ',';
@@ -147,7 +191,15 @@ void append_item(std::string& list, int& count, const std::string& item) {
 struct GlbWriter::Impl {
   std::string path;
   Eigen::MatrixXd neutral;  // the base of every delta
-  int data_fd = -1;         // the BIN chunk's data so far, unlinked
+  // Normals are those of the positions the file stores (float32), so that
+  // they depend on nothing a reader of the file does not have: a writer fed
+  // the deltas of a GLB it wrote (merging shards) writes the same bytes.
+  std::vector<double> stored_neutral;  // the neutral as float32 stores it, x y z per vertex
+  std::vector<int> triangles;          // three indices per triangle
+  bool normals = true;
+  std::vector<std::vector<int>> seams;  // the neutral's coincident vertices
+  std::vector<double> base_normals;     // the neutral's normals as stored, x y z per vertex (empty without)
+  int data_fd = -1;                     // the BIN chunk's data so far, unlinked
   std::uint64_t data_size = 0;
   // Reserved layout: the data are written into the output's own temporary
   // file from `data_base` on, and finish() writes the header and JSON in
@@ -235,9 +287,17 @@ struct GlbWriter::Impl {
 
   // One shape's views, accessor, target, name and weight; its bytes too when
   // `staged` keeps them.
-  GlbWriter::Record stage_shape(Staged& staged, const std::string& name, const std::string& name_json, bool dense,
-                                const std::string& accessor_json, const float* delta, size_t values,
-                                const std::uint32_t* nonzero, size_t listed);
+  //
+  // One attribute's data as add() has them, or (replaying) only their form.
+  struct Part {
+    const GlbWriter::Form* form;
+    const float* values;           // null when replaying
+    const std::uint32_t* nonzero;  // sparse, null when replaying
+  };
+  GlbWriter::Record stage_shape(Staged& staged, const std::string& name, const std::string& name_json,
+                                const Part& position, const Part* normal);
+  // Stages one attribute's views and accessor; returns the accessor.
+  int stage_attribute(Staged& staged, const Part& part);
 };
 
 GlbWriter::GlbWriter(const std::string& path, const Mesh& neutral, std::uint64_t reserve_json)
@@ -252,6 +312,25 @@ GlbWriter::GlbWriter(const std::string& path, const Mesh& neutral, const Storage
   const std::uint64_t reserve_json = storage.reserve_json;
   validate_neutral(neutral, path);
   w.neutral = neutral.V;
+  w.normals = storage.normals;
+  if (w.normals) {
+    const Eigen::MatrixXd stored = neutral.V.cast<float>().cast<double>();
+    w.seams = coincident_vertex_groups(stored);
+    const auto n = static_cast<size_t>(stored.rows());
+    w.stored_neutral.resize(3 * n);
+    for (size_t i = 0; i < n; ++i)
+      for (size_t c = 0; c < 3; ++c)
+        w.stored_neutral[3 * i + c] = stored(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(c));
+    w.triangles.resize(3 * static_cast<size_t>(neutral.F.rows()));
+    for (Eigen::Index t = 0; t < neutral.F.rows(); ++t)
+      for (Eigen::Index c = 0; c < 3; ++c) w.triangles[static_cast<size_t>(3 * t + c)] = neutral.F(t, c);
+    w.base_normals.resize(3 * n);
+    vertex_normals(w.stored_neutral.data(), n, w.triangles.data(), w.triangles.size() / 3, w.seams,
+                   w.base_normals.data());
+    for (size_t i = 0; i < n; ++i)
+      if (w.base_normals[3 * i] == 0.0 && w.base_normals[3 * i + 1] == 0.0 && w.base_normals[3 * i + 2] == 0.0)
+        for (size_t c = 0; c < 3; ++c) w.base_normals[3 * i + c] = kFallbackNormal[static_cast<Eigen::Index>(c)];
+  }
   const std::vector<float> positions = to_float32(neutral.V, nullptr, path, "neutral");
   std::vector<std::uint32_t> indices(static_cast<size_t>(neutral.F.rows()) * 3);
   for (Eigen::Index f = 0; f < neutral.F.rows(); ++f)
@@ -299,6 +378,13 @@ GlbWriter::GlbWriter(const std::string& path, const Mesh& neutral, const Storage
   index["count"] = static_cast<std::uint64_t>(indices.size());
   index["type"] = "SCALAR";
   staged.add_accessor(index);
+  if (w.normals) {
+    const std::vector<float> normals(w.base_normals.begin(), w.base_normals.end());
+    json normal = vec3_accessor(normals.size() / 3);
+    normal["bufferView"] =
+        staged.add_view(normals.data(), normals.size() * sizeof(float), TINYGLTF_TARGET_ARRAY_BUFFER);
+    staged.add_accessor(normal);
+  }
   w.commit(staged);
 }
 
@@ -309,15 +395,27 @@ std::uint64_t GlbWriter::json_reserve_for(std::int64_t vertex_count, const std::
   if (vertex_count <= 0 || shapes * static_cast<std::uint64_t>(vertex_count) * 12 < (64ull << 20)) return 0;
   size_t longest = 0;
   for (const std::string& name : names) longest = std::max(longest, name.size());
-  // Per shape at most: a sparse accessor with six floats of up to 25
+  // Per shape at most: a sparse POSITION accessor with six floats of up to 25
   // characters and its three buffer views with 20-digit offsets (under 800),
-  // the target, the weight, and the name with every byte escaped (\u00XX).
-  // The fixed part (asset, mesh, node, scene, the neutral's two accessors and
-  // views) is under 2 KiB.
-  return 4096 + shapes * (1024 + 6 * static_cast<std::uint64_t>(longest) + 2);
+  // a sparse NORMAL accessor and its views (under 600), the target, the
+  // weight, and the name with every byte escaped (\u00XX). The fixed part
+  // (asset, mesh, node, scene, the neutral's three accessors and views) is
+  // under 2 KiB.
+  return 4096 + shapes * (1664 + 6 * static_cast<std::uint64_t>(longest) + 2);
+}
+
+bool GlbWriter::normals_fit(std::int64_t vertex_count, std::int64_t triangle_count, std::uint64_t shapes,
+                            size_t longest_name) {
+  const auto v = static_cast<std::uint64_t>(std::max<std::int64_t>(vertex_count, 0));
+  const auto t = static_cast<std::uint64_t>(std::max<std::int64_t>(triangle_count, 0));
+  const std::uint64_t json = 4096 + shapes * (1664 + 6 * static_cast<std::uint64_t>(longest_name) + 2);
+  const std::uint64_t data = v * 24 + t * 12 + shapes * v * 24;
+  return 12 + 8 + json + 8 + data <= std::numeric_limits<std::uint32_t>::max();
 }
 
 int GlbWriter::shape_count() const { return impl_->shape_count; }
+
+bool GlbWriter::writes_normals() const { return impl_->normals; }
 
 GlbWriter::Prepared GlbWriter::prepare(const std::string& name, const Eigen::MatrixXd& positions, int index) const {
   const Impl& w = *impl_;
@@ -345,83 +443,85 @@ GlbWriter::Prepared GlbWriter::prepare_delta(const std::string& name, std::vecto
     if (!std::isfinite(v)) fail(w.path, "cannot write: shape " + std::to_string(k) + " '" + name + "' is not finite");
   Prepared p;
   p.name = name;
-  p.delta = std::move(delta_values);
   try {
     p.name_json = json(name).dump();
   } catch (const std::exception& e) {
     // nlohmann::json refuses a name that is not valid UTF-8.
     fail(w.path, "cannot write: " + one_line(e.what()));
   }
-
-  // One morph-target POSITION delta, dense or sparse, whichever is smaller.
   const auto n = static_cast<size_t>(vertex_count);
-  const std::vector<float>& delta = p.delta;
-  for (size_t i = 0; i < n; ++i)
-    if (delta[3 * i] != 0.0f || delta[3 * i + 1] != 0.0f || delta[3 * i + 2] != 0.0f)
-      p.nonzero.push_back(static_cast<std::uint32_t>(i));
-  // glTF requires sparse.count >= 1, so an all-zero delta stores vertex 0's
-  // zero explicitly.
-  if (p.nonzero.empty()) p.nonzero.push_back(0);
-  const size_t index_size = n < 65536 ? 2 : 4;
-  const std::uint64_t sparse_bytes = aligned4(p.nonzero.size() * index_size) + p.nonzero.size() * 12;
-  const std::uint64_t dense_bytes = n * 12;
-  p.dense = dense_bytes <= sparse_bytes;
-  if (p.dense) {
-    p.nonzero.clear();
-    p.accessor = vec3_accessor(delta.data(), n, false, n).dump();
-  } else {
-    std::vector<float> values;
-    values.reserve(p.nonzero.size() * 3);
-    for (const std::uint32_t i : p.nonzero) values.insert(values.end(), &delta[3 * i], &delta[3 * i] + 3);
-    // min/max cover all #V elements, so the implicit zeros count whenever some
-    // vertices are left out.
-    p.accessor = vec3_accessor(values.data(), p.nonzero.size(), p.nonzero.size() < n, n).dump();
-    p.delta = std::move(values);
+  if (w.normals) {
+    // The normals of what the file stores: the neutral plus the float32
+    // delta, in buffers each thread keeps (fresh ones page-fault per shape).
+    thread_local std::vector<double> positions, normals;
+    positions.resize(3 * n);
+    normals.resize(3 * n);
+    for (size_t i = 0; i < 3 * n; ++i) positions[i] = w.stored_neutral[i] + static_cast<double>(delta_values[i]);
+    vertex_normals(positions.data(), n, w.triangles.data(), w.triangles.size() / 3, w.seams, normals.data());
+    std::vector<float> normal_delta(n * 3, 0.0f);
+    for (size_t i = 0; i < n; ++i) {
+      const double* r = &normals[3 * i];
+      // A vertex whose triangles collapse in this shape keeps the neutral's normal.
+      if (r[0] == 0.0 && r[1] == 0.0 && r[2] == 0.0) continue;
+      for (size_t c = 0; c < 3; ++c) normal_delta[3 * i + c] = static_cast<float>(r[c] - w.base_normals[3 * i + c]);
+    }
+    p.normal = stored_form(std::move(normal_delta), n, false);
+    p.has_normal = true;
   }
+  p.position = stored_form(std::move(delta_values), n, true);
   return p;
 }
 
-GlbWriter::Record GlbWriter::Impl::stage_shape(Staged& staged, const std::string& name, const std::string& name_json,
-                                               bool dense, const std::string& accessor_json, const float* delta,
-                                               size_t values, const std::uint32_t* nonzero, size_t listed) {
-  const int k = shape_count;
+int GlbWriter::Impl::stage_attribute(Staged& staged, const Part& part) {
+  const GlbWriter::Form& form = *part.form;
   const auto n = static_cast<size_t>(neutral.rows());
+  const size_t values = (form.dense ? n : form.listed) * 3;
+  json a = json::parse(form.accessor);
+  if (form.dense) {
+    a["bufferView"] = staged.add_view(part.values, values * sizeof(float), TINYGLTF_TARGET_ARRAY_BUFFER);
+    return staged.add_accessor(a);
+  }
+  const size_t listed = form.listed;
+  json indices = json::object();
+  if (n < 65536) {
+    std::vector<std::uint16_t> idx;
+    if (staged.keep) idx.assign(part.nonzero, part.nonzero + listed);
+    indices["bufferView"] = staged.add_view(idx.data(), listed * 2, 0);
+    indices["componentType"] = TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT;
+  } else {
+    indices["bufferView"] = staged.add_view(part.nonzero, listed * 4, 0);
+    indices["componentType"] = TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT;
+  }
+  indices["byteOffset"] = 0;
+  json values_ref = json::object();
+  values_ref["bufferView"] = staged.add_view(part.values, values * sizeof(float), 0);
+  values_ref["byteOffset"] = 0;
+  a["sparse"] = {{"count", static_cast<int>(listed)}, {"indices", indices}, {"values", values_ref}};
+  return staged.add_accessor(a);
+}
+
+GlbWriter::Record GlbWriter::Impl::stage_shape(Staged& staged, const std::string& name, const std::string& name_json,
+                                               const Part& position, const Part* normal) {
+  const int k = shape_count;
   if (const auto it = first_index.find(name); it != first_index.end())
     fail(path, "duplicate target name '" + name + "' (shapes " + std::to_string(it->second) + " and " +
                    std::to_string(k) + ")");
-  json a = json::parse(accessor_json);
-  int accessor = -1;
-  if (dense) {
-    a["bufferView"] = staged.add_view(delta, values * sizeof(float), TINYGLTF_TARGET_ARRAY_BUFFER);
-    accessor = staged.add_accessor(a);
-  } else {
-    json indices = json::object();
-    if (n < 65536) {
-      std::vector<std::uint16_t> idx;
-      if (staged.keep) idx.assign(nonzero, nonzero + listed);
-      indices["bufferView"] = staged.add_view(idx.data(), listed * 2, 0);
-      indices["componentType"] = TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT;
-    } else {
-      indices["bufferView"] = staged.add_view(nonzero, listed * 4, 0);
-      indices["componentType"] = TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT;
-    }
-    indices["byteOffset"] = 0;
-    json values_ref = json::object();
-    values_ref["bufferView"] = staged.add_view(delta, values * sizeof(float), 0);
-    values_ref["byteOffset"] = 0;
-    a["sparse"] = {{"count", static_cast<int>(listed)}, {"indices", indices}, {"values", values_ref}};
-    accessor = staged.add_accessor(a);
-  }
+  const int position_accessor = stage_attribute(staged, position);
+  const int normal_accessor = normal ? stage_attribute(staged, *normal) : -1;
   Record r;
   r.name = name;
-  r.dense = dense;
-  r.listed = static_cast<std::uint32_t>(dense ? 0 : listed);
-  r.accessor = accessor_json;
+  r.position = *position.form;
+  r.has_normal = normal != nullptr;
+  if (normal) r.normal = *normal->form;
   r.bytes = staged.size;
   if (staged.keep) r.hash = hash_bytes(staged.bytes.data(), staged.bytes.size());
   commit(staged);
 
-  append_item(targets, target_count, "{\"POSITION\":" + std::to_string(accessor) + "}");
+  // Keys sorted, as nlohmann::json writes them.
+  std::string target = "{";
+  if (normal) target += "\"NORMAL\":" + std::to_string(normal_accessor) + ",";
+  target += "\"POSITION\":" + std::to_string(position_accessor) + "}";
+  append_item(targets, target_count, target);
   append_item(names, name_count, name_json);
   append_item(weights, weight_count, json(0.0).dump());
   first_index.emplace(name, k);
@@ -429,12 +529,22 @@ GlbWriter::Record GlbWriter::Impl::stage_shape(Staged& staged, const std::string
   return r;
 }
 
+namespace {
+GlbWriter::Form form_of(const GlbWriter::Attribute& a) {
+  return GlbWriter::Form{a.dense, static_cast<std::uint32_t>(a.dense ? 0 : a.nonzero.size()), a.accessor};
+}
+}  // namespace
+
 GlbWriter::Record GlbWriter::add(Prepared&& p) {
   Impl& w = *impl_;
   w.check_usable("add");
+  if (p.has_normal != w.normals)
+    throw std::logic_error("GlbWriter::add: a shape prepared with normals other than the writer's");
   Impl::Staged staged(w);
-  return w.stage_shape(staged, p.name, p.name_json, p.dense, p.accessor, p.delta.data(), p.delta.size(),
-                       p.nonzero.data(), p.nonzero.size());
+  const Form position_form = form_of(p.position), normal_form = form_of(p.normal);
+  const Impl::Part position{&position_form, p.position.values.data(), p.position.nonzero.data()};
+  const Impl::Part normal{&normal_form, p.normal.values.data(), p.normal.nonzero.data()};
+  return w.stage_shape(staged, p.name, p.name_json, position, p.has_normal ? &normal : nullptr);
 }
 
 size_t GlbWriter::resume(const std::vector<Record>& done) {
@@ -442,7 +552,6 @@ size_t GlbWriter::resume(const std::vector<Record>& done) {
   w.check_usable("resume");
   if (!w.persistent) throw std::logic_error("GlbWriter::resume without Storage::data_path");
   if (w.shape_count > 0) throw std::logic_error("GlbWriter::resume after add");
-  const auto n = static_cast<size_t>(w.neutral.rows());
   size_t taken = 0;
   std::vector<unsigned char> bytes;
   for (const Record& r : done) {
@@ -452,8 +561,8 @@ size_t GlbWriter::resume(const std::vector<Record>& done) {
     if (::pread(w.data_fd, bytes.data(), bytes.size(), at) != static_cast<ssize_t>(bytes.size()) ||
         hash_bytes(bytes.data(), bytes.size()) != r.hash)
       break;
+    if (r.has_normal != w.normals) break;
     Impl::Staged staged(w, false);
-    const size_t values = (r.dense ? n : r.listed) * 3;
     std::string name_json;
     try {
       name_json = json(r.name).dump();
@@ -461,7 +570,8 @@ size_t GlbWriter::resume(const std::vector<Record>& done) {
       break;
     }
     if (w.first_index.count(r.name)) break;
-    w.stage_shape(staged, r.name, name_json, r.dense, r.accessor, nullptr, values, nullptr, r.listed);
+    const Impl::Part position{&r.position, nullptr, nullptr}, normal{&r.normal, nullptr, nullptr};
+    w.stage_shape(staged, r.name, name_json, position, r.has_normal ? &normal : nullptr);
     if (staged.size != r.bytes) throw std::logic_error("GlbWriter::resume: a record's size does not match its form");
     ++taken;
   }
@@ -481,7 +591,9 @@ void GlbWriter::finish() {
   std::string mesh = "{\"extras\":{\"targetNames\":";
   // tinygltf turned an empty name list into null.
   mesh += w.name_count > 0 ? "[" + w.names + "]" : "null";
-  mesh += "},\"primitives\":[{\"attributes\":{\"POSITION\":0},\"indices\":1,\"mode\":4";
+  mesh += "},\"primitives\":[{\"attributes\":{";
+  if (w.normals) mesh += "\"NORMAL\":2,";
+  mesh += "\"POSITION\":0},\"indices\":1,\"mode\":4";
   if (w.target_count > 0) mesh += ",\"targets\":[" + w.targets + "]";
   mesh += "}]";
   if (w.weight_count > 0) mesh += ",\"weights\":[" + w.weights + "]";

@@ -8,9 +8,20 @@
 // are never held beyond the shape being added.
 //
 // The file holds the neutral and one morph target per shape (POSITION deltas,
-// sparse where that is smaller), names in mesh.extras.targetNames, and passes
-// the Khronos glTF validator; write_glb is the one-call form, and the bytes
-// are those write_glb has always written (tinygltf's serialisation).
+// and the NORMAL deltas of smooth vertex normals, each sparse where that is
+// smaller), names in mesh.extras.targetNames, and passes the Khronos glTF
+// validator; write_glb is the one-call form. The JSON is spelled as
+// tinygltf's serialisation spells it (sorted keys, its number format).
+//
+// Normals: area-weighted smooth vertex normals of the neutral and of each
+// shape, seam copies joined as the renderer joins them (vertex_normals with
+// Seams::shared, host/core/mesh_ops.h; the seams are the neutral's), so the
+// file opens smooth-shaded, lighting follows the expressions (morph normals),
+// and a tool that exports it again with its defaults keeps one vertex per
+// vertex instead of splitting every corner of a flat-shaded mesh. A shape's
+// normals are those of the positions the file stores (neutral + float32
+// delta), so a shape written from a GLB's own deltas (prepare_delta) gets the
+// same bytes. A vertex of no triangle gets +Z (glTF wants unit normals).
 //
 // Temporaries: the data go to "<path>.tmp-<pid>.bin", unlinked as soon as it
 // is opened (so not even a crash leaves it behind); finish() writes
@@ -54,6 +65,9 @@ class GlbWriter {
     std::string data_path;
     // Non-empty: a JSON object written as asset.extras (a shard's identity).
     std::string asset_extras;
+    // false: no NORMAL attribute and no normal deltas (a file about half as
+    // large, shaded flat by most viewers).
+    bool normals = true;
   };
   GlbWriter(const std::string& path, const Mesh& neutral, const Storage& storage);
 
@@ -62,20 +76,36 @@ class GlbWriter {
   // their longest), or 0 when the data would be under 64 MiB, where the copy
   // costs little and the JSON's padding would be a larger share of the file.
   static std::uint64_t json_reserve_for(std::int64_t vertex_count, const std::vector<std::string>& names);
+
+  // Whether `shapes` shapes of a mesh of `vertex_count` vertices and
+  // `triangle_count` triangles fit a GLB (4 GiB) with their normals when every
+  // shape moves every vertex (dense POSITION and NORMAL deltas) and its JSON
+  // takes what json_reserve_for allows for names of `longest_name` bytes. A
+  // job decides from this, before its first shape, whether to write normals:
+  // 10,000 full heads of 26,719 vertices fit without normals, not with them.
+  static bool normals_fit(std::int64_t vertex_count, std::int64_t triangle_count, std::uint64_t shapes,
+                          size_t longest_name);
   ~GlbWriter();
   GlbWriter(const GlbWriter&) = delete;
   GlbWriter& operator=(const GlbWriter&) = delete;
 
+  // The form one morph attribute (POSITION or NORMAL delta) was stored in.
+  struct Form {
+    bool dense = true;
+    std::uint32_t listed = 0;  // sparse: the vertices listed
+    std::string accessor;      // the accessor's JSON, without its buffer views
+  };
+
   // What add(Prepared) wrote for one shape, enough to add it again without
-  // its data: the name, the form, and the bytes it took (with their hash,
+  // its data: the name, the forms, and the bytes it took (with their hash,
   // which resume() checks against the data file).
   struct Record {
     std::string name;
-    bool dense = true;
-    std::uint32_t listed = 0;  // sparse: the vertices listed
-    std::string accessor;      // Prepared::accessor
-    std::uint64_t bytes = 0;   // data bytes, alignment included
-    std::uint64_t hash = 0;    // of those bytes (host/core/hash.h)
+    Form position;
+    bool has_normal = false;
+    Form normal;              // when has_normal
+    std::uint64_t bytes = 0;  // data bytes, alignment included
+    std::uint64_t hash = 0;   // of those bytes (host/core/hash.h)
   };
 
   // Appends one morph target: `positions` (#V x 3) absolute, in the neutral's
@@ -88,6 +118,7 @@ class GlbWriter {
   // every later call throws. std::logic_error after finish().
   Record add(const std::string& name, const Eigen::MatrixXd& positions) { return add(prepare(name, positions)); }
   int shape_count() const;
+  bool writes_normals() const;  // Storage::normals
 
   // add() in two halves, so that shapes can be converted on many threads and
   // appended in order: prepare() checks the shape and makes its float32 delta
@@ -95,12 +126,17 @@ class GlbWriter {
   // several threads at once, given `index`, the shape's position, which
   // messages name; -1 reads it from the writer); add(Prepared) appends it
   // (refusing a name given twice) and returns its Record.
-  struct Prepared {
-    std::string name, name_json;
-    std::vector<float> delta;            // #V x 3 dense, or the listed vertices' values
+  struct Attribute {
+    std::vector<float> values;           // #V x 3 dense, or the listed vertices' values
     std::vector<std::uint32_t> nonzero;  // the vertices the sparse form lists; empty when dense
     bool dense = true;
     std::string accessor;  // the accessor's JSON, without its buffer views
+  };
+  struct Prepared {
+    std::string name, name_json;
+    Attribute position;
+    bool has_normal = false;
+    Attribute normal;  // when has_normal
   };
   Prepared prepare(const std::string& name, const Eigen::MatrixXd& positions, int index = -1) const;
   Record add(Prepared&& shape);

@@ -454,8 +454,9 @@ std::optional<Mesh> read_mesh(const json& root, const Fields& fields, const std:
         if (const json* targets = Fields::array(o, "targets"))
           for (const json& t : *targets) {
             if (!t.is_object()) continue;
-            const auto position = t.find("POSITION");
+            const auto position = t.find("POSITION"), normal = t.find("NORMAL");
             prim.target_positions.push_back(position == t.end() ? -1 : Fields::as_int(*position).value_or(-1));
+            prim.target_normals.push_back(normal == t.end() ? -1 : Fields::as_int(*normal).value_or(-1));
           }
         if (mesh.primitives.empty() && !mesh.target_names) mesh.target_names = target_names(o, path, "primitive 0");
         mesh.primitives.push_back(std::move(prim));

@@ -56,6 +56,7 @@ struct Primitive {
   int indices = -1;  // -1: not indexed
   std::map<std::string, int> attributes;
   std::vector<int> target_positions;  // per morph target, its POSITION accessor or -1
+  std::vector<int> target_normals;    // per morph target, its NORMAL accessor or -1
 };
 
 // Mesh 0, the only one read.

@@ -135,6 +135,17 @@ TEST(MeshOps, SeamAwareNormalsAgreeAcrossADuplicatedVertex) {
   EXPECT_EQ(S.row(1), S.row(5));
   // Away from the seam nothing changes.
   for (Eigen::Index v : {2, 3, 6, 7}) EXPECT_EQ(S.row(v), N.row(v)) << v;
+
+  // The seam found once and given (as for many shapes of one mesh): the
+  // same normals, bit for bit; after the roof folds, its copies still join.
+  const std::vector<std::vector<int>> groups = ks::coincident_vertex_groups(r.V);
+  EXPECT_EQ(groups, (std::vector<std::vector<int>>{{0, 4}, {1, 5}}));
+  EXPECT_EQ(ks::vertex_normals(r.V, r.F, groups), S);
+  Eigen::MatrixXd folded = r.V;
+  folded.col(2) *= 1.5;
+  const Eigen::MatrixXd F2 = ks::vertex_normals(folded, r.F, groups);
+  EXPECT_EQ(F2, ks::vertex_normals(folded, r.F, ks::Seams::shared));
+  EXPECT_NEAR((F2.row(0) - up).norm(), 0, kTol);
 }
 
 TEST(MeshOps, SeamAwareNormalsKeepTouchingLipsApart) {

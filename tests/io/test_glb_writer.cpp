@@ -16,16 +16,20 @@
 #include <iostream>
 #include <iterator>
 #include <limits>
+#include <set>
 #include <stdexcept>
 #include <string>
 #include <vector>
 
 #include "host/core/errors.h"
+#include "host/core/mesh_ops.h"
 #include "host/io/blendshape_io.h"
 #include "host/io/glb_writer.h"
+#include "host/io/gltf_document.h"
 #include "host/io/shape_source.h"
 #include "tests/io/gltf_validator.h"
 #include "tests/io/io_test_sets.h"
+#include "tests/support/synthetic_face.h"
 #include "tests/support/test_support.h"
 
 namespace fs = std::filesystem;
@@ -84,7 +88,104 @@ long max_rss_kb() {
   return usage.ru_maxrss;  // kilobytes on Linux
 }
 
+// A dome cut along its middle column into two pieces whose copies of that
+// column lie at the same positions: a UV seam.
+keysmith::Mesh seamed_dome(int n) {
+  keysmith::Mesh m = keysmith::testing::dome_grid(n);
+  const int column = n / 2;
+  Eigen::MatrixXd V(m.V.rows() + n, 3);
+  V << m.V, Eigen::MatrixXd::Zero(n, 3);
+  for (int j = 0; j < n; ++j) V.row(m.V.rows() + j) = m.V.row(j * n + column);
+  for (Eigen::Index t = 0; t < m.F.rows(); ++t) {
+    int lowest = n;
+    for (int c = 0; c < 3; ++c) lowest = std::min(lowest, m.F(t, c) % n);
+    if (lowest < column) continue;  // the left piece keeps the originals
+    for (int c = 0; c < 3; ++c)
+      if (m.F(t, c) % n == column) m.F(t, c) = static_cast<int>(m.V.rows()) + m.F(t, c) / n;
+  }
+  m.V = V;
+  return m;
+}
+
+// Values of accessor `index` as #count x 3 rows (dense or sparse).
+Eigen::MatrixXd vec3_rows(const keysmith::gltf::Document& doc, int index) {
+  const std::vector<double> values = doc.read_accessor(index);
+  Eigen::MatrixXd out(static_cast<Eigen::Index>(values.size() / 3), 3);
+  for (Eigen::Index i = 0; i < out.rows(); ++i)
+    for (int c = 0; c < 3; ++c) out(i, c) = values[static_cast<size_t>(3 * i + c)];
+  return out;
+}
+
 }  // namespace
+
+// The file's normals are the renderer's smooth normals (seam copies joined)
+// of what it stores: of the neutral, and neutral + delta for each shape's
+// NORMAL delta, to float32 precision. A shape that moves one vertex changes
+// the normals of its one-ring only, and says so in a sparse delta.
+TEST(GlbWriter, NormalsAreTheSmoothNormalsOfEveryStoredShape) {
+  BlendshapeSet set;
+  set.neutral = seamed_dome(9);
+  const Eigen::Index n = set.neutral.V.rows();
+  Eigen::MatrixXd bend = set.neutral.V, poke = set.neutral.V;
+  for (Eigen::Index i = 0; i < n; ++i) bend(i, 2) += 0.3 * std::sin(2.0 * bend(i, 0)) * bend(i, 1);
+  const int poked = 2 * 9 + 2;  // inside the left piece
+  poke(poked, 2) += 0.25;
+  set.names = {"bend", "poke"};
+  set.shapes = {bend, poke};
+
+  TempDir dir;
+  const std::string glb = dir.file("normals.glb");
+  keysmith::write_glb(set, glb);
+  const keysmith::gltf::Document doc(glb);
+  const keysmith::gltf::Primitive& prim = doc.mesh()->primitives.at(0);
+  ASSERT_TRUE(prim.attributes.count("NORMAL"));
+  ASSERT_EQ(prim.target_normals.size(), 2u);
+
+  const Eigen::MatrixXd stored = vec3_rows(doc, prim.attributes.at("POSITION"));
+  const std::vector<std::vector<int>> seams = keysmith::coincident_vertex_groups(stored);
+  ASSERT_EQ(seams.size(), 9u);  // the cut column
+  const Eigen::MatrixXd base = vec3_rows(doc, prim.attributes.at("NORMAL"));
+  const Eigen::MatrixXd expected = keysmith::vertex_normals(stored, set.neutral.F, keysmith::Seams::shared);
+  EXPECT_LT((base - expected).cwiseAbs().maxCoeff(), 1e-7);
+  for (Eigen::Index v = 0; v < n; ++v) EXPECT_NEAR(base.row(v).norm(), 1.0, 1e-6) << v;
+  for (const std::vector<int>& group : seams)  // smooth across the seam
+    EXPECT_LT((base.row(group[0]) - base.row(group[1])).norm(), 1e-7);
+
+  for (int k = 0; k < 2; ++k) {
+    const Eigen::MatrixXd shape = stored + vec3_rows(doc, prim.target_positions[static_cast<size_t>(k)]);
+    const Eigen::MatrixXd normals = base + vec3_rows(doc, prim.target_normals[static_cast<size_t>(k)]);
+    const Eigen::MatrixXd want = keysmith::vertex_normals(shape, set.neutral.F, seams);
+    EXPECT_LT((normals - want).cwiseAbs().maxCoeff(), 1e-6) << set.names[static_cast<size_t>(k)];
+  }
+  // poke: the normals of the moved vertex's neighbours change, no others. (Its
+  // own area-weighted normal does not, but for rounding: the area vectors of
+  // a closed fan sum to a value independent of the fan's centre.)
+  const int poke_normals = prim.target_normals[1];
+  ASSERT_TRUE(doc.accessors()[static_cast<size_t>(poke_normals)].sparse.present);
+  std::set<int> ring;
+  for (Eigen::Index t = 0; t < set.neutral.F.rows(); ++t)
+    if ((set.neutral.F.row(t).array() == poked).any())
+      for (int c = 0; c < 3; ++c)
+        if (set.neutral.F(t, c) != poked) ring.insert(set.neutral.F(t, c));
+  ASSERT_EQ(ring.size(), 6u);
+  const Eigen::MatrixXd poke_delta = vec3_rows(doc, poke_normals);
+  for (Eigen::Index v = 0; v < n; ++v) {
+    const bool changed = poke_delta.row(v).squaredNorm() > 0.0;
+    if (ring.count(static_cast<int>(v)))
+      EXPECT_TRUE(changed) << v;
+    else if (v != poked)
+      EXPECT_FALSE(changed) << v;
+  }
+  EXPECT_LE(doc.accessors()[static_cast<size_t>(poke_normals)].sparse.count, 7);
+
+  // Without normals: no NORMAL anywhere.
+  GlbWriter flat(dir.file("flat.glb"), set.neutral, GlbWriter::Storage{0, "", "", false});
+  for (size_t k = 0; k < set.shapes.size(); ++k) flat.add(set.names[k], set.shapes[k]);
+  flat.finish();
+  const keysmith::gltf::Document flat_doc(dir.file("flat.glb"));
+  EXPECT_FALSE(flat_doc.mesh()->primitives.at(0).attributes.count("NORMAL"));
+  EXPECT_EQ(flat_doc.mesh()->primitives.at(0).target_normals, std::vector<int>({-1, -1}));
+}
 
 TEST(GlbWriter, RoundTripIsExactAtFloat32Precision) {
   TempDir dir;
@@ -449,4 +550,14 @@ TEST(GlbWriter, ResumedWriterFinishesTheSameFile) {
   }
   again.finish();
   EXPECT_EQ(read_bytes(dir.file("again.glb")), read_bytes(dir.file("whole0.glb")));
+}
+
+// The normals decision of a job: 10,000 full ICT heads (26,719 vertices,
+// 52,220 triangles) of dense shapes fit a GLB without normals (3.2 GB), not
+// with them (6.4 GB); 1,000 fit with them.
+TEST(GlbWriter, NormalsFitOnlyWhereTheDenseWorstCaseFitsFourGiB) {
+  EXPECT_TRUE(GlbWriter::normals_fit(26719, 52220, 1005, 24));
+  EXPECT_FALSE(GlbWriter::normals_fit(26719, 52220, 10005, 24));
+  EXPECT_TRUE(GlbWriter::normals_fit(26719, 52220, 6600, 24));  // 4.25e9 bytes of 4.29e9
+  EXPECT_FALSE(GlbWriter::normals_fit(26719, 52220, 6800, 24));
 }

@@ -359,6 +359,71 @@ void vertex_sources(const TargetPieces& tp, const std::vector<int>& candidates, 
   }
 }
 
+// Refuses markers that name other vertices than they were made for: half of
+// them beyond kRenumberedMarkerMedian after the alignment and after every fit
+// to three of them (so that one swapped pair, which skews a least-squares fit
+// of a dozen markers, is a warning, not this). Fitting on would move the wrong
+// vertices, silently: the mark of a mesh exported again with its vertices
+// split or reordered since the markers were made.
+void check_markers_fit(const Eigen::MatrixXd& source_V, const Eigen::MatrixXd& target_V,
+                       const std::vector<Marker>& markers, const SimilarityFit& similarity, double diagonal,
+                       const std::string& markers_path) {
+  const auto n = static_cast<Eigen::Index>(markers.size());
+  const auto median_percent = [&](const Eigen::VectorXd& residual) {
+    std::vector<double> r(residual.data(), residual.data() + residual.size());
+    std::nth_element(r.begin(), r.begin() + static_cast<long>(r.size() / 2), r.end());
+    return 100.0 * r[r.size() / 2] / diagonal;
+  };
+  double median = median_percent(similarity.residual);
+  if (median <= kRenumberedMarkerMedian) return;
+  Eigen::MatrixXd all_from(n, 3), all_to(n, 3);
+  for (Eigen::Index k = 0; k < n; ++k) {
+    all_from.row(k) = source_V.row(markers[static_cast<size_t>(k)].source_vertex);
+    all_to.row(k) = target_V.row(markers[static_cast<size_t>(k)].target_vertex);
+  }
+  // The least median over fits to three markers at a time (every triple of a
+  // small set, else 4,096 drawn with a fixed seed): a fit that the good half
+  // agrees on exists unless the markers are mostly wrong, however far one
+  // swapped pair pulls the least-squares fit of all of them.
+  const long triples = static_cast<long>(n) * (n - 1) * (n - 2) / 6;
+  const long tries = std::min<long>(triples, 4096);
+  std::uint64_t state = 0x9E3779B97F4A7C15ull;
+  const auto draw = [&](Eigen::Index bound) {
+    state = state * 6364136223846793005ull + 1442695040888963407ull;
+    return static_cast<Eigen::Index>((state >> 33) % static_cast<std::uint64_t>(bound));
+  };
+  Eigen::MatrixXd from(3, 3), to(3, 3);
+  long tried = 0;
+  const auto try_triple = [&](Eigen::Index a, Eigen::Index b, Eigen::Index c) {
+    ++tried;
+    for (const auto& [row, k] : {std::pair{0, a}, std::pair{1, b}, std::pair{2, c}}) {
+      from.row(row) = all_from.row(k);
+      to.row(row) = all_to.row(k);
+    }
+    try {
+      const Similarity fit = fit_similarity(from, to, markers_path).transform;
+      median = std::min(median, median_percent((fit.apply(all_from) - all_to).rowwise().norm()));
+    } catch (const InputError&) {
+      // Three markers on a line fix no rotation: not a candidate.
+    }
+  };
+  if (triples <= tries) {
+    for (Eigen::Index a = 0; a < n && median > kRenumberedMarkerMedian; ++a)
+      for (Eigen::Index b = a + 1; b < n && median > kRenumberedMarkerMedian; ++b)
+        for (Eigen::Index c = b + 1; c < n && median > kRenumberedMarkerMedian; ++c) try_triple(a, b, c);
+  } else {
+    while (tried < tries && median > kRenumberedMarkerMedian) {
+      const Eigen::Index a = draw(n), b = draw(n), c = draw(n);
+      if (a != b && b != c && a != c) try_triple(a, b, c);
+    }
+  }
+  if (median > kRenumberedMarkerMedian)
+    throw InputError(markers_path + ": the markers do not fit these meshes: after the best alignment half of them " +
+                     "are more than " + percent(median) + " of the target's diagonal from their partners (good " +
+                     "markers are within a few %); a mesh whose vertices were renumbered since the markers were " +
+                     "made (an export that split vertices) needs its own markers (keysmith markers)");
+}
+
 // Warnings where the fit is poor, into q.warnings.
 void add_quality_warnings(CorrespondenceQuality& q, const SimilarityFit& similarity, const std::vector<Marker>& markers,
                           const std::string& markers_path) {
@@ -408,6 +473,7 @@ CorrespondenceSolve solve_correspondence(const Mesh& source, const Mesh& target,
   q.rotation_degrees = similarity.rotation_degrees;
   q.marker_mean = 100.0 * similarity.residual.mean() / diagonal;
   q.marker_max = 100.0 * similarity.residual.maxCoeff() / diagonal;
+  check_markers_fit(source.V, target.V, markers, similarity, diagonal, markers_path);
 
   // Seam copies are welded on both sides (exact coincidence in the neutral),
   // so that a UV seam neither tears the deformed source nor splits a target piece.

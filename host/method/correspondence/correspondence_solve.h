@@ -51,6 +51,15 @@
 
 namespace keysmith {
 
+// solve_correspondence refuses markers (InputError, exit 2) whose median
+// misfit after the similarity exceeds this share of the target's diagonal, in
+// %, even for the similarity fitted to the best three of them: the shared
+// pairs' markers misfit by 1.0% on average, 3.0% at most (MakeHuman -> ICT
+// face) and 2.7%, 5.3% (-> the cartoon Godette), so a median beyond every one
+// of those is no face's proportions; markers on renumbered vertices (the ICT
+// face exported again split at every corner: 12.5%) scatter over the head.
+inline constexpr double kRenumberedMarkerMedian = 6.0;
+
 struct CorrespondenceOptions {
   // Sumner's weights (docs/method.md §1): smoothness, identity, and the
   // closest-point weight per step after the first (wC = 0) solve, rising

@@ -22,6 +22,7 @@
 #include "host/method/correspondence/correspondence_solve.h"
 #include "host/method/pipeline.h"
 #include "tests/support/synthetic_face.h"
+#include "tests/support/test_support.h"
 
 namespace fs = std::filesystem;
 namespace ks = keysmith;
@@ -409,4 +410,32 @@ TEST(CorrespondenceRealData, MakeHumanToIctFullHeadLeavesPartsAtRest) {
     EXPECT_EQ(moved, 0.0) << s.name;
     EXPECT_GT((s.X.topRows(11248) - target.neutral.V.topRows(11248)).rowwise().norm().maxCoeff(), 0.1) << s.name;
   }
+}
+
+// The round trip guard: a target exported again flat-shaded, every triangle
+// corner its own vertex in triangle order (Blender's default export of a mesh
+// without normals), keeps its vertex count above every marker index, so the
+// old markers still read; they now name other points of the face, and the
+// solve refuses them instead of fitting the wrong vertices. One swapped pair
+// on the right mesh is only a warning.
+TEST(CorrespondenceSynthetic, MarkersOfRenumberedVerticesAreRefused) {
+  const SyntheticPair p = synthetic_pair();
+  ks::Mesh split;
+  split.V.resize(3 * p.target.neutral.F.rows(), 3);
+  split.F.resize(p.target.neutral.F.rows(), 3);
+  for (Eigen::Index t = 0; t < split.F.rows(); ++t)
+    for (int c = 0; c < 3; ++c) {
+      split.V.row(3 * t + c) = p.target.neutral.V.row(p.target.neutral.F(t, c));
+      split.F(t, c) = static_cast<int>(3 * t + c);
+    }
+  for (const ks::Marker& m : p.markers) ASSERT_LT(m.target_vertex, split.V.rows());
+  const std::string message =
+      ks::testing::error_of([&] { ks::solve_correspondence(p.source.neutral, split, p.markers, "m.txt"); });
+  EXPECT_EQ(message.rfind("m.txt: the markers do not fit these meshes", 0), 0u) << message;
+  EXPECT_NE(message.find("renumbered"), std::string::npos) << message;
+
+  std::vector<ks::Marker> swapped = p.markers;
+  std::swap(swapped[0].target_vertex, swapped[8].target_vertex);  // opposite corners
+  const ks::CorrespondenceSolve solved = ks::solve_correspondence(p.source.neutral, p.target.neutral, swapped, "m.txt");
+  EXPECT_FALSE(solved.quality.warnings.empty());
 }
