@@ -195,7 +195,8 @@ ks::Fingerprint job_fingerprint(const std::string& command, const Options& o, co
     else
       f.add_file("--regions", *r);
   }
-  for (const char* value : {"only", "examples", "region-count", "weights", "soft-border", "mirror"})
+  for (const char* value :
+       {"only", "examples", "region-count", "weights", "soft-border", "mirror", "source-mesh", "target-mesh"})
     f.add_value(std::string("--") + value, o.get(value).value_or(""));
   f.add_value("--no-mirror", o.has("no-mirror") ? "yes" : "no");
   f.add_value("--no-normals", o.has("no-normals") ? "yes" : "no");
@@ -209,8 +210,9 @@ ks::Fingerprint job_state_fingerprint(const JobSpec& spec, const std::string& ba
 }
 
 std::set<std::string> job_value_options(const std::string& command) {
-  std::set<std::string> allowed = {"source",  "target", "out",    "pairs", "markers", "correspondence", "only",
-                                   "backend", "device", "report", "batch", "threads", "shard"};
+  std::set<std::string> allowed = {"source",         "target",  "out",     "pairs",       "markers",
+                                   "correspondence", "only",    "backend", "device",      "report",
+                                   "batch",          "threads", "shard",   "source-mesh", "target-mesh"};
   if (command == "retarget")
     allowed.insert({"regions", "region-count", "weights", "examples", "soft-border", "mirror"});
   return allowed;
@@ -266,28 +268,39 @@ JobSpec plan_job(const std::string& command, const Options& o) {
   return spec;
 }
 
-const ks::TargetModel& SharedWork::target(const std::string& path) {
-  std::unique_ptr<Target>& t = targets_[std::filesystem::absolute(path).lexically_normal().string()];
+const ks::TargetModel& SharedWork::target(const std::string& path, const std::string& mesh) {
+  std::unique_ptr<Target>& t = targets_[std::filesystem::absolute(path).lexically_normal().string() + "\n" + mesh];
   if (!t) {
     // Kept only once read and prepared: a job that fails here leaves nothing
     // half-made for the next job onto the same target.
     auto fresh = std::make_unique<Target>();
-    fresh->set = ks::read_blendshape_set(path);
+    const std::unique_ptr<ks::ShapeSource> source = ks::open_shape_source(path, mesh);
+    fresh->set = ks::read_all_shapes(*source);
+    if (source->scene()) fresh->scene = *source->scene();
     fresh->model = ks::prepare_target(fresh->set);
     t = std::move(fresh);
   }
   return t->model;
 }
 
+const ks::SceneContext* SharedWork::target_scene(const std::string& path, const std::string& mesh) {
+  target(path, mesh);
+  const Target& t = *targets_[std::filesystem::absolute(path).lexically_normal().string() + "\n" + mesh];
+  return t.scene ? &*t.scene : nullptr;
+}
+
 const ks::ResolvedCorrespondence& SharedWork::correspondence(const std::string& cache_path, const ks::Mesh& source,
                                                              const std::string& source_path,
                                                              const std::string& target_path,
-                                                             const std::string& markers_path) {
+                                                             const std::string& markers_path,
+                                                             const std::string& source_mesh,
+                                                             const std::string& target_mesh) {
   const auto key = [](const std::string& p) { return std::filesystem::absolute(p).lexically_normal().string(); };
   std::unique_ptr<ks::ResolvedCorrespondence>& c =
-      correspondences_[key(source_path) + "\n" + key(target_path) + "\n" + key(markers_path)];
+      correspondences_[key(source_path) + "\n" + source_mesh + "\n" + key(target_path) + "\n" + target_mesh + "\n" +
+                       key(markers_path)];
   if (!c) {
-    const ks::BlendshapeSet& target_set = *target(target_path).set;
+    const ks::BlendshapeSet& target_set = *target(target_path, target_mesh).set;
     const auto markers = ks::read_markers(markers_path, static_cast<int>(source.V.rows()), target_set.vertex_count());
     auto fresh = std::make_unique<ks::ResolvedCorrespondence>(
         ks::load_or_solve_correspondence(cache_path, source, target_set.neutral, markers, markers_path));
@@ -323,8 +336,10 @@ int execute_job(const JobSpec& spec, SharedWork& shared, const std::string& labe
   // The source is read shape by shape as the batches need it; the target (the
   // artist's examples) at once, and prepared (welded, factored) once for all
   // the jobs that share it.
-  const std::unique_ptr<ks::ShapeSource> source = ks::open_shape_source(source_path);
-  const ks::TargetModel& model = shared.target(target_path);
+  const std::string source_mesh = o.get("source-mesh").value_or(""), target_mesh = o.get("target-mesh").value_or("");
+  const std::unique_ptr<ks::ShapeSource> source = ks::open_shape_source(source_path, source_mesh);
+  const ks::TargetModel& model = shared.target(target_path, target_mesh);
+  const ks::SceneContext* target_scene = shared.target_scene(target_path, target_mesh);
   const ks::BlendshapeSet& target = *model.set;
   std::optional<std::vector<ks::NamePair>> explicit_pairs;
   const std::string pairs_path = o.get("pairs").value_or("");
@@ -337,7 +352,7 @@ int execute_job(const JobSpec& spec, SharedWork& shared, const std::string& labe
   const ks::ResolvedCorrespondence* correspondence = nullptr;
   if (auto markers_path = o.get("markers"))
     correspondence = &shared.correspondence(o.get("correspondence").value_or(""), source->neutral(), source_path,
-                                            target_path, *markers_path);
+                                            target_path, *markers_path, source_mesh, target_mesh);
   const ks::Correspondence* given = correspondence ? &correspondence->correspondence : nullptr;
 
   std::vector<std::string> backend_notes;
@@ -399,6 +414,7 @@ int execute_job(const JobSpec& spec, SharedWork& shared, const std::string& labe
                    " vertices with their normals could pass the 4 GiB a GLB holds (--shard splits a run)";
   if (shard)
     storage.asset_extras = ks::shard_extras({run.id(), *shard, outputs.size(), whole_reserve, storage.normals});
+  if (target_scene) storage.scene = *target_scene;
   JobSink sink(out_path, target.neutral, storage, o.get("report"), source_path, state);
   const size_t resumed = sink.resume();
   job.first_shape = static_cast<int>(part.begin + resumed);
@@ -416,6 +432,8 @@ int execute_job(const JobSpec& spec, SharedWork& shared, const std::string& labe
                                                 given, backend, job, &sink);
   result.notes.insert(result.notes.begin(), backend_notes.begin(), backend_notes.end());
   if (!normals_note.empty()) result.notes.push_back(normals_note);
+  for (const ks::SceneContext* scene : {source->scene(), target_scene})
+    if (scene && !scene->note.empty()) result.notes.push_back(scene->note);
   if (correspondence) {
     result.notes.push_back(correspondence->note);
     for (const std::string& line : ks::quality_notes(correspondence->quality)) result.notes.push_back(line);

@@ -17,6 +17,7 @@
 #include "host/batch/fingerprint.h"
 #include "host/batch/shards.h"
 #include "host/core/mesh.h"
+#include "host/io/scene_context.h"
 #include "host/method/correspondence/correspondence_cache.h"
 #include "host/method/pipeline.h"
 #include "host/method/target_model.h"
@@ -45,10 +46,16 @@ JobSpec plan_job(const std::string& command, const Options& options);
 // What the jobs of one batch compute once.
 class SharedWork {
  public:
-  const keysmith::TargetModel& target(const std::string& path);
+  // The target `path` (its mesh `mesh` when the file has several), read and
+  // prepared once for every job onto it.
+  const keysmith::TargetModel& target(const std::string& path, const std::string& mesh = "");
+  // Its names, extras and node transform (null for an OBJ folder).
+  const keysmith::SceneContext* target_scene(const std::string& path, const std::string& mesh = "");
   const keysmith::ResolvedCorrespondence& correspondence(const std::string& cache_path, const keysmith::Mesh& source,
                                                          const std::string& source_path, const std::string& target_path,
-                                                         const std::string& markers_path);
+                                                         const std::string& markers_path,
+                                                         const std::string& source_mesh = "",
+                                                         const std::string& target_mesh = "");
   keysmith::KernelBackend& backend(keysmith::BackendChoice choice, const std::string& device,
                                    std::vector<std::string>& notes);
 
@@ -56,6 +63,7 @@ class SharedWork {
   struct Target {
     keysmith::BlendshapeSet set;
     keysmith::TargetModel model;
+    std::optional<keysmith::SceneContext> scene;
   };
   std::map<std::string, std::unique_ptr<Target>> targets_;
   std::map<std::string, std::unique_ptr<keysmith::ResolvedCorrespondence>> correspondences_;

@@ -91,8 +91,16 @@ void merge_shards(const std::string& out, const std::vector<std::string>& parts)
     if (i > static_cast<int>(list.size()) || list[static_cast<size_t>(i - 1)].stamp.shard.index != i)
       throw InputError(out + ": shard " + std::to_string(i) + "/" + std::to_string(count) + " is missing");
 
+  // The parts' names, extras and transform (the target's), without the
+  // parts' own identity.
+  SceneContext scene = list.front().file->scene();
+  if (!scene.asset_extras.empty()) {
+    nlohmann::json extras = nlohmann::json::parse(scene.asset_extras);
+    extras.erase("keysmith_shard");
+    scene.asset_extras = extras.empty() ? "" : extras.dump();
+  }
   GlbWriter writer(out, list.front().file->neutral(),
-                   GlbWriter::Storage{list.front().stamp.reserve_json, "", "", list.front().stamp.normals});
+                   GlbWriter::Storage{list.front().stamp.reserve_json, "", "", list.front().stamp.normals, scene});
   int k = 0;
   for (const Part& p : list)
     for (int t = 0; t < static_cast<int>(p.file->names().size()); ++t, ++k)

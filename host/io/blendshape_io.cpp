@@ -117,6 +117,8 @@ void validate_blendshape_set(const BlendshapeSet& set, const std::string& path) 
   }
 }
 
-BlendshapeSet read_blendshape_set(const std::string& path) { return read_all_shapes(*open_shape_source(path)); }
+BlendshapeSet read_blendshape_set(const std::string& path, const std::string& mesh) {
+  return read_all_shapes(*open_shape_source(path, mesh));
+}
 
 }  // namespace keysmith

@@ -11,13 +11,14 @@
 
 namespace keysmith {
 
-// glTF 2.0 binary or JSON. Reads the first mesh: its primitives (mode 4) are
-// concatenated; morph target POSITION deltas (dense or sparse accessors) are
-// added to the neutral. Names come from mesh.extras.targetNames, else the
+// glTF 2.0 binary or JSON. Reads one mesh (`mesh`, else the only one, else
+// the only one with morph targets: open_shape_source), through its node's
+// transform: its primitives (mode 4) are concatenated; morph target POSITION
+// deltas (dense or sparse accessors) are added to the neutral. Names come from mesh.extras.targetNames, else the
 // first primitive's extras.targetNames, else "target_<k>". Every shape of
 // open_gltf_source (shape_source.h), read into memory: for sets too large to
 // hold, read the source shape by shape instead.
-BlendshapeSet read_gltf(const std::string& path);
+BlendshapeSet read_gltf(const std::string& path, const std::string& mesh = "");
 
 // Writes a GLB: the neutral and one morph target per shape, named in
 // mesh.extras.targetNames. Each delta is stored as a sparse accessor where that
@@ -37,7 +38,8 @@ void write_obj_folder(const BlendshapeSet& set, const std::string& folder);
 void write_obj(const std::string& path, const Eigen::MatrixXd& V, const Eigen::MatrixXi& F);
 
 // Dispatches on the path: a directory is an OBJ folder, `.glb`/`.gltf` glTF.
-BlendshapeSet read_blendshape_set(const std::string& path);
+// `mesh` chooses among a glTF file's meshes (open_shape_source).
+BlendshapeSet read_blendshape_set(const std::string& path, const std::string& mesh = "");
 
 // The checks every reader applies before returning: at least one triangle,
 // triangle indices in range, finite coordinates within kMaxCoordinate, not

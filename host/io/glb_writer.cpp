@@ -15,8 +15,10 @@
 #include "host/io/glb_writer.h"
 
 #include <fcntl.h>
+
 #include <tiny_gltf.h>
 #include <unistd.h>
+#include <Eigen/LU>
 
 #include <algorithm>
 #include <cerrno>
@@ -212,6 +214,16 @@ struct GlbWriter::Impl {
   bool persistent = false;
   std::string data_path;
   std::string asset_extras;
+  SceneContext scene;
+  bool transformed = false;  // scene.world is not the identity: positions are converted to the mesh's
+  Eigen::Matrix3d to_local = Eigen::Matrix3d::Identity();  // scene.world's linear part, inverted
+  Eigen::RowVector3d origin = Eigen::RowVector3d::Zero();  // scene.world's translation
+
+  // Scene positions (#V x 3) in the mesh's own coordinates.
+  Eigen::MatrixXd local(const Eigen::MatrixXd& X) const {
+    if (!transformed) return X;
+    return (X.rowwise() - origin) * to_local.transpose();
+  }
 
   // JSON written so far, a few hundred bytes per shape: the members of the
   // accessors, bufferViews and targets arrays, and the names and weights.
@@ -308,13 +320,24 @@ GlbWriter::GlbWriter(const std::string& path, const Mesh& neutral, const Storage
   Impl& w = *impl_;
   w.path = path;
   w.asset_extras = storage.asset_extras;
+  w.scene = storage.scene;
+  w.transformed = !w.scene.world.isIdentity(0.0);
+  if (w.transformed) {
+    w.to_local = w.scene.world.block<3, 3>(0, 0).inverse();
+    w.origin = w.scene.world.block<3, 1>(0, 3).transpose();
+  }
   remove_stale_temporaries(path);
-  const std::uint64_t reserve_json = storage.reserve_json;
+  // The context's JSON comes on top of what json_reserve_for bounds.
+  std::uint64_t reserve_json = storage.reserve_json;
+  const std::uint64_t context_bytes = 2 * (w.scene.mesh_name.size() + w.scene.node_name.size()) +
+                                      w.scene.mesh_extras.size() + w.scene.asset_extras.size() +
+                                      w.scene.transform_json.size();
+  if (reserve_json > 0 && context_bytes > 0) reserve_json += 256 + context_bytes;
   validate_neutral(neutral, path);
-  w.neutral = neutral.V;
+  w.neutral = w.local(neutral.V);
   w.normals = storage.normals;
   if (w.normals) {
-    const Eigen::MatrixXd stored = neutral.V.cast<float>().cast<double>();
+    const Eigen::MatrixXd stored = w.neutral.cast<float>().cast<double>();
     w.seams = coincident_vertex_groups(stored);
     const auto n = static_cast<size_t>(stored.rows());
     w.stored_neutral.resize(3 * n);
@@ -331,7 +354,7 @@ GlbWriter::GlbWriter(const std::string& path, const Mesh& neutral, const Storage
       if (w.base_normals[3 * i] == 0.0 && w.base_normals[3 * i + 1] == 0.0 && w.base_normals[3 * i + 2] == 0.0)
         for (size_t c = 0; c < 3; ++c) w.base_normals[3 * i + c] = kFallbackNormal[static_cast<Eigen::Index>(c)];
   }
-  const std::vector<float> positions = to_float32(neutral.V, nullptr, path, "neutral");
+  const std::vector<float> positions = to_float32(w.neutral, nullptr, path, "neutral");
   std::vector<std::uint32_t> indices(static_cast<size_t>(neutral.F.rows()) * 3);
   for (Eigen::Index f = 0; f < neutral.F.rows(); ++f)
     for (Eigen::Index c = 0; c < 3; ++c)
@@ -426,8 +449,9 @@ GlbWriter::Prepared GlbWriter::prepare(const std::string& name, const Eigen::Mat
   // written, so that the writer stays usable after such an error.
   if (name.empty()) fail(w.path, "shape " + std::to_string(k) + " has an empty name");
   validate_shape(positions, vertex_count, k, name, w.path);
-  return prepare_delta(name,
-                       to_float32(positions, &w.neutral, w.path, "shape " + std::to_string(k) + " '" + name + "'"), k);
+  const std::string what = "shape " + std::to_string(k) + " '" + name + "'";
+  if (w.transformed) return prepare_delta(name, to_float32(w.local(positions), &w.neutral, w.path, what), k);
+  return prepare_delta(name, to_float32(positions, &w.neutral, w.path, what), k);
 }
 
 GlbWriter::Prepared GlbWriter::prepare_delta(const std::string& name, std::vector<float> delta_values,
@@ -588,21 +612,38 @@ void GlbWriter::finish() {
   w.check_usable("finish");
 
   // The members in the order nlohmann::json sorts them, as tinygltf wrote them.
-  std::string mesh = "{\"extras\":{\"targetNames\":";
+  // mesh.extras: the target's own members and targetNames, keys sorted
+  // (nlohmann::json's order); the names list is spliced in as written.
+  json mesh_extras = json::object();
+  if (!w.scene.mesh_extras.empty()) mesh_extras = json::parse(w.scene.mesh_extras);
+  mesh_extras["targetNames"] = "\x01names";
+  std::string extras_text = mesh_extras.dump();
   // tinygltf turned an empty name list into null.
-  mesh += w.name_count > 0 ? "[" + w.names + "]" : "null";
-  mesh += "},\"primitives\":[{\"attributes\":{";
+  const std::string slot = "\"targetNames\":" + json("\x01names").dump();
+  extras_text.replace(extras_text.find(slot), slot.size(),
+                      "\"targetNames\":" + (w.name_count > 0 ? "[" + w.names + "]" : std::string("null")));
+  std::string mesh = "{\"extras\":" + extras_text;
+  if (!w.scene.mesh_name.empty()) mesh += ",\"name\":" + json(w.scene.mesh_name).dump();
+  mesh += ",\"primitives\":[{\"attributes\":{";
   if (w.normals) mesh += "\"NORMAL\":2,";
   mesh += "\"POSITION\":0},\"indices\":1,\"mode\":4";
   if (w.target_count > 0) mesh += ",\"targets\":[" + w.targets + "]";
   mesh += "}]";
   if (w.weight_count > 0) mesh += ",\"weights\":[" + w.weights + "]";
   mesh += "}";
+  // asset.extras: the target's, with a shard's identity beside them.
+  json asset_extras = json::object();
+  if (!w.scene.asset_extras.empty()) asset_extras = json::parse(w.scene.asset_extras);
+  if (!w.asset_extras.empty()) asset_extras.update(json::parse(w.asset_extras));
+  json node = json::object();
+  if (!w.scene.transform_json.empty()) node = json::parse(w.scene.transform_json);
+  node["mesh"] = 0;
+  if (!w.scene.node_name.empty()) node["name"] = w.scene.node_name;
   std::string content = "{\"accessors\":[" + w.accessors + "],\"asset\":{";
-  if (!w.asset_extras.empty()) content += "\"extras\":" + w.asset_extras + ",";
+  if (!asset_extras.empty()) content += "\"extras\":" + asset_extras.dump() + ",";
   content += "\"generator\":\"keysmith " KEYSMITH_VERSION "\",\"version\":\"2.0\"}";
   content += ",\"bufferViews\":[" + w.views + "],\"buffers\":[{\"byteLength\":" + std::to_string(w.data_size) + "}]";
-  content += ",\"meshes\":[" + mesh + "],\"nodes\":[{\"mesh\":0}],\"scene\":0,\"scenes\":[{\"nodes\":[0]}]}";
+  content += ",\"meshes\":[" + mesh + "],\"nodes\":[" + node.dump() + "],\"scene\":0,\"scenes\":[{\"nodes\":[0]}]}";
 
   // GLB: 12-byte header, the JSON chunk padded with spaces, the BIN chunk
   // padded with zeros, every chunk 4-byte aligned.

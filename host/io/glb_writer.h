@@ -38,6 +38,7 @@
 #include <vector>
 
 #include "host/core/mesh.h"
+#include "host/io/scene_context.h"
 
 namespace keysmith {
 
@@ -68,6 +69,13 @@ class GlbWriter {
     // false: no NORMAL attribute and no normal deltas (a file about half as
     // large, shaded flat by most viewers).
     bool normals = true;
+    // The target's names, extras and node transform, written back
+    // (scene_context.h): the node and mesh names, mesh.extras beside
+    // targetNames, asset.extras (beside asset_extras' members), the node's
+    // transform. Positions given to the constructor and to prepare() are in
+    // scene coordinates and stored as scene.world^-1 of them; prepare_delta's
+    // deltas are stored as given.
+    SceneContext scene;
   };
   GlbWriter(const std::string& path, const Mesh& neutral, const Storage& storage);
 

@@ -8,6 +8,9 @@
 // pread when decoded.
 #include "host/io/gltf_document.h"
 
+#include <Eigen/Geometry>
+#include <cmath>
+
 #include <tiny_gltf.h>
 #include <unistd.h>
 
@@ -428,12 +431,20 @@ std::vector<Accessor> read_accessors(const json& root, const Fields& fields) {
   return accessors_;
 }
 
-// Mesh 0 only: the others are never read.
-std::optional<Mesh> read_mesh(const json& root, const Fields& fields, const std::string& path) {
-  if (const json* meshes = Fields::array(root, "meshes"); meshes && !meshes->empty()) {
-    const json& m = fields.object((*meshes)[0], "mesh 0");
+// Every mesh, in file order.
+std::vector<Mesh> read_meshes(const json& root, const Fields& fields, const std::string& path) {
+  std::vector<Mesh> out;
+  const json* meshes = Fields::array(root, "meshes");
+  for (size_t index = 0; meshes && index < meshes->size(); ++index) {
+    const json& m = fields.object((*meshes)[index], "mesh " + std::to_string(index));
     Mesh mesh;
+    mesh.name = Fields::opt_string(m, "name");
     mesh.target_names = target_names(m, path, "mesh");
+    if (const auto extras = m.find("extras"); extras != m.end() && extras->is_object()) {
+      json kept = *extras;
+      kept.erase("targetNames");
+      if (!kept.empty()) mesh.extras = kept.dump();
+    }
     if (const json* primitives = Fields::array(m, "primitives"))
       for (const json& o : *primitives) {
         // tinygltf drops a primitive without an attributes object of
@@ -461,9 +472,52 @@ std::optional<Mesh> read_mesh(const json& root, const Fields& fields, const std:
         if (mesh.primitives.empty() && !mesh.target_names) mesh.target_names = target_names(o, path, "primitive 0");
         mesh.primitives.push_back(std::move(prim));
       }
-    return mesh;
+    out.push_back(std::move(mesh));
   }
-  return std::nullopt;
+  return out;
+}
+
+// A node's own transform: its matrix (column-major), or T * R * S.
+Eigen::Matrix4d node_matrix(const json& o, const Fields& fields, const std::string& what, std::string& spelled) {
+  const auto numbers = [&](const char* key, size_t count) -> std::optional<std::vector<double>> {
+    const auto it = o.find(key);
+    if (it == o.end()) return std::nullopt;
+    if (!it->is_array() || it->size() != count)
+      fields.bad(what + "." + key + " is not " + std::to_string(count) + " numbers");
+    std::vector<double> v;
+    for (const json& x : *it) {
+      if (!x.is_number() || !std::isfinite(x.get<double>()))
+        fields.bad(what + "." + key + " has a value that is not a finite number");
+      v.push_back(x.get<double>());
+    }
+    return v;
+  };
+  json kept = json::object();
+  Eigen::Matrix4d M = Eigen::Matrix4d::Identity();
+  if (const auto m = numbers("matrix", 16)) {
+    for (int c = 0; c < 4; ++c)
+      for (int r = 0; r < 4; ++r) M(r, c) = (*m)[static_cast<size_t>(4 * c + r)];
+    kept["matrix"] = o["matrix"];
+  } else {
+    Eigen::Matrix4d T = Eigen::Matrix4d::Identity(), R = Eigen::Matrix4d::Identity(), S = Eigen::Matrix4d::Identity();
+    if (const auto t = numbers("translation", 3)) {
+      T.block<3, 1>(0, 3) = Eigen::Vector3d((*t)[0], (*t)[1], (*t)[2]);
+      kept["translation"] = o["translation"];
+    }
+    if (const auto q = numbers("rotation", 4)) {
+      Eigen::Quaterniond quaternion((*q)[3], (*q)[0], (*q)[1], (*q)[2]);  // glTF: x, y, z, w
+      if (quaternion.norm() < 1e-6) fields.bad(what + ".rotation is not a unit quaternion");
+      R.block<3, 3>(0, 0) = quaternion.normalized().toRotationMatrix();
+      kept["rotation"] = o["rotation"];
+    }
+    if (const auto sc = numbers("scale", 3)) {
+      S.diagonal().head<3>() = Eigen::Vector3d((*sc)[0], (*sc)[1], (*sc)[2]);
+      kept["scale"] = o["scale"];
+    }
+    M = T * R * S;
+  }
+  spelled = kept.empty() ? "" : kept.dump();
+  return M;
 }
 
 }  // namespace
@@ -535,7 +589,47 @@ Document::Document(const std::string& path) : path_(path) {
 
   views_ = read_views(root, fields);
   accessors_ = read_accessors(root, fields);
-  mesh_ = read_mesh(root, fields, path);
+  meshes_ = read_meshes(root, fields, path);
+  if (const json* list = Fields::array(root, "nodes")) {
+    for (size_t n = 0; n < list->size(); ++n) {
+      const std::string what = "node " + std::to_string(n);
+      const json& o = fields.object((*list)[n], what);
+      Node node;
+      node.name = Fields::opt_string(o, "name");
+      node.mesh = Fields::opt_int(o, "mesh", -1);
+      node.local = node_matrix(o, fields, what, node.transform_json);
+      nodes_.push_back(std::move(node));
+    }
+    for (size_t n = 0; n < list->size(); ++n)
+      if (const json* children = Fields::array((*list)[n], "children"))
+        for (const json& child : *children) {
+          const std::optional<int> c = Fields::as_int(child);
+          if (!c || *c < 0 || static_cast<size_t>(*c) >= nodes_.size() || nodes_[static_cast<size_t>(*c)].parent >= 0 ||
+              static_cast<size_t>(*c) == n)
+            fields.bad("node " + std::to_string(n) + " has a child that is not a node of its own");
+          nodes_[static_cast<size_t>(*c)].parent = static_cast<int>(n);
+        }
+  }
+}
+
+std::optional<MeshNode> Document::node_of(int mesh) const {
+  for (size_t n = 0; n < nodes_.size(); ++n) {
+    if (nodes_[n].mesh != mesh) continue;
+    MeshNode out;
+    out.node = static_cast<int>(n);
+    out.name = nodes_[n].name;
+    out.transform_json = nodes_[n].transform_json;
+    out.world = nodes_[n].local;
+    // Up the parents; a cycle (a node its own ancestor) is refused, not followed.
+    size_t steps = 0;
+    for (int p = nodes_[n].parent; p >= 0; p = nodes_[static_cast<size_t>(p)].parent) {
+      if (++steps > nodes_.size()) throw InputError(path_ + ": invalid glTF: the node hierarchy has a cycle");
+      out.world = nodes_[static_cast<size_t>(p)].local * out.world;
+      if (!nodes_[static_cast<size_t>(p)].local.isIdentity(0.0)) out.has_parent_transform = true;
+    }
+    return out;
+  }
+  return std::nullopt;
 }
 
 ByteRun Document::element_run(int view, std::uint64_t offset, int component_type, int components, std::uint64_t count,

@@ -16,6 +16,7 @@
 // "<path>: invalid GLB: <cause>" or "<path>: invalid glTF: <cause>".
 #pragma once
 
+#include <Eigen/Core>
 #include <cstdint>
 #include <map>
 #include <memory>
@@ -59,13 +60,27 @@ struct Primitive {
   std::vector<int> target_normals;    // per morph target, its NORMAL accessor or -1
 };
 
-// Mesh 0, the only one read.
 struct Mesh {
+  std::string name;    // "" when the file gives none
+  std::string extras;  // mesh.extras as compact JSON text without targetNames; "" when none
   std::vector<Primitive> primitives;
   // mesh.extras.targetNames, else primitive 0's extras.targetNames (the one
   // looked at only when the mesh has none), else nullopt. Null entries are
   // dropped, as tinygltf drops them.
   std::optional<std::vector<std::string>> target_names;
+};
+
+// A node that shows a mesh: its name, and where it puts the mesh.
+struct MeshNode {
+  int node = -1;
+  std::string name;  // "" when the file gives none
+  // Mesh coordinates to the scene's: the node's transform after its
+  // parents' (column vectors, homogeneous).
+  Eigen::Matrix4d world = Eigen::Matrix4d::Identity();
+  // The node's own transform as the file spells it, JSON members ("matrix"
+  // or "translation", "rotation", "scale"), for writing it back; "" for none.
+  std::string transform_json;
+  bool has_parent_transform = false;  // a parent moves it too (world is not its own transform)
 };
 
 // `count` elements of `element_size` bytes, `stride` apart, from byte
@@ -104,8 +119,13 @@ class Document {
 
   const std::string& path() const { return path_; }
   const std::vector<Accessor>& accessors() const { return accessors_; }
+  // Every mesh, in file order.
+  const std::vector<Mesh>& meshes() const { return meshes_; }
   // Mesh 0; nullopt when the file has no mesh.
-  const std::optional<Mesh>& mesh() const { return mesh_; }
+  const Mesh* mesh() const { return meshes_.empty() ? nullptr : &meshes_[0]; }
+  // The first node (in node order) that shows mesh `index`, or nullopt when
+  // none does (then the mesh is in scene coordinates).
+  std::optional<MeshNode> node_of(int mesh) const;
   // asset.extras as compact JSON text; empty when the file has none.
   const std::string& asset_extras() const { return asset_extras_; }
 
@@ -135,7 +155,15 @@ class Document {
   std::vector<Buffer> buffers_;
   std::vector<BufferView> views_;
   std::vector<Accessor> accessors_;
-  std::optional<Mesh> mesh_;
+  std::vector<Mesh> meshes_;
+  struct Node {
+    std::string name;
+    int mesh = -1;
+    int parent = -1;
+    Eigen::Matrix4d local = Eigen::Matrix4d::Identity();
+    std::string transform_json;
+  };
+  std::vector<Node> nodes_;
   std::string asset_extras_;
 };
 

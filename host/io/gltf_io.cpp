@@ -9,8 +9,10 @@
 // is one way a glTF file is read and checked.
 #include <tiny_gltf.h>
 
+#include <Eigen/Dense>
 #include <cstdint>
 #include <memory>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <stdexcept>
 #include <string>
@@ -74,14 +76,101 @@ std::vector<int> read_triangle_indices(const gltf::Document& doc, const gltf::Pr
   return indices;
 }
 
-// Node transforms are deliberately not applied: the tool works in the mesh's
-// own coordinates, which is also what write_glb stores (one node, identity).
+// What a mesh is called in messages: its name, else its node's, else "mesh N".
+std::string mesh_label(const gltf::Document& doc, size_t m) {
+  if (!doc.meshes()[m].name.empty()) return doc.meshes()[m].name;
+  if (const auto node = doc.node_of(static_cast<int>(m)); node && !node->name.empty()) return node->name;
+  return "mesh " + std::to_string(m);
+}
+
+// A name without Blender's ".001" suffix for copies.
+std::string base_name(const std::string& name) {
+  const size_t dot = name.rfind('.');
+  if (dot == std::string::npos || name.size() - dot != 4) return name;
+  for (size_t i = dot + 1; i < name.size(); ++i)
+    if (name[i] < '0' || name[i] > '9') return name;
+  return name.substr(0, dot);
+}
+
+// The mesh a source reads (open_shape_source's rules), and how it was chosen.
+size_t choose_mesh(const gltf::Document& doc, const std::string& wanted, std::string& note) {
+  const std::vector<gltf::Mesh>& meshes = doc.meshes();
+  const std::string& path = doc.path();
+  if (meshes.empty()) fail(path, "the file has no mesh");
+  std::string list;
+  for (size_t m = 0; m < meshes.size(); ++m) list += (m ? ", " : "") + mesh_label(doc, m);
+  const auto names_of = [&](size_t m) {
+    std::vector<std::string> names{meshes[m].name};
+    if (const auto node = doc.node_of(static_cast<int>(m))) names.push_back(node->name);
+    return names;
+  };
+  if (!wanted.empty()) {
+    for (const bool exact : {true, false}) {
+      std::vector<size_t> found;
+      for (size_t m = 0; m < meshes.size(); ++m)
+        for (const std::string& name : names_of(m))
+          if (!name.empty() && (exact ? name == wanted : base_name(name) == base_name(wanted))) {
+            found.push_back(m);
+            break;
+          }
+      if (found.size() == 1) return found[0];
+      if (found.size() > 1) fail(path, "several meshes are called '" + wanted + "' (" + list + ")");
+    }
+    fail(path, "has no mesh called '" + wanted + "' (its meshes: " + list + ")");
+  }
+  if (meshes.size() == 1) return 0;
+  std::vector<size_t> morphing;
+  for (size_t m = 0; m < meshes.size(); ++m)
+    if (!meshes[m].primitives.empty() && !meshes[m].primitives[0].target_positions.empty()) morphing.push_back(m);
+  if (morphing.size() == 1) {
+    note = path + ": " + std::to_string(meshes.size()) + " meshes (" + list + "); read '" +
+           mesh_label(doc, morphing[0]) + "', the only one with morph targets";
+    return morphing[0];
+  }
+  fail(path, "has " + std::to_string(meshes.size()) + " meshes (" + list +
+                 "): choose one with --source-mesh or --target-mesh NAME");
+}
+
+// Applies a node's transform to positions (#V x 3) or, without the
+// translation, to deltas.
+void apply(const Eigen::Matrix4d& world, Eigen::MatrixXd& V, bool translate) {
+  const Eigen::Matrix3d A = world.block<3, 3>(0, 0);
+  const Eigen::RowVector3d t = world.block<3, 1>(0, 3).transpose();
+  V = V * A.transpose();
+  if (translate) V.rowwise() += t;
+}
+
+// The node's transform is applied to the neutral and to every shape, so that
+// positions are in scene coordinates (scene_context.h); a mesh no node shows
+// is read as it is.
 class GltfShapeSource final : public ShapeSource {
  public:
-  explicit GltfShapeSource(const std::string& path) : doc_(path) {
-    if (!doc_.mesh()) fail(path, "the file has no mesh");
-    const gltf::Mesh& mesh = *doc_.mesh();
-    if (mesh.primitives.empty()) fail(path, "mesh 0 has no primitives");
+  GltfShapeSource(const std::string& path, const std::string& wanted) : doc_(path) {
+    mesh_index_ = choose_mesh(doc_, wanted, scene_.note);
+    const gltf::Mesh& mesh = doc_.meshes()[mesh_index_];
+    if (mesh.primitives.empty())
+      fail(path, (mesh.name.empty() ? "mesh " + std::to_string(mesh_index_) : "mesh '" + mesh.name + "'") +
+                     " has no primitives");
+    scene_.mesh_name = mesh.name;
+    scene_.mesh_extras = mesh.extras;
+    scene_.asset_extras = doc_.asset_extras();
+    if (const auto node = doc_.node_of(static_cast<int>(mesh_index_))) {
+      scene_.node_name = node->name;
+      scene_.world = node->world;
+      if (!node->has_parent_transform) {
+        scene_.transform_json = node->transform_json;
+      } else {
+        nlohmann::json matrix = nlohmann::json::array();
+        for (int c = 0; c < 4; ++c)
+          for (int r = 0; r < 4; ++r) matrix.push_back(node->world(r, c));
+        scene_.transform_json = nlohmann::json{{"matrix", matrix}}.dump();
+      }
+      const double det = scene_.world.block<3, 3>(0, 0).determinant();
+      if (!std::isfinite(det) || std::abs(det) < 1e-30)
+        fail(path, "node '" + node->name + "' has a transform that flattens the mesh (its determinant is " +
+                       std::to_string(det) + ")");
+    }
+    transformed_ = !scene_.world.isIdentity(0.0);
 
     const size_t target_count = mesh.primitives[0].target_positions.size();
     if (mesh.target_names)
@@ -149,12 +238,14 @@ class GltfShapeSource final : public ShapeSource {
               indices[3 * t + c] + static_cast<int>(v0);
       f0 += static_cast<Eigen::Index>(indices.size() / 3);
     }
+    if (transformed_) apply(scene_.world, neutral_.V, true);
     validate_neutral(neutral_, path);
     validate_shape_names(names_, path);
     diagonal_ = bounding_box_diagonal(neutral_.V);
   }
 
   const std::string& path() const override { return doc_.path(); }
+  const SceneContext* scene() const override { return &scene_; }
   const Mesh& neutral() const override { return neutral_; }
   const std::vector<std::string>& names() const override { return names_; }
 
@@ -176,9 +267,11 @@ class GltfShapeSource final : public ShapeSource {
         continue;
       }
       const std::vector<double> delta = doc_.read(*plan, context);
+      Eigen::MatrixXd D(n, 3);
       for (Eigen::Index i = 0; i < n; ++i)
-        for (Eigen::Index c = 0; c < 3; ++c)
-          S(v0 + i, c) = neutral_.V(v0 + i, c) + delta[static_cast<size_t>(i * 3 + c)];
+        for (Eigen::Index c = 0; c < 3; ++c) D(i, c) = delta[static_cast<size_t>(i * 3 + c)];
+      if (transformed_) apply(scene_.world, D, false);
+      S.middleRows(v0, n) = neutral_.V.middleRows(v0, n) + D;
     }
     validate_expression(S, neutral_, diagonal_, k, names_[index], path());
     return S;
@@ -186,6 +279,9 @@ class GltfShapeSource final : public ShapeSource {
 
  private:
   gltf::Document doc_;
+  size_t mesh_index_ = 0;
+  SceneContext scene_;
+  bool transformed_ = false;  // the node moves the mesh: positions are transformed on read
   Mesh neutral_;
   double diagonal_ = 0;  // of the neutral, for validate_expression
   std::vector<std::string> names_;
@@ -197,11 +293,13 @@ class GltfShapeSource final : public ShapeSource {
 
 }  // namespace
 
-std::unique_ptr<ShapeSource> open_gltf_source(const std::string& path) {
-  return std::make_unique<GltfShapeSource>(path);
+std::unique_ptr<ShapeSource> open_gltf_source(const std::string& path, const std::string& mesh) {
+  return std::make_unique<GltfShapeSource>(path, mesh);
 }
 
-BlendshapeSet read_gltf(const std::string& path) { return read_all_shapes(GltfShapeSource(path)); }
+BlendshapeSet read_gltf(const std::string& path, const std::string& mesh) {
+  return read_all_shapes(GltfShapeSource(path, mesh));
+}
 
 void write_glb(const BlendshapeSet& set, const std::string& path) {
   validate_blendshape_set(set, path);

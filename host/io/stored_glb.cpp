@@ -28,6 +28,7 @@ const std::string& StoredGlb::path() const { return impl_->source->path(); }
 const Mesh& StoredGlb::neutral() const { return impl_->source->neutral(); }
 const std::vector<std::string>& StoredGlb::names() const { return impl_->source->names(); }
 const std::string& StoredGlb::asset_extras() const { return impl_->document->asset_extras(); }
+const SceneContext& StoredGlb::scene() const { return *impl_->source->scene(); }
 
 std::vector<float> StoredGlb::delta(int k) const {
   const gltf::Document& doc = *impl_->document;

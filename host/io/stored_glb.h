@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "host/core/mesh.h"
+#include "host/io/scene_context.h"
 
 namespace keysmith {
 
@@ -29,6 +30,9 @@ class StoredGlb {
   const std::vector<std::string>& names() const;
   // asset.extras as compact JSON text; empty when the file has none.
   const std::string& asset_extras() const;
+  // Its names, extras and node transform; neutral() is in scene coordinates
+  // (the transform applied), delta() as stored.
+  const SceneContext& scene() const;
   // Morph target k's delta, #V x 3 floats, vertex-major.
   std::vector<float> delta(int k) const;
 

@@ -11,6 +11,7 @@
 #include <string>
 
 #include "host/io/blendshape_io.h"
+#include "tests/io/gltf_builder.h"
 #include "tests/support/cli_runner.h"
 
 namespace fs = std::filesystem;
@@ -299,4 +300,63 @@ TEST_F(Cli, RegionsCommandWritesTheRegionsRetargetUses) {
   const CliRun given = run("retarget " + pair + " --regions " + path("regions.txt") + " --out " + path("given.glb"));
   ASSERT_EQ(given.code, 0) << given.err;
   EXPECT_EQ(slurp(path("automatic.glb")), slurp(path("given.glb")));
+}
+
+// The target's context comes back in the output: heads scaled to metres and
+// lifted onto a body (both, as in one Blender scene: without markers, source
+// and target must share a frame) keep the target's node (name and
+// transform), mesh name and extras, so Blender shows the result where and as
+// large as the target was; the result is the untransformed run's, scaled and
+// moved with them. A target with two meshes that both morph is refused,
+// listing them, until --target-mesh chooses.
+TEST_F(Cli, TargetContextComesBackAndSeveralMeshesAreChosen) {
+  namespace kt = keysmith::testing;
+  const std::string plain = path("input_plain.glb"), source = path("input_placed_source.glb"), placed = path("input_placed.glb");
+  const auto place = [&](const std::string& from, const std::string& to, const std::string& name) {
+    fs::copy_file(from, to);
+    kt::edit_json(to, [&](nlohmann::json& j) {
+      j["nodes"][0] = {{"mesh", 0}, {"name", name}, {"scale", {0.01, 0.01, 0.01}}, {"translation", {0.0, 1.6, 0.0}}};
+      j["meshes"][0]["name"] = name + "Mesh";
+      j["asset"]["extras"] = {{"units", "metres"}};
+    });
+  };
+  place(kExample + "/source.glb", source, "Actor");
+  place(kExample + "/target.glb", placed, "Head");
+  const std::string only = " --only jawOpen,mouthSmile_L";
+  ASSERT_EQ(
+      run("transfer --source " + kExample + "/source.glb --target " + kExample + "/target.glb --out " + plain + only)
+          .code,
+      0);
+  const CliRun r = run("transfer --source " + source + " --target " + placed + " --out " + path("input_out.glb") + only);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const nlohmann::json out = kt::json_of(path("input_out.glb"));
+  EXPECT_EQ(
+      out["nodes"][0],
+      nlohmann::json({{"mesh", 0}, {"name", "Head"}, {"scale", {0.01, 0.01, 0.01}}, {"translation", {0.0, 1.6, 0.0}}}));
+  EXPECT_EQ(out["meshes"][0]["name"], "HeadMesh");
+  EXPECT_EQ(out["asset"]["extras"]["units"], "metres");
+  // In the mesh's own coordinates the result is the untransformed run's.
+  const keysmith::BlendshapeSet a = keysmith::read_gltf(plain), b = keysmith::read_gltf(path("input_out.glb"));
+  const double diagonal = keysmith::bounding_box_diagonal(a.neutral.V);
+  ASSERT_EQ(a.shapes.size(), b.shapes.size());
+  for (size_t k = 0; k < a.shapes.size(); ++k) {
+    const Eigen::MatrixXd back = ((b.shapes[k].rowwise() - Eigen::RowVector3d(0.0, 1.6, 0.0)) / 0.01).eval();
+    EXPECT_LT((back - a.shapes[k]).cwiseAbs().maxCoeff(), 1e-5 * diagonal) << a.names[k];
+  }
+
+  const std::string two = path("input_two.glb");
+  fs::copy_file(kExample + "/target.glb", two);
+  kt::edit_json(two, [](nlohmann::json& j) {
+    j["meshes"] = {j["meshes"][0], j["meshes"][0]};
+    j["meshes"][0]["name"] = "Face";
+    j["meshes"][1]["name"] = "FaceCopy";
+    j["nodes"] = {{{"mesh", 0}}, {{"mesh", 1}}};
+    j["scenes"][0]["nodes"] = {0, 1};
+  });
+  const std::string job = "transfer --source " + kExample + "/source.glb" + only + " --target ";
+  const CliRun refused = run(job + two + " --out " + path("input_two_out.glb"));
+  expect_bad_input(refused, "input_two.glb: has 2 meshes (Face, FaceCopy): choose one with --source-mesh or --target-mesh");
+  const CliRun chosen = run(job + two + " --target-mesh FaceCopy --out " + path("input_two_out.glb"));
+  EXPECT_EQ(chosen.code, 0) << chosen.err;
+  EXPECT_EQ(kt::json_of(path("input_two_out.glb"))["meshes"][0]["name"], "FaceCopy");
 }
