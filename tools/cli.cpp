@@ -174,7 +174,7 @@ CharacterPair read_character_pair(const Options& o) {
   std::optional<std::vector<NamePair>> explicit_pairs;
   const std::string pairs_path = o.get("pairs").value_or("");
   if (!pairs_path.empty()) explicit_pairs = read_pairs(pairs_path);
-  pair.names = match_names(pair.source.names, pair.target.names, explicit_pairs, pairs_path);
+  pair.names = pairs_in_target(match_names(pair.source.names, pair.target.names, explicit_pairs, pairs_path));
   return pair;
 }
 

@@ -82,9 +82,10 @@ int cmd_evaluate(int argc, char** argv) {
     for (const ks::ShapeScore& s : ev.shapes)
       if (s.combination) print_row(s);
   }
-  for (const std::string& name : ev.unmatched) std::printf("  note: no reference shape for '%s'\n", name.c_str());
+  for (const std::string& name : ev.unmatched)
+    std::fprintf(stderr, "note: no reference shape for '%s'\n", name.c_str());
   for (const std::string& name : ev.unmatched_combinations)
-    std::printf("  note: combination '%s' has a part missing from the result or the reference\n", name.c_str());
+    std::fprintf(stderr, "note: combination '%s' has a part missing from the result or the reference\n", name.c_str());
 
   if (regions) {
     std::printf("\nper region (%s): mean over shapes of the mean error over the region's moving vertices\n",
@@ -120,7 +121,7 @@ int cmd_evaluate(int argc, char** argv) {
     }
   }
   for (const std::string& key : ev.unused_contacts)
-    std::printf("  note: contact pairs for '%s' match no scored shape\n", key.c_str());
+    std::fprintf(stderr, "note: contact pairs for '%s' match no scored shape\n", key.c_str());
 
   if (auto report = o.get("report"))
     ks::write_text_atomically(*report, ks::evaluation_json(ev, base ? &*base : nullptr, regions ? &*regions : nullptr));

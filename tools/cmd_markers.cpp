@@ -42,7 +42,7 @@ int cmd_markers(int argc, char** argv) {
       ks::solve_correspondence(source.neutral, target.neutral, proposed.markers, out_path);
   std::printf("markers: %zu pairs written to %s (%zu seeds, %zu cues left out); correspondence computed in %.2f s\n",
               proposed.markers.size(), out_path.c_str(), seeds.size(), proposed.dropped.size(), solved.quality.seconds);
-  for (const std::string& line : ks::quality_notes(solved.quality)) std::printf("  note: %s\n", line.c_str());
+  for (const std::string& line : ks::quality_notes(solved.quality)) std::fprintf(stderr, "note: %s\n", line.c_str());
   return 0;
 }
 

@@ -344,7 +344,8 @@ int execute_job(const JobSpec& spec, SharedWork& shared, const std::string& labe
   std::optional<std::vector<ks::NamePair>> explicit_pairs;
   const std::string pairs_path = o.get("pairs").value_or("");
   if (!pairs_path.empty()) explicit_pairs = ks::read_pairs(pairs_path);
-  const auto names = ks::match_names(source->names(), target.names, explicit_pairs, pairs_path);
+  std::vector<std::string> pair_warnings;
+  const auto names = ks::match_names(source->names(), target.names, explicit_pairs, pairs_path, &pair_warnings);
 
   // Characters of different topology: the marker-driven correspondence,
   // loaded from --correspondence when it was saved for this pair, else solved
@@ -390,7 +391,8 @@ int execute_job(const JobSpec& spec, SharedWork& shared, const std::string& labe
     }
   } drop_empty_state{state};
   if (spec.resume && !state.restart_reason().empty() && !quiet)
-    std::printf("note: --resume: starting %s afresh: %s\n", out_path.c_str(), state.restart_reason().c_str());
+    std::fprintf(stderr, "note: --resume: starting %s afresh: %s\n", one_line(out_path).c_str(),
+                 one_line(state.restart_reason()).c_str());
   ks::GlbWriter::Storage storage;
   const std::uint64_t whole_reserve = ks::GlbWriter::json_reserve_for(target.vertex_count(), outputs);
   storage.reserve_json =
@@ -420,7 +422,7 @@ int execute_job(const JobSpec& spec, SharedWork& shared, const std::string& labe
   job.first_shape = static_cast<int>(part.begin + resumed);
   job.end_shape = static_cast<int>(part.end);
   if (resumed > 0 && !quiet)
-    std::printf("note: --resume: %zu of %zu shapes were done; continuing\n", resumed, part.end - part.begin);
+    std::fprintf(stderr, "note: --resume: %zu of %zu shapes were done; continuing\n", resumed, part.end - part.begin);
   std::string label = label_prefix + command + " " + out_path;
   if (shard) label += " (shard " + *o.get("shard") + ")";
   Progress progress(label, part.end - part.begin, resumed, Progress::mode_for(quiet));
@@ -462,7 +464,10 @@ int execute_job(const JobSpec& spec, SharedWork& shared, const std::string& labe
   if (!quiet) {
     std::printf("%s: %d shapes written to %s (%d failed) with the %s backend\n", command.c_str(),
                 result.shape_count - failed, out_path.c_str(), failed, result.backend.c_str());
-    for (const std::string& note : result.notes) std::printf("  note: %s\n", note.c_str());
+    // Notes and warnings on stderr, so that stdout holds only the summary.
+    std::fflush(stdout);
+    for (const std::string& warning : pair_warnings) std::fprintf(stderr, "warning: %s\n", one_line(warning).c_str());
+    for (const std::string& note : result.notes) std::fprintf(stderr, "note: %s\n", one_line(note).c_str());
   }
   if (outcome) outcome->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - job_start).count();
   return failed > 0 ? static_cast<int>(ExitCode::partial) : 0;

@@ -148,26 +148,38 @@ std::vector<NamePair> read_pairs(const std::string& path) {
   return pairs;
 }
 
+std::vector<NamePair> pairs_in_target(const std::vector<NamePair>& names) {
+  std::vector<NamePair> out;
+  for (const NamePair& p : names)
+    if (p.in_target) out.push_back(p);
+  return out;
+}
+
 std::vector<NamePair> match_names(const std::vector<std::string>& source_names,
                                   const std::vector<std::string>& target_names,
                                   const std::optional<std::vector<NamePair>>& explicit_pairs,
-                                  const std::string& pairs_path) {
+                                  const std::string& pairs_path, std::vector<std::string>* warnings) {
   const std::unordered_set<std::string> targets(target_names.begin(), target_names.end());
   std::vector<NamePair> matched;
 
   if (explicit_pairs) {
-    // Every listed target is checked, even for sources this set lacks: a
-    // misspelt target is a mistake in the file whichever sources are present.
-    std::unordered_map<std::string, const NamePair*> by_source;
-    for (const NamePair& pair : *explicit_pairs) {
-      for (const std::string& t : pair.target)
-        if (!targets.count(t))
-          throw InputError(context(pairs_path) + (pair.line > 0 ? "line " + std::to_string(pair.line) + ": " : "") +
-                           "target shape '" + t + "' not found in the target");
-      by_source.emplace(pair.source, &pair);
+    const std::unordered_set<std::string> sources(source_names.begin(), source_names.end());
+    std::unordered_map<std::string, NamePair> by_source;
+    for (NamePair pair : *explicit_pairs) {
+      const size_t present = static_cast<size_t>(std::count_if(
+          pair.target.begin(), pair.target.end(), [&](const std::string& t) { return targets.count(t) > 0; }));
+      pair.in_target = present == pair.target.size();
+      const std::string where = context(pairs_path) + (pair.line > 0 ? "line " + std::to_string(pair.line) + ": " : "");
+      if (warnings && !sources.count(pair.source) && present == 0)
+        warnings->push_back(where + "'" + pair.source + "' -> '" + pair.target_label() +
+                            "' names neither a source expression nor a target shape");
+      else if (warnings && present > 0 && !pair.in_target)
+        warnings->push_back(where + "only some parts of '" + pair.target_label() +
+                            "' are target shapes: not a training example");
+      by_source.emplace(pair.source, std::move(pair));
     }
     for (const std::string& s : source_names)
-      if (const auto it = by_source.find(s); it != by_source.end()) matched.push_back(*it->second);
+      if (const auto it = by_source.find(s); it != by_source.end()) matched.push_back(it->second);
     return matched;
   }
 

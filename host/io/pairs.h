@@ -21,9 +21,13 @@
 namespace keysmith {
 
 struct NamePair {
-  std::string source;                // source expression name
-  std::vector<std::string> target;   // one target shape, or the parts of an `A+B` split
-  int line = 0;                      // line in the pairs file; 0 when not read from one
+  std::string source;               // source expression name
+  std::vector<std::string> target;  // one target shape, or the parts of an `A+B` split
+  int line = 0;                     // line in the pairs file; 0 when not read from one
+  // Every target part is a shape of the target: the pair can be a training
+  // example. false: a pairs file's entry that only names the output shape
+  // (the target has no such shape yet).
+  bool in_target = true;
   std::string target_label() const;  // "A" or "A+B"
 };
 
@@ -48,12 +52,23 @@ std::optional<std::string> opposite_side_name(const std::string& name);
 std::string output_name(const std::string& source_name, const std::vector<NamePair>& names);
 
 // Resolves, for every source name, the target shape(s) it pairs with among
-// `target_names`: from `explicit_pairs` when given (a listed target name that
-// does not exist is an InputError naming `pairs_path`), else by name matching.
+// `target_names`: from `explicit_pairs` when given, else by name matching.
 // Returns one entry per source name that found a partner, in source order.
+//
+// A pairs file is a naming table, kept per naming convention and used on any
+// target: its entry for a source expression names the output shape whether or
+// not the target has that shape yet (in_target false: not an example; the
+// same file works on a target with only its five sculpted examples, and on
+// keysmith's own output). An entry that names neither a source expression
+// nor a target shape, or a split `A+B` with only some parts in the target,
+// is a line of `warnings` ("<pairs>: line 7: 'browDownLeft' ... "), not an
+// error.
 std::vector<NamePair> match_names(const std::vector<std::string>& source_names,
                                   const std::vector<std::string>& target_names,
                                   const std::optional<std::vector<NamePair>>& explicit_pairs,
-                                  const std::string& pairs_path = "");
+                                  const std::string& pairs_path = "", std::vector<std::string>* warnings = nullptr);
+
+// The pairs whose target shapes are all in the target (the possible examples).
+std::vector<NamePair> pairs_in_target(const std::vector<NamePair>& names);
 
 }  // namespace keysmith

@@ -91,12 +91,11 @@ void add_mirrored_examples(std::vector<TrainingExample>& examples, std::vector<i
 
 }  // namespace
 
-TrainingSet select_training_set(const ShapeSource& source, const BlendshapeSet& target,
-                                const std::string& target_path, const std::vector<NamePair>& names,
-                                const TargetModel& model, const std::vector<std::string>& wanted, MirrorUse mirror,
-                                StageClock& clock) {
+TrainingSet select_training_set(const ShapeSource& source, const BlendshapeSet& target, const std::string& target_path,
+                                const std::vector<NamePair>& names, const TargetModel& model,
+                                const std::vector<std::string>& wanted, MirrorUse mirror, StageClock& clock) {
   for (const std::string& want : wanted)
-    if (std::none_of(names.begin(), names.end(), [&](const NamePair& p) { return names_pair(p, want); }))
+    if (std::none_of(names.begin(), names.end(), [&](const NamePair& p) { return p.in_target && names_pair(p, want); }))
       throw InputError(target_path + ": --examples names '" + want +
                        "', which is no target shape paired with a source expression");
   auto chosen = [&](const NamePair& p) {
@@ -109,7 +108,8 @@ TrainingSet select_training_set(const ShapeSource& source, const BlendshapeSet& 
   std::vector<int> order;  // blend order: the target file's morph-target order
   for (const NamePair& p : names) {
     const int k = source.find(p.source);
-    if (k < 0 || !chosen(p)) continue;
+    // A pair that only names an output shape is no example.
+    if (k < 0 || !p.in_target || !chosen(p)) continue;
     // A split pair (A+B) is the sum of both halves' displacements.
     Eigen::MatrixXd t = target.neutral.V;
     int first = target.shape_count();

@@ -127,11 +127,29 @@ TEST(Pairs, ExplicitPairsKeepKnownSourcesAndCheckTargets) {
   EXPECT_EQ(matched[0].target, (Names{"eyeBlink_L", "eyeBlink_R"}));
   EXPECT_EQ(matched[1].source, "smile");
   EXPECT_EQ(matched[1].target, Names{"grin"});
+  EXPECT_TRUE(matched[0].in_target && matched[1].in_target);
+  fs::remove(path);
+}
 
-  EXPECT_EQ(error_of([&] {
-              keysmith::match_names({"blink", "smile"}, {"grin", "eyeBlink_L"}, file_pairs, path);
-            }),
-            path + ": line 2: target shape 'eyeBlink_R' not found in the target");
+// A pairs file is a naming table: an entry whose target shape the target
+// lacks still names the output (not an example); one naming neither a source
+// nor a target shape, and a split with a part missing, are warnings.
+TEST(Pairs, PairsFileIsANamingTable) {
+  const std::string path = temp_file("smile\tgrin\nblink\teyeBlink_L+eyeBlink_R\nfrown\tsulk\nwink\tsquint\n");
+  const auto file_pairs = keysmith::read_pairs(path);
+  std::vector<std::string> warnings;
+  const auto matched =
+      keysmith::match_names({"blink", "smile", "frown"}, {"grin", "eyeBlink_L"}, file_pairs, path, &warnings);
+  ASSERT_EQ(matched.size(), 3u);
+  EXPECT_FALSE(matched[0].in_target);  // eyeBlink_R missing
+  EXPECT_TRUE(matched[1].in_target);
+  EXPECT_FALSE(matched[2].in_target);  // sulk: only a name for the output
+  EXPECT_EQ(keysmith::output_name("frown", matched), "sulk");
+  EXPECT_EQ(keysmith::pairs_in_target(matched).size(), 1u);
+  EXPECT_EQ(warnings, (std::vector<std::string>{
+                          path + ": line 2: only some parts of 'eyeBlink_L+eyeBlink_R' are target shapes: not a "
+                                 "training example",
+                          path + ": line 4: 'wink' -> 'squint' names neither a source expression nor a target shape"}));
   fs::remove(path);
 }
 

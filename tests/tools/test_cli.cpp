@@ -259,7 +259,7 @@ TEST_F(Cli, MirrorOptionsAreChecked) {
   // their mirror images become eyeBlink_R's and mouthSmile_R's examples.
   const CliRun r = run(retarget + " --report " + path("report.json"));
   ASSERT_EQ(r.code, 0) << r.err;
-  EXPECT_NE(r.out.find("mirrored example: 'eyeBlink_R' from 'eyeBlink_L'"), std::string::npos) << r.out;
+  EXPECT_NE(r.err.find("note: mirrored example: 'eyeBlink_R' from 'eyeBlink_L'"), std::string::npos) << r.err;
   EXPECT_NE(slurp(path("report.json")).find("\"mirrored_from\": \"mouthSmile_L\""), std::string::npos);
 }
 
@@ -359,4 +359,25 @@ TEST_F(Cli, TargetContextComesBackAndSeveralMeshesAreChosen) {
   const CliRun chosen = run(job + two + " --target-mesh FaceCopy --out " + path("input_two_out.glb"));
   EXPECT_EQ(chosen.code, 0) << chosen.err;
   EXPECT_EQ(kt::json_of(path("input_two_out.glb"))["meshes"][0]["name"], "FaceCopy");
+}
+
+// A pairs file is a naming table: an entry for a shape the target does not
+// have yet names the output shape; one naming neither a source expression nor
+// a target shape is a warning on stderr; and the same file works on keysmith's
+// own output as the next target.
+TEST_F(Cli, PairsFileNamesOutputsTheTargetLacks) {
+  const std::string pairs = path("input_pairs.tsv");
+  std::ofstream(pairs) << "jawOpen\tJaw_Open\nmouthSmile_L\tmouthSmile_L\nnoSuchShape\tnowhere\n";
+  const std::string job = " --source " + kExample + "/source.glb --pairs " + pairs +
+                          " --only jawOpen,mouthSmile_L,eyeBlink_L";
+  const CliRun r = run("retarget" + job + " --target " + kExample + "/target.glb --out " + path("input_first.glb"));
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.err.find("warning: " + pairs + ": line 3: 'noSuchShape' -> 'nowhere' names neither"), std::string::npos)
+      << r.err;
+  const keysmith::BlendshapeSet first = keysmith::read_gltf(path("input_first.glb"));
+  EXPECT_EQ(first.names, (std::vector<std::string>{"Jaw_Open", "eyeBlink_L", "mouthSmile_L"}));  // source order
+  const CliRun again =
+      run("transfer" + job + " --target " + path("input_first.glb") + " --out " + path("input_second.glb"));
+  ASSERT_EQ(again.code, 0) << again.err;
+  EXPECT_EQ(keysmith::read_gltf(path("input_second.glb")).names, first.names);
 }

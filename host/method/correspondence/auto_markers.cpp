@@ -164,7 +164,7 @@ ProposedMarkers propose_markers(const BlendshapeSet& source, const BlendshapeSet
   const double target_motion = o.min_motion * bounding_box_diagonal(target.neutral.V);
   for (const NamePair& p : names) {
     const int k = source.find(p.source);
-    if (k < 0) continue;
+    if (k < 0 || !p.in_target) continue;  // the target has no such shape to take a cue from
     const int s =
         expression_peak(source.neutral.V, source.neutral.F, source.shapes[static_cast<size_t>(k)] - source.neutral.V,
                         o.peak_share, source_motion);

@@ -274,7 +274,7 @@ class MarkersCli : public ::testing::Test {
 TEST_F(MarkersCli, ProposeThenTransferThenReuseTheCorrespondence) {
   const Run proposed = run("markers " + pair_args() + " --out " + path("m.txt"));
   ASSERT_EQ(proposed.code, 0) << proposed.err;
-  EXPECT_NE(proposed.out.find("note: correspondence: fit residual mean"), std::string::npos) << proposed.out;
+  EXPECT_NE(proposed.err.find("note: correspondence: fit residual mean"), std::string::npos) << proposed.err;
   const auto markers = ks::read_markers(path("m.txt"), 31 * 31, 21 * 21);
   EXPECT_GE(markers.size(), 6u);
 
@@ -282,11 +282,11 @@ TEST_F(MarkersCli, ProposeThenTransferThenReuseTheCorrespondence) {
                           path("c.txt") + " --backend cpu --out ";
   const Run first = run(job + path("a.glb"));
   ASSERT_EQ(first.code, 0) << first.err;
-  EXPECT_NE(first.out.find("and saved to " + path("c.txt")), std::string::npos) << first.out;
-  EXPECT_NE(first.out.find("target triangles matched"), std::string::npos) << first.out;
+  EXPECT_NE(first.err.find("and saved to " + path("c.txt")), std::string::npos) << first.err;
+  EXPECT_NE(first.err.find("target triangles matched"), std::string::npos) << first.err;
   const Run second = run(job + path("b.glb"));
   ASSERT_EQ(second.code, 0) << second.err;
-  EXPECT_NE(second.out.find("correspondence: loaded from " + path("c.txt")), std::string::npos) << second.out;
+  EXPECT_NE(second.err.find("correspondence: loaded from " + path("c.txt")), std::string::npos) << second.err;
   const ks::BlendshapeSet a = ks::read_gltf(path("a.glb")), b = ks::read_gltf(path("b.glb"));
   ASSERT_EQ(a.shapes.size(), 6u);
   for (size_t k = 0; k < a.shapes.size(); ++k) EXPECT_EQ(a.shapes[k], b.shapes[k]) << a.names[k];
