@@ -43,6 +43,11 @@ if [ -z "${KEYSMITH_NO_APT:-}" ]; then
     (cd tools/validator && npm install --no-audit --no-fund --silent) || \
       echo "warning: npm install of gltf-validator failed; the validator test will skip" >&2
   fi
+  # three.js (npm) loads the outputs in tests/threejs.
+  if [ ! -f tests/threejs/node_modules/three/package.json ]; then
+    (cd tests/threejs && npm install --no-audit --no-fund --silent) || \
+      echo "warning: npm install of three failed; the three.js test will skip" >&2
+  fi
 fi
 
 cmake -S . -B build -DCMAKE_BUILD_TYPE=Release

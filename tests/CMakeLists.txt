@@ -56,3 +56,11 @@ add_test(NAME Blender.RoundTripKeepsVerticesShapesAndResults
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/blender/test_roundtrip.py
                  --keysmith $<TARGET_FILE:keysmith>)
 set_tests_properties(Blender.RoundTripKeepsVerticesShapesAndResults PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
+
+# three.js (tests/threejs): its GLTFLoader, headless in Node.js, finds every
+# morph target by name, the normals and morph normals, and the object where
+# the target's node put it. Skipped (exit 77) without the npm package, except
+# under CI.
+add_test(NAME ThreeJs.LoadsMorphTargetsNormalsAndPlacement
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/threejs/run.sh $<TARGET_FILE:keysmith>)
+set_tests_properties(ThreeJs.LoadsMorphTargetsNormalsAndPlacement PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)

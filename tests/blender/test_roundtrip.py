@@ -22,7 +22,7 @@ import numpy as np
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(os.path.dirname(HERE))
 sys.path.insert(0, HERE)
-from glb_read import read_shapes  # noqa: E402
+from glb_files import read_shapes  # noqa: E402
 
 EXAMPLE = os.path.join(ROOT, "examples", "ict_face")
 SHAPES = "jawOpen,eyeBlink_L,mouthSmile_L,browInnerUp_L"

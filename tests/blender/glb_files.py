@@ -1,6 +1,7 @@
-"""A small GLB reader for the Blender and three.js checks: the positions of
-one mesh and its morph targets (dense or sparse accessors), with numpy, so
-that the checks compare files without keysmith's own reader."""
+"""Small GLB helpers for the Blender and three.js checks, with numpy, so that
+the checks read files without keysmith's own reader: the positions of one
+mesh and its morph targets (dense or sparse accessors), and a copy of a file
+with its node replaced (a target placed as a scene places it)."""
 import json
 import struct
 
@@ -69,3 +70,16 @@ def read_shapes(path, mesh=0):
         name = names[k] if k < len(names) else f"target_{k}"
         shapes[name] = neutral + accessor(doc, binary, target["POSITION"])
     return neutral, shapes
+
+
+def with_node(source, destination, node):
+    """Writes `source` to `destination` with node 0 replaced by `node` (its
+    mesh set to 0): a name, a transform."""
+    doc, binary = read_glb(source)
+    doc["nodes"][0] = dict(node, mesh=0)
+    text = json.dumps(doc).encode()
+    text += b" " * (-len(text) % 4)
+    with open(destination, "wb") as f:
+        f.write(b"glTF" + struct.pack("<II", 2, 12 + 8 + len(text) + 8 + len(binary)) +
+                struct.pack("<II", len(text), 0x4E4F534A) + text +
+                struct.pack("<II", len(binary), 0x004E4942) + binary)
