@@ -9,6 +9,7 @@
 #include <sstream>
 #include <vector>
 
+#include "host/core/edit_distance.h"
 #include "host/core/errors.h"
 #include "host/io/blendshape_io.h"
 #include "tools/exit_code.h"
@@ -105,28 +106,12 @@ double parse_number(const std::string& option, const std::string& text, double l
   return x;
 }
 
-namespace {
-
-// Edit distance (insertions, deletions, substitutions, adjacent swaps).
-size_t edit_distance(const std::string& a, const std::string& b) {
-  std::vector<std::vector<size_t>> d(a.size() + 1, std::vector<size_t>(b.size() + 1));
-  for (size_t i = 0; i <= a.size(); ++i) d[i][0] = i;
-  for (size_t j = 0; j <= b.size(); ++j) d[0][j] = j;
-  for (size_t i = 1; i <= a.size(); ++i)
-    for (size_t j = 1; j <= b.size(); ++j) {
-      d[i][j] = std::min({d[i - 1][j] + 1, d[i][j - 1] + 1, d[i - 1][j - 1] + (a[i - 1] == b[j - 1] ? 0 : 1)});
-      if (i > 1 && j > 1 && a[i - 1] == b[j - 2] && a[i - 2] == b[j - 1])
-        d[i][j] = std::min(d[i][j], d[i - 2][j - 2] + 1);
-    }
-  return d[a.size()][b.size()];
-}
-
-}  // namespace
+namespace {}  // namespace
 
 std::string did_you_mean(const std::string& name, const std::set<std::string>& options,
                          const std::set<std::string>& flags) {
   std::string best;
-  size_t best_distance = std::max<size_t>(1, std::min<size_t>(2, name.size() / 3)) + 1;
+  size_t best_distance = suggestion_distance(name) + 1;
   for (const std::set<std::string>* list : {&options, &flags})
     for (const std::string& candidate : *list)
       if (const size_t d = edit_distance(name, candidate); d < best_distance) best_distance = d, best = candidate;
@@ -138,6 +123,9 @@ Options parse(int argc, char** argv, int first, const std::set<std::string>& all
   Options o;
   for (int i = first; i < argc; ++i) {
     std::string a = argv[i];
+    // Short spellings of the two common flags, where the command has them.
+    if (a == "-q" && allowed_flags.count("quiet")) a = "--quiet";
+    if (a == "-v" && allowed_flags.count("verbose")) a = "--verbose";
     if (a.rfind("--", 0) != 0) {
       o.positional.push_back(a);
       continue;

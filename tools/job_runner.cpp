@@ -6,6 +6,7 @@
 #include <exception>
 #include <filesystem>
 #include <memory>
+#include <nlohmann/json.hpp>
 #include <optional>
 
 #include "compute/backend_choice.h"
@@ -179,7 +180,7 @@ void check_output_paths(const JobSpec& spec) {
 // that computes them (its name says which device). Not: --out, --report,
 // --batch and --threads (the bytes do not depend on them:
 // tests/tools/test_memory.cpp), --correspondence (a cache whose numbers
-// round-trip exactly), --device, --quiet, --resume, --shard.
+// round-trip exactly), --device, --quiet, --verbose, --resume, --shard.
 ks::Fingerprint job_fingerprint(const std::string& command, const Options& o, const std::string& backend) {
   ks::Fingerprint f;
   f.add_value("command", command);
@@ -219,7 +220,7 @@ std::set<std::string> job_value_options(const std::string& command) {
 }
 
 std::set<std::string> job_flags(const std::string& command) {
-  std::set<std::string> flags = {"quiet", "resume", "no-normals"};
+  std::set<std::string> flags = {"quiet", "verbose", "resume", "no-normals"};
   if (command == "retarget") flags.insert("no-mirror");
   return flags;
 }
@@ -255,6 +256,7 @@ JobSpec plan_job(const std::string& command, const Options& o) {
   if (spec.shard && !ks::is_glb_output(spec.out))
     throw UsageError("--shard writes GLB parts for `keysmith merge`: give a .glb --out");
   spec.quiet = o.has("quiet");
+  if (spec.quiet && o.has("verbose")) throw UsageError("give --quiet or --verbose, not both");
   spec.resume = o.has("resume");
   if (o.has("no-mirror") && o.get("mirror")) throw UsageError("give --mirror or --no-mirror, not both");
   if (o.has("no-mirror")) job.mirror = ks::MirrorUse::off;
@@ -457,9 +459,17 @@ int execute_job(const JobSpec& spec, SharedWork& shared, const std::string& labe
       throw ks::InputError(source_path + ": every shape failed to read (each named above); nothing written");
     throw ks::NumericalError("every shape failed; nothing written");
   }
+  {
+    nlohmann::json options = nlohmann::json::object();
+    for (const auto& [name, value] : o.values) options[name] = value;
+    for (const std::string& flag : o.flags) options[flag] = true;
+    result.options_json = options.dump();
+    result.inputs_json = run.to_json();
+  }
   const auto start = std::chrono::steady_clock::now();
   sink.finish(result, o.get("report"));
-  result.timings.emplace_back("write", std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
+  result.timings.emplace_back("finish output",
+                              std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
 
   if (!quiet) {
     std::printf("%s: %d shapes written to %s (%d failed) with the %s backend\n", command.c_str(),
@@ -468,6 +478,12 @@ int execute_job(const JobSpec& spec, SharedWork& shared, const std::string& labe
     std::fflush(stdout);
     for (const std::string& warning : pair_warnings) std::fprintf(stderr, "warning: %s\n", one_line(warning).c_str());
     for (const std::string& note : result.notes) std::fprintf(stderr, "note: %s\n", one_line(note).c_str());
+    // --verbose: where the time went, stage by stage.
+    if (o.has("verbose")) {
+      std::fprintf(stderr, "time: set-up %.3f s\n", result.setup_seconds);
+      for (const auto& [stage, seconds] : result.timings)
+        std::fprintf(stderr, "time: %-28s %8.3f s\n", stage.c_str(), seconds);
+    }
   }
   if (outcome) outcome->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - job_start).count();
   return failed > 0 ? static_cast<int>(ExitCode::partial) : 0;

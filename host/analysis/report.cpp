@@ -67,6 +67,8 @@ nlohmann::json job_summary(const JobResult& result) {
   json j;
   j["keysmith_version"] = KEYSMITH_VERSION;
   j["command"] = result.command;
+  if (!result.options_json.empty()) j["options"] = json::parse(result.options_json);
+  if (!result.inputs_json.empty()) j["inputs"] = json::parse(result.inputs_json);
   j["backend"] = result.backend;
   j["huge_pages"] = transparent_huge_pages();  // explains timings (host/core/huge_pages.h)
   j["regions"] = result.region_count;

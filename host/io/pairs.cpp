@@ -8,6 +8,7 @@
 #include <unordered_map>
 #include <unordered_set>
 
+#include "host/core/edit_distance.h"
 #include "host/core/errors.h"
 #include "host/core/text_lines.h"
 
@@ -146,6 +147,17 @@ std::vector<NamePair> read_pairs(const std::string& path) {
     pairs.push_back(std::move(pair));
   });
   return pairs;
+}
+
+std::string did_you_mean_shape(const std::string& name, const std::vector<std::string>& candidates) {
+  const std::string key = canonical_name(name);
+  for (const std::string& c : candidates)
+    if (canonical_name(c) == key) return " (did you mean '" + c + "'?)";
+  std::string best;
+  size_t best_distance = suggestion_distance(name) + 1;
+  for (const std::string& c : candidates)
+    if (const size_t d = edit_distance(name, c); d < best_distance) best_distance = d, best = c;
+  return best.empty() ? "" : " (did you mean '" + best + "'?)";
 }
 
 std::vector<NamePair> pairs_in_target(const std::vector<NamePair>& names) {

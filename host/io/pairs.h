@@ -68,6 +68,12 @@ std::vector<NamePair> match_names(const std::vector<std::string>& source_names,
                                   const std::optional<std::vector<NamePair>>& explicit_pairs,
                                   const std::string& pairs_path = "", std::vector<std::string>* warnings = nullptr);
 
+// " (did you mean 'eyeBlink_L'?)" for the candidate nearest to a name that is
+// none of them: one that is the same expression in another spelling
+// (canonical_name: eyeBlinkLeft for eyeBlink_L), else one a typo away
+// (host/core/edit_distance.h); "" when none is near.
+std::string did_you_mean_shape(const std::string& name, const std::vector<std::string>& candidates);
+
 // The pairs whose target shapes are all in the target (the possible examples).
 std::vector<NamePair> pairs_in_target(const std::vector<NamePair>& names);
 

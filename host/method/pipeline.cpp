@@ -33,7 +33,8 @@ struct Selection {
 Selection select_shapes(const ShapeSource& source, const std::vector<NamePair>& names, const JobOptions& options) {
   for (const std::string& want : options.only)
     if (source.find(want) < 0)
-      throw InputError(source.path() + ": --only names '" + want + "', which is not a source expression");
+      throw InputError(source.path() + ": --only names '" + want + "', which is not a source expression" +
+                       did_you_mean_shape(want, source.names()));
   if (source.shape_count() == 0)
     throw InputError(source.path() + ": no morph targets (expressions) to transfer: the file holds only a neutral");
   Selection s;

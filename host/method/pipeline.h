@@ -136,6 +136,11 @@ struct JobResult {
   std::vector<std::pair<std::string, double>> timings;  // stage -> seconds
   double setup_seconds = 0;                             // from the start of the job to its first batch
   std::vector<std::string> notes;                       // facts a user should know (one line each)
+  // How the job was asked for, for its report (set by the caller; "" for
+  // none): a JSON object of the options as given, and one of what the
+  // result depends on (each input file's size and hash, each option that
+  // changes the result: host/batch/fingerprint.h).
+  std::string options_json, inputs_json;
   // Retarget with mirrored examples: the mirror map's residual (fractions of
   // the diagonal; NaN when no mirror map was needed) and each mirrored pair.
   double mirror_residual_mean = std::numeric_limits<double>::quiet_NaN();

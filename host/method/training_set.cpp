@@ -97,7 +97,8 @@ TrainingSet select_training_set(const ShapeSource& source, const BlendshapeSet& 
   for (const std::string& want : wanted)
     if (std::none_of(names.begin(), names.end(), [&](const NamePair& p) { return p.in_target && names_pair(p, want); }))
       throw InputError(target_path + ": --examples names '" + want +
-                       "', which is no target shape paired with a source expression");
+                       "', which is no target shape paired with a source expression" +
+                       did_you_mean_shape(want, target.names));
   auto chosen = [&](const NamePair& p) {
     return wanted.empty() ||
            std::any_of(wanted.begin(), wanted.end(), [&](const std::string& n) { return names_pair(p, n); });

@@ -381,3 +381,14 @@ TEST_F(Cli, PairsFileNamesOutputsTheTargetLacks) {
   ASSERT_EQ(again.code, 0) << again.err;
   EXPECT_EQ(keysmith::read_gltf(path("input_second.glb")).names, first.names);
 }
+
+// A misspelt or differently spelt shape name is answered with the nearest
+// name there is: the same expression in the file's spelling, or a typo away.
+TEST_F(Cli, MisspeltShapeNamesGetASuggestion) {
+  const std::string job = "retarget --source " + kExample + "/source.glb --target " + kExample +
+                          "/target.glb --out " + path("x.glb");
+  const CliRun only = run(job + " --only eyeBlinkLeft");
+  expect_bad_input(only, "--only names 'eyeBlinkLeft', which is not a source expression (did you mean 'eyeBlink_L'?)");
+  const CliRun examples = run(job + " --examples jawOpn");
+  expect_bad_input(examples, "(did you mean 'jawOpen'?)");
+}
