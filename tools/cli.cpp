@@ -120,6 +120,8 @@ std::string did_you_mean(const std::string& name, const std::set<std::string>& o
 
 Options parse(int argc, char** argv, int first, const std::set<std::string>& allowed,
               const std::set<std::string>& allowed_flags) {
+  for (int i = first; i < argc; ++i)
+    if (std::string(argv[i]) == "--list-options") throw OptionList{allowed, allowed_flags};
   Options o;
   for (int i = first; i < argc; ++i) {
     std::string a = argv[i];
@@ -225,6 +227,13 @@ int run_command(int argc, char** argv, const std::vector<Command>& commands, con
       return c.run(argc, argv);
     }
     throw UsageError("unknown command '" + command + "'");
+  } catch (const OptionList& list) {
+    // Every option the command's parser accepts, as `--name VALUE` or
+    // `--name` (flags), one per line: for shell completion and for the test
+    // that --help lists them all.
+    for (const std::string& name : list.values) std::printf("--%s VALUE\n", name.c_str());
+    for (const std::string& name : list.flags) std::printf("--%s\n", name.c_str());
+    return code(ExitCode::success);
   } catch (const UsageError& e) {
     std::fprintf(stderr, "error: %s\n%s", one_line(e.what()).c_str(), "run `keysmith --help` for usage\n");
     return code(ExitCode::usage);

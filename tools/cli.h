@@ -57,7 +57,12 @@ double parse_number(const std::string& option, const std::string& text, double l
                     double hi = std::numeric_limits<double>::infinity());
 
 // Parses argv[first..]; an option in neither `allowed` (takes a value) nor
-// `allowed_flags` (takes none) is a UsageError.
+// `allowed_flags` (takes none) is a UsageError. `--list-options` anywhere
+// throws OptionList instead, which run_command prints (the accepted options,
+// one per line) and exits 0.
+struct OptionList {
+  std::set<std::string> values, flags;
+};
 Options parse(int argc, char** argv, int first, const std::set<std::string>& allowed,
               const std::set<std::string>& allowed_flags = {});
 

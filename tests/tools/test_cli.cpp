@@ -3,6 +3,7 @@
 // output file (nothing half-written).
 #include <gtest/gtest.h>
 
+#include <cctype>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -177,6 +178,31 @@ TEST_F(Cli, EveryCommandHasHelp) {
   const CliRun all = run("--help");
   EXPECT_EQ(all.code, 0);
   EXPECT_NE(all.out.find("  sheet --columns"), std::string::npos) << all.out;
+}
+
+// `COMMAND --help` lists every option COMMAND's parser accepts: the list
+// comes from the parser's own tables (`--list-options`), not from the help.
+TEST_F(Cli, HelpListsEveryOptionTheCommandAccepts) {
+  for (const std::string command : {"inspect", "transfer", "retarget", "evaluate", "markers", "regions", "suggest",
+                                    "render", "diff", "sheet", "batch", "merge"}) {
+    const CliRun list = run(command + " --list-options");
+    ASSERT_EQ(list.code, 0) << command << ": " << list.err;
+    const std::string help = run(command + " --help").out;
+    std::istringstream lines(list.out);
+    int options = 0;
+    for (std::string line; std::getline(lines, line); ++options) {
+      const std::string option = line.substr(0, line.find(' '));
+      ASSERT_EQ(option.rfind("--", 0), 0u) << line;
+      // As a whole word: --heat is not --heat-max.
+      bool found = false;
+      for (size_t at = help.find(option); at != std::string::npos && !found; at = help.find(option, at + 1)) {
+        const size_t end = at + option.size();
+        found = end == help.size() || !(std::isalnum(static_cast<unsigned char>(help[end])) || help[end] == '-');
+      }
+      EXPECT_TRUE(found) << "keysmith " << command << " --help does not list " << option;
+    }
+    if (command != "inspect") EXPECT_GT(options, 0) << command;  // inspect takes only its file
+  }
 }
 
 // keysmith restarts itself once with glibc's huge-page tunable where the
