@@ -64,3 +64,8 @@ set_tests_properties(Blender.RoundTripKeepsVerticesShapesAndResults PROPERTIES S
 add_test(NAME ThreeJs.LoadsMorphTargetsNormalsAndPlacement
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/threejs/run.sh $<TARGET_FILE:keysmith>)
 set_tests_properties(ThreeJs.LoadsMorphTargetsNormalsAndPlacement PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
+# The Blender add-on (clients/blender), installed from its zip: its Retarget
+# gives the target the command line's shape keys.
+add_test(NAME Blender.AddonRetargetsLikeTheCommandLine
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/blender/test_addon.py --keysmith $<TARGET_FILE:keysmith>)
+set_tests_properties(Blender.AddonRetargetsLikeTheCommandLine PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)

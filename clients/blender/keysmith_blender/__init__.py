@@ -1,0 +1,265 @@
+"""keysmith for Blender: retarget a source face's shape keys onto a target
+character from inside Blender.
+
+Pick the source object (the face with many shape keys) and the target object
+(the new character, with the few shape keys an artist sculpted as examples)
+in the keysmith panel of the 3D view's sidebar, optionally the examples to use
+and a markers file (for characters of different topology), and press
+Retarget (or Transfer, for plain deformation transfer). The add-on exports
+both objects as GLB files, runs the keysmith command line on them, shows its
+progress in the status bar, and brings the result back as shape keys on the
+target object (named as keysmith names them; an existing key of that name is
+replaced). keysmith's errors are shown as Blender reports.
+
+The keysmith program is the one set in the add-on's preferences, else
+$KEYSMITH, else `keysmith` on PATH. Install: Edit > Preferences > Add-ons > Install..., and pick the
+zip that `bash clients/blender/make_zip.sh` writes."""
+
+bl_info = {
+    "name": "keysmith",
+    "author": "keysmith",
+    "version": (0, 1, 0),
+    "blender": (3, 4, 0),
+    "location": "View3D > Sidebar > keysmith",
+    "description": "Character-specific facial shape keys by example-based retargeting (keysmith)",
+    "category": "Animation",
+}
+
+import os
+import re
+import shutil
+import subprocess
+import tempfile
+
+import bpy
+from bpy.props import BoolProperty, EnumProperty, PointerProperty, StringProperty
+from mathutils import kdtree
+
+_PROGRESS = re.compile(r"(\d+)/(\d+) shapes")
+
+
+def _is_mesh(_self, obj):
+    return obj.type == "MESH"
+
+
+class KeysmithPreferences(bpy.types.AddonPreferences):
+    bl_idname = __name__
+    executable: StringProperty(
+        name="keysmith program",
+        description="Path of the keysmith executable; empty: `keysmith` on PATH",
+        subtype="FILE_PATH",
+        default="",
+    )
+
+    def draw(self, _context):
+        self.layout.prop(self, "executable")
+
+
+class KeysmithSettings(bpy.types.PropertyGroup):
+    source: PointerProperty(name="Source", type=bpy.types.Object, poll=_is_mesh,
+                            description="The face whose shape keys are retargeted")
+    target: PointerProperty(name="Target", type=bpy.types.Object, poll=_is_mesh,
+                            description="The character that receives them; its own shape keys are the examples")
+    examples: StringProperty(name="Examples", default="",
+                             description="Target shape keys to use as examples, comma separated; empty: every "
+                                         "target key named like a source key")
+    only: StringProperty(name="Only", default="",
+                         description="Source shape keys to retarget, comma separated; empty: all")
+    markers: StringProperty(name="Markers", subtype="FILE_PATH", default="",
+                            description="Marker pairs (source vertex, target vertex) for characters of different "
+                                        "topology; vertex indices as in the exported files (Blender's own order)")
+    mode: EnumProperty(name="Method", default="retarget",
+                       items=[("retarget", "Retarget", "The full method: learn from the target's examples"),
+                              ("transfer", "Transfer", "Plain deformation transfer")])
+    keep_files: BoolProperty(name="Keep files", default=False,
+                             description="Keep the exported GLBs, the result and keysmith's report (their folder "
+                                         "is printed to the console)")
+
+
+def keysmith_executable(context):
+    """The preferences' path, else $KEYSMITH, else `keysmith` on PATH."""
+    prefs = context.preferences.addons.get(__name__)
+    path = prefs.preferences.executable if prefs else ""
+    if path:
+        return bpy.path.abspath(path)
+    return os.environ.get("KEYSMITH") or shutil.which("keysmith") or "keysmith"
+
+
+def export_object(obj, path):
+    """The object alone as a GLB, one vertex per Blender vertex: no normals,
+    texture coordinates, colours or materials, which would split vertices;
+    shape keys as morph targets, named."""
+    view_layer = bpy.context.view_layer
+    selected = [o for o in view_layer.objects if o.select_get()]
+    active = view_layer.objects.active
+    try:
+        for o in selected:
+            o.select_set(False)
+        obj.select_set(True)
+        view_layer.objects.active = obj
+        bpy.ops.export_scene.gltf(filepath=path, export_format="GLB", use_selection=True, export_apply=False,
+                                  export_normals=False, export_texcoords=False, export_colors=False,
+                                  export_materials="NONE", export_morph=True, export_morph_normal=False,
+                                  export_skins=False, export_animations=False)
+    finally:
+        obj.select_set(False)
+        for o in selected:
+            o.select_set(True)
+        view_layer.objects.active = active
+
+
+def run_keysmith(args, on_progress):
+    """Runs keysmith; returns (exit code, its error lines, its other stderr lines)."""
+    env = dict(os.environ, KEYSMITH_PROGRESS_SECONDS="0.5")
+    process = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env)
+    errors, notes = [], []
+    for line in process.stderr:
+        line = line.rstrip("\n")
+        match = _PROGRESS.search(line)
+        if match:
+            on_progress(int(match.group(1)), int(match.group(2)))
+        elif line.startswith("error: "):
+            errors.append(line[len("error: "):])
+        elif line:
+            notes.append(line)
+    return process.wait(), errors, notes
+
+
+def apply_result(result_path, target):
+    """The result's shape keys onto `target`, vertex by vertex (matched by
+    position, so that a vertex the export split comes back to its own)."""
+    before = set(bpy.data.objects)
+    bpy.ops.import_scene.gltf(filepath=result_path)
+    imported = [o for o in bpy.data.objects if o not in before]
+    try:
+        meshes = [o for o in imported if o.type == "MESH" and o.data.shape_keys]
+        if len(meshes) != 1:
+            raise RuntimeError("keysmith's result has %d meshes with shape keys" % len(meshes))
+        result = meshes[0]
+        keys = result.data.shape_keys.key_blocks
+        basis = keys[0]
+        tree = kdtree.KDTree(len(basis.data))
+        for i, point in enumerate(basis.data):
+            tree.insert(point.co, i)
+        tree.balance()
+        mesh = target.data
+        match = [tree.find(v.co)[1] for v in mesh.vertices]
+        if not mesh.shape_keys:
+            target.shape_key_add(name="Basis", from_mix=False)
+        names = []
+        for key in list(keys)[1:]:
+            block = mesh.shape_keys.key_blocks.get(key.name) or target.shape_key_add(name=key.name, from_mix=False)
+            coordinates = [0.0] * (3 * len(mesh.vertices))
+            for v, j in enumerate(match):
+                coordinates[3 * v:3 * v + 3] = key.data[j].co
+            block.data.foreach_set("co", coordinates)
+            names.append(key.name)
+        mesh.update()
+        return names
+    finally:
+        for o in imported:
+            data = o.data
+            bpy.data.objects.remove(o, do_unlink=True)
+            if data is not None and data.users == 0 and isinstance(data, bpy.types.Mesh):
+                bpy.data.meshes.remove(data)
+
+
+class KEYSMITH_OT_retarget(bpy.types.Operator):
+    """Retarget the source's shape keys onto the target with keysmith"""
+    bl_idname = "keysmith.retarget"
+    bl_label = "Retarget"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context):
+        s = context.scene.keysmith
+        if not s.source or not s.target:
+            self.report({"ERROR"}, "keysmith: choose a source and a target object")
+            return {"CANCELLED"}
+        if s.source == s.target:
+            self.report({"ERROR"}, "keysmith: the source and the target are the same object")
+            return {"CANCELLED"}
+        if not s.source.data.shape_keys or len(s.source.data.shape_keys.key_blocks) < 2:
+            self.report({"ERROR"}, "keysmith: the source '%s' has no shape keys to retarget" % s.source.name)
+            return {"CANCELLED"}
+        folder = tempfile.mkdtemp(prefix="keysmith_")
+        wm = context.window_manager
+        try:
+            source_path, target_path = os.path.join(folder, "source.glb"), os.path.join(folder, "target.glb")
+            result_path, report_path = os.path.join(folder, "result.glb"), os.path.join(folder, "report.json")
+            export_object(s.source, source_path)
+            export_object(s.target, target_path)
+            args = [keysmith_executable(context), s.mode, "--source", source_path, "--target", target_path,
+                    "--out", result_path, "--report", report_path]
+            if s.only.strip():
+                args += ["--only", s.only.replace(" ", "")]
+            if s.examples.strip() and s.mode == "retarget":
+                args += ["--examples", s.examples.replace(" ", "")]
+            if s.markers.strip():
+                args += ["--markers", bpy.path.abspath(s.markers)]
+            wm.progress_begin(0, 100)
+
+            def progress(done, total):
+                wm.progress_update(int(100 * done / max(total, 1)))
+                if context.workspace:
+                    context.workspace.status_text_set("keysmith: %d of %d shapes" % (done, total))
+
+            try:
+                code, errors, notes = run_keysmith(args, progress)
+            except OSError as e:
+                self.report({"ERROR"}, "keysmith: cannot run %s: %s (set its path in the add-on's preferences)"
+                            % (args[0], e.strerror))
+                return {"CANCELLED"}
+            for line in notes:
+                if line.startswith("warning: "):
+                    self.report({"WARNING"}, "keysmith: " + line[len("warning: "):])
+            if code not in (0, 4) or not os.path.exists(result_path):
+                for line in errors or ["keysmith exited with code %d" % code]:
+                    self.report({"ERROR"}, "keysmith: " + line)
+                return {"CANCELLED"}
+            names = apply_result(result_path, s.target)
+            for line in errors:  # shapes that failed (exit 4); the others are in
+                self.report({"WARNING"}, "keysmith: " + line)
+            self.report({"INFO"}, "keysmith: %d shape keys on '%s'" % (len(names), s.target.name))
+            return {"FINISHED"}
+        finally:
+            wm.progress_end()
+            if context.workspace:
+                context.workspace.status_text_set(None)
+            if s.keep_files:
+                print("keysmith: files kept in", folder)
+            else:
+                shutil.rmtree(folder, ignore_errors=True)
+
+
+class KEYSMITH_PT_panel(bpy.types.Panel):
+    bl_label = "keysmith"
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = "keysmith"
+
+    def draw(self, context):
+        s = context.scene.keysmith
+        layout = self.layout
+        layout.prop(s, "source")
+        layout.prop(s, "target")
+        layout.prop(s, "mode")
+        layout.prop(s, "examples")
+        layout.prop(s, "only")
+        layout.prop(s, "markers")
+        layout.prop(s, "keep_files")
+        layout.operator(KEYSMITH_OT_retarget.bl_idname, text=s.mode.capitalize(), icon="SHAPEKEY_DATA")
+
+
+_CLASSES = (KeysmithPreferences, KeysmithSettings, KEYSMITH_OT_retarget, KEYSMITH_PT_panel)
+
+
+def register():
+    for cls in _CLASSES:
+        bpy.utils.register_class(cls)
+    bpy.types.Scene.keysmith = PointerProperty(type=KeysmithSettings)
+
+
+def unregister():
+    del bpy.types.Scene.keysmith
+    for cls in reversed(_CLASSES):
+        bpy.utils.unregister_class(cls)

@@ -1,0 +1,77 @@
+"""The Blender add-on (clients/blender) against the command line: installed
+from its zip into Debian's Blender 3.4 (headless), with the bundled example's
+source and target imported as objects, the panel's Retarget must give the
+target the shape keys `keysmith retarget` writes for the same shapes, at the
+same positions (1e-5 of the diagonal).
+
+  python3 tests/blender/test_addon.py --keysmith build/tools/keysmith [--blender blender]
+Exit 0: passed; 1: failed; 77: Blender is missing (a failure under CI)."""
+import argparse
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(os.path.dirname(HERE))
+sys.path.insert(0, HERE)
+from glb_files import read_shapes  # noqa: E402
+
+EXAMPLE = os.path.join(ROOT, "examples", "ict_face")
+SHAPES = "jawOpen,eyeBlink_L,eyeBlink_R,mouthSmile_L,mouthSmile_R,mouthFrown_L"
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--keysmith", required=True)
+    ap.add_argument("--blender", default="blender")
+    a = ap.parse_args()
+    if shutil.which(a.blender) is None:
+        print(f"{a.blender} is not installed (scripts/setup.sh installs Debian's blender)")
+        return 1 if os.environ.get("CI") else 77
+    keysmith = os.path.abspath(a.keysmith)
+    work = tempfile.mkdtemp(prefix="keysmith_addon_")
+    try:
+        zip_path = subprocess.run(["bash", os.path.join(ROOT, "clients", "blender", "make_zip.sh"),
+                                   os.path.join(work, "keysmith_blender.zip")],
+                                  check=True, stdout=subprocess.PIPE, text=True).stdout.strip()
+        cli = os.path.join(work, "cli.glb")
+        subprocess.run([keysmith, "retarget", "--source", os.path.join(EXAMPLE, "source.glb"), "--target",
+                        os.path.join(EXAMPLE, "target.glb"), "--only", SHAPES, "--out", cli, "--quiet"], check=True)
+        neutral, expected = read_shapes(cli)
+        diagonal = np.linalg.norm(neutral.max(axis=0) - neutral.min(axis=0))
+
+        out = os.path.join(work, "addon.json")
+        # A scripts folder of its own: installing the add-on touches no user's Blender.
+        env = dict(os.environ, KEYSMITH=keysmith, BLENDER_USER_SCRIPTS=os.path.join(work, "scripts"))
+        p = subprocess.run([a.blender, "-b", "--factory-startup", "--python", os.path.join(HERE, "blender_addon.py"),
+                            "--", zip_path, EXAMPLE, SHAPES, out], env=env, stdout=subprocess.PIPE,
+                           stderr=subprocess.STDOUT, text=True)
+        if p.returncode != 0 or not os.path.exists(out):
+            print(p.stdout)
+            print("FAIL  Blender did not finish the add-on's run")
+            return 1
+        got = json.load(open(out))
+        failures = []
+        if got["result"] != ["FINISHED"]:
+            failures.append(f"the operator returned {got['result']}")
+        for name, positions in expected.items():
+            if name not in got["keys"]:
+                failures.append(f"no shape key '{name}' on the target")
+                continue
+            worst = np.linalg.norm(np.array(got["keys"][name]) - positions, axis=1).max() / diagonal
+            print(("ok    " if worst < 1e-5 else "FAIL  ") + f"{name}: {worst:.2e} of the diagonal from the CLI's")
+            if worst >= 1e-5:
+                failures.append(name)
+        print("passed" if not failures else "failed: " + ", ".join(failures))
+        return 1 if failures else 0
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
