@@ -1,11 +1,11 @@
 // Streaming GLB writer.
 //
-// The file is the one tinygltf's WriteGltfSceneToStream made of the model
-// write_glb used to build, byte for byte: the JSON is nlohmann::json's compact
-// dump, whose objects sort their keys, and each object here is dumped by
-// nlohmann::json itself, so numbers (float32 min/max widened to double, the
-// 0.0 weights) are spelled as tinygltf spelled them. Only the order of the
-// top-level members is written by hand, in sorted order.
+// The JSON is spelled as tinygltf's WriteGltfSceneToStream spells a model
+// (which write_glb once built): nlohmann::json's compact dump, whose objects
+// sort their keys, and each object here is dumped by nlohmann::json itself,
+// so numbers (float32 min/max widened to double, the 0.0 weights) are spelled
+// as tinygltf spelled them. Only the order of the top-level members, and of
+// the mesh's and targets' members, is written by hand, in sorted order.
 //
 // The binary chunk's data go to an unlinked temporary file as shapes arrive
 // (so a crash leaves nothing behind either); finish() writes header, JSON and
@@ -15,11 +15,10 @@
 #include "host/io/glb_writer.h"
 
 #include <fcntl.h>
-
 #include <tiny_gltf.h>
 #include <unistd.h>
-#include <Eigen/LU>
 
+#include <Eigen/LU>
 #include <algorithm>
 #include <cerrno>
 #include <cmath>
@@ -313,7 +312,7 @@ struct GlbWriter::Impl {
 };
 
 GlbWriter::GlbWriter(const std::string& path, const Mesh& neutral, std::uint64_t reserve_json)
-    : GlbWriter(path, neutral, Storage{reserve_json, "", ""}) {}
+    : GlbWriter(path, neutral, Storage{reserve_json, "", "", true, SceneContext{}}) {}
 
 GlbWriter::GlbWriter(const std::string& path, const Mesh& neutral, const Storage& storage)
     : impl_(std::make_unique<Impl>()) {

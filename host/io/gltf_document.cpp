@@ -435,8 +435,8 @@ std::vector<Accessor> read_accessors(const json& root, const Fields& fields) {
 std::vector<Mesh> read_meshes(const json& root, const Fields& fields, const std::string& path) {
   std::vector<Mesh> out;
   const json* meshes = Fields::array(root, "meshes");
-  for (size_t index = 0; meshes && index < meshes->size(); ++index) {
-    const json& m = fields.object((*meshes)[index], "mesh " + std::to_string(index));
+  for (size_t number = 0; meshes && number < meshes->size(); ++number) {
+    const json& m = fields.object((*meshes)[number], "mesh " + std::to_string(number));
     Mesh mesh;
     mesh.name = Fields::opt_string(m, "name");
     mesh.target_names = target_names(m, path, "mesh");
@@ -603,11 +603,11 @@ Document::Document(const std::string& path) : path_(path) {
     for (size_t n = 0; n < list->size(); ++n)
       if (const json* children = Fields::array((*list)[n], "children"))
         for (const json& child : *children) {
-          const std::optional<int> c = Fields::as_int(child);
-          if (!c || *c < 0 || static_cast<size_t>(*c) >= nodes_.size() || nodes_[static_cast<size_t>(*c)].parent >= 0 ||
-              static_cast<size_t>(*c) == n)
+          const std::optional<int> k = Fields::as_int(child);
+          if (!k || *k < 0 || static_cast<size_t>(*k) >= nodes_.size() || nodes_[static_cast<size_t>(*k)].parent >= 0 ||
+              static_cast<size_t>(*k) == n)
             fields.bad("node " + std::to_string(n) + " has a child that is not a node of its own");
-          nodes_[static_cast<size_t>(*c)].parent = static_cast<int>(n);
+          nodes_[static_cast<size_t>(*k)].parent = static_cast<int>(n);
         }
   }
 }

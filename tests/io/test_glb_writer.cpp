@@ -179,7 +179,7 @@ TEST(GlbWriter, NormalsAreTheSmoothNormalsOfEveryStoredShape) {
   EXPECT_LE(doc.accessors()[static_cast<size_t>(poke_normals)].sparse.count, 7);
 
   // Without normals: no NORMAL anywhere.
-  GlbWriter flat(dir.file("flat.glb"), set.neutral, GlbWriter::Storage{0, "", "", false});
+  GlbWriter flat(dir.file("flat.glb"), set.neutral, GlbWriter::Storage{0, "", "", false, {}});
   for (size_t k = 0; k < set.shapes.size(); ++k) flat.add(set.names[k], set.shapes[k]);
   flat.finish();
   const keysmith::gltf::Document flat_doc(dir.file("flat.glb"));
@@ -512,7 +512,7 @@ TEST(GlbWriter, ResumedWriterFinishesTheSameFile) {
       whole.finish();
     }
     const std::string data = dir.file("data" + tag);
-    const GlbWriter::Storage storage{reserve, data, ""};
+    const GlbWriter::Storage storage{reserve, data, "", true, {}};
     std::vector<GlbWriter::Record> records;
     {
       GlbWriter first(dir.file("out" + tag + ".glb"), set.neutral, storage);
