@@ -63,10 +63,11 @@ int cmd_evaluate(int argc, char** argv) {
 
   std::printf("error against %s, %% of its bounding-box diagonal (%.6g), over vertices moving > %.3g%%\n",
               reference_path.c_str(), ev.diagonal, 100 * ev.moving_threshold);
-  std::printf("%-24s %7s %8s %8s %8s %7s%s\n", "shape", "moving", "mean", "p95", "max", "flipped",
+  std::printf("%-24s %7s %8s %8s %8s %7s %7s%s\n", "shape", "moving", "mean", "p95", "max", "flipped", "far",
               base ? "  baseline mean" : "");
   auto print_row = [&](const ks::ShapeScore& s) {
-    std::printf("%-24s %7d %8.4f %8.4f %8.4f %7d", s.name.c_str(), s.moving, s.mean, s.p95, s.max, s.flipped);
+    std::printf("%-24s %7d %8.4f %8.4f %8.4f %7d %7d", s.name.c_str(), s.moving, s.mean, s.p95, s.max, s.flipped,
+                s.far);
     if (const ks::ShapeScore* b = baseline_of(s.name)) std::printf("  %13.4f", b->mean);
     std::printf("\n");
   };
@@ -75,8 +76,13 @@ int cmd_evaluate(int argc, char** argv) {
   // scripts/fidelity.sh reads fields 4 and 5 of this line: keep them the
   // count and the mean.
   std::printf("%-24s %7d %8.4f", "mean over shapes", ev.scored_count(), ev.mean_of_means());
-  if (base) std::printf("  %39.4f", base->mean_of_means());
+  if (base) std::printf("  %47.4f", base->mean_of_means());
   std::printf("\n");
+  // Spikes show in every table: the worst vertex, and the shapes that have
+  // vertices more than kFarVertexPercent off ("far" above).
+  std::printf("worst vertex %.4f%% (%s); %d of %d shapes have vertices more than %g%% of the diagonal off\n",
+              ev.worst_vertex(), ev.worst_shape().c_str(), ev.far_shape_count(), ev.scored_count(),
+              ks::kFarVertexPercent);
   if (ev.scored_count() < static_cast<int>(ev.shapes.size())) {
     std::printf("combinations (displacements added; not in the mean):\n");
     for (const ks::ShapeScore& s : ev.shapes)

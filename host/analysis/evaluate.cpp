@@ -24,6 +24,25 @@ double Evaluation::mean_of_means() const {
   return n > 0 ? sum / n : 0.0;
 }
 
+double Evaluation::worst_vertex() const {
+  double worst = 0;
+  for (const ShapeScore& s : shapes)
+    if (!s.combination) worst = std::max(worst, s.max);
+  return worst;
+}
+
+std::string Evaluation::worst_shape() const {
+  const ShapeScore* worst = nullptr;
+  for (const ShapeScore& s : shapes)
+    if (!s.combination && (!worst || s.max > worst->max)) worst = &s;
+  return worst ? worst->name : "";
+}
+
+int Evaluation::far_shape_count() const {
+  return static_cast<int>(
+      std::count_if(shapes.begin(), shapes.end(), [](const ShapeScore& s) { return !s.combination && s.far > 0; }));
+}
+
 int Evaluation::scored_count() const {
   return static_cast<int>(
       std::count_if(shapes.begin(), shapes.end(), [](const ShapeScore& s) { return !s.combination; }));
@@ -276,6 +295,8 @@ Evaluation evaluate(const BlendshapeSet& result, const std::string& result_path,
       s.p95 = e[std::min(e.size() - 1, static_cast<size_t>(std::ceil(0.95 * static_cast<double>(e.size()))) - 1)] *
               to_percent;
       s.max = e.back() * to_percent;
+      const auto far = std::find_if(e.begin(), e.end(), [&](double x) { return x * to_percent > kFarVertexPercent; });
+      s.far = static_cast<int>(e.end() - far);
     }
     for (size_t r = 0; r < sum.size(); ++r) {
       if (count[r] == 0) continue;

@@ -47,11 +47,17 @@ struct ContactGap {
   double gap() const { return result - reference; }  // > 0: open where the artist closed
 };
 
+// A vertex this far from the artist's, in % of the diagonal, is a spike: on a
+// 30 cm head 9 mm, past anything a blend's imprecision gives and where an
+// artist rejects a shape at first sight, however good its mean.
+inline constexpr double kFarVertexPercent = 3.0;
+
 struct ShapeScore {
   std::string name;                   // result shape
   std::string reference;              // reference shape(s), "A+B" for a split one
   int moving = 0;                     // vertices that move in the result or the reference
   double mean = 0, p95 = 0, max = 0;  // % of the diagonal, over the moving vertices
+  int far = 0;                        // moving vertices more than kFarVertexPercent off
   // Triangles whose normal points against the reference neutral's normal of
   // the same triangle, in the result and in the reference shape.
   int flipped = 0, reference_flipped = 0;
@@ -77,6 +83,11 @@ struct Evaluation {
   std::vector<std::string> unmatched_combinations;
   double mean_of_means() const;  // over the shapes that are not combinations, % of the diagonal
   int scored_count() const;      // shapes that are not combinations
+  // The worst vertex of the scored shapes (% of the diagonal) and its shape
+  // ("" when none is scored); how many scored shapes have a far vertex.
+  double worst_vertex() const;
+  std::string worst_shape() const;
+  int far_shape_count() const;
 };
 
 struct EvaluateOptions {

@@ -160,6 +160,26 @@ TEST(Evaluate, ConstantOffsetOnMovingVerticesScoresItsLength) {
   EXPECT_NEAR(f.shapes[0].max, expected, kRelative * expected);
 }
 
+// Spikes: a vertex sent 5% of the diagonal off counts as far (over 3%), one
+// sent 2% off does not, and the worst vertex names its shape.
+TEST(Evaluate, FarVerticesAndTheWorstVertexShowSpikes) {
+  const ks::Mesh m = ks::testing::dome_grid(9);
+  const Eigen::MatrixXd truth = m.V + ks::testing::bump(m.V, 0.0, 0.0, 0.3, {0.0, 0.0, 0.1});
+  const ks::BlendshapeSet reference = make_set(m, {"puff", "other"}, {truth, truth});
+  const double diagonal = ks::bounding_box_diagonal(m.V);
+  const int centre = 4 * 9 + 4;  // moves in the reference
+  Eigen::MatrixXd spike = truth, near = truth;
+  spike(centre, 2) += 0.05 * diagonal;
+  near(centre, 2) += 0.02 * diagonal;
+  const ks::Evaluation e = evaluate(make_set(m, {"puff", "other"}, {spike, near}), reference);
+  ASSERT_EQ(e.shapes.size(), 2u);
+  EXPECT_EQ(shape(e, "puff").far, 1);
+  EXPECT_EQ(shape(e, "other").far, 0);
+  EXPECT_NEAR(e.worst_vertex(), 5.0, 1e-9);
+  EXPECT_EQ(e.worst_shape(), "puff");
+  EXPECT_EQ(e.far_shape_count(), 1);
+}
+
 TEST(Evaluate, RegionMeansSeeOnlyTheirRegion) {
   const ks::Mesh m = ks::testing::dome_grid(9);
   ks::Regions regions;
