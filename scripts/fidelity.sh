@@ -11,6 +11,9 @@ K=build/tools/keysmith
 D=../shared/data
 out="${1:-out/fidelity}"
 mkdir -p "$out"
+# keysmith's notes (shapes with no reference shape, ...) go to stderr; the
+# tables do not need them. Errors and warnings still show.
+exec 2> >(grep -v '^note: ' >&2)
 
 # score LABEL METHOD RESULT EXCLUDE MIRRORED: mean held-out error over all
 # scored shapes, then over those that are not mirror images of an example.
