@@ -270,7 +270,7 @@ JobSpec plan_job(const std::string& command, const Options& o) {
   return spec;
 }
 
-const ks::TargetModel& SharedWork::target(const std::string& path, const std::string& mesh) {
+const SharedWork::Target& SharedWork::load_target(const std::string& path, const std::string& mesh) {
   std::unique_ptr<Target>& t = targets_[std::filesystem::absolute(path).lexically_normal().string() + "\n" + mesh];
   if (!t) {
     // Kept only once read and prepared: a job that fails here leaves nothing
@@ -282,12 +282,15 @@ const ks::TargetModel& SharedWork::target(const std::string& path, const std::st
     fresh->model = ks::prepare_target(fresh->set);
     t = std::move(fresh);
   }
-  return t->model;
+  return *t;
+}
+
+const ks::TargetModel& SharedWork::target(const std::string& path, const std::string& mesh) {
+  return load_target(path, mesh).model;
 }
 
 const ks::SceneContext* SharedWork::target_scene(const std::string& path, const std::string& mesh) {
-  target(path, mesh);
-  const Target& t = *targets_[std::filesystem::absolute(path).lexically_normal().string() + "\n" + mesh];
+  const Target& t = load_target(path, mesh);
   return t.scene ? &*t.scene : nullptr;
 }
 
@@ -322,6 +325,82 @@ ks::KernelBackend& SharedWork::backend(ks::BackendChoice choice, const std::stri
   notes.insert(notes.end(), b.notes.begin(), b.notes.end());
   return *b.backend;
 }
+
+namespace {
+
+// A job that stops before a finished shape is on record (bad input found
+// late, a full disk at once) leaves no state behind: there is nothing to
+// resume. One that stops later keeps it, and says so.
+struct DropEmptyState {
+  ks::JobState& state;
+  ~DropEmptyState() {
+    if (!state.has_entries())
+      state.remove();
+    else if (std::uncaught_exceptions() > 0)
+      std::fprintf(stderr, "note: the shapes finished so far are kept in %s/ for --resume\n",
+                   one_line(state.folder()).c_str());
+  }
+};
+
+// How the output is stored: the JSON reservation (the shard's, with the whole
+// run's in its stamp), the state folder's data file, normals, the shard's
+// stamp and the target's context. Normals unless asked not to, or unless the
+// whole run's shapes could pass the GLB's 4 GiB with them (decided on the
+// counts alone, so that every shard of a run decides alike; `normals_note`
+// says so then).
+ks::GlbWriter::Storage output_storage(const JobSpec& spec, const ks::BlendshapeSet& target,
+                                      const std::vector<std::string>& outputs, const ks::ShapeRange& part,
+                                      const ks::Fingerprint& run, const std::string& data_path,
+                                      const ks::SceneContext* target_scene, std::string& normals_note) {
+  ks::GlbWriter::Storage storage;
+  const std::uint64_t whole_reserve = ks::GlbWriter::json_reserve_for(target.vertex_count(), outputs);
+  storage.reserve_json =
+      spec.shard ? ks::GlbWriter::json_reserve_for(
+                       target.vertex_count(), std::vector<std::string>(outputs.begin() + static_cast<long>(part.begin),
+                                                                       outputs.begin() + static_cast<long>(part.end)))
+                 : whole_reserve;
+  storage.data_path = data_path;
+  size_t longest_name = 0;
+  for (const std::string& name : outputs) longest_name = std::max(longest_name, name.size());
+  const bool wanted = ks::is_glb_output(spec.out) && !spec.options.has("no-normals");
+  const bool fit =
+      ks::GlbWriter::normals_fit(target.vertex_count(), target.triangle_count(), outputs.size(), longest_name);
+  storage.normals = wanted && fit;
+  if (wanted && !fit)
+    normals_note = "no normals written: " + std::to_string(outputs.size()) + " shapes of " +
+                   std::to_string(target.vertex_count()) +
+                   " vertices with their normals could pass the 4 GiB a GLB holds (--shard splits a run)";
+  if (spec.shard)
+    storage.asset_extras = ks::shard_extras({run.id(), *spec.shard, outputs.size(), whole_reserve, storage.normals});
+  if (target_scene) storage.scene = *target_scene;
+  return storage;
+}
+
+// The options as given, a JSON object for the report (flags as true).
+std::string options_json(const Options& o) {
+  nlohmann::json options = nlohmann::json::object();
+  for (const auto& [name, value] : o.values) options[name] = value;
+  for (const std::string& flag : o.flags) options[flag] = true;
+  return options.dump();
+}
+
+// The summary on stdout; warnings, notes and (--verbose) stage times on
+// stderr, so that stdout holds only the summary.
+void print_summary(const JobSpec& spec, const ks::JobResult& result, int failed,
+                   const std::vector<std::string>& warnings) {
+  std::printf("%s: %d shapes written to %s (%d failed) with the %s backend\n", spec.command.c_str(),
+              result.shape_count - failed, spec.out.c_str(), failed, result.backend.c_str());
+  std::fflush(stdout);
+  for (const std::string& warning : warnings) std::fprintf(stderr, "warning: %s\n", one_line(warning).c_str());
+  for (const std::string& note : result.notes) std::fprintf(stderr, "note: %s\n", one_line(note).c_str());
+  if (spec.options.has("verbose")) {
+    std::fprintf(stderr, "time: set-up %.3f s\n", result.setup_seconds);
+    for (const auto& [stage, seconds] : result.timings)
+      std::fprintf(stderr, "time: %-28s %8.3f s\n", stage.c_str(), seconds);
+  }
+}
+
+}  // namespace
 
 int execute_job(const JobSpec& spec, SharedWork& shared, const std::string& label_prefix, JobOutcome* outcome) {
   const auto job_start = std::chrono::steady_clock::now();
@@ -379,46 +458,13 @@ int execute_job(const JobSpec& spec, SharedWork& shared, const std::string& labe
   if (shard) state_fingerprint.add_value("--shard", *o.get("shard"));
   if (outcome) outcome->fingerprint = state_fingerprint.id();
   ks::JobState state(out_path, state_fingerprint, spec.resume);
-  // A job that stops before a finished shape is on record (bad input found
-  // late, a full disk at once) leaves no state behind: there is nothing to
-  // resume. One that stops later keeps it, and says so.
-  struct DropEmptyState {
-    ks::JobState& state;
-    ~DropEmptyState() {
-      if (!state.has_entries())
-        state.remove();
-      else if (std::uncaught_exceptions() > 0)
-        std::fprintf(stderr, "note: the shapes finished so far are kept in %s/ for --resume\n",
-                     one_line(state.folder()).c_str());
-    }
-  } drop_empty_state{state};
+  const DropEmptyState drop_empty_state{state};
   if (spec.resume && !state.restart_reason().empty() && !quiet)
     std::fprintf(stderr, "note: --resume: starting %s afresh: %s\n", one_line(out_path).c_str(),
                  one_line(state.restart_reason()).c_str());
-  ks::GlbWriter::Storage storage;
-  const std::uint64_t whole_reserve = ks::GlbWriter::json_reserve_for(target.vertex_count(), outputs);
-  storage.reserve_json =
-      shard ? ks::GlbWriter::json_reserve_for(target.vertex_count(),
-                                              std::vector<std::string>(outputs.begin() + static_cast<long>(part.begin),
-                                                                       outputs.begin() + static_cast<long>(part.end)))
-            : whole_reserve;
-  storage.data_path = state.data_path();
-  // Normals unless asked not to, or unless the whole run's shapes could pass
-  // the GLB's 4 GiB with them (decided on the counts alone, so that every
-  // shard of a run decides alike).
-  size_t longest_name = 0;
-  for (const std::string& name : outputs) longest_name = std::max(longest_name, name.size());
-  const bool normals_fit =
-      ks::GlbWriter::normals_fit(target.vertex_count(), target.triangle_count(), outputs.size(), longest_name);
-  storage.normals = ks::is_glb_output(out_path) && !o.has("no-normals") && normals_fit;
   std::string normals_note;
-  if (ks::is_glb_output(out_path) && !o.has("no-normals") && !normals_fit)
-    normals_note = "no normals written: " + std::to_string(outputs.size()) + " shapes of " +
-                   std::to_string(target.vertex_count()) +
-                   " vertices with their normals could pass the 4 GiB a GLB holds (--shard splits a run)";
-  if (shard)
-    storage.asset_extras = ks::shard_extras({run.id(), *shard, outputs.size(), whole_reserve, storage.normals});
-  if (target_scene) storage.scene = *target_scene;
+  const ks::GlbWriter::Storage storage =
+      output_storage(spec, target, outputs, part, run, state.data_path(), target_scene, normals_note);
   JobSink sink(out_path, target.neutral, storage, o.get("report"), source_path, state);
   const size_t resumed = sink.resume();
   job.first_shape = static_cast<int>(part.begin + resumed);
@@ -459,32 +505,14 @@ int execute_job(const JobSpec& spec, SharedWork& shared, const std::string& labe
       throw ks::InputError(source_path + ": every shape failed to read (each named above); nothing written");
     throw ks::NumericalError("every shape failed; nothing written");
   }
-  {
-    nlohmann::json options = nlohmann::json::object();
-    for (const auto& [name, value] : o.values) options[name] = value;
-    for (const std::string& flag : o.flags) options[flag] = true;
-    result.options_json = options.dump();
-    result.inputs_json = run.to_json();
-  }
+  result.options_json = options_json(o);
+  result.inputs_json = run.to_json();
   const auto start = std::chrono::steady_clock::now();
   sink.finish(result, o.get("report"));
   result.timings.emplace_back("finish output",
                               std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
 
-  if (!quiet) {
-    std::printf("%s: %d shapes written to %s (%d failed) with the %s backend\n", command.c_str(),
-                result.shape_count - failed, out_path.c_str(), failed, result.backend.c_str());
-    // Notes and warnings on stderr, so that stdout holds only the summary.
-    std::fflush(stdout);
-    for (const std::string& warning : pair_warnings) std::fprintf(stderr, "warning: %s\n", one_line(warning).c_str());
-    for (const std::string& note : result.notes) std::fprintf(stderr, "note: %s\n", one_line(note).c_str());
-    // --verbose: where the time went, stage by stage.
-    if (o.has("verbose")) {
-      std::fprintf(stderr, "time: set-up %.3f s\n", result.setup_seconds);
-      for (const auto& [stage, seconds] : result.timings)
-        std::fprintf(stderr, "time: %-28s %8.3f s\n", stage.c_str(), seconds);
-    }
-  }
+  if (!quiet) print_summary(spec, result, failed, pair_warnings);
   if (outcome) outcome->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - job_start).count();
   return failed > 0 ? static_cast<int>(ExitCode::partial) : 0;
 }

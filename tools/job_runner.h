@@ -65,6 +65,8 @@ class SharedWork {
     keysmith::TargetModel model;
     std::optional<keysmith::SceneContext> scene;
   };
+  // The target `path` (`mesh`), read and prepared on first use.
+  const Target& load_target(const std::string& path, const std::string& mesh);
   std::map<std::string, std::unique_ptr<Target>> targets_;
   std::map<std::string, std::unique_ptr<keysmith::ResolvedCorrespondence>> correspondences_;
   struct Backend {

@@ -233,6 +233,80 @@ ContactMap read_contacts(const std::string& path, int vertex_count) {
   return contacts;
 }
 
+namespace {
+
+// A shape's per-vertex error statistics from the errors `e` of its moving
+// vertices (distances): their count, mean, 95th percentile, largest and the
+// far ones, in % of the diagonal (`to_percent` = 100 / diagonal).
+void score_errors(std::vector<double> e, double to_percent, ShapeScore& s) {
+  s.moving = static_cast<int>(e.size());
+  if (e.empty()) return;
+  double total = 0;
+  for (double x : e) total += x;
+  s.mean = total / static_cast<double>(e.size()) * to_percent;
+  std::sort(e.begin(), e.end());
+  s.p95 =
+      e[std::min(e.size() - 1, static_cast<size_t>(std::ceil(0.95 * static_cast<double>(e.size()))) - 1)] * to_percent;
+  s.max = e.back() * to_percent;
+  const auto far = std::find_if(e.begin(), e.end(), [&](double x) { return x * to_percent > kFarVertexPercent; });
+  s.far = static_cast<int>(e.end() - far);
+}
+
+// The contact gap of shape `s` (result X, artist's `truth`), if it has one:
+// given pairs win (their key goes into `used`); otherwise the shape's kind
+// decides whether pairs are looked for in the artist's shape.
+std::optional<ContactGap> contact_gap(const ShapeScore& s, const std::vector<std::string>& parts,
+                                      const Eigen::MatrixXd& X, const Eigen::MatrixXd& truth,
+                                      const Eigen::MatrixXd& neutral, const EvaluateOptions& options, double diagonal,
+                                      std::set<std::string>& used) {
+  const ContactPairs* given = nullptr;
+  for (const std::string& key : {s.name, s.reference}) {
+    auto it = options.contacts.find(key);
+    if (it != options.contacts.end()) {
+      given = &it->second;
+      used.insert(key);
+      break;
+    }
+  }
+  const bool blink = options.blink_shapes ? names_shape(*options.blink_shapes, s, parts) : is_blink_name(s.reference);
+  const bool closing =
+      options.closing_shapes ? names_shape(*options.closing_shapes, s, parts) : is_closing_name(s.reference);
+  if (!given && (options.contacts_only || !(blink || closing))) return std::nullopt;
+  const double to_percent = diagonal > 0 ? 100.0 / diagonal : 0.0;
+  ContactGap c;
+  c.kind = blink ? "blink" : closing ? "closing" : "given";
+  c.pairs = given ? *given : find_contact_pairs(neutral, truth, diagonal);
+  c.measured = !c.pairs.empty();
+  if (c.measured) {
+    c.result = mean_pair_distance(X, c.pairs) * to_percent;
+    c.reference = mean_pair_distance(truth, c.pairs) * to_percent;
+  }
+  return c;
+}
+
+// The parts `names` of a combination added up: their displacements in the
+// result (X) and in the reference (truth, whose parts go to `parts`); false
+// when a part is missing from either.
+bool combine(const std::vector<std::string>& names, const BlendshapeSet& result, const BlendshapeSet& reference,
+             const std::optional<std::vector<NamePair>>& pairs, Eigen::MatrixXd& X, Eigen::MatrixXd& truth,
+             std::vector<std::string>& parts) {
+  X = result.neutral.V;
+  truth = reference.neutral.V;
+  for (const std::string& part : names) {
+    const int k = result.find(part);
+    const std::vector<std::string> of_part = reference_parts(part, reference, pairs);
+    if (k < 0 || of_part.empty()) return false;
+    X += result.shapes[static_cast<size_t>(k)] - result.neutral.V;
+    for (const std::string& r : of_part) {
+      truth += reference.shapes[static_cast<size_t>(reference.find(r))] - reference.neutral.V;
+      parts.push_back(r);
+    }
+  }
+  return true;
+}
+
+}  // namespace
+
 Evaluation evaluate(const BlendshapeSet& result, const std::string& result_path, const BlendshapeSet& reference,
                     const std::string& reference_path, const std::optional<std::vector<NamePair>>& pairs,
                     const EvaluateOptions& options) {
@@ -286,18 +360,7 @@ Evaluation evaluate(const BlendshapeSet& result, const std::string& result_path,
           ++count[static_cast<size_t>(r)];
         }
     }
-    s.moving = static_cast<int>(e.size());
-    if (!e.empty()) {
-      double total = 0;
-      for (double x : e) total += x;
-      s.mean = total / static_cast<double>(e.size()) * to_percent;
-      std::sort(e.begin(), e.end());
-      s.p95 = e[std::min(e.size() - 1, static_cast<size_t>(std::ceil(0.95 * static_cast<double>(e.size()))) - 1)] *
-              to_percent;
-      s.max = e.back() * to_percent;
-      const auto far = std::find_if(e.begin(), e.end(), [&](double x) { return x * to_percent > kFarVertexPercent; });
-      s.far = static_cast<int>(e.end() - far);
-    }
+    score_errors(std::move(e), to_percent, s);
     for (size_t r = 0; r < sum.size(); ++r) {
       if (count[r] == 0) continue;
       const RegionScore rs{static_cast<int>(r), count[r], sum[r] / count[r] * to_percent};
@@ -313,31 +376,7 @@ Evaluation evaluate(const BlendshapeSet& result, const std::string& result_path,
     s.flipped = flipped_triangles(reference.neutral.V, X, F);
     s.reference_flipped = flipped_triangles(reference.neutral.V, truth, F);
 
-    // Contacts: given pairs win; otherwise the shape's kind decides whether
-    // pairs are looked for in the artist's shape.
-    const ContactPairs* given = nullptr;
-    for (const std::string& key : {s.name, s.reference}) {
-      auto it = options.contacts.find(key);
-      if (it != options.contacts.end()) {
-        given = &it->second;
-        contacts_used.insert(key);
-        break;
-      }
-    }
-    const bool blink = options.blink_shapes ? names_shape(*options.blink_shapes, s, parts) : is_blink_name(s.reference);
-    const bool closing =
-        options.closing_shapes ? names_shape(*options.closing_shapes, s, parts) : is_closing_name(s.reference);
-    if (given || (!options.contacts_only && (blink || closing))) {
-      ContactGap c;
-      c.kind = blink ? "blink" : closing ? "closing" : "given";
-      c.pairs = given ? *given : find_contact_pairs(reference.neutral.V, truth, ev.diagonal);
-      c.measured = !c.pairs.empty();
-      if (c.measured) {
-        c.result = mean_pair_distance(X, c.pairs) * to_percent;
-        c.reference = mean_pair_distance(truth, c.pairs) * to_percent;
-      }
-      s.contact = std::move(c);
-    }
+    s.contact = contact_gap(s, parts, X, truth, reference.neutral.V, options, ev.diagonal, contacts_used);
     ev.shapes.push_back(std::move(s));
   };
 
@@ -364,21 +403,8 @@ Evaluation evaluate(const BlendshapeSet& result, const std::string& result_path,
   for (const std::string& combination : options.combinations ? *options.combinations : default_combinations()) {
     std::vector<std::string> names, parts;
     for (const auto& part : split_plus(combination)) names.push_back(part);
-    bool resolved = names.size() > 1;
-    Eigen::MatrixXd X = result.neutral.V, truth = reference.neutral.V;
-    for (const std::string& part : names) {
-      const int k = result.find(part);
-      const std::vector<std::string> of_part = reference_parts(part, reference, pairs);
-      if (k < 0 || of_part.empty()) {
-        resolved = false;
-        break;
-      }
-      X += result.shapes[static_cast<size_t>(k)] - result.neutral.V;
-      for (const std::string& r : of_part) {
-        truth += reference.shapes[static_cast<size_t>(reference.find(r))] - reference.neutral.V;
-        parts.push_back(r);
-      }
-    }
+    Eigen::MatrixXd X, truth;
+    const bool resolved = names.size() > 1 && combine(names, result, reference, pairs, X, truth, parts);
     const bool all_excluded = std::all_of(names.begin(), names.end(),
                                           [&](const std::string& part) { return contains(options.exclude, part); });
     if (!resolved) {

@@ -1,11 +1,35 @@
-"""Small GLB helpers for the Blender and three.js checks, with numpy, so that
+"""Small helpers for the Blender and three.js checks, with numpy, so that
 the checks read files without keysmith's own reader: the positions of one
-mesh and its morph targets (dense or sparse accessors), and a copy of a file
-with its node replaced (a target placed as a scene places it)."""
+mesh and its morph targets (dense or sparse accessors), a copy of a file
+with its node replaced (a target placed as a scene places it), and the
+command line the Blender checks share."""
+import argparse
 import json
+import os
+import shutil
 import struct
 
 import numpy as np
+
+EXAMPLE = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))), "examples",
+                       "ict_face")
+
+
+def blender_check_arguments(keep=False):
+    """(arguments, None) for a Blender check (--keysmith, --blender, and with
+    `keep` --keep DIR); or (arguments, exit code) when Blender is missing:
+    77 (skipped), 1 under CI."""
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--keysmith", required=True)
+    ap.add_argument("--blender", default="blender")
+    if keep:
+        ap.add_argument("--keep")
+    a = ap.parse_args()
+    if shutil.which(a.blender) is None:
+        print(f"{a.blender} is not installed (scripts/setup.sh installs Debian's blender)")
+        return a, 1 if os.environ.get("CI") else 77
+    return a, None
+
 
 _COMPONENTS = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4}
 _DTYPES = {5120: np.int8, 5121: np.uint8, 5122: np.int16, 5123: np.uint16, 5125: np.uint32, 5126: np.float32}

@@ -6,7 +6,6 @@ same positions (1e-5 of the diagonal).
 
   python3 tests/blender/test_addon.py --keysmith build/tools/keysmith [--blender blender]
 Exit 0: passed; 1: failed; 77: Blender is missing (a failure under CI)."""
-import argparse
 import json
 import os
 import shutil
@@ -19,20 +18,15 @@ import numpy as np
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(os.path.dirname(HERE))
 sys.path.insert(0, HERE)
-from glb_files import read_shapes  # noqa: E402
+from glb_files import EXAMPLE, blender_check_arguments, read_shapes  # noqa: E402
 
-EXAMPLE = os.path.join(ROOT, "examples", "ict_face")
 SHAPES = "jawOpen,eyeBlink_L,eyeBlink_R,mouthSmile_L,mouthSmile_R,mouthFrown_L"
 
 
 def main():
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--keysmith", required=True)
-    ap.add_argument("--blender", default="blender")
-    a = ap.parse_args()
-    if shutil.which(a.blender) is None:
-        print(f"{a.blender} is not installed (scripts/setup.sh installs Debian's blender)")
-        return 1 if os.environ.get("CI") else 77
+    a, missing = blender_check_arguments(keep=False)
+    if missing is not None:
+        return missing
     keysmith = os.path.abspath(a.keysmith)
     work = tempfile.mkdtemp(prefix="keysmith_addon_")
     try:

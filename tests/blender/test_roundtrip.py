@@ -9,7 +9,6 @@ triangle corner, is refused by the markers' round-trip guard (exit 2).
   python3 tests/blender/test_roundtrip.py --keysmith build/tools/keysmith
                                           [--blender blender] [--keep DIR]
 Exit 0: passed; 1: failed; 77: Blender is missing (a failure under CI)."""
-import argparse
 import json
 import os
 import shutil
@@ -20,11 +19,9 @@ import tempfile
 import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-ROOT = os.path.dirname(os.path.dirname(HERE))
 sys.path.insert(0, HERE)
-from glb_files import read_shapes  # noqa: E402
+from glb_files import EXAMPLE, blender_check_arguments, read_shapes  # noqa: E402
 
-EXAMPLE = os.path.join(ROOT, "examples", "ict_face")
 SHAPES = "jawOpen,eyeBlink_L,mouthSmile_L,browInnerUp_L"
 failures = []
 
@@ -77,14 +74,9 @@ def max_difference(a, b):
 
 
 def main():
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--keysmith", required=True)
-    ap.add_argument("--blender", default="blender")
-    ap.add_argument("--keep")
-    a = ap.parse_args()
-    if shutil.which(a.blender) is None:
-        print(f"{a.blender} is not installed (scripts/setup.sh installs Debian's blender)")
-        return 1 if os.environ.get("CI") else 77
+    a, missing = blender_check_arguments(keep=True)
+    if missing is not None:
+        return missing
     work = a.keep or tempfile.mkdtemp(prefix="keysmith_blender_")
     os.makedirs(work, exist_ok=True)
     ks = a.keysmith
