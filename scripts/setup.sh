@@ -18,6 +18,7 @@ packages=(
   libgtest-dev googletest  # unit tests
   python3                  # the bad-input corpus (tests/corpus)
   clang libclang-rt-14-dev # the sanitizer build and the fuzzers (scripts/sanitize.sh)
+  libcli11-dev             # command-line parsing and help (tools/cli.cpp)
   slurm-wlm munge          # the cluster demo (scripts/slurm_demo.sh): a private single-node Slurm
   blender python3-numpy    # the Blender round trip (tests/blender): Blender 3.4 headless
 )

@@ -13,7 +13,7 @@ file(GLOB_RECURSE KEYSMITH_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE
 list(FILTER KEYSMITH_TEST_SOURCES EXCLUDE REGEX "/fuzz/")  # libFuzzer harnesses: tests/fuzz
 list(FILTER KEYSMITH_TEST_SOURCES EXCLUDE REGEX "/render/")
 add_executable(keysmith_tests ${KEYSMITH_TEST_SOURCES})
-target_link_libraries(keysmith_tests PRIVATE keysmith_core GTest::gtest GTest::gtest_main)
+target_link_libraries(keysmith_tests PRIVATE keysmith_cli GTest::gtest GTest::gtest_main)
 target_compile_definitions(keysmith_tests PRIVATE ${KEYSMITH_TEST_DEFINITIONS})
 add_dependencies(keysmith_tests keysmith)
 gtest_discover_tests(keysmith_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)

@@ -43,21 +43,32 @@ using Clock = std::chrono::steady_clock;
 
 namespace {
 
-constexpr const char* kUsage =
-    "usage: bench [--data DIR] [--backend auto|cpu|vulkan|reference]\n"
-    "             [--shapes arkit|generated:N] [--command transfer|retarget|both]\n"
-    "             [--batch B] [--out DIR] [--json FILE] [--no-normals]\n"
-    "Speed and memory of transfer and retarget on ICT-FaceKit's full head (from\n"
-    "--data, default ../shared/data) with 5 training examples, and the floor (one\n"
-    "back-substitution of the factored system) timed in the same run.\n"
-    "  --shapes   arkit: ICT's 57 expressions (default); generated:N: N seeded\n"
-    "             random mixes of them plus the 5 training expressions\n"
-    "  --command  which jobs to time (default both)\n"
-    "  --out      folder for the output GLBs (default: a temporary one, removed)\n"
-    "  --json     write the measurements as JSON\n"
-    "  --no-normals  write the GLBs without normals (as keysmith --no-normals; normals\n"
-    "             are also left out, as keysmith does, where they could pass 4 GiB)\n"
-    "scripts/bench.sh runs the matrix of BENCHMARKS.md.\n";
+// bench's options, in keysmith's table form (tools/commands.h).
+ks::cli::CommandSpec bench_spec() {
+  ks::cli::CommandSpec c;
+  c.program = "bench";
+  c.synopsis = "[options]";
+  c.summary =
+      "Speed and memory of transfer and retarget on ICT-FaceKit's full head with 5 training\n"
+      "examples, and the floor (one back-substitution of the factored system) timed in the\n"
+      "same run.";
+  c.options = {
+      {"data", "DIR", "the shared data folder with ict/ (default ../shared/data)"},
+      {"backend", "auto|cpu|vulkan|reference", "where the kernels run, as keysmith --backend (default auto)"},
+      {"shapes", "arkit|generated:N",
+       "arkit: ICT's 57 expressions (default); generated:N: N seeded random\n"
+       "mixes of them plus the 5 training expressions"},
+      {"command", "transfer|retarget|both", "which jobs to time (default both)"},
+      {"batch", "B", "shapes per kernel batch (default 32)"},
+      {"out", "DIR", "folder for the output GLBs (default: a temporary one, removed)"},
+      {"json", "FILE", "the measurements as JSON"},
+      {"no-normals", "",
+       "write the GLBs without normals (as keysmith --no-normals; normals are\n"
+       "also left out, as keysmith does, where they could pass 4 GiB)"},
+  };
+  c.notes = "scripts/bench.sh runs the matrix of BENCHMARKS.md.\n";
+  return c;
+}
 
 double peak_rss_mib() {
   rusage usage{};
@@ -139,13 +150,12 @@ class GlbSink final : public ks::ResultSink {
 int main(int argc, char** argv) {
   for (int i = 1; i < argc; ++i)
     if (std::string(argv[i]) == "--help" || std::string(argv[i]) == "-h") {
-      std::fputs(kUsage, stdout);
+      std::fputs(ks::cli::command_help(bench_spec()).c_str(), stdout);
       return 0;
     }
   ks::restart_with_huge_pages(argv);  // as keysmith does (host/core/huge_pages.h)
   try {
-    const auto o =
-        ks::cli::parse(argc, argv, 1, {"data", "backend", "shapes", "batch", "json", "command", "out"}, {"no-normals"});
+    const auto o = ks::cli::parse(argc, argv, 1, bench_spec());
     const std::string data = o.get("data").value_or("../shared/data");
     const std::string shapes = o.get("shapes").value_or("arkit");
     const std::string which = o.get("command").value_or("both");

@@ -9,6 +9,8 @@
 #include <sstream>
 #include <vector>
 
+#include <CLI/CLI.hpp>
+
 #include "host/core/edit_distance.h"
 #include "host/core/errors.h"
 #include "host/io/blendshape_io.h"
@@ -106,51 +108,107 @@ double parse_number(const std::string& option, const std::string& text, double l
   return x;
 }
 
-namespace {}  // namespace
+namespace {
 
-std::string did_you_mean(const std::string& name, const std::set<std::string>& options,
-                         const std::set<std::string>& flags) {
+// " (did you mean --soft-border?)" for the option of `command` nearest to a
+// misspelt `name` (at most two edits away, one for short names), else "".
+std::string did_you_mean(const std::string& name, const CommandSpec& command) {
   std::string best;
   size_t best_distance = suggestion_distance(name) + 1;
-  for (const std::set<std::string>* list : {&options, &flags})
-    for (const std::string& candidate : *list)
-      if (const size_t d = edit_distance(name, candidate); d < best_distance) best_distance = d, best = candidate;
+  for (const OptionSpec& candidate : command.options)
+    if (const size_t d = edit_distance(name, candidate.name); d < best_distance)
+      best_distance = d, best = candidate.name;
   return best.empty() ? "" : " (did you mean --" + best + "?)";
 }
 
-Options parse(int argc, char** argv, int first, const std::set<std::string>& allowed,
-              const std::set<std::string>& allowed_flags) {
-  for (int i = first; i < argc; ++i)
-    if (std::string(argv[i]) == "--list-options") throw OptionList{allowed, allowed_flags};
-  Options o;
-  for (int i = first; i < argc; ++i) {
-    std::string a = argv[i];
-    // Short spellings of the two common flags, where the command has them.
-    if (a == "-q" && allowed_flags.count("quiet")) a = "--quiet";
-    if (a == "-v" && allowed_flags.count("verbose")) a = "--verbose";
-    if (a.rfind("--", 0) != 0) {
-      o.positional.push_back(a);
-      continue;
-    }
-    std::string name = a.substr(2), value;
-    if (allowed_flags.count(name)) {
-      if (!o.flags.insert(name).second) throw UsageError("--" + name + " given twice");
-      continue;
-    }
-    const auto eq = name.find('=');
-    if (eq != std::string::npos) name = name.substr(0, eq);
-    if (allowed_flags.count(name)) throw UsageError("--" + name + " takes no value");
-    // Before its value is looked for: a misspelt flag at the end of the line
-    // is unknown, not an option without a value.
-    if (!allowed.count(name)) throw UsageError("unknown option --" + name + did_you_mean(name, allowed, allowed_flags));
-    if (eq != std::string::npos) {
-      value = a.substr(2 + eq + 1);
+// "-q,--quiet" / "--out": the names CLI11 knows an option by.
+std::string cli11_names(const OptionSpec& option) {
+  std::string names;
+  if (option.short_name) names = std::string("-") + option.short_name + ",";
+  return names + "--" + option.name;
+}
+
+// What CLI11 fills in while it parses one command line.
+struct Parsed {
+  std::map<std::string, std::vector<std::string>> values;
+  std::vector<std::string> positional;
+};
+
+// `command`'s table as options of a CLI11 app, parsing into `parsed`. Values
+// are collected as lists so that an option given twice is ours to report;
+// flags refuse "--quiet=1" (CLI11 would read it as true).
+void add_options(CLI::App& app, const CommandSpec& command, Parsed& parsed) {
+  for (const OptionSpec& option : command.options) {
+    CLI::Option* o = nullptr;
+    if (option.value.empty()) {
+      o = app.add_flag(cli11_names(option), option.help)->disable_flag_override();
     } else {
-      if (i + 1 >= argc) throw UsageError("--" + name + " needs a value");
-      value = argv[++i];
+      o = app.add_option(cli11_names(option), parsed.values[option.name], option.help)
+              ->expected(1)
+              ->allow_extra_args(false)  // one value per occurrence, then positionals again
+              ->multi_option_policy(CLI::MultiOptionPolicy::TakeAll)
+              ->option_text(option.value);
     }
-    if (o.values.count(name)) throw UsageError("--" + name + " given twice");
-    o.values[name] = value;
+    o->group("options");
+  }
+  // Hidden (no group): the positional arguments, which each command checks.
+  app.add_option("arguments", parsed.positional)->group("");
+}
+
+// "--out" from CLI11's "--out: 1 required OUT.glb missing", or "" when the
+// message does not start with an option name.
+std::string option_in(const std::string& message) {
+  const size_t colon = message.find(':');
+  if (message.rfind("--", 0) != 0 || colon == std::string::npos) return "";
+  return message.substr(0, colon);
+}
+
+}  // namespace
+
+Options parse(int argc, char** argv, int first, const CommandSpec& command) {
+  for (int i = first; i < argc; ++i)
+    if (std::string(argv[i]) == "--list-options") throw OptionList{&command};
+  CLI::App app;
+  app.set_help_flag();  // --help is answered before a command parses (run_command)
+  app.allow_extras();   // unknown options come back to us, for "did you mean"
+  Parsed parsed;
+  add_options(app, command, parsed);
+  std::vector<std::string> args;
+  for (int i = argc - 1; i >= first; --i) args.emplace_back(argv[i]);  // CLI11 takes them last first
+  try {
+    app.parse(args);
+  } catch (const CLI::ArgumentMismatch& e) {
+    const std::string message = e.what();
+    if (message.find("disallowed flag override") != std::string::npos)
+      throw UsageError("--" + message.substr(0, message.find(' ')) + " takes no value");
+    if (message.find(" missing") != std::string::npos && !option_in(message).empty())
+      throw UsageError(option_in(message) + " needs a value");
+    throw UsageError(message);
+  } catch (const CLI::ParseError& e) {
+    throw UsageError(e.what());
+  }
+  for (const std::string& extra : app.remaining()) {
+    if (extra == "--") continue;  // the end of the options
+    if (extra.size() > 1 && extra[0] == '-') {
+      const std::string name = extra.substr(0, extra.find('='));
+      const size_t start = name.find_first_not_of('-');
+      throw UsageError("unknown option " + name +
+                       did_you_mean(start == std::string::npos ? "" : name.substr(start), command));
+    }
+    parsed.positional.push_back(extra);
+  }
+  Options o;
+  o.positional = std::move(parsed.positional);
+  for (const OptionSpec& option : command.options) {
+    if (option.value.empty()) {
+      const size_t given = app.count("--" + option.name);
+      if (given > 1) throw UsageError("--" + option.name + " given twice");
+      if (given == 1) o.flags.insert(option.name);
+      continue;
+    }
+    const std::vector<std::string>& values = parsed.values[option.name];
+    if (values.size() > 1) throw UsageError("--" + option.name + " given twice");
+    if (values.size() == 1) o.values[option.name] = values.front();
   }
   return o;
 }
@@ -176,38 +234,47 @@ std::vector<std::string> split_list(const std::string& s) {
   return out;
 }
 
-std::string command_help(const std::string& usage, const std::string& name) {
-  // The command's own lines: its synopsis ("  name ...") and the lines
-  // indented under it, up to the next command or the end of the list.
-  std::istringstream in(usage);
-  std::string line, own, common;
-  bool in_command = false, after_commands = false;
-  while (std::getline(in, line)) {
-    if (after_commands) {
-      common += line + "\n";
-      continue;
-    }
-    const bool synopsis = line.size() > 2 && line.compare(0, 2, "  ") == 0 && line[2] != ' ';
-    if (synopsis)
-      in_command = line.compare(2, name.size() + 1, name + " ") == 0;
-    else if (line.empty() && !own.empty())
-      after_commands = true;
-    if (in_command && (synopsis || line.compare(0, 3, "   ") == 0)) own += line.substr(2) + "\n";
+namespace {
+
+// CLI11's help layout under keysmith's usage line, summary, notes and exit
+// codes.
+class HelpFormatter : public CLI::Formatter {
+ public:
+  explicit HelpFormatter(const CommandSpec& command) : command_(command) { column_width(30); }
+
+  std::string make_help(const CLI::App* app, std::string, CLI::AppFormatMode mode) const override {
+    const CommandSpec& c = command_;
+    std::string help = "usage: " + c.program + (c.name.empty() ? "" : " " + c.name) + " " + c.synopsis + "\n\n";
+    help += c.summary + "\n" + make_groups(app, mode);  // ends with a blank line
+    if (!c.notes.empty()) help += c.notes + "\n";
+    return help + kExitCodesHelp;
   }
-  if (own.empty()) return usage;
-  return "usage: keysmith " + own + "\n" + common;
+
+ private:
+  const CommandSpec& command_;
+};
+
+}  // namespace
+
+std::string command_help(const CommandSpec& command) {
+  CLI::App app;
+  app.set_help_flag("-h,--help", "this help")->group("options");
+  Parsed unused;
+  add_options(app, command, unused);
+  app.formatter(std::make_shared<HelpFormatter>(command));
+  return app.help();
 }
 
-int run_command(int argc, char** argv, const std::vector<Command>& commands, const char* usage) {
+int run_command(int argc, char** argv, const std::vector<Command>& commands, const std::string& usage) {
   auto code = [](ExitCode c) { return static_cast<int>(c); };
   if (argc < 2) {
-    std::fputs(usage, stderr);
+    std::fputs(usage.c_str(), stderr);
     return code(ExitCode::usage);
   }
   const std::string command = argv[1];
   try {
     if (command == "--help" || command == "-h" || command == "help") {
-      std::fputs(usage, stdout);
+      std::fputs(usage.c_str(), stdout);
       return code(ExitCode::success);
     }
     if (command == "--version") {
@@ -216,11 +283,11 @@ int run_command(int argc, char** argv, const std::vector<Command>& commands, con
     }
     for (const Command& c : commands) {
       if (command != c.name) continue;
-      // `keysmith retarget --help`: that command's part of the usage.
+      // `keysmith retarget --help`: that command's own help, whatever else is given.
       for (int i = 2; i < argc; ++i) {
         const std::string a = argv[i];
         if (a == "--help" || a == "-h") {
-          std::fputs(command_help(usage, command).c_str(), stdout);
+          std::fputs(command_help(command_spec(command)).c_str(), stdout);
           return code(ExitCode::success);
         }
       }
@@ -231,11 +298,14 @@ int run_command(int argc, char** argv, const std::vector<Command>& commands, con
     // Every option the command's parser accepts, as `--name VALUE` or
     // `--name` (flags), one per line: for shell completion and for the test
     // that --help lists them all.
-    for (const std::string& name : list.values) std::printf("--%s VALUE\n", name.c_str());
-    for (const std::string& name : list.flags) std::printf("--%s\n", name.c_str());
+    for (const OptionSpec& option : list.command->options)
+      std::printf("--%s%s\n", option.name.c_str(), option.value.empty() ? "" : " VALUE");
     return code(ExitCode::success);
   } catch (const UsageError& e) {
-    std::fprintf(stderr, "error: %s\n%s", one_line(e.what()).c_str(), "run `keysmith --help` for usage\n");
+    const bool known =
+        std::any_of(commands.begin(), commands.end(), [&](const Command& c) { return command == c.name; });
+    std::fprintf(stderr, "error: %s\nrun `keysmith %s--help` for usage\n", one_line(e.what()).c_str(),
+                 known ? (command + " ").c_str() : "");
     return code(ExitCode::usage);
   } catch (const InputError& e) {
     std::fprintf(stderr, "error: %s\n", one_line(e.what()).c_str());

@@ -70,17 +70,18 @@ std::vector<ManifestJob> read_manifest(const std::string& path, const std::optio
     const std::string command = entry["command"].get<std::string>();
     if (command != "transfer" && command != "retarget")
       throw InputError(where + ": command '" + command + "' is not transfer or retarget");
-    const std::set<std::string> values = job_value_options(command), flags = job_flags(command);
+    const CommandSpec& options = command_spec(command);
     std::vector<std::string> args = {"keysmith", command};
     for (const auto& [key, value] : entry.items()) {
       if (key == "command") continue;
       const std::string field = where + ": \"" + key + "\"";
-      if (flags.count(key)) {
+      const OptionSpec* option = options.find(key);
+      if (!option) throw InputError(field + ": not an option of " + command);
+      if (option->value.empty()) {
         if (!value.is_boolean()) throw InputError(field + ": a flag takes true or false");
         if (value.get<bool>()) args.push_back("--" + key);
         continue;
       }
-      if (!values.count(key)) throw InputError(field + ": not an option of " + command);
       std::string text_value;
       if (value.is_string()) {
         text_value = value.get<std::string>();
@@ -109,7 +110,7 @@ std::vector<ManifestJob> read_manifest(const std::string& path, const std::optio
     ManifestJob job;
     job.index = static_cast<int>(j + 1);
     try {
-      job.spec = plan_job(command, parse(static_cast<int>(argv.size()), argv.data(), 2, values, flags));
+      job.spec = plan_job(command, parse(static_cast<int>(argv.size()), argv.data(), 2, options));
     } catch (const UsageError& e) {
       throw InputError(where + ": " + e.what());
     }
@@ -131,7 +132,7 @@ std::string batch_state_path(const std::string& manifest, const std::optional<ks
 }  // namespace
 
 int cmd_batch(int argc, char** argv) {
-  const Options o = parse(argc, argv, 2, {"shard", "report", "threads"}, {"resume", "quiet"});
+  const Options o = parse(argc, argv, 2, command_spec("batch"));
   if (o.positional.size() != 1) throw UsageError("batch needs one manifest (keysmith batch JOBS.json)");
   const std::string manifest = o.positional[0];
   std::optional<ks::Shard> shard;

@@ -19,9 +19,7 @@ namespace ks = keysmith;
 namespace fs = std::filesystem;
 
 int cmd_diff(int argc, char** argv) {
-  std::set<std::string> allowed = kRenderOptionNames;
-  allowed.insert({"out", "threshold", "tolerance", "shapes"});
-  const Options o = parse(argc, argv, 2, allowed);
+  const Options o = parse(argc, argv, 2, command_spec("diff"));
   if (o.positional.size() != 2) throw UsageError("diff takes two input files (A.glb B.glb)");
   const std::string path_a = o.positional[0], path_b = o.positional[1];
   ks::SetDiffOptions options;

@@ -16,10 +16,7 @@ namespace keysmith::cli {
 namespace ks = keysmith;
 
 int cmd_evaluate(int argc, char** argv) {
-  const Options o =
-      parse(argc, argv, 2,
-            {"result", "reference", "baseline", "training", "exclude", "pairs", "report", "moving-threshold", "regions",
-             "blink-shapes", "closing-shapes", "contacts", "combinations"});
+  const Options o = parse(argc, argv, 2, command_spec("evaluate"));
   if (!o.positional.empty()) throw UsageError("evaluate takes no positional argument '" + o.positional[0] + "'");
   const std::string result_path = o.require("result"), reference_path = o.require("reference");
   const ks::BlendshapeSet reference = ks::read_blendshape_set(reference_path);

@@ -9,7 +9,7 @@ namespace keysmith::cli {
 namespace ks = keysmith;
 
 int cmd_inspect(int argc, char** argv) {
-  const Options o = parse(argc, argv, 2, {});
+  const Options o = parse(argc, argv, 2, command_spec("inspect"));
   if (o.positional.size() != 1) throw UsageError("inspect takes one FILE");
   const std::string& path = o.positional[0];
   const ks::BlendshapeSet set = ks::read_blendshape_set(path);

@@ -8,7 +8,7 @@ namespace keysmith::cli {
 namespace {
 
 int run_job(const std::string& command, int argc, char** argv) {
-  const JobSpec spec = plan_job(command, parse(argc, argv, 2, job_value_options(command), job_flags(command)));
+  const JobSpec spec = plan_job(command, parse(argc, argv, 2, command_spec(command)));
   SharedWork shared;
   return execute_job(spec, shared, "");
 }

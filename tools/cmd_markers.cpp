@@ -16,7 +16,7 @@ namespace keysmith::cli {
 namespace ks = keysmith;
 
 int cmd_markers(int argc, char** argv) {
-  const Options o = parse(argc, argv, 2, {"source", "target", "out", "markers", "pairs"});
+  const Options o = parse(argc, argv, 2, command_spec("markers"));
   if (!o.positional.empty()) throw UsageError("markers takes no positional argument '" + o.positional[0] + "'");
   const std::string out_path = o.require("out");
   const CharacterPair pair = read_character_pair(o);

@@ -8,7 +8,7 @@
 namespace keysmith::cli {
 
 int cmd_merge(int argc, char** argv) {
-  const Options o = parse(argc, argv, 2, {"out"});
+  const Options o = parse(argc, argv, 2, command_spec("merge"));
   const std::string out = o.require("out");
   if (o.positional.empty())
     throw UsageError("merge needs the shard files to join (keysmith merge --out OUT.glb PART...)");

@@ -10,7 +10,7 @@ namespace keysmith::cli {
 namespace ks = keysmith;
 
 int cmd_regions(int argc, char** argv) {
-  const Options o = parse(argc, argv, 2, {"target", "count", "out", "examples", "position-weight", "seed"});
+  const Options o = parse(argc, argv, 2, command_spec("regions"));
   if (!o.positional.empty()) throw UsageError("regions takes no positional argument '" + o.positional[0] + "'");
   const std::string target_path = o.require("target"), out = o.require("out");
   ks::AutoRegionOptions options;

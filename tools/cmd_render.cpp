@@ -40,11 +40,8 @@ ks::Image stack(const ks::Image& image, const ks::Image& below) {
 }  // namespace
 
 int cmd_render(int argc, char** argv) {
-  std::vector<char*> args(argv, argv + argc);
-  const bool sheet = take_flag(args, "--sheet"), exr = take_flag(args, "--exr");
-  std::set<std::string> allowed = kRenderOptionNames;
-  allowed.insert({"out", "shapes", "reference", "heat-max"});
-  const Options o = parse(static_cast<int>(args.size()), args.data(), 2, allowed);
+  const Options o = parse(argc, argv, 2, command_spec("render"));
+  const bool sheet = o.has("sheet"), exr = o.has("exr");
   if (o.positional.size() != 1) throw UsageError("render takes one input file (IN.glb)");
   const std::string in_path = o.positional[0], out_dir = o.require("out");
   const ks::SetRenderOptions options = render_options(o, 512, "front");

@@ -15,9 +15,7 @@ namespace keysmith::cli {
 namespace ks = keysmith;
 
 int cmd_sheet(int argc, char** argv) {
-  std::set<std::string> allowed = kRenderOptionNames;
-  allowed.insert({"columns", "rows", "out", "heat", "heat-max", "title"});
-  const Options o = parse(argc, argv, 2, allowed);
+  const Options o = parse(argc, argv, 2, command_spec("sheet"));
   if (!o.positional.empty()) throw UsageError("sheet takes no positional argument '" + o.positional[0] + "'");
   const std::string out_path = o.require("out");
   ks::ComparisonOptions options;

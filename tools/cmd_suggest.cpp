@@ -15,8 +15,7 @@ namespace keysmith::cli {
 namespace ks = keysmith;
 
 int cmd_suggest(int argc, char** argv) {
-  const Options o =
-      parse(argc, argv, 2, {"source", "count", "regions", "region-count", "pairs", "report"}, {"no-mirror"});
+  const Options o = parse(argc, argv, 2, command_spec("suggest"));
   if (!o.positional.empty()) throw UsageError("suggest takes no positional argument '" + o.positional[0] + "'");
   const std::string source_path = o.require("source");
   ks::SuggestOptions options;

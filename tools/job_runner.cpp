@@ -210,21 +210,6 @@ ks::Fingerprint job_state_fingerprint(const JobSpec& spec, const std::string& ba
   return f;
 }
 
-std::set<std::string> job_value_options(const std::string& command) {
-  std::set<std::string> allowed = {"source",         "target",  "out",     "pairs",       "markers",
-                                   "correspondence", "only",    "backend", "device",      "report",
-                                   "batch",          "threads", "shard",   "source-mesh", "target-mesh"};
-  if (command == "retarget")
-    allowed.insert({"regions", "region-count", "weights", "examples", "soft-border", "mirror"});
-  return allowed;
-}
-
-std::set<std::string> job_flags(const std::string& command) {
-  std::set<std::string> flags = {"quiet", "verbose", "resume", "no-normals"};
-  if (command == "retarget") flags.insert("no-mirror");
-  return flags;
-}
-
 JobSpec plan_job(const std::string& command, const Options& o) {
   JobSpec spec;
   spec.command = command;

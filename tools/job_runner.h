@@ -25,10 +25,6 @@
 
 namespace keysmith::cli {
 
-// The long options (with a value) and the flags of a job command.
-std::set<std::string> job_value_options(const std::string& command);
-std::set<std::string> job_flags(const std::string& command);
-
 // A job with its options checked (numbers, choices, combinations).
 struct JobSpec {
   std::string command;  // "transfer" or "retarget"

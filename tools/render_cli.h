@@ -12,9 +12,6 @@
 
 namespace keysmith::cli {
 
-// The option names render_options() reads.
-inline const std::set<std::string> kRenderOptionNames = {"size", "views", "facing", "samples", "threads"};
-
 // --size WxH (default `default_size`), --views a,b (default `default_views`),
 // --facing +z|-z|+x|-x (default +z, glTF's convention), --samples N (N x N primary
 // rays per pixel), --threads N.
@@ -40,14 +37,6 @@ inline SetRenderOptions render_options(const Options& o, int default_size, const
   if (auto s = o.get_int("samples", 1, 8)) r.render.pixel_samples = *s;
   if (auto t = o.get_int("threads", 1, 1024)) r.render.threads = *t;
   return r;
-}
-
-// Removes every `flag` (an option without a value, which cli::parse does not
-// know) from `args` and says whether there was one.
-inline bool take_flag(std::vector<char*>& args, const std::string& flag) {
-  const auto before = args.size();
-  std::erase_if(args, [&](const char* a) { return flag == a; });
-  return args.size() != before;
 }
 
 // A shape name as a file name: characters other than letters, digits, '-',

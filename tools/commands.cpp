@@ -1,0 +1,362 @@
+#include "tools/commands.h"
+
+#include <stdexcept>
+
+namespace keysmith::cli {
+
+const char* const kExitCodesHelp =
+    "exit codes: 0 success, 1 usage error, 2 bad input, 3 numerical failure,\n"
+    "            4 some shapes failed (the rest written), 5 compute device unavailable or failed\n";
+
+const OptionSpec* CommandSpec::find(const std::string& option) const {
+  for (const OptionSpec& o : options)
+    if (o.name == option) return &o;
+  return nullptr;
+}
+
+namespace {
+
+const char* const kCharacterFiles =
+    "SRC and TGT are .glb/.gltf files or OBJ folders (Neutral.obj + <name>.obj, frames in\n"
+    "natural order); OUT is a .glb, or a folder for OBJ files (sets too large for one file).\n";
+
+// Options several commands share, defined once so their help reads the same.
+const OptionSpec kPairs{"pairs", "P.tsv",
+                        "source_name<TAB>target_name per line: which source expression makes\n"
+                        "which target shape (default: the same names, ARKit spellings matched)"};
+const OptionSpec kMarkers{"markers", "M.txt",
+                          "marker pairs (source_vertex target_vertex label per line) for\n"
+                          "characters of different topology"};
+const OptionSpec kCorrespondence{"correspondence", "C.txt",
+                                 "reuse the correspondence saved there for this pair and these\n"
+                                 "markers, else compute it and save it there (needs --markers)"};
+const OptionSpec kOnly{"only", "a,b,c", "produce only these source expressions"};
+const OptionSpec kSourceMesh{"source-mesh", "NAME",
+                             "which mesh of a glTF source with several (a mesh or node name;\n"
+                             "Blender's Face.001 matches Face); default: its only mesh, else\n"
+                             "its only mesh with morph targets"};
+const OptionSpec kTargetMesh{"target-mesh", "NAME", "the same for the target"};
+const OptionSpec kBackend{"backend", "auto|cpu|vulkan|reference",
+                          "where the per-triangle kernels run: auto (default) takes a Vulkan\n"
+                          "GPU, else cpu (float32 SIMD on every core); vulkan any Vulkan\n"
+                          "device, lavapipe included; reference the double-precision CPU\n"
+                          "code the others are tested against (slow)"};
+const OptionSpec kDevice{"device", "NAME", "Vulkan device index or name substring (or $KEYSMITH_DEVICE)"};
+const OptionSpec kJobReport{"report", "R.json",
+                            "per-shape status, residuals, weights; timings per stage; the\n"
+                            "version, inputs and options of the run"};
+const OptionSpec kBatch{"batch", "N", "shapes per kernel batch (default 32)"};
+const OptionSpec kThreads{"threads", "N", "worker threads (default: every core, or $KEYSMITH_THREADS)"};
+const OptionSpec kNoNormals{"no-normals", "",
+                            "a GLB without normals (about half the size; viewers shade it\n"
+                            "flat). Normals are left out on their own, with a note, when the\n"
+                            "shapes could pass the 4 GiB a GLB holds with them"};
+const OptionSpec kShard{"shard", "I/N",
+                        "only the I-th of N contiguous parts of the shapes, written as a\n"
+                        "part for `keysmith merge`"};
+const OptionSpec kResume{"resume", "",
+                         "continue a killed run of the same command from the shapes it\n"
+                         "finished (kept in OUT.glb.partial/; any changed input or option\n"
+                         "starts afresh, saying why)"};
+const OptionSpec kVerbose{"verbose", "", "also the time of each stage, on stderr", 'v'};
+const OptionSpec kQuiet{"quiet", "",
+                        "no progress, notes or summary; errors only (progress: a bar on a\n"
+                        "terminal, else a line every $KEYSMITH_PROGRESS_SECONDS, default 10)",
+                        'q'};
+const OptionSpec kRegionCount{"region-count", "K", "automatic regions to make (default 72)"};
+
+// The options of transfer, and of retarget before its own.
+std::vector<OptionSpec> job_options(const std::string& target_help, const std::string& out_help) {
+  return {{"source", "SRC", "the source character: its neutral and the expressions to carry over"},
+          {"target", "TGT", target_help},
+          {"out", "OUT.glb", out_help},
+          kPairs,
+          kMarkers,
+          kCorrespondence,
+          kOnly,
+          kSourceMesh,
+          kTargetMesh,
+          kBackend,
+          kDevice,
+          kJobReport,
+          kBatch,
+          kThreads,
+          kNoNormals,
+          kShard,
+          kResume,
+          kVerbose,
+          kQuiet};
+}
+
+CommandSpec transfer_spec() {
+  CommandSpec c;
+  c.name = "transfer";
+  c.synopsis = "--source SRC --target TGT --out OUT.glb [options]";
+  c.summary = "plain deformation transfer of every source expression onto the target";
+  c.options = job_options("the target character's neutral",
+                          "the transferred shapes: a .glb with a morph target per expression,\n"
+                          "or a folder for OBJ files");
+  c.notes = kCharacterFiles;
+  return c;
+}
+
+CommandSpec retarget_spec() {
+  CommandSpec c;
+  c.name = "retarget";
+  c.synopsis = "--source SRC --target TGT --out OUT.glb [options]";
+  c.summary =
+      "the full method: deformation transfer corrected, per triangle and region, the way\n"
+      "the target's own shapes (the artist's examples) differ from plain transfer";
+  c.options = job_options("the target character: its neutral and the artist's example shapes",
+                          "the retargeted shapes: a .glb with a morph target per expression,\n"
+                          "or a folder for OBJ files");
+  const std::vector<OptionSpec> own = {
+      {"examples", "a,b,c",
+       "which target shapes are training examples (default: every target\n"
+       "shape paired with a source expression)"},
+      {"regions", "REG|one",
+       "region labels per triangle or vertex, or one region; default:\n"
+       "automatic regions from the examples (--region-count)"},
+      kRegionCount,
+      {"soft-border", "S",
+       "blend region weights across borders with a Gaussian of S times\n"
+       "the bounding-box diagonal (default 0.3; 0: hard borders)"},
+      {"weights", "bounded|clamped", "the region weight solve (default bounded)"},
+      {"mirror", "own|blend|off",
+       "a one-sided example (eyeBlinkLeft) mirrored becomes the opposite\n"
+       "expression's example: for its result only (own, default), also in\n"
+       "every other shape's blend (blend), or not made (off)"},
+      {"no-mirror", "", "the same as --mirror off"},
+  };
+  c.options.insert(c.options.begin() + 3, own.begin(), own.end());
+  c.notes = kCharacterFiles;
+  return c;
+}
+
+CommandSpec evaluate_spec() {
+  CommandSpec c;
+  c.name = "evaluate";
+  c.synopsis = "--result OUT.glb --reference REF.glb [options]";
+  c.summary =
+      "per-shape error against the artist's shapes, in % of the reference's bounding-box\n"
+      "diagonal: mean, p95 and max over the moving vertices, far vertices, flipped\n"
+      "triangles, per-region scores, eyelid and lip contact gaps";
+  c.options = {
+      {"result", "OUT.glb", "the shapes to score (a result of transfer or retarget)"},
+      {"reference", "REF.glb", "the artist's shapes of the same character"},
+      {"baseline", "B.glb", "a second result scored on the same pairs, shown beside"},
+      {"training", "TGT", "leave this file's shapes (the training examples) out of the score"},
+      {"exclude", "a,b", "leave these shapes out of the score"},
+      kPairs,
+      {"regions", "REG", "also a score per region (labels per triangle or vertex)"},
+      {"moving-threshold", "F",
+       "a vertex counts as moving beyond F of the diagonal in the result or\n"
+       "the reference (default 1e-3)"},
+      {"blink-shapes", "a,b", "the shapes whose eyelid gap is measured (default: by name)"},
+      {"closing-shapes", "a,b", "the shapes whose lip gap is measured (default: by name)"},
+      {"contacts", "FILE",
+       "contact pairs to measure (`shape a b` per line, 0-based vertices);\n"
+       "only these shapes' gaps are measured"},
+      {"combinations", "a+b,...|none",
+       "sums of shapes scored together (default: jawOpen+mouthClose where\n"
+       "both exist; none: no combinations)"},
+      {"report", "R.json", "every number of the table, as JSON"},
+  };
+  return c;
+}
+
+CommandSpec markers_spec() {
+  CommandSpec c;
+  c.name = "markers";
+  c.synopsis = "--source SRC --target TGT --out M.txt [options]";
+  c.summary =
+      "propose marker pairs from same-named expressions and geometric extremes, for the\n"
+      "user to edit; prints the quality of the correspondence they give";
+  c.options = {
+      {"source", "SRC", "the source character"},
+      {"target", "TGT", "the target character (other topology)"},
+      {"out", "M.txt", "where the proposed markers are written"},
+      {"markers", "SEED.txt", "markers to keep, first and unchanged; the rest is proposed around them"},
+      kPairs,
+  };
+  c.notes = kCharacterFiles;
+  return c;
+}
+
+CommandSpec regions_spec() {
+  CommandSpec c;
+  c.name = "regions";
+  c.synopsis = "--target TGT --out REG [options]";
+  c.summary = "automatic regions from the target's artist examples, as retarget makes them";
+  c.options = {
+      {"target", "TGT", "the target character with its example shapes"},
+      {"out", "REG", "where the region labels (one per triangle) are written"},
+      {"count", "K", "regions to make (default 72)"},
+      {"examples", "a,b", "the shapes the regions follow (default: every shape of the target)"},
+      {"position-weight", "W",
+       "weight of position against motion in the triangle features\n"
+       "(default 100: compact patches; 0: motion alone)"},
+      {"seed", "S", "seed of the k-means restarts (default 1)"},
+  };
+  return c;
+}
+
+CommandSpec suggest_spec() {
+  CommandSpec c;
+  c.name = "suggest";
+  c.synopsis = "--source SRC [options]";
+  c.summary =
+      "ranks source expressions by how much of the whole set they explain as examples:\n"
+      "which to sculpt first for a new target";
+  c.options = {
+      {"source", "SRC", "the source character with its expressions"},
+      {"count", "N", "how many expressions to pick (default 5)"},
+      {"pairs", "P.tsv", "rank only the source expressions this pairs file names"},
+      {"regions", "REG|one", "region labels on the source, or one region (default: automatic)"},
+      {"region-count", "K", "automatic regions to make (default 18)"},
+      {"no-mirror", "", "a one-sided pick does not also stand for its mirrored side"},
+      {"report", "R.json", "the ranking as JSON"},
+  };
+  return c;
+}
+
+// --size, --views, --facing, --samples, --threads (tools/render_cli.h reads them).
+std::vector<OptionSpec> render_options(const std::string& size, const std::string& views) {
+  return {{"size", "WxH", "image size (default " + size + ")"},
+          {"views", "a,b", "front, three-quarter, side (default " + views + ")"},
+          {"facing", "+z|-z|+x|-x", "the axis the face looks along (default +z, glTF's)"},
+          {"samples", "N", "N x N rays per pixel, 1-8 (default 1)"},
+          {"threads", "N", "render threads (default: every core)"}};
+}
+
+CommandSpec render_spec() {
+  CommandSpec c;
+  c.name = "render";
+  c.synopsis = "IN --out DIR [options]";
+  c.summary = "ray-traced images of each shape of IN (a .glb/.gltf or OBJ folder)";
+  c.options = {
+      {"out", "DIR", "the folder for the images (SHAPE_VIEW.png)"},
+      {"shapes", "a,b", "only these shapes; the neutral is 'neutral' (default: all and the neutral)"},
+      {"reference", "REF.glb", "error heat maps: each shape's distance to REF's shape of that name"},
+      {"heat-max", "PCT", "the heat scale's top, in % of the diagonal (default: from the data)"},
+      {"sheet", "", "also DIR/sheet.png, every image on one contact sheet"},
+      {"exr", "", "also each image as a half-float OpenEXR (linear RGB, alpha: coverage)"},
+  };
+  const auto shared = render_options("512x512", "front");
+  c.options.insert(c.options.end(), shared.begin(), shared.end());
+  return c;
+}
+
+CommandSpec diff_spec() {
+  CommandSpec c;
+  c.name = "diff";
+  c.synopsis = "A B [options]";
+  c.summary =
+      "renders two sets shape by shape and says which shapes changed; exit 4 when a shape\n"
+      "changed in a view or the sets' shapes differ";
+  c.options = {
+      {"out", "DIR", "images A | B | difference of every changed shape and view"},
+      {"threshold", "PCT", "a shape changed when over PCT % of its pixels did (default 0.1)"},
+      {"tolerance", "LEVELS", "a pixel changed when a channel moved over LEVELS/255 (default 3)"},
+      {"shapes", "a,b", "only these shapes"},
+  };
+  const auto shared = render_options("256x256", "front,three-quarter");
+  c.options.insert(c.options.end(), shared.begin(), shared.end());
+  return c;
+}
+
+CommandSpec sheet_spec() {
+  CommandSpec c;
+  c.name = "sheet";
+  c.synopsis = "--columns LABEL=FILE,... --out SHEET.png [options]";
+  c.summary = "comparison sheet: one row per expression, one column per file";
+  c.options = {
+      {"columns", "LABEL=FILE,...", "the files to compare, each under its label"},
+      {"out", "SHEET.png", "the sheet"},
+      {"rows", "a,b", "the expressions to show (default: every one of any column)"},
+      {"heat", "LABEL", "heat-map columns: each file's distance to that column's shapes"},
+      {"heat-max", "PCT", "the heat scale's top, in % of the diagonal (default: from the data)"},
+      {"title", "TEXT", "a title over the sheet"},
+  };
+  const auto shared = render_options("256x256", "front (one view)");
+  c.options.insert(c.options.end(), shared.begin(), shared.end());
+  return c;
+}
+
+CommandSpec batch_spec() {
+  CommandSpec c;
+  c.name = "batch";
+  c.synopsis = "JOBS.json [options]";
+  c.summary =
+      "runs the transfer and retarget jobs of a manifest, the work they share done once;\n"
+      "exit 4 when a job failed or had failed shapes";
+  c.options = {
+      {"shard", "I/N", "only the I-th of N parts of the jobs"},
+      {"resume", "", "skip the jobs a killed batch finished, continue the one it was in"},
+      {"report", "R.json", "every job's summary, as JSON"},
+      {"threads", "N", "worker threads of every job (default: every core)"},
+      kQuiet,
+  };
+  c.notes =
+      "JOBS.json: {\"jobs\": [{\"command\": \"retarget\", \"source\": \"SRC\", \"target\": \"TGT\",\n"
+      "\"out\": \"OUT.glb\", \"examples\": [\"jawOpen\"], ...}]}: every key but \"command\" is a long\n"
+      "option of that command; true for a flag; paths relative to the manifest's folder.\n";
+  return c;
+}
+
+CommandSpec merge_spec() {
+  CommandSpec c;
+  c.name = "merge";
+  c.synopsis = "--out OUT.glb PART...";
+  c.summary =
+      "joins the shards of one run (--shard I/N), in any order, into the file the\n"
+      "unsharded run writes, byte for byte";
+  c.options = {{"out", "OUT.glb", "the joined file"}};
+  return c;
+}
+
+CommandSpec inspect_spec() {
+  CommandSpec c;
+  c.name = "inspect";
+  c.synopsis = "FILE";
+  c.summary = "meshes, counts, morph target names, bounding box of a .glb/.gltf or OBJ folder";
+  return c;
+}
+
+}  // namespace
+
+const std::vector<CommandSpec>& command_specs() {
+  static const std::vector<CommandSpec> specs = {
+      inspect_spec(), transfer_spec(), retarget_spec(), evaluate_spec(), markers_spec(), regions_spec(),
+      suggest_spec(), render_spec(),   diff_spec(),     sheet_spec(),    batch_spec(),   merge_spec(),
+  };
+  return specs;
+}
+
+const CommandSpec& command_spec(const std::string& name) {
+  for (const CommandSpec& c : command_specs())
+    if (c.name == name) return c;
+  throw std::logic_error("no command '" + name + "' in the command table");
+}
+
+std::string program_usage() {
+  std::string usage =
+      "usage: keysmith <command> [options]       (keysmith --version: the version)\n"
+      "\n"
+      "commands:\n";
+  for (const CommandSpec& c : command_specs()) {
+    usage += "  " + c.name + " " + c.synopsis + "\n";
+    std::string line;
+    for (const char ch : c.summary + "\n") {
+      if (ch != '\n') {
+        line += ch;
+        continue;
+      }
+      usage += "      " + line + "\n";
+      line.clear();
+    }
+  }
+  return usage + "\nkeysmith COMMAND --help: that command's options.\n" + kCharacterFiles + "\n" + kExitCodesHelp;
+}
+
+}  // namespace keysmith::cli
