@@ -1,5 +1,10 @@
 #include "host/method/transfer.h"
 
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <numbers>
+
 #include "compute/math/parallel_for.h"
 
 namespace keysmith {
@@ -10,10 +15,8 @@ DeformationTransfer::DeformationTransfer(const Mesh& source_neutral, const std::
     : target_(target), clock_(clock), source_file_neutral_(source_neutral.V) {
   const BlendshapeSet& target_set = *target.set;
   clock.time("prepare source", [&] {
-    correspondence_ = given ? *given
-                            : identity_correspondence(source_neutral.F, static_cast<int>(source_neutral.V.rows()),
-                                                      target_set.neutral.F, target_set.vertex_count(), source_path,
-                                                      target_path);
+    correspondence_ =
+        given ? *given : identity_correspondence(source_neutral, target_set.neutral, source_path, target_path);
     S0_ = correspondence_.align(source_neutral.V);
     source_rest_ = compute_rest_frames(S0_, source_neutral.F);
     rows_ = energy_rows(correspondence_, source_rest_, target.rest, target.weld.welded_count());
@@ -28,6 +31,18 @@ DeformationTransfer::DeformationTransfer(const Mesh& source_neutral, const std::
     notes_.push_back(source_path + ": " + std::to_string(source_rest_.degenerate_count) +
                      " degenerate source triangles carry no gradient and were left out of the energy");
   if (given) notes_.push_back("correspondence: " + given->kind);
+  if (!given) {
+    // Same topology in another frame (units, axes): say so, since the motion
+    // is then carried scaled and turned.
+    const double degrees =
+        std::acos(std::clamp(0.5 * (correspondence_.rotation.trace() - 1.0), -1.0, 1.0)) * 180.0 / std::numbers::pi;
+    if (std::abs(std::log(correspondence_.scale)) > std::log(1.1) || degrees > 5.0) {
+      char text[160];
+      std::snprintf(text, sizeof text, "%.4g times the source's size, turned %.0f degrees", correspondence_.scale,
+                    degrees);
+      notes_.push_back(target_path + ": " + text + "; the source's motion is carried into its frame");
+    }
+  }
   const TrianglePairs& identity = target.identity_rows;
   const bool same_rows =
       rows_.rows() == identity.rows() && rows_.source == identity.source && rows_.target == identity.target;
@@ -99,7 +114,8 @@ std::vector<Eigen::MatrixXd> transfer_shapes(const BlendshapeSet& source, const 
   const TargetModel model = prepare_target(target);
   DeformationTransfer transfer(source.neutral, "source", model, "target", correspondence, backend, clock);
   std::vector<Eigen::MatrixXd> out;
-  for (Eigen::MatrixXd& D : transfer.transfer(source.shapes).D) out.push_back(model.weld.to_file_positions(model.V0 + D));
+  for (Eigen::MatrixXd& D : transfer.transfer(source.shapes).D)
+    out.push_back(model.weld.to_file_positions(model.V0 + D));
   return out;
 }
 

@@ -4,6 +4,9 @@
 // transfer.
 #include <gtest/gtest.h>
 
+#include <Eigen/Geometry>
+#include <cmath>
+
 #include "compute/kernels.h"
 #include "host/core/errors.h"
 #include "host/method/target_model.h"
@@ -55,6 +58,33 @@ TEST(Transfer, TheIdentityCorrespondenceReusesTheTargetsSystem) {
   EXPECT_LT(transfer.transfer({s.neutral.V}).D[0].cwiseAbs().maxCoeff(), kExact);
 }
 
+// A target of the same topology placed elsewhere (a hundredth of the size, a
+// quarter turn about y, moved: another tool's units and axes) gets the
+// source's motion in its own frame: its result is the placed copy of the
+// result on the unplaced target. The quarter turn keeps the anchor's
+// per-axis medians exact; `puff` moves every vertex, so its translation
+// comes from the anchor alone and shows a motion carried at the wrong scale.
+TEST(Transfer, ASameTopologyTargetInAnotherFrameGetsTheMotionInItsFrame) {
+  ks::BlendshapeSet s = expressions(ks::testing::dome_grid(9));
+  s.names.push_back("puff");
+  s.shapes.push_back(s.neutral.V + ks::testing::bump(s.neutral.V, 0.0, 0.0, 4.0, {0.02, 0.03, 0.1}));
+  ks::BlendshapeSet t, placed;
+  t.neutral = ks::testing::proportioned_target(s.neutral);
+  const double scale = 0.01;
+  const Eigen::Matrix3d turn = Eigen::AngleAxisd(M_PI / 2, Eigen::Vector3d::UnitY()).toRotationMatrix();
+  const Eigen::RowVector3d move(0.0, 1.6, 0.3);
+  auto place = [&](const Eigen::MatrixXd& X) -> Eigen::MatrixXd {
+    return ((scale * X * turn.transpose()).rowwise() + move).eval();
+  };
+  placed.neutral = t.neutral;
+  placed.neutral.V = place(t.neutral.V);
+  auto cpu = ks::make_reference_backend();
+  const auto plain = ks::transfer_shapes(s, t, *cpu), moved = ks::transfer_shapes(s, placed, *cpu);
+  const double diagonal = ks::bounding_box_diagonal(placed.neutral.V);
+  for (size_t k = 0; k < plain.size(); ++k)
+    EXPECT_LT((moved[k] - place(plain[k])).rowwise().norm().maxCoeff() / diagonal, kExact) << s.names[k];
+}
+
 TEST(Transfer, DifferentTopologyWithoutACorrespondenceIsRefused) {
   const ks::BlendshapeSet s = expressions(ks::testing::dome_grid(7));
   ks::BlendshapeSet t;
@@ -76,7 +106,8 @@ TEST(TrainingSet, ExamplesFollowTheTargetFileOrderAndMirroredOnesComeLast) {
   const auto names = ks::match_names(s.names, t.names, std::nullopt);
   ks::StageClock clock;
   const auto source = ks::memory_shape_source(s, "s.glb");
-  const ks::TrainingSet own = ks::select_training_set(*source, t, "t.glb", names, tm, {}, ks::MirrorUse::own_shape, clock);
+  const ks::TrainingSet own =
+      ks::select_training_set(*source, t, "t.glb", names, tm, {}, ks::MirrorUse::own_shape, clock);
   ASSERT_EQ(own.size(), 3);
   EXPECT_EQ(own.names(), (std::vector<std::string>{"smile_L", "jawOpen", "smile_R"}));
   EXPECT_EQ(own.examples[2].mirrored_from, "smile_L");
@@ -85,12 +116,15 @@ TEST(TrainingSet, ExamplesFollowTheTargetFileOrderAndMirroredOnesComeLast) {
   ASSERT_EQ(own.mirrored.size(), 1u);
   // The grid is symmetric in x: the mirrored smile_L is smile_R.
   EXPECT_LT((own.examples[2].t_file - s.shapes[2]).cwiseAbs().maxCoeff(), 1e-9);
-  const ks::TrainingSet blend = ks::select_training_set(*source, t, "t.glb", names, tm, {}, ks::MirrorUse::blend, clock);
+  const ks::TrainingSet blend =
+      ks::select_training_set(*source, t, "t.glb", names, tm, {}, ks::MirrorUse::blend, clock);
   EXPECT_EQ(blend.blended, (std::vector<int>{0, 1, 2}));
-  const ks::TrainingSet off = ks::select_training_set(*source, t, "t.glb", names, tm, {"jawOpen"}, ks::MirrorUse::off, clock);
+  const ks::TrainingSet off =
+      ks::select_training_set(*source, t, "t.glb", names, tm, {"jawOpen"}, ks::MirrorUse::off, clock);
   EXPECT_EQ(off.names(), (std::vector<std::string>{"jawOpen"}));
-  EXPECT_EQ(ks::testing::error_of(
-                [&] { ks::select_training_set(*source, t, "t.glb", names, tm, {"browUp"}, ks::MirrorUse::off, clock); }),
+  EXPECT_EQ(ks::testing::error_of([&] {
+              ks::select_training_set(*source, t, "t.glb", names, tm, {"browUp"}, ks::MirrorUse::off, clock);
+            }),
             "t.glb: --examples names 'browUp', which is no target shape paired with a source expression");
 }
 

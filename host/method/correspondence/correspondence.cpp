@@ -1,6 +1,7 @@
 #include "host/method/correspondence/correspondence.h"
 
 #include "host/core/errors.h"
+#include "host/method/correspondence/similarity.h"
 
 namespace keysmith {
 
@@ -8,9 +9,11 @@ Eigen::MatrixXd Correspondence::align(const Eigen::MatrixXd& X) const {
   return (((scale * rotation) * X.transpose()).colwise() + translation).transpose();
 }
 
-Correspondence identity_correspondence(const Eigen::MatrixXi& source_F, int source_vertex_count,
-                                       const Eigen::MatrixXi& target_F, int target_vertex_count,
-                                       const std::string& source_path, const std::string& target_path) {
+Correspondence identity_correspondence(const Mesh& source, const Mesh& target, const std::string& source_path,
+                                       const std::string& target_path) {
+  const Eigen::MatrixXi &source_F = source.F, &target_F = target.F;
+  const int source_vertex_count = static_cast<int>(source.V.rows()),
+            target_vertex_count = static_cast<int>(target.V.rows());
   if (source_vertex_count != target_vertex_count || source_F.rows() != target_F.rows() || source_F != target_F)
     throw InputError(source_path + ": topology differs from " + target_path + " (" +
                      std::to_string(source_vertex_count) + " vertices / " + std::to_string(source_F.rows()) +
@@ -23,6 +26,12 @@ Correspondence identity_correspondence(const Eigen::MatrixXi& source_F, int sour
   c.vertex_weight.setZero(target_vertex_count, 3);
   c.vertex_source.col(0) = Eigen::VectorXi::LinSpaced(target_vertex_count, 0, target_vertex_count - 1);
   c.vertex_weight.col(0).setOnes();
+  // Every vertex is a marker. Meshes whose vertices lie on a line have no
+  // frame to fit (and no triangle to transfer): they keep the identity.
+  try {
+    const Similarity fit = fit_similarity(source.V, target.V, source_path).transform;
+    c.scale = fit.scale, c.rotation = fit.rotation, c.translation = fit.translation;
+  } catch (const InputError&) {}
   return c;
 }
 

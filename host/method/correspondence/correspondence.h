@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "compute/kernels.h"
+#include "host/core/mesh.h"
 
 namespace keysmith {
 
@@ -38,11 +39,14 @@ struct Correspondence {
   Eigen::MatrixXd align(const Eigen::MatrixXd& source_positions) const;
 };
 
-// Identity correspondence of a source and target with the same triangles.
-// Throws InputError naming `source_path` when the topologies differ.
-Correspondence identity_correspondence(const Eigen::MatrixXi& source_F, int source_vertex_count,
-                                       const Eigen::MatrixXi& target_F, int target_vertex_count,
-                                       const std::string& source_path, const std::string& target_path);
+// Identity correspondence of a source and target with the same triangles,
+// aligned by the similarity that best fits every source vertex to its target
+// vertex (Umeyama): a target of the same topology in other units, turned or
+// moved (by its node or in its vertices) gets the source's motion scaled and
+// turned into its own frame, as a marker-aligned one does. Throws InputError
+// naming `source_path` when the topologies differ.
+Correspondence identity_correspondence(const Mesh& source, const Mesh& target, const std::string& source_path,
+                                       const std::string& target_path);
 
 // The energy rows of `c` for the kernels: rows whose source or target rest
 // triangle is degenerate are dropped, and the vertex table is built over the
