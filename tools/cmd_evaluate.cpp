@@ -60,11 +60,11 @@ int cmd_evaluate(int argc, char** argv) {
 
   std::printf("error against %s, %% of its bounding-box diagonal (%.6g), over vertices moving > %.3g%%\n",
               reference_path.c_str(), ev.diagonal, 100 * ev.moving_threshold);
-  std::printf("%-24s %7s %8s %8s %8s %7s %7s%s\n", "shape", "moving", "mean", "p95", "max", "flipped", "far",
-              base ? "  baseline mean" : "");
+  std::printf("%-24s %7s %8s %8s %8s %7s %7s %8s%s\n", "shape", "moving", "mean", "p95", "max", "flipped", "far",
+              "drift", base ? "  baseline mean" : "");
   auto print_row = [&](const ks::ShapeScore& s) {
-    std::printf("%-24s %7d %8.4f %8.4f %8.4f %7d %7d", s.name.c_str(), s.moving, s.mean, s.p95, s.max, s.flipped,
-                s.far);
+    std::printf("%-24s %7d %8.4f %8.4f %8.4f %7d %7d %8.4f", s.name.c_str(), s.moving, s.mean, s.p95, s.max, s.flipped,
+                s.far, s.drift);
     if (const ks::ShapeScore* b = baseline_of(s.name)) std::printf("  %13.4f", b->mean);
     std::printf("\n");
   };
@@ -73,7 +73,11 @@ int cmd_evaluate(int argc, char** argv) {
   // scripts/fidelity.sh reads fields 4 and 5 of this line: keep them the
   // count and the mean.
   std::printf("%-24s %7d %8.4f", "mean over shapes", ev.scored_count(), ev.mean_of_means());
-  if (base) std::printf("  %47.4f", base->mean_of_means());
+  if (base) std::printf("  %56.4f", base->mean_of_means());
+  std::printf("\n");
+  // Drift: what the mean over moving vertices cannot see (ShapeScore::drift).
+  std::printf("drift of the vertices the reference holds still: mean %.4f%%", ev.mean_drift());
+  if (base) std::printf(" (baseline %.4f%%)", base->mean_drift());
   std::printf("\n");
   // Spikes show in every table: the worst vertex, and the shapes that have
   // vertices more than kFarVertexPercent off ("far" above).

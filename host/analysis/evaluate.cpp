@@ -24,6 +24,14 @@ double Evaluation::mean_of_means() const {
   return n > 0 ? sum / n : 0.0;
 }
 
+double Evaluation::mean_drift() const {
+  double sum = 0;
+  for (const ShapeScore& s : shapes)
+    if (!s.combination) sum += s.drift;
+  const int n = scored_count();
+  return n > 0 ? sum / n : 0.0;
+}
+
 double Evaluation::worst_vertex() const {
   double worst = 0;
   for (const ShapeScore& s : shapes)
@@ -351,7 +359,10 @@ Evaluation evaluate(const BlendshapeSet& result, const std::string& result_path,
     std::vector<double> e;
     std::vector<double> sum(membership.empty() ? 0 : region_sum.size(), 0.0);
     std::vector<int> count(sum.size(), 0);
+    double still_error = 0;
+    int still = 0;
     for (Eigen::Index v = 0; v < error.size(); ++v) {
+      if (!(moved_truth(v) > threshold)) still_error += error(v), ++still;
       if (!(moved_result(v) > threshold || moved_truth(v) > threshold)) continue;
       e.push_back(error(v));
       if (!membership.empty())
@@ -361,6 +372,7 @@ Evaluation evaluate(const BlendshapeSet& result, const std::string& result_path,
         }
     }
     score_errors(std::move(e), to_percent, s);
+    s.drift = still > 0 ? still_error / still * to_percent : 0.0;
     for (size_t r = 0; r < sum.size(); ++r) {
       if (count[r] == 0) continue;
       const RegionScore rs{static_cast<int>(r), count[r], sum[r] / count[r] * to_percent};

@@ -58,6 +58,11 @@ struct ShapeScore {
   int moving = 0;                     // vertices that move in the result or the reference
   double mean = 0, p95 = 0, max = 0;  // % of the diagonal, over the moving vertices
   int far = 0;                        // moving vertices more than kFarVertexPercent off
+  // Drift: the mean error, % of the diagonal, of the vertices the reference
+  // holds still (moving by at most the threshold). The mean over moving
+  // vertices cannot see a result that slides its still part by just under the
+  // threshold; this can. Users notice a forehead that moves under jawOpen.
+  double drift = 0;
   // Triangles whose normal points against the reference neutral's normal of
   // the same triangle, in the result and in the reference shape.
   int flipped = 0, reference_flipped = 0;
@@ -82,6 +87,7 @@ struct Evaluation {
   // Combinations asked for whose parts are not all in the result and the reference.
   std::vector<std::string> unmatched_combinations;
   double mean_of_means() const;  // over the shapes that are not combinations, % of the diagonal
+  double mean_drift() const;     // ShapeScore::drift over the same shapes
   int scored_count() const;      // shapes that are not combinations
   // The worst vertex of the scored shapes (% of the diagonal) and its shape
   // ("" when none is scored); how many scored shapes have a far vertex.

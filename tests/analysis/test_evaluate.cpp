@@ -180,6 +180,28 @@ TEST(Evaluate, FarVerticesAndTheWorstVertexShowSpikes) {
   EXPECT_EQ(e.far_shape_count(), 1);
 }
 
+// The blind spot of the mean over moving vertices: a result whose still part
+// slides by half the moving threshold scores the same mean as the exact
+// result, and only the drift shows it (half the threshold, 0.05%).
+TEST(Evaluate, DriftShowsAStillPartSlidingUnderTheThreshold) {
+  const ks::Mesh m = ks::testing::dome_grid(9);
+  const Eigen::MatrixXd truth = m.V + ks::testing::bump(m.V, 0.0, 0.0, 0.3, {0.0, 0.0, 0.1});
+  const ks::BlendshapeSet reference = make_set(m, {"puff"}, {truth});
+  const double diagonal = ks::bounding_box_diagonal(m.V), threshold = 1e-3 * diagonal;
+  Eigen::MatrixXd slid = truth;
+  int still = 0;
+  for (Eigen::Index v = 0; v < m.V.rows(); ++v)
+    if ((truth.row(v) - m.V.row(v)).norm() <= threshold) slid(v, 0) += 0.5 * threshold, ++still;
+  ASSERT_GT(still, 0);
+  const ks::Evaluation exact = evaluate(make_set(m, {"puff"}, {truth}), reference);
+  const ks::Evaluation e = evaluate(make_set(m, {"puff"}, {slid}), reference);
+  EXPECT_EQ(shape(e, "puff").moving, shape(exact, "puff").moving);
+  EXPECT_NEAR(shape(e, "puff").mean, shape(exact, "puff").mean, 1e-12);
+  EXPECT_NEAR(shape(exact, "puff").drift, 0.0, 1e-12);
+  EXPECT_NEAR(shape(e, "puff").drift, 0.05, 1e-9);
+  EXPECT_NEAR(e.mean_drift(), 0.05, 1e-9);
+}
+
 TEST(Evaluate, RegionMeansSeeOnlyTheirRegion) {
   const ks::Mesh m = ks::testing::dome_grid(9);
   ks::Regions regions;
