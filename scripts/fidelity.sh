@@ -15,40 +15,41 @@ mkdir -p "$out"
 # tables do not need them. Errors and warnings still show.
 exec 2> >(grep -v '^note: ' >&2)
 
-# score LABEL METHOD RESULT EXCLUDE MIRRORED: mean held-out error over all
-# scored shapes, then over those that are not mirror images of an example.
-score() {
-  local all rest
-  all=$($K evaluate --result "$3" --reference "$target" --pairs "$pairs" --exclude "$4" |
-    awk '/mean over shapes/ {printf "%s shapes %s %%", $4, $5}')
-  rest=$($K evaluate --result "$3" --reference "$target" --pairs "$pairs" --exclude "$4,$5" \
-           --report "${3%.glb}-rest.json" | awk '/mean over shapes/ {printf "%s shapes %s %%", $4, $5}')
-  printf '%-12s %-50s %-22s %s\n' "$1" "$2" "$all" "$rest"
-  methods+=("$2=${3%.glb}-rest.json")
+# The halves of scripts/fidelity_split.tsv (MakeHuman -> ICT face) as comma
+# lists of target shapes ("A+B" targets as both parts): defaults are chosen
+# on validation, the tables report test.
+split_half_targets() {
+  awk -F'\t' -v want="$1" '!/^#/ && $1 == want {gsub(/\+/, ",", $3); out = out (out ? "," : "") $3} END {print out}' \
+    scripts/fidelity_split.tsv
 }
+validation_targets=$(split_half_targets validation)
+test_targets=$(split_half_targets test)
 
-# Split-half check of the choice: the not-mirrored shapes in name order go
-# alternately to halves A and B; the method best on A is scored on B, beside
-# the default, so choosing on the scored shapes is seen for what it costs.
-split_half() {
-  python3 - "${methods[@]}" <<'PY'
-import json, sys
-runs = {}
-for arg in sys.argv[1:]:
-    method, path = arg.split("=", 1)
-    runs[method] = {s["name"]: s["mean_percent"] for s in json.load(open(path))["result"]["shapes"]
-                    if not s.get("combination")}
-names = sorted(next(iter(runs.values())))
-if len(names) < 4:
-    print(f"  {len(names)} shape(s): too few to split"); sys.exit(0)
-halves = (names[0::2], names[1::2])
-mean = lambda m, half: sum(runs[m][n] for n in half) / len(half)
-default = next(m for m in runs if m.endswith("mirror own"))
-for a, b in ((0, 1), (1, 0)):
-    best = min((m for m in runs if m != "plain transfer"), key=lambda m: mean(m, halves[a]))
-    print(f"  chosen on half {'AB'[a]} ({len(halves[a])} shapes): {best}: {mean(best, halves[b]):.4f} on half "
-          f"{'AB'[b]}; default {mean(default, halves[b]):.4f}; plain transfer {mean('plain transfer', halves[b]):.4f}")
-PY
+# score LABEL METHOD RESULT EXCLUDE MIRRORED: the mean held-out error over all
+# scored shapes; then, without the mirrored shapes, over the validation half
+# and over the test half, with the test half's worst vertex, shapes with
+# vertices more than 3% off, and drift of the still vertices.
+# A pair without a split in that file (Godette: one shape held out that is no
+# mirror image) shows "-" for validation and all its unmirrored shapes as test.
+score() {
+  local all validation="   -" other_half=""
+  all=$($K evaluate --result "$3" --reference "$target" --pairs "$pairs" --exclude "$4" |
+    awk '/mean over shapes/ {printf "%2d %.4f", $4, $5}')
+  if [ "$pair" = mh-ict_face ]; then
+    validation=$($K evaluate --result "$3" --reference "$target" --pairs "$pairs" \
+                   --exclude "$4${5:+,$5},$test_targets" | awk '/mean over shapes/ {printf "%2d %.4f", $4, $5}')
+    other_half=",$validation_targets"
+  fi
+  $K evaluate --result "$3" --reference "$target" --pairs "$pairs" --exclude "$4${5:+,$5}$other_half" \
+    --report "${3%.glb}-test.json" > /dev/null
+  test=$(python3 -c 'import json, sys; r = json.load(open(sys.argv[1]))["result"]
+n = sum(1 for s in r["shapes"] if not s.get("combination"))
+print("%2d %.4f  %5.2f%% %2d  %.4f" % (n, r["mean_of_means_percent"], r["worst_vertex_percent"],
+      r["shapes_with_far_vertices"], r["mean_drift_percent"]))' "${3%.glb}-test.json")
+  printf '%-12s %-52s %-10s %-10s %s\n' "$1" "$2" "$all" "$validation" "$test"
+}
+header() {
+  printf '%-12s %-52s %-10s %-10s %s\n' pair method "all" "valid." "test  (worst, >3%, drift)"
 }
 
 # run_set LABEL EXAMPLES (source names) EXCLUDE (target names) MIRRORED (target
@@ -57,27 +58,26 @@ run_set() {
   local label=$1 examples=$2 exclude=$3 mirrored=$4
   local common=(--source $D/makehuman/makehuman_head.glb --target "$target" --markers "$markers" --pairs "$pairs"
                 --correspondence "$out/$pair.corr" --backend cpu --quiet)
-  methods=()
   echo "# $label: examples $examples; mirrored: ${mirrored:-none}"
-  printf '%-12s %-50s %-22s %s\n' pair method "held-out, all" "held-out, not mirrored"
+  echo "# held-out shapes (count, mean % of the diagonal): all; without the mirrored ones, the"
+  echo "# validation half and the test half of scripts/fidelity_split.tsv"
+  header
   $K transfer "${common[@]}" --out "$out/$label-transfer.glb" > /dev/null
   score "$pair" "plain transfer" "$out/$label-transfer.glb" "$exclude" "$mirrored"
   for weights in bounded clamped; do
     $K retarget "${common[@]}" --examples "$examples" --weights $weights --regions one --out "$out/$label-one-$weights.glb" > /dev/null
     score "$pair" "retarget, 1 region, $weights" "$out/$label-one-$weights.glb" "$exclude" "$mirrored"
   done
-  for count in 18 72; do
+  for count in 18 36; do
     $K retarget "${common[@]}" --examples "$examples" --region-count $count --soft-border 0 --out "$out/$label-$count-hard.glb" > /dev/null
     score "$pair" "retarget, $count automatic regions, hard borders" "$out/$label-$count-hard.glb" "$exclude" "$mirrored"
   done
   $K retarget "${common[@]}" --examples "$examples" --weights clamped --out "$out/$label-default-clamped.glb" > /dev/null
-  score "$pair" "retarget, 72 regions, soft 0.3, clamped" "$out/$label-default-clamped.glb" "$exclude" "$mirrored"
+  score "$pair" "retarget, 36 regions, soft 0.3, clamped" "$out/$label-default-clamped.glb" "$exclude" "$mirrored"
   for mirror in off blend own; do
     $K retarget "${common[@]}" --examples "$examples" --mirror $mirror --out "$out/$label-mirror-$mirror.glb" --report "$out/$label-mirror-$mirror.json" > /dev/null
-    score "$pair" "retarget, 72 regions, soft 0.3, bounded, mirror $mirror" "$out/$label-mirror-$mirror.glb" "$exclude" "$mirrored"
+    score "$pair" "retarget, 36 regions, soft 0.3, bounded, mirror $mirror" "$out/$label-mirror-$mirror.glb" "$exclude" "$mirrored"
   done
-  echo "# split-half check (shapes not mirrored): the method best on one half, scored on the other"
-  split_half
   echo "# contact gaps of the default (mirror own) against plain transfer, % of the diagonal"
   $K evaluate --result "$out/$label-mirror-own.glb" --baseline "$out/$label-transfer.glb" --reference "$target" \
     --pairs "$pairs" --exclude "$exclude" | sed -n '/^contact gaps/,$p'

@@ -18,9 +18,11 @@ namespace keysmith {
 // what `retarget` uses when no regions are given and what `keysmith regions`
 // writes, and `suggest` segments the source with them at its own count.
 //
-// 72 regions: chosen, with soft borders 0.3, by held-out error on MakeHuman ->
-// ICT face (EVALUATION.md).
-inline constexpr int kRetargetRegionCount = 72;
+// 36 regions: chosen, with soft borders 0.3, on the validation half of
+// MakeHuman -> ICT face (scripts/choose_defaults.sh, EVALUATION.md): 0.4905%
+// against 0.4932% (18), 0.4940% (72) and 0.4938% (128); the region count
+// matters little once borders are soft, and fewer regions set up faster.
+inline constexpr int kRetargetRegionCount = 36;
 // Position 100 times the examples' motion makes regions compact patches; on
 // MakeHuman -> ICT face with 36 regions, held-out error 0.534% against 0.560%
 // at weight 1 (EVALUATION.md).
