@@ -56,7 +56,7 @@ header() {
 # names of the shapes mirroring makes), with target/markers/pairs set.
 run_set() {
   local label=$1 examples=$2 exclude=$3 mirrored=$4
-  local common=(--source $D/makehuman/makehuman_head.glb --target "$target" --markers "$markers" --pairs "$pairs"
+  local common=(--source "$source" --target "$target" --markers "$markers" --pairs "$pairs"
                 --correspondence "$out/$pair.corr" --backend cpu --quiet)
   echo "# $label: examples $examples; mirrored: ${mirrored:-none}"
   echo "# held-out shapes (count, mean % of the diagonal): all; without the mirrored ones, the"
@@ -99,7 +99,7 @@ PY
 
 # The five picks of `keysmith suggest` among the expressions the target has
 # (source names), and their target names through the pairs file.
-suggested() { $K suggest --source $D/makehuman/makehuman_head.glb --count 5 --pairs "$pairs" | awk '/^retarget --examples/ {print $3}'; }
+suggested() { $K suggest --source "$source" --count 5 --pairs "$pairs" | awk '/^retarget --examples/ {print $3}'; }
 target_names() {  # comma list of source names -> comma list of target names (A+B splits as both)
   awk -F'\t' -v want="$1" 'BEGIN {n = split(want, w, ","); for (i = 1; i <= n; i++) keep[w[i]] = 1}
     !/^#/ && ($1 in keep) {gsub(/\+/, ",", $2); out = out (out ? "," : "") $2} END {print out}' "$pairs"
@@ -107,13 +107,13 @@ target_names() {  # comma list of source names -> comma list of target names (A+
 # Target names of the shapes that mirroring makes from a run's report.
 mirrored_of() { python3 -c 'import json,sys; print(",".join(m["example"] for m in json.load(open(sys.argv[1])).get("mirror", {}).get("examples", [])))' "$1"; }
 
-fidelity_pair() {  # PAIR TARGET MARKERS PAIRS ISSUE_EXAMPLES(source names)
-  pair=$1 target=$2 markers=$3 pairs=$4
-  local picks sorted_issue sorted_picks
+fidelity_pair() {  # PAIR SOURCE TARGET MARKERS PAIRS ISSUE_EXAMPLES(source names)
+  pair=$1 source=$2 target=$3 markers=$4 pairs=$5
+  local issue=$6 picks sorted_issue sorted_picks
   picks=$(suggested)
-  sorted_issue=$(tr , '\n' <<< "$5" | sort | paste -sd,)
+  sorted_issue=$(tr , '\n' <<< "$issue" | sort | paste -sd,)
   sorted_picks=$(tr , '\n' <<< "$picks" | sort | paste -sd,)
-  local sets=("issue:$5")
+  local sets=("issue:$issue")
   if [ "$sorted_picks" = "$sorted_issue" ]; then
     echo "# $pair: keysmith suggest picks the issue's own five ($picks)"; echo
   else
@@ -123,14 +123,25 @@ fidelity_pair() {  # PAIR TARGET MARKERS PAIRS ISSUE_EXAMPLES(source names)
     local name=${entry%%:*} examples=${entry#*:}
     local label="$pair-$name"
     # A first default run tells which shapes mirroring makes.
-    $K retarget --source $D/makehuman/makehuman_head.glb --target "$target" --markers "$markers" --pairs "$pairs" \
+    $K retarget --source "$source" --target "$target" --markers "$markers" --pairs "$pairs" \
       --correspondence "$out/$pair.corr" --backend cpu --quiet --examples "$examples" --regions one \
       --out "$out/$label-probe.glb" --report "$out/$label-probe.json" > /dev/null
     run_set "$label" "$examples" "$(target_names "$examples")" "$(mirrored_of "$out/$label-probe.json")"
   done
 }
 
-fidelity_pair mh-ict_face $D/ict/ict_face.glb $D/markers_makehuman_head_to_ict_face.txt $D/pairs_makehuman_head_to_ict.tsv \
+fidelity_pair mh-ict_face $D/makehuman/makehuman_head.glb $D/ict/ict_face.glb $D/markers_makehuman_head_to_ict_face.txt $D/pairs_makehuman_head_to_ict.tsv \
   jawOpen,eyeBlinkLeft,mouthSmileLeft,mouthPucker,browInnerUp
-fidelity_pair mh-godette $D/godette/godette_face.glb $D/markers_makehuman_head_to_godette.txt \
+fidelity_pair mh-godette $D/makehuman/makehuman_head.glb $D/godette/godette_face.glb $D/markers_makehuman_head_to_godette.txt \
   $D/pairs_makehuman_head_to_godette.tsv eyeBlinkLeft,viseme_aa,viseme_I,viseme_U,viseme_E
+# The other way round: ICT-FaceKit identity 000 (full head) onto the MakeHuman
+# head, MakeHuman's own shapes the reference. The markers are the shared
+# MakeHuman -> ICT head markers with their columns swapped, the pairs the
+# shared pairs file reversed (its two A+B entries left out: an ICT half alone
+# is no MakeHuman shape). browInnerUp is one of those, so browDown_L takes its
+# place among the issue's five.
+awk '!/^#/ && NF >= 2 {print $2, $1, $3}' $D/markers_makehuman_head_to_ict.txt > "$out/markers_ict_to_makehuman_head.txt"
+awk -F'\t' '!/^#/ && NF == 2 && $2 !~ /\+/ {print $2 "\t" $1}' $D/pairs_makehuman_head_to_ict.tsv \
+  > "$out/pairs_ict_to_makehuman_head.tsv"
+fidelity_pair ict-mh $D/ict/ict_identity000.glb $D/makehuman/makehuman_head.glb "$out/markers_ict_to_makehuman_head.txt" \
+  "$out/pairs_ict_to_makehuman_head.tsv" jawOpen,eyeBlink_L,mouthSmile_L,mouthPucker,browDown_L
