@@ -377,6 +377,7 @@ void print_summary(const JobSpec& spec, const ks::JobResult& result, int failed,
               result.shape_count - failed, spec.out.c_str(), failed, result.backend.c_str());
   std::fflush(stdout);
   for (const std::string& warning : warnings) std::fprintf(stderr, "warning: %s\n", one_line(warning).c_str());
+  for (const std::string& warning : result.warnings) std::fprintf(stderr, "warning: %s\n", one_line(warning).c_str());
   for (const std::string& note : result.notes) std::fprintf(stderr, "note: %s\n", one_line(note).c_str());
   if (spec.options.has("verbose")) {
     std::fprintf(stderr, "time: set-up %.3f s\n", result.setup_seconds);

@@ -82,6 +82,7 @@ nlohmann::json job_summary(const JobResult& result) {
   j["regions"] = result.region_count;
   j["examples"] = result.example_names;
   j["notes"] = result.notes;
+  j["warnings"] = result.warnings;
   if (!result.mirrored.empty() || std::isfinite(result.mirror_residual_mean)) {
     json mirror;
     mirror["residual_mean"] = result.mirror_residual_mean;  // fractions of the bounding-box diagonal
@@ -117,6 +118,7 @@ nlohmann::json shape_entry(const ShapeResult& s) {
   e["status"] = s.status == ShapeStatus::ok ? "ok" : "failed";
   if (!s.error.empty()) e["error"] = s.error;
   e["solve_residual"] = s.solve_residual;
+  e["overshoot"] = s.overshoot;
   if (!s.mirrored_from.empty()) {
     e["mirrored_from"] = s.mirrored_from;
     e["training_reproduction_error"] = s.training_error;

@@ -122,6 +122,25 @@ class Results {
     if (pending_.valid()) pending_.get();
   }
 
+  // One warning naming the shapes with a vertex beyond kOvershootLimit times
+  // the motion of their source and the examples, the worst first.
+  void warn_overshoots() {
+    finish();
+    if (overshoots_.empty()) return;
+    std::stable_sort(overshoots_.begin(), overshoots_.end(),
+                     [](const auto& a, const auto& b) { return a.first > b.first; });
+    std::ostringstream warning;
+    warning << overshoots_.size() << " shape" << (overshoots_.size() == 1 ? "" : "s") << " move a vertex more than "
+            << kOvershootLimit
+            << " times as far as the source expression or any example moves one (likely spikes; look at them): ";
+    const size_t listed = std::min<size_t>(overshoots_.size(), 10);
+    warning.precision(3);
+    for (size_t k = 0; k < listed; ++k)
+      warning << (k ? ", " : "") << overshoots_[k].second << " " << overshoots_[k].first << "x";
+    if (overshoots_.size() > listed) warning << " and " << overshoots_.size() - listed << " more (--report: overshoot)";
+    job_.warnings.push_back(warning.str());
+  }
+
   // One note naming the shapes unlike every example, most affected first.
   void note_far_shapes() {
     finish();
@@ -146,6 +165,9 @@ class Results {
     if (shape.status == ShapeStatus::failed) ++job_.failed;
     if (shape.status == ShapeStatus::ok && shape.far_motion_share > kFarMotionShare)
       far_.emplace_back(shape.far_motion_share, shape.name);
+    if (shape.status == ShapeStatus::ok && !shape.training && shape.mirrored_from.empty() &&
+        shape.overshoot > kOvershootLimit)
+      overshoots_.emplace_back(shape.overshoot, shape.name);
     if (sink_)
       sink_->add(std::move(shape));
     else
@@ -156,7 +178,7 @@ class Results {
   ResultSink* sink_;
   StageClock& clock_;
   std::future<void> pending_;
-  std::vector<std::pair<double, std::string>> far_;
+  std::vector<std::pair<double, std::string>> far_, overshoots_;
 };
 
 // The result positions in the file's vertex order; a shape whose read failed
@@ -175,6 +197,17 @@ void finish_shape(ShapeResult& shape, const TargetModel& target, const Eigen::Ma
   }
   shape.X = target.weld.to_file_positions(target.V0 + D);
 }
+
+// ShapeResult::overshoot of a result displacement D against the largest
+// displacement `reach` the source expression or the examples make; motions
+// below 1e-4 of the diagonal count as that much, so a still source does not
+// make a tiny result motion look infinite.
+double overshoot(const Eigen::MatrixXd& D, double reach, double diagonal) {
+  const double largest = D.rows() == 0 ? 0.0 : D.rowwise().norm().maxCoeff();
+  return largest / std::max(reach, 1e-4 * diagonal);
+}
+
+double largest_displacement(const Eigen::MatrixXd& D) { return D.rows() == 0 ? 0.0 : D.rowwise().norm().maxCoeff(); }
 
 double max_vertex_distance(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B) {
   return A.rows() == 0 ? 0.0 : (A - B).rowwise().norm().maxCoeff();
@@ -264,13 +297,14 @@ JobResult run_transfer(const ShapeSource& source, const TargetModel& tm, const s
           shape.name = sel.output_name[begin + b];
           shape.source_name = source.names()[static_cast<size_t>(batch[b])];
           shape.solve_residual = t.residual[b];
+          shape.overshoot = overshoot(t.D[b], largest_displacement(t.carried[b]), tm.diagonal);
           finish_shape(shape, tm, t.D[b], read.errors[b]);
           if (sink && shape.status == ShapeStatus::ok) sink->prepare(shape);
         },
         1);
     out.add_batch(std::move(shapes));
   });
-  out.finish();
+  out.warn_overshoots();
   result.timings = clock.timings();
   return result;
 }
@@ -335,6 +369,11 @@ JobResult run_retarget(const ShapeSource& source, const TargetModel& tm, const s
     return backend.retarget_chain(RetargetChainData{&tm.rest, &tm.V0, &tm.identity_rows, &trained.maps, &model.mixing});
   });
   result.setup_seconds = seconds_since(start);
+  // The largest motion any example makes: what a retargeted shape may reach
+  // beyond its source's own (ShapeResult::overshoot).
+  double examples_reach = 0;
+  for (const TrainingExample& e : training.examples)
+    examples_reach = std::max(examples_reach, largest_displacement(e.t - tm.V0));
 
   for_batches(sel, options, [&](size_t begin, const std::vector<int>& batch) {
     const size_t count = batch.size();
@@ -397,6 +436,7 @@ JobResult run_retarget(const ShapeSource& source, const TargetModel& tm, const s
           shape.fit_residual = w.fit;
           shape.far_regions = w.far_regions;
           shape.far_motion_share = w.far_motion_share;
+          shape.overshoot = overshoot(D[b], std::max(largest_displacement(t.carried[b]), examples_reach), tm.diagonal);
           const int m = training.example_of(batch[b]);
           if (m >= 0) {
             const TrainingExample& e = training.examples[static_cast<size_t>(m)];
@@ -414,6 +454,7 @@ JobResult run_retarget(const ShapeSource& source, const TargetModel& tm, const s
     out.add_batch(std::move(shapes));
   });
   out.note_far_shapes();
+  out.warn_overshoots();
   result.timings = clock.timings();
   return result;
 }

@@ -69,6 +69,12 @@ struct JobOptions {
 
 enum class ShapeStatus { ok, failed };
 
+// ShapeResult::overshoot beyond which a job warns. The shared pairs reach
+// 1.9 at most (MakeHuman -> Godette's browOuterUp: a cartoon's brows travel
+// farther than a human's) and 1.1 in retarget; a mouth interior sent through
+// the cheek reaches several times its source's motion.
+inline constexpr double kOvershootLimit = 3.0;
+
 struct ShapeResult {
   int sequence = 0;  // position among the job's results
   std::string name;  // output name: the target's where a pair exists, else the source's
@@ -87,6 +93,12 @@ struct ShapeResult {
   // displacement) they hold.
   std::vector<int> far_regions;
   double far_motion_share = 0;
+  // Spikes: the result's largest vertex displacement over the largest the
+  // source expression makes (carried into the target's frame) or, for
+  // retarget, any example makes. Beyond kOvershootLimit the job warns: a
+  // solve that sends a vertex that far has copied a far, unlike source
+  // triangle (a mouth interior through the cheek) or extrapolated a blend.
+  double overshoot = 0;
   // Training shapes: max distance between the chain's result (f_M applied to
   // s_M, solved) and the artist's shape, in units of the target's bounding-box
   // diagonal. It checks the chain; the artist's own shape is what is written.
@@ -136,6 +148,7 @@ struct JobResult {
   std::vector<std::pair<std::string, double>> timings;  // stage -> seconds
   double setup_seconds = 0;                             // from the start of the job to its first batch
   std::vector<std::string> notes;                       // facts a user should know (one line each)
+  std::vector<std::string> warnings;                    // results a user should look at (one line each)
   // How the job was asked for, for its report (set by the caller; "" for
   // none): a JSON object of the options as given, and one of what the
   // result depends on (each input file's size and hash, each option that

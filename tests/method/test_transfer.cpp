@@ -9,6 +9,7 @@
 
 #include "compute/kernels.h"
 #include "host/core/errors.h"
+#include "host/method/pipeline.h"
 #include "host/method/target_model.h"
 #include "host/method/training_set.h"
 #include "host/method/transfer.h"
@@ -95,6 +96,45 @@ TEST(Transfer, DifferentTopologyWithoutACorrespondenceIsRefused) {
   const std::string error =
       ks::testing::error_of([&] { ks::DeformationTransfer(s.neutral, "s.glb", tm, "t.glb", nullptr, *cpu, clock); });
   EXPECT_NE(error.find("s.glb: topology differs from t.glb"), std::string::npos) << error;
+}
+
+// A spike is caught: a correspondence that gives every target triangle the
+// gradient of one small source triangle turned a quarter turn (as a mouth
+// interior may copy a far, unlike source triangle) turns the whole target,
+// whose far side then moves many times farther than anything in the source
+// expression; the job warns and names the shape. The plain expressions of
+// the same set stay near 1.
+TEST(Transfer, AVertexSentFarBeyondTheSourcesMotionIsWarnedOf) {
+  ks::BlendshapeSet s = expressions(ks::testing::dome_grid(9));
+  // "turn": triangle 0's corners turned a quarter about its centroid, in its plane.
+  Eigen::MatrixXd turned = s.neutral.V;
+  const Eigen::RowVector3d centre =
+      (s.neutral.V.row(s.neutral.F(0, 0)) + s.neutral.V.row(s.neutral.F(0, 1)) + s.neutral.V.row(s.neutral.F(0, 2))) /
+      3.0;
+  for (int c = 0; c < 3; ++c) {
+    const Eigen::RowVector3d r = s.neutral.V.row(s.neutral.F(0, c)) - centre;
+    turned.row(s.neutral.F(0, c)) = centre + Eigen::RowVector3d(-r(1), r(0), r(2));
+  }
+  s.names.push_back("turn");
+  s.shapes.push_back(turned);
+  ks::BlendshapeSet t;
+  t.neutral = ks::testing::dome_grid(9);
+  ks::Correspondence c =
+      ks::identity_correspondence(s.neutral, t.neutral, "s.glb", "t.glb");  // the identity's vertex points
+  c.target_triangle = Eigen::VectorXi::LinSpaced(t.neutral.F.rows(), 0, static_cast<int>(t.neutral.F.rows()) - 1);
+  c.source_triangle = Eigen::VectorXi::Zero(c.target_triangle.size());
+  auto cpu = ks::make_reference_backend();
+  const auto names = ks::match_names(s.names, s.names, std::nullopt);
+  const ks::JobResult spiked = ks::run_transfer(s, "s.glb", t, "t.glb", names, &c, *cpu, {});
+  const ks::JobResult plain = ks::run_transfer(s, "s.glb", t, "t.glb", names, nullptr, *cpu, {});
+  ASSERT_EQ(spiked.shapes.size(), 4u);
+  const ks::ShapeResult& turn = spiked.shapes[3];
+  EXPECT_EQ(turn.name, "turn");
+  EXPECT_GT(turn.overshoot, ks::kOvershootLimit);
+  ASSERT_EQ(spiked.warnings.size(), 1u);
+  EXPECT_NE(spiked.warnings[0].find("turn "), std::string::npos) << spiked.warnings[0];
+  for (const ks::ShapeResult& shape : plain.shapes) EXPECT_LT(shape.overshoot, 1.5) << shape.name;
+  EXPECT_TRUE(plain.warnings.empty());
 }
 
 TEST(TrainingSet, ExamplesFollowTheTargetFileOrderAndMirroredOnesComeLast) {
