@@ -3,7 +3,7 @@
 # plain transfer against retarget with each weight solve, region choice and
 # use of mirrored examples, scored against the target's own shapes on the
 # expressions left out of training, for the issue's five examples and for the
-# five `keysmith suggest` picks.
+# five `keysmith suggest` picks; and the spike character (ICT face -> full head).
 #   bash scripts/fidelity.sh [OUT_DIR]   (needs ../shared/data, a build, python3)
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -145,3 +145,41 @@ awk -F'\t' '!/^#/ && NF == 2 && $2 !~ /\+/ {print $2 "\t" $1}' $D/pairs_makehuma
   > "$out/pairs_ict_to_makehuman_head.tsv"
 fidelity_pair ict-mh $D/ict/ict_identity000.glb $D/makehuman/makehuman_head.glb "$out/markers_ict_to_makehuman_head.txt" \
   "$out/pairs_ict_to_makehuman_head.tsv" jawOpen,eyeBlink_L,mouthSmile_L,mouthPucker,browDown_L
+
+# The spike character (EVALUATION.md, "Spikes"): ICT's face onto its own full
+# head, whose neck, scalp and mouth socket (one piece with the lips) the
+# face-only source lacks; scored against ICT's own full-head shapes on the
+# halves of scripts/fidelity_split_spikes.tsv, with target triangles far from
+# the source's surface kept at rest (the default) and copying their nearest
+# source triangle (--keep-rest 0).
+spike_half() { awk -F'\t' -v want="$1" '!/^#/ && $1 == want {out = out (out ? "," : "") $2} END {print out}' \
+  scripts/fidelity_split_spikes.tsv; }
+spike_score() {  # LABEL RESULT EXCLUDE
+  local validation
+  validation=$($K evaluate --result "$2" --reference "$target" --exclude "$3,$(spike_half test)" |
+    awk '/mean over shapes/ {printf "%2d %.4f", $4, $5}')
+  $K evaluate --result "$2" --reference "$target" --exclude "$3,$(spike_half validation)" \
+    --report "${2%.glb}-test.json" > /dev/null
+  printf '%-44s %-10s %s\n' "$1" "$validation" "$(python3 -c 'import json, sys; r = json.load(open(sys.argv[1]))["result"]
+n = sum(1 for s in r["shapes"] if not s.get("combination"))
+print("%2d %.4f  %5.2f%% %2d  %.4f" % (n, r["mean_of_means_percent"], r["worst_vertex_percent"],
+      r["shapes_with_far_vertices"], r["mean_drift_percent"]))' "${2%.glb}-test.json")"
+}
+spikes() {
+  source=$D/ict/ict_face.glb target=$D/ict/ict.glb
+  local examples=jawOpen,eyeBlink_L,mouthSmile_L,mouthPucker,browInnerUp_L mirrored
+  local common=(--source "$source" --target "$target" --markers scripts/markers_ict_face_to_head.txt --backend cpu --quiet)
+  echo "# spikes: ICT face -> ICT full head; retarget examples $examples"
+  printf '%-44s %-10s %s\n' method "valid." "test  (worst, >3%, drift)"
+  for keep in 0 0.01; do
+    local corr=(--correspondence "$out/spikes-keep-$keep.corr" --keep-rest "$keep")
+    $K transfer "${common[@]}" "${corr[@]}" --out "$out/spikes-transfer-keep-$keep.glb" > /dev/null
+    $K retarget "${common[@]}" "${corr[@]}" --examples "$examples" --out "$out/spikes-retarget-keep-$keep.glb" \
+      --report "$out/spikes-retarget-keep-$keep.json" > /dev/null
+    mirrored=$(mirrored_of "$out/spikes-retarget-keep-$keep.json")
+    spike_score "plain transfer, --keep-rest $keep" "$out/spikes-transfer-keep-$keep.glb" "$examples,$mirrored"
+    spike_score "retarget (default), --keep-rest $keep" "$out/spikes-retarget-keep-$keep.glb" "$examples,$mirrored"
+  done
+  echo
+}
+spikes

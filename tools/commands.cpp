@@ -31,6 +31,11 @@ const OptionSpec kCorrespondence{"correspondence", "C.txt",
                                  "reuse the correspondence saved there for this pair and these\n"
                                  "markers, else compute it and save it there (needs --markers)"};
 const OptionSpec kOnly{"only", "a,b,c", "produce only these source expressions"};
+const OptionSpec kKeepRest{"keep-rest", "F",
+                           "with --markers: target triangles farther than F times the diagonal\n"
+                           "from the fitted source's surface (a neck or mouth socket the source\n"
+                           "lacks) keep their rest shape and bend with their neighbours instead\n"
+                           "of copying a far source triangle (default 0.01; 0: off)"};
 const OptionSpec kSourceMesh{"source-mesh", "NAME",
                              "which mesh of a glTF source with several (a mesh or node name;\n"
                              "Blender's Face.001 matches Face); default: its only mesh, else\n"
@@ -73,6 +78,7 @@ std::vector<OptionSpec> job_options(const std::string& target_help, const std::s
           kPairs,
           kMarkers,
           kCorrespondence,
+          kKeepRest,
           kOnly,
           kSourceMesh,
           kTargetMesh,

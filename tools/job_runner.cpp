@@ -196,8 +196,8 @@ ks::Fingerprint job_fingerprint(const std::string& command, const Options& o, co
     else
       f.add_file("--regions", *r);
   }
-  for (const char* value :
-       {"only", "examples", "region-count", "weights", "soft-border", "mirror", "source-mesh", "target-mesh"})
+  for (const char* value : {"only", "examples", "region-count", "weights", "soft-border", "mirror", "source-mesh",
+                            "target-mesh", "keep-rest"})
     f.add_value(std::string("--") + value, o.get(value).value_or(""));
   f.add_value("--no-mirror", o.has("no-mirror") ? "yes" : "no");
   f.add_value("--no-normals", o.has("no-normals") ? "yes" : "no");
@@ -229,6 +229,7 @@ JobSpec plan_job(const std::string& command, const Options& o) {
   if (auto examples = o.get("examples")) job.examples = split_list(*examples);
   if (auto count = o.get_int("region-count", 1)) job.automatic_region_count = *count;
   if (auto soft = o.get_number("soft-border", 0.0)) job.soft_border = *soft;
+  if (auto keep = o.get_number("keep-rest", 0.0, 1.0)) spec.correspondence.keep_rest_distance = *keep;
   if (auto batch = o.get_int("batch", 1)) job.batch_size = *batch;
   spec.threads = o.get_int("threads", 1);
   if (auto text = o.get("shard")) {
@@ -279,21 +280,19 @@ const ks::SceneContext* SharedWork::target_scene(const std::string& path, const 
   return t.scene ? &*t.scene : nullptr;
 }
 
-const ks::ResolvedCorrespondence& SharedWork::correspondence(const std::string& cache_path, const ks::Mesh& source,
-                                                             const std::string& source_path,
-                                                             const std::string& target_path,
-                                                             const std::string& markers_path,
-                                                             const std::string& source_mesh,
-                                                             const std::string& target_mesh) {
+const ks::ResolvedCorrespondence& SharedWork::correspondence(
+    const std::string& cache_path, const ks::Mesh& source, const std::string& source_path,
+    const std::string& target_path, const std::string& markers_path, const std::string& source_mesh,
+    const std::string& target_mesh, const ks::CorrespondenceOptions& options) {
   const auto key = [](const std::string& p) { return std::filesystem::absolute(p).lexically_normal().string(); };
   std::unique_ptr<ks::ResolvedCorrespondence>& c =
       correspondences_[key(source_path) + "\n" + source_mesh + "\n" + key(target_path) + "\n" + target_mesh + "\n" +
-                       key(markers_path)];
+                       key(markers_path) + "\n" + std::to_string(options.keep_rest_distance)];
   if (!c) {
     const ks::BlendshapeSet& target_set = *target(target_path, target_mesh).set;
     const auto markers = ks::read_markers(markers_path, static_cast<int>(source.V.rows()), target_set.vertex_count());
     auto fresh = std::make_unique<ks::ResolvedCorrespondence>(
-        ks::load_or_solve_correspondence(cache_path, source, target_set.neutral, markers, markers_path));
+        ks::load_or_solve_correspondence(cache_path, source, target_set.neutral, markers, markers_path, options));
     c = std::move(fresh);
   }
   return *c;
@@ -420,7 +419,7 @@ int execute_job(const JobSpec& spec, SharedWork& shared, const std::string& labe
   const ks::ResolvedCorrespondence* correspondence = nullptr;
   if (auto markers_path = o.get("markers"))
     correspondence = &shared.correspondence(o.get("correspondence").value_or(""), source->neutral(), source_path,
-                                            target_path, *markers_path, source_mesh, target_mesh);
+                                            target_path, *markers_path, source_mesh, target_mesh, spec.correspondence);
   const ks::Correspondence* given = correspondence ? &correspondence->correspondence : nullptr;
 
   std::vector<std::string> backend_notes;

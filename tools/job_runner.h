@@ -30,6 +30,7 @@ struct JobSpec {
   std::string command;  // "transfer" or "retarget"
   Options options;
   keysmith::JobOptions job;
+  keysmith::CorrespondenceOptions correspondence;  // --keep-rest
   std::optional<keysmith::Shard> shard;
   std::optional<int> threads;
   keysmith::BackendChoice backend = keysmith::BackendChoice::automatic;
@@ -51,7 +52,8 @@ class SharedWork {
                                                          const std::string& source_path, const std::string& target_path,
                                                          const std::string& markers_path,
                                                          const std::string& source_mesh = "",
-                                                         const std::string& target_mesh = "");
+                                                         const std::string& target_mesh = "",
+                                                         const keysmith::CorrespondenceOptions& options = {});
   keysmith::KernelBackend& backend(keysmith::BackendChoice choice, const std::string& device,
                                    std::vector<std::string>& notes);
 

@@ -19,9 +19,10 @@ namespace keysmith {
 // writes, and `suggest` segments the source with them at its own count.
 //
 // 36 regions: chosen, with soft borders 0.3, on the validation half of
-// MakeHuman -> ICT face (scripts/choose_defaults.sh, EVALUATION.md): 0.4905%
-// against 0.4932% (18), 0.4940% (72) and 0.4938% (128); the region count
-// matters little once borders are soft, and fewer regions set up faster.
+// MakeHuman -> ICT face (scripts/choose_defaults.sh, EVALUATION.md): the
+// fewest regions within 1% of the grid's best (0.4934% against 0.4908% at
+// 128); the count matters little once borders are soft, and fewer regions
+// set up faster.
 inline constexpr int kRetargetRegionCount = 36;
 // Position 100 times the examples' motion makes regions compact patches; on
 // MakeHuman -> ICT face with 36 regions, held-out error 0.534% against 0.560%

@@ -6,6 +6,7 @@
 #include <numbers>
 
 #include "compute/math/parallel_for.h"
+#include "host/core/mesh.h"
 
 namespace keysmith {
 
@@ -18,8 +19,26 @@ DeformationTransfer::DeformationTransfer(const Mesh& source_neutral, const std::
     correspondence_ =
         given ? *given : identity_correspondence(source_neutral, target_set.neutral, source_path, target_path);
     S0_ = correspondence_.align(source_neutral.V);
-    source_rest_ = compute_rest_frames(S0_, source_neutral.F);
-    rows_ = energy_rows(correspondence_, source_rest_, target.rest, target.weld.welded_count());
+    Eigen::MatrixXi SF = source_neutral.F;
+    // Rows that keep a target triangle's rest shape (Correspondence::kKeepRest)
+    // follow one more source triangle, on three vertices of their own that no
+    // expression moves: its gradient is the identity in every shape, so every
+    // backend's chains serve these rows as they serve the others.
+    int keep_rest = -1;
+    if ((correspondence_.source_triangle.array() == Correspondence::kKeepRest).any()) {
+      const Eigen::Index n = S0_.rows();
+      const double edge = std::max(0.01 * bounding_box_diagonal(S0_), 1e-9);  // any size: it never deforms
+      S0_.conservativeResize(n + 3, 3);
+      S0_.row(n) = S0_.row(0);
+      S0_.row(n + 1) = S0_.row(0) + Eigen::RowVector3d(edge, 0, 0);
+      S0_.row(n + 2) = S0_.row(0) + Eigen::RowVector3d(0, edge, 0);
+      SF.conservativeResize(SF.rows() + 1, 3);
+      SF.row(SF.rows() - 1) << static_cast<int>(n), static_cast<int>(n + 1), static_cast<int>(n + 2);
+      keep_rest = static_cast<int>(SF.rows() - 1);
+      still_vertices_ = 3;
+    }
+    source_rest_ = compute_rest_frames(S0_, SF);
+    rows_ = energy_rows(correspondence_, source_rest_, target.rest, target.weld.welded_count(), keep_rest);
     // The correspondence speaks of file vertices; the solve of welded ones.
     const Eigen::VectorXi& rep = target.weld.representative;
     welded_source_.resize(rep.size(), 3);
@@ -64,6 +83,10 @@ DeformationTransfer::Batch DeformationTransfer::transfer(const std::vector<Eigen
       static_cast<long>(count),
       [&](long k) {
         source_D[k] = (shapes[k] - source_file_neutral_) * linear.transpose();
+        if (still_vertices_ > 0) {  // the keep-rest triangle's corners never move
+          source_D[k].conservativeResize(source_D[k].rows() + still_vertices_, 3);
+          source_D[k].bottomRows(still_vertices_).setZero();
+        }
         out.carried[k] = carry(source_D[k]);
       },
       1);

@@ -67,7 +67,8 @@ class DeformationTransfer {
   StageClock& clock_;
   Correspondence correspondence_;
   Eigen::MatrixXd source_file_neutral_;  // the source neutral as read
-  Eigen::MatrixXd S0_;                   // the same aligned into the target's frame
+  Eigen::MatrixXd S0_;      // the same aligned into the target's frame (and the keep-rest triangle's corners)
+  int still_vertices_ = 0;  // those corners: 3 when rows keep a target triangle at rest, else 0
   RestFrames source_rest_;
   TrianglePairs rows_;
   Eigen::MatrixXi welded_source_;  // correspondence_.vertex_source on welded target vertices

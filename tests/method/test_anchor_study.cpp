@@ -4,7 +4,7 @@
 // expressions scored against ICT's own shapes. A translation chosen to fit the
 // moving part instead (the mean of carried - D over the vertices the carried
 // source displacement moves) lowers the usual score, the mean error over
-// moving vertices, by about a seventh; it does so by sliding the still part
+// moving vertices, by about a sixth; it does so by sliding the still part
 // of the face (the forehead of a jawOpen) by just under the moving threshold,
 // where that score does not look. `evaluate`'s drift column sees it. Skips
 // without ../shared/data.

@@ -36,10 +36,15 @@ Correspondence identity_correspondence(const Mesh& source, const Mesh& target, c
 }
 
 TrianglePairs energy_rows(const Correspondence& c, const RestFrames& source_rest, const RestFrames& target_rest,
-                          int vertex_count) {
+                          int vertex_count, int keep_rest_source) {
   std::vector<int> source, target;
   for (Eigen::Index p = 0; p < c.source_triangle.size(); ++p) {
-    const int j = c.source_triangle(p), i = c.target_triangle(p);
+    const int i = c.target_triangle(p);
+    int j = c.source_triangle(p);
+    if (j == Correspondence::kKeepRest) {
+      if (keep_rest_source < 0) continue;
+      j = keep_rest_source;
+    }
     if (source_rest.valid[static_cast<size_t>(j)] && target_rest.valid[static_cast<size_t>(i)])
       source.push_back(j), target.push_back(i);
   }

@@ -25,7 +25,12 @@ struct Correspondence {
   // Energy rows: row p asks target triangle target_triangle[p] to follow
   // source triangle source_triangle[p]. A target triangle may appear in several
   // rows (several source triangles), or in none (it then takes no gradient of
-  // its own and follows its neighbours).
+  // its own and follows its neighbours). kKeepRest as the source asks the
+  // target triangle to keep its rest shape in every expression: a triangle no
+  // source triangle lies near (a neck beyond the source's face, a mouth
+  // socket behind its lips) bends smoothly with its neighbours instead of
+  // copying a far, unlike source triangle.
+  static constexpr int kKeepRest = -1;
   Eigen::VectorXi source_triangle;
   Eigen::VectorXi target_triangle;
   // Where each target vertex sits on the aligned source neutral, as up to three
@@ -49,9 +54,11 @@ Correspondence identity_correspondence(const Mesh& source, const Mesh& target, c
                                        const std::string& target_path);
 
 // The energy rows of `c` for the kernels: rows whose source or target rest
-// triangle is degenerate are dropped, and the vertex table is built over the
-// target's (welded) triangles `target_rest.F` with `vertex_count` vertices.
+// triangle is degenerate are dropped, kKeepRest rows take the source triangle
+// `keep_rest_source` (one that never deforms; -1: such rows are dropped), and
+// the vertex table is built over the target's (welded) triangles
+// `target_rest.F` with `vertex_count` vertices.
 TrianglePairs energy_rows(const Correspondence& c, const RestFrames& source_rest, const RestFrames& target_rest,
-                          int vertex_count);
+                          int vertex_count, int keep_rest_source = -1);
 
 }  // namespace keysmith

@@ -16,7 +16,7 @@ namespace keysmith {
 namespace {
 
 constexpr const char* kMagic = "keysmith-correspondence";
-constexpr int kVersion = 1;
+constexpr int kVersion = 2;  // 2: kKeepRest rows, the quality's kept-at-rest count
 // A similarity's scale lies between kMinScale and 1 / kMinScale (a millimetre
 // character onto a kilometre one is 1e-6).
 constexpr double kMinScale = 1e-9;
@@ -100,6 +100,7 @@ CorrespondenceKey correspondence_key(const Mesh& source, const Mesh& target, con
   h.value(o.reject_boundary);
   h.value(o.correspond_covered_pieces);
   h.value(o.piece_coverage);
+  h.value(o.keep_rest_distance);
   CorrespondenceKey key;
   key.source_vertices = static_cast<int>(source.V.rows());
   key.source_triangles = static_cast<int>(source.F.rows());
@@ -161,7 +162,7 @@ std::optional<CachedCorrespondence> load_correspondence(const std::string& path,
     auto f = r.next("quality");
     r.read(f, q.markers, q.scale, q.rotation_degrees, q.marker_mean, q.marker_max, q.source_vertices, q.fitted_vertices,
            q.residual_mean, q.residual_p95, q.residual_max, q.target_triangles, q.corresponded_triangles,
-           q.matched_triangles, q.target_pieces, q.corresponded_pieces, q.rows, q.seconds);
+           q.matched_triangles, q.target_pieces, q.corresponded_pieces, q.rows, q.seconds, q.kept_rest_triangles);
   }
   {
     auto f = r.next("warnings");
@@ -184,7 +185,7 @@ std::optional<CachedCorrespondence> load_correspondence(const std::string& path,
       auto row = r.next("");
       int s = 0, t = 0;
       r.read(row, s, t);
-      if (s < 0 || s >= key.source_triangles || t < 0 || t >= key.target_triangles)
+      if (s < Correspondence::kKeepRest || s >= key.source_triangles || t < 0 || t >= key.target_triangles)
         r.fail("triangle index out of range");
       source_triangle.push_back(s);
       target_triangle.push_back(t);
@@ -229,7 +230,7 @@ void save_correspondence(const std::string& path, const CorrespondenceKey& key, 
       << q.marker_max << ' ' << q.source_vertices << ' ' << q.fitted_vertices << ' ' << q.residual_mean << ' '
       << q.residual_p95 << ' ' << q.residual_max << ' ' << q.target_triangles << ' ' << q.corresponded_triangles << ' '
       << q.matched_triangles << ' ' << q.target_pieces << ' ' << q.corresponded_pieces << ' ' << q.rows << ' '
-      << q.seconds << '\n';
+      << q.seconds << ' ' << q.kept_rest_triangles << '\n';
   out << "warnings " << q.warnings.size() << '\n';
   for (const std::string& w : q.warnings) out << w << '\n';
   out << "rows " << c.source_triangle.size() << '\n';

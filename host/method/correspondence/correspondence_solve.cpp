@@ -297,21 +297,31 @@ Fit fit_source(const Eigen::MatrixXd& S0, const Eigen::MatrixXi& SF, const std::
 void triangle_rows(const TargetPieces& tp, const std::vector<int>& candidates, const ClosestPointIndex& target_index,
                    const Eigen::MatrixXd& X, const Eigen::MatrixXi& SF, const std::vector<int>& source_triangles,
                    const ClosestPointIndex& source_index, double unlimited, double radius, double min_cos,
-                   bool reject_boundary, int target_triangle_count, Correspondence& c, CorrespondenceQuality& q) {
+                   bool reject_boundary, double keep_rest_radius, int target_triangle_count, Correspondence& c,
+                   CorrespondenceQuality& q) {
   std::vector<std::pair<int, int>> rows;  // (source, target)
+  std::vector<uint8_t> kept_rest(static_cast<size_t>(target_triangle_count), 0);
   {
     Eigen::MatrixXd P, N;
     centroid_queries(tp.V, tp.F, target_index.triangle_normals(), candidates, P, N);
     const auto hits = source_index.closest_rows(P, N, unlimited, min_cos);
-    for (size_t k = 0; k < hits.size(); ++k)
-      if (hits[k].found()) rows.emplace_back(hits[k].triangle, candidates[k]);
+    for (size_t k = 0; k < hits.size(); ++k) {
+      if (!hits[k].found()) continue;
+      if (keep_rest_radius > 0 && hits[k].distance > keep_rest_radius) {
+        rows.emplace_back(Correspondence::kKeepRest, candidates[k]);
+        kept_rest[static_cast<size_t>(candidates[k])] = 1;
+      } else {
+        rows.emplace_back(hits[k].triangle, candidates[k]);
+      }
+    }
   }
   {
     Eigen::MatrixXd P, N;
     centroid_queries(X, SF, source_index.triangle_normals(), source_triangles, P, N);
     const auto hits = target_index.closest_rows(P, N, radius, min_cos);
     for (size_t k = 0; k < hits.size(); ++k)
-      if (hits[k].found() && !(reject_boundary && hits[k].on_boundary))
+      if (hits[k].found() && !(reject_boundary && hits[k].on_boundary) &&
+          !kept_rest[static_cast<size_t>(hits[k].triangle)])
         rows.emplace_back(source_triangles[k], hits[k].triangle);
   }
   std::sort(rows.begin(), rows.end(), [](const auto& a, const auto& b) {
@@ -327,6 +337,7 @@ void triangle_rows(const TargetPieces& tp, const std::vector<int>& candidates, c
     matched[static_cast<size_t>(rows[p].second)] = 1;
   }
   q.rows = static_cast<int>(rows.size());
+  q.kept_rest_triangles = static_cast<int>(std::count(kept_rest.begin(), kept_rest.end(), 1));
   q.matched_triangles = static_cast<int>(std::count(matched.begin(), matched.end(), 1));
 }
 
@@ -574,7 +585,7 @@ CorrespondenceSolve solve_correspondence(const Mesh& source, const Mesh& target,
   // 3. Triangle rows in both directions.
   const double unlimited = 10.0 * (diagonal + bounding_box_diagonal(X));
   triangle_rows(tp, candidates, target_index, X, SF, source_triangles, source_index, unlimited, radius, min_cos,
-                o.reject_boundary, static_cast<int>(target.F.rows()), c, q);
+                o.reject_boundary, o.keep_rest_distance * diagonal, static_cast<int>(target.F.rows()), c, q);
 
   // 4. The source point of every target vertex of a corresponded piece.
   vertex_sources(tp, candidates, source_index, source.F, target.V.rows(), unlimited, min_cos, c);
@@ -603,6 +614,10 @@ std::vector<std::string> quality_notes(const CorrespondenceQuality& q) {
                 "correspondence: %d of %d target triangles matched (%.4g%% of the corresponded pieces), %d rows",
                 q.matched_triangles, q.corresponded_triangles, 100.0 * q.matched_share(), q.rows);
   notes.push_back(line);
+  if (q.kept_rest_triangles > 0)
+    notes.push_back("correspondence: " + std::to_string(q.kept_rest_triangles) +
+                    " target triangles lie far from the source's surface and keep their rest shape, bending with "
+                    "their neighbours");
   if (q.corresponded_pieces < q.target_pieces)
     notes.push_back("correspondence: " + std::to_string(q.target_pieces - q.corresponded_pieces) + " of " +
                     std::to_string(q.target_pieces) + " target pieces (" +

@@ -60,6 +60,11 @@ namespace keysmith {
 // face exported again split at every corner: 12.5%) scatter over the head.
 inline constexpr double kRenumberedMarkerMedian = 6.0;
 
+// CorrespondenceOptions::keep_rest_distance by default (`--keep-rest`),
+// chosen on the validation half of MakeHuman -> ICT face
+// (scripts/choose_defaults.sh, EVALUATION.md).
+inline constexpr double kKeepRestDistance = 0.01;
+
 struct CorrespondenceOptions {
   // Sumner's weights (docs/method.md §1): smoothness, identity, and the
   // closest-point weight per step after the first (wC = 0) solve, rising
@@ -91,6 +96,14 @@ struct CorrespondenceOptions {
   // mouth bag, and half of each is covered), so parts follow markers only.
   bool correspond_covered_pieces = false;
   double piece_coverage = 0.5;
+  // A target triangle of a corresponded piece whose centroid lies farther
+  // than this (fraction of the target's diagonal) from every compatible point
+  // of the fitted source keeps its rest shape (Correspondence::kKeepRest)
+  // instead of copying the nearest source triangle, however unlike: where the
+  // source has no surface (the neck and scalp beyond a face-only source, a
+  // mouth socket behind its lips) the target bends smoothly with its
+  // neighbours. 0: every triangle copies its nearest source triangle.
+  double keep_rest_distance = kKeepRestDistance;
 };
 
 struct CorrespondenceQuality {
@@ -107,6 +120,7 @@ struct CorrespondenceQuality {
   int target_triangles = 0;
   int corresponded_triangles = 0;  // triangles of corresponded pieces
   int matched_triangles = 0;       // of those, with at least one energy row
+  int kept_rest_triangles = 0;     // of those, kept at rest: no source surface within keep_rest_distance
   int target_pieces = 0, corresponded_pieces = 0;
   int rows = 0;
   double seconds = 0;

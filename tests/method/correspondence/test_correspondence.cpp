@@ -439,3 +439,52 @@ TEST(CorrespondenceSynthetic, MarkersOfRenumberedVerticesAreRefused) {
   const ks::CorrespondenceSolve solved = ks::solve_correspondence(p.source.neutral, p.target.neutral, swapped, "m.txt");
   EXPECT_FALSE(solved.quality.warnings.empty());
 }
+
+// The spike character (EVALUATION.md, "Spikes"): ICT's face onto its own full
+// head, whose neck, scalp and mouth socket the face-only source lacks. Target
+// triangles far from the fitted source keep their rest shape (the default),
+// instead of copying the face's rim and lips: the neck no longer stretches
+// under jawOpen. Scored against ICT's own full-head shapes, all 57.
+TEST(CorrespondenceRealData, IctFaceOntoItsFullHeadKeepsWhatTheSourceLacksAtRest) {
+  REQUIRE_DATA();
+  const std::string source_path = kData + "/ict/ict_face.glb", target_path = kData + "/ict/ict.glb";
+  const ks::BlendshapeSet source = ks::read_gltf(source_path), target = ks::read_gltf(target_path);
+  const auto markers = ks::read_markers(std::string(KEYSMITH_SOURCE_DIR) + "/scripts/markers_ict_face_to_head.txt",
+                                        source.vertex_count(), target.vertex_count());
+  const std::string path = (fs::temp_directory_path() / "keysmith_keep_rest.corr").string();
+  fs::remove(path);
+  const ks::ResolvedCorrespondence kept =
+      ks::load_or_solve_correspondence(path, source.neutral, target.neutral, markers, "m");
+  ks::CorrespondenceOptions copying;
+  copying.keep_rest_distance = 0;
+  const ks::CorrespondenceSolve copied =
+      ks::solve_correspondence(source.neutral, target.neutral, markers, "m", copying);
+  EXPECT_GT(kept.quality.kept_rest_triangles, 1000);
+  EXPECT_EQ(copied.quality.kept_rest_triangles, 0);
+  EXPECT_EQ(kept.quality.matched_triangles, kept.quality.corresponded_triangles);  // every triangle has a row
+  const Eigen::Index keep_rows = (kept.correspondence.source_triangle.array() == ks::Correspondence::kKeepRest).count();
+  EXPECT_EQ(keep_rows, kept.quality.kept_rest_triangles);  // one row each, and no other row onto them
+
+  // The saved file gives the same rows back.
+  const ks::ResolvedCorrespondence again =
+      ks::load_or_solve_correspondence(path, source.neutral, target.neutral, markers, "m");
+  EXPECT_TRUE(again.loaded) << again.note;
+  EXPECT_EQ(again.correspondence.source_triangle, kept.correspondence.source_triangle);
+  EXPECT_EQ(again.correspondence.target_triangle, kept.correspondence.target_triangle);
+  fs::remove(path);
+
+  const auto names = ks::match_names(source.names, target.names, std::nullopt);
+  auto backend = ks::make_fast_cpu_backend();
+  auto score = [&](const ks::Correspondence& c) {
+    const ks::JobResult r = ks::run_transfer(source, source_path, target, target_path, names, &c, *backend, {});
+    return ks::evaluate(ks::result_set(target, r), "result", target, target_path, std::nullopt, {});
+  };
+  const ks::Evaluation with = score(kept.correspondence), without = score(copied.correspondence);
+  std::cout << "ICT face -> full head, plain transfer: mean " << with.mean_of_means()
+            << "% (copying: " << without.mean_of_means() << "%), worst vertex " << with.worst_vertex() << "% ("
+            << without.worst_vertex() << "%), shapes with vertices over 3% " << with.far_shape_count() << " ("
+            << without.far_shape_count() << ")\n";
+  EXPECT_LT(with.mean_of_means(), 0.8 * without.mean_of_means());
+  EXPECT_LT(with.worst_vertex(), 0.75 * without.worst_vertex());
+  EXPECT_LT(2 * with.far_shape_count(), without.far_shape_count());
+}

@@ -57,8 +57,11 @@ TEST(CorrespondenceStudy, TheFitsScheduleIsNotWhatSeparatesTransferFromTheIndepe
     return Scores{ks::evaluate(ks::result_set(target, t), "t", target, target_path, pairs, held_out).mean_of_means(),
                   ks::evaluate(ks::result_set(target, r), "r", target, target_path, pairs, held_out).mean_of_means()};
   };
-  const ks::CorrespondenceOptions defaults;
-  ks::CorrespondenceOptions schedule, wide, rims;
+  // Without keeping far triangles at rest, which the independent
+  // implementation does not do: the fits alone are compared.
+  ks::CorrespondenceOptions defaults;
+  defaults.keep_rest_distance = 0;
+  ks::CorrespondenceOptions schedule = defaults, wide = defaults, rims = defaults;
   schedule.closest_weights = {1, 10, 100, 1000, 5000};
   schedule.iterations_per_step = 2;
   wide.max_distance = 0.06;
