@@ -81,6 +81,11 @@ run_set() {
   echo "# contact gaps of the default (mirror own) against plain transfer, % of the diagonal"
   $K evaluate --result "$out/$label-mirror-own.glb" --baseline "$out/$label-transfer.glb" --reference "$target" \
     --pairs "$pairs" --exclude "$exclude" | sed -n '/^contact gaps/,$p'
+  echo "# the default against plain transfer, shape by shape: the test half (every shape not mirrored without a split)"
+  local other_half=""
+  [ "$pair" = mh-ict_face ] && other_half=",$validation_targets"
+  $K evaluate --result "$out/$label-mirror-own.glb" --baseline "$out/$label-transfer.glb" --reference "$target" \
+    --pairs "$pairs" --exclude "$exclude${mirrored:+,$mirrored}$other_half" | grep "worse than the baseline"
   echo "# does the far-from-examples share predict the gain? default / transfer error by share (not mirrored)"
   $K evaluate --result "$out/$label-mirror-own.glb" --baseline "$out/$label-transfer.glb" --reference "$target" \
     --pairs "$pairs" --exclude "$exclude${mirrored:+,$mirrored}" --report "$out/$label-own-eval.json" > /dev/null

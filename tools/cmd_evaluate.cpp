@@ -84,6 +84,16 @@ int cmd_evaluate(int argc, char** argv) {
   std::printf("worst vertex %.4f%% (%s); %d of %d shapes have vertices more than %g%% of the diagonal off\n",
               ev.worst_vertex(), ev.worst_shape().c_str(), ev.far_shape_count(), ev.scored_count(),
               ks::kFarVertexPercent);
+  if (base) {
+    // The shapes the result makes worse than the baseline: a method that
+    // wins on the mean may still lose on a shape an artist looks at.
+    const auto worse = ks::shapes_worse_than(ev, *base, 1.1);
+    std::printf("%zu of %d shapes more than 10%% worse than the baseline%s", worse.size(), ev.scored_count(),
+                worse.empty() ? "" : ":");
+    for (size_t k = 0; k < worse.size(); ++k)
+      std::printf("%s %s %.2fx", k ? "," : "", worse[k].first.c_str(), worse[k].second);
+    std::printf("\n");
+  }
   if (ev.scored_count() < static_cast<int>(ev.shapes.size())) {
     std::printf("combinations (displacements added; not in the mean):\n");
     for (const ks::ShapeScore& s : ev.shapes)

@@ -32,6 +32,20 @@ double Evaluation::mean_drift() const {
   return n > 0 ? sum / n : 0.0;
 }
 
+std::vector<std::pair<std::string, double>> shapes_worse_than(const Evaluation& result, const Evaluation& baseline,
+                                                              double factor) {
+  std::vector<std::pair<std::string, double>> worse;
+  for (const ShapeScore& s : result.shapes) {
+    if (s.combination) continue;
+    const auto b = std::find_if(baseline.shapes.begin(), baseline.shapes.end(),
+                                [&](const ShapeScore& t) { return !t.combination && t.name == s.name; });
+    if (b != baseline.shapes.end() && b->mean > 0 && s.mean > factor * b->mean)
+      worse.emplace_back(s.name, s.mean / b->mean);
+  }
+  std::stable_sort(worse.begin(), worse.end(), [](const auto& a, const auto& b) { return a.second > b.second; });
+  return worse;
+}
+
 double Evaluation::worst_vertex() const {
   double worst = 0;
   for (const ShapeScore& s : shapes)

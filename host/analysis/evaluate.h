@@ -96,6 +96,13 @@ struct Evaluation {
   int far_shape_count() const;
 };
 
+// The scored shapes of `result` whose mean error exceeds `factor` times the
+// same shape's in `baseline` (by name; shapes the baseline lacks or scores 0
+// are skipped), with that ratio, the worst first: "no shape more than 10%
+// worse than plain transfer" is factor 1.1.
+std::vector<std::pair<std::string, double>> shapes_worse_than(const Evaluation& result, const Evaluation& baseline,
+                                                              double factor);
+
 struct EvaluateOptions {
   // A vertex "moves" when it is displaced by more than this fraction of the
   // diagonal in the result or in the reference: 1e-3 (0.3 mm on a 30 cm head)

@@ -180,6 +180,26 @@ TEST(Evaluate, FarVerticesAndTheWorstVertexShowSpikes) {
   EXPECT_EQ(e.far_shape_count(), 1);
 }
 
+// Shapes worse than a baseline by more than a factor, the worst first;
+// combinations and shapes the baseline lacks or scores 0 are not compared.
+TEST(Evaluate, ShapesWorseThanTheBaselineAreListedWorstFirst) {
+  auto score = [](const std::string& name, double mean, bool combination = false) {
+    ks::ShapeScore s;
+    s.name = name, s.mean = mean, s.combination = combination;
+    return s;
+  };
+  ks::Evaluation result, baseline;
+  result.shapes = {score("a", 1.05), score("b", 1.5), score("c", 1.2),
+                   score("d", 1.0),  score("e", 2.0), score("a+b", 9.0, true)};
+  baseline.shapes = {score("a", 1.0), score("b", 1.0), score("c", 1.0), score("e", 0.0), score("a+b", 1.0, true)};
+  const auto worse = ks::shapes_worse_than(result, baseline, 1.1);
+  ASSERT_EQ(worse.size(), 2u);
+  EXPECT_EQ(worse[0].first, "b");
+  EXPECT_DOUBLE_EQ(worse[0].second, 1.5);
+  EXPECT_EQ(worse[1].first, "c");
+  EXPECT_TRUE(ks::shapes_worse_than(result, baseline, 2.0).empty());
+}
+
 // The blind spot of the mean over moving vertices: a result whose still part
 // slides by half the moving threshold scores the same mean as the exact
 // result, and only the drift shows it (half the threshold, 0.05%).

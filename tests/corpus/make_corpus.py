@@ -481,6 +481,7 @@ def main():
     case("option/soft_border_negative", retarget(extra=["--soft-border", "-1"]), 1, ["--soft-border"])
     case("option/batch_zero", transfer(extra=["--batch", "0"]), 1, ["--batch"])
     case("option/threads_negative", transfer(extra=["--threads", "-2"]), 1, ["--threads"])
+    case("option/keep_rest_too_large", transfer(extra=["--keep-rest", "2"]), 1, ["--keep-rest"])
     case("option/unknown", transfer(extra=["--sofft-border", "1"]), 1, ["--sofft-border"])
     case("option/misspelt", retarget(extra=["--sofft-border", "1"]), 1, ["did you mean --soft-border?"])
     case("option/misspelt_flag_last", transfer(extra=["--quite"]), 1, ["did you mean --quiet?"])
