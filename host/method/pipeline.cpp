@@ -198,16 +198,23 @@ void finish_shape(ShapeResult& shape, const TargetModel& target, const Eigen::Ma
   shape.X = target.weld.to_file_positions(target.V0 + D);
 }
 
+double largest_displacement(const Eigen::MatrixXd& D) { return D.rows() == 0 ? 0.0 : D.rowwise().norm().maxCoeff(); }
+
 // ShapeResult::overshoot of a result displacement D against the largest
 // displacement `reach` the source expression or the examples make; motions
 // below 1e-4 of the diagonal count as that much, so a still source does not
 // make a tiny result motion look infinite.
 double overshoot(const Eigen::MatrixXd& D, double reach, double diagonal) {
-  const double largest = D.rows() == 0 ? 0.0 : D.rowwise().norm().maxCoeff();
-  return largest / std::max(reach, 1e-4 * diagonal);
+  return largest_displacement(D) / std::max(reach, 1e-4 * diagonal);
 }
 
-double largest_displacement(const Eigen::MatrixXd& D) { return D.rows() == 0 ? 0.0 : D.rowwise().norm().maxCoeff(); }
+// The largest motion any example makes: what a retargeted shape may reach
+// beyond its source's own (ShapeResult::overshoot).
+double largest_example_motion(const TrainingSet& training, const TargetModel& target) {
+  double largest = 0;
+  for (const TrainingExample& e : training.examples) largest = std::max(largest, largest_displacement(e.t - target.V0));
+  return largest;
+}
 
 double max_vertex_distance(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B) {
   return A.rows() == 0 ? 0.0 : (A - B).rowwise().norm().maxCoeff();
@@ -369,11 +376,7 @@ JobResult run_retarget(const ShapeSource& source, const TargetModel& tm, const s
     return backend.retarget_chain(RetargetChainData{&tm.rest, &tm.V0, &tm.identity_rows, &trained.maps, &model.mixing});
   });
   result.setup_seconds = seconds_since(start);
-  // The largest motion any example makes: what a retargeted shape may reach
-  // beyond its source's own (ShapeResult::overshoot).
-  double examples_reach = 0;
-  for (const TrainingExample& e : training.examples)
-    examples_reach = std::max(examples_reach, largest_displacement(e.t - tm.V0));
+  const double examples_reach = largest_example_motion(training, tm);
 
   for_batches(sel, options, [&](size_t begin, const std::vector<int>& batch) {
     const size_t count = batch.size();
