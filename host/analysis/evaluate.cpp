@@ -16,21 +16,17 @@
 
 namespace keysmith {
 
-double Evaluation::mean_of_means() const {
+double Evaluation::mean_over_scored(double ShapeScore::*field) const {
   double sum = 0;
   for (const ShapeScore& s : shapes)
-    if (!s.combination) sum += s.mean;
+    if (!s.combination) sum += s.*field;
   const int n = scored_count();
   return n > 0 ? sum / n : 0.0;
 }
 
-double Evaluation::mean_drift() const {
-  double sum = 0;
-  for (const ShapeScore& s : shapes)
-    if (!s.combination) sum += s.drift;
-  const int n = scored_count();
-  return n > 0 ? sum / n : 0.0;
-}
+double Evaluation::mean_of_means() const { return mean_over_scored(&ShapeScore::mean); }
+
+double Evaluation::mean_drift() const { return mean_over_scored(&ShapeScore::drift); }
 
 std::vector<std::pair<std::string, double>> shapes_worse_than(const Evaluation& result, const Evaluation& baseline,
                                                               double factor) {

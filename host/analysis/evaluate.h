@@ -94,6 +94,9 @@ struct Evaluation {
   double worst_vertex() const;
   std::string worst_shape() const;
   int far_shape_count() const;
+
+ private:
+  double mean_over_scored(double ShapeScore::*field) const;  // that field's mean over the non-combinations
 };
 
 // The scored shapes of `result` whose mean error exceeds `factor` times the

@@ -10,7 +10,6 @@
 // without ../shared/data.
 #include <gtest/gtest.h>
 
-#include <filesystem>
 #include <iostream>
 
 #include "compute/kernels.h"
@@ -21,12 +20,11 @@
 #include "host/method/correspondence/correspondence_solve.h"
 #include "host/method/target_model.h"
 #include "host/method/transfer.h"
+#include "tests/support/shared_pairs.h"
 
 namespace ks = keysmith;
 
 namespace {
-
-const std::string kData = std::string(KEYSMITH_SOURCE_DIR) + "/../shared/data";
 
 // Each piece of D moved by the mean of (reference - D) over its vertices
 // whose reference displacement exceeds `threshold` (all of them for a
@@ -48,14 +46,13 @@ void anchor_to_mean(Eigen::MatrixXd& D, const Eigen::MatrixXd& reference, const 
 }  // namespace
 
 TEST(AnchorStudy, TheMedianKeepsTheStillPartStillWhereAMovingMeanWouldGameTheScore) {
-  if (!std::filesystem::exists(kData + "/ict/ict_face.glb")) GTEST_SKIP() << "needs ../shared/data (absent here)";
-  const std::string source_path = kData + "/makehuman/makehuman_head.glb", target_path = kData + "/ict/ict_face.glb";
-  const std::string pairs_path = kData + "/pairs_makehuman_head_to_ict.tsv";
-  const ks::BlendshapeSet source = ks::read_gltf(source_path), target = ks::read_gltf(target_path);
-  const auto markers =
-      ks::read_markers(kData + "/markers_makehuman_head_to_ict_face.txt", source.vertex_count(), target.vertex_count());
+  if (!ks::testing::has_shared_data()) GTEST_SKIP() << "needs ../shared/data (absent here)";
+  const ks::testing::MakeHumanToIctFace pair;
+  const std::string &source_path = pair.source_path, &target_path = pair.target_path, &pairs_path = pair.pairs_path;
+  const ks::BlendshapeSet &source = pair.source, &target = pair.target;
+  const std::vector<ks::Marker>& markers = pair.markers;
   const ks::CorrespondenceSolve solved = ks::solve_correspondence(source.neutral, target.neutral, markers, "m");
-  const auto pairs = ks::read_pairs(pairs_path);
+  const std::vector<ks::NamePair>& pairs = pair.pairs;
 
   ks::BlendshapeSet shapes;  // the source expressions the target has, by source name
   for (const ks::NamePair& p : ks::match_names(source.names, target.names, pairs, pairs_path))

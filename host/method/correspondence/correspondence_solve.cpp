@@ -290,6 +290,28 @@ Fit fit_source(const Eigen::MatrixXd& S0, const Eigen::MatrixXi& SF, const std::
   return fit;
 }
 
+// The fit residual (CorrespondenceQuality): where the vertices matched in the
+// last step landed, as their distance to the closest compatible target point,
+// in % of the target's diagonal.
+void fit_residual(const Fit& fit, const Eigen::MatrixXi& SF, const ClosestPointIndex& target_index, double radius,
+                  double min_cos, double diagonal, CorrespondenceQuality& q) {
+  const Eigen::MatrixXd& X = fit.X;
+  const auto hits = target_index.closest_rows(X, vertex_normals(X, SF, kQuerySeams), radius, min_cos);
+  std::vector<double> d;
+  for (Eigen::Index v = 0; v < X.rows(); ++v) {
+    if (!fit.matched[static_cast<size_t>(v)]) continue;
+    const ClosestHit& h = hits[static_cast<size_t>(v)];
+    d.push_back(100.0 * (h.found() ? h.distance : (X.row(v) - fit.closest.row(v)).norm()) / diagonal);
+  }
+  q.source_vertices = static_cast<int>(X.rows());
+  q.fitted_vertices = static_cast<int>(d.size());
+  if (!d.empty()) {
+    q.residual_mean = std::accumulate(d.begin(), d.end(), 0.0) / static_cast<double>(d.size());
+    q.residual_max = *std::max_element(d.begin(), d.end());
+    q.residual_p95 = percentile(d, 0.95);
+  }
+}
+
 // §1's rows in both directions: every candidate target triangle to the
 // nearest compatible deformed-source triangle (any distance), and every
 // source triangle to a compatible target triangle within `radius`; sorted by
@@ -522,24 +544,7 @@ CorrespondenceSolve solve_correspondence(const Mesh& source, const Mesh& target,
   const Eigen::MatrixXd& X = fit.X;
   out.deformed_source = sw.to_file_positions(X);
 
-  // Fit residual: where the vertices matched in the last step landed, as
-  // their distance to the closest compatible target point.
-  {
-    const auto hits = marked_index.closest_rows(X, vertex_normals(X, SF, kQuerySeams), radius, min_cos);
-    std::vector<double> d;
-    for (Eigen::Index v = 0; v < X.rows(); ++v) {
-      if (!fit.matched[static_cast<size_t>(v)]) continue;
-      const ClosestHit& h = hits[static_cast<size_t>(v)];
-      d.push_back(100.0 * (h.found() ? h.distance : (X.row(v) - fit.closest.row(v)).norm()) / diagonal);
-    }
-    q.source_vertices = static_cast<int>(X.rows());
-    q.fitted_vertices = static_cast<int>(d.size());
-    if (!d.empty()) {
-      q.residual_mean = std::accumulate(d.begin(), d.end(), 0.0) / static_cast<double>(d.size());
-      q.residual_max = *std::max_element(d.begin(), d.end());
-      q.residual_p95 = percentile(d, 0.95);
-    }
-  }
+  fit_residual(fit, SF, marked_index, radius, min_cos, diagonal, q);
 
   // The deformed source, and the part of it that landed on the target.
   const RestFrames source_rest = compute_rest_frames(S0, SF), deformed_rest = compute_rest_frames(X, SF);

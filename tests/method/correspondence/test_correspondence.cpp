@@ -21,6 +21,7 @@
 #include "host/method/correspondence/correspondence_cache.h"
 #include "host/method/correspondence/correspondence_solve.h"
 #include "host/method/pipeline.h"
+#include "tests/support/shared_pairs.h"
 #include "tests/support/synthetic_face.h"
 #include "tests/support/test_support.h"
 
@@ -332,18 +333,17 @@ TEST(CorrespondenceCache, SavesLoadsAndRecomputesForAnotherPair) {
 // pair of pairs_makehuman_head_to_ict.tsv but the five training shapes).
 TEST(CorrespondenceRealData, MakeHumanToIctFace) {
   REQUIRE_DATA();
-  const std::string source_path = kData + "/makehuman/makehuman_head.glb", target_path = kData + "/ict/ict_face.glb";
-  const std::string pairs_path = kData + "/pairs_makehuman_head_to_ict.tsv";
-  const ks::BlendshapeSet source = ks::read_gltf(source_path), target = ks::read_gltf(target_path);
-  const auto markers =
-      ks::read_markers(kData + "/markers_makehuman_head_to_ict_face.txt", source.vertex_count(), target.vertex_count());
+  const ks::testing::MakeHumanToIctFace pair;
+  const std::string &source_path = pair.source_path, &target_path = pair.target_path, &pairs_path = pair.pairs_path;
+  const ks::BlendshapeSet &source = pair.source, &target = pair.target;
+  const std::vector<ks::Marker>& markers = pair.markers;
   const ks::CorrespondenceSolve solved = ks::solve_correspondence(source.neutral, target.neutral, markers, "m");
   report("MakeHuman -> ict_face", solved.quality);
   EXPECT_EQ(solved.quality.matched_triangles, 13120);
   EXPECT_EQ(solved.quality.corresponded_triangles, 13120);
   EXPECT_LT(solved.quality.residual_p95, 0.05);
 
-  const auto explicit_pairs = ks::read_pairs(pairs_path);
+  const std::vector<ks::NamePair>& explicit_pairs = pair.pairs;
   const auto names = ks::match_names(source.names, target.names, explicit_pairs, pairs_path);
   auto backend = ks::make_reference_backend();
   const ks::JobResult result =

@@ -10,7 +10,6 @@
 // without ../shared/data.
 #include <gtest/gtest.h>
 
-#include <filesystem>
 #include <iostream>
 
 #include "compute/kernels.h"
@@ -20,23 +19,17 @@
 #include "host/io/pairs.h"
 #include "host/method/correspondence/correspondence_solve.h"
 #include "host/method/pipeline.h"
+#include "tests/support/shared_pairs.h"
 
 namespace ks = keysmith;
 
-namespace {
-
-const std::string kData = std::string(KEYSMITH_SOURCE_DIR) + "/../shared/data";
-
-}  // namespace
-
 TEST(CorrespondenceStudy, TheFitsScheduleIsNotWhatSeparatesTransferFromTheIndependentOne) {
-  if (!std::filesystem::exists(kData + "/ict/ict_face.glb")) GTEST_SKIP() << "needs ../shared/data (absent here)";
-  const std::string source_path = kData + "/makehuman/makehuman_head.glb", target_path = kData + "/ict/ict_face.glb";
-  const std::string pairs_path = kData + "/pairs_makehuman_head_to_ict.tsv";
-  const ks::BlendshapeSet source = ks::read_gltf(source_path), target = ks::read_gltf(target_path);
-  const auto markers =
-      ks::read_markers(kData + "/markers_makehuman_head_to_ict_face.txt", source.vertex_count(), target.vertex_count());
-  const auto pairs = ks::read_pairs(pairs_path);
+  if (!ks::testing::has_shared_data()) GTEST_SKIP() << "needs ../shared/data (absent here)";
+  const ks::testing::MakeHumanToIctFace pair;
+  const std::string &source_path = pair.source_path, &target_path = pair.target_path, &pairs_path = pair.pairs_path;
+  const ks::BlendshapeSet &source = pair.source, &target = pair.target;
+  const std::vector<ks::Marker>& markers = pair.markers;
+  const std::vector<ks::NamePair>& pairs = pair.pairs;
   const auto names = ks::match_names(source.names, target.names, pairs, pairs_path);
   ks::EvaluateOptions held_out;
   held_out.exclude = {"jawOpen", "eyeBlink_L", "mouthSmile_L", "mouthPucker", "browInnerUp_L", "browInnerUp_R"};

@@ -1,0 +1,30 @@
+// The shared data's MakeHuman head -> ICT face pair (../shared/data), loaded
+// as the real-data tests and studies use it: both sets, the 61 markers and
+// the pairs file. Tests skip where the data is absent (a user's fresh clone).
+#pragma once
+
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "host/io/blendshape_io.h"
+#include "host/io/markers.h"
+#include "host/io/pairs.h"
+
+namespace keysmith::testing {
+
+inline const std::string kSharedData = std::string(KEYSMITH_SOURCE_DIR) + "/../shared/data";
+
+inline bool has_shared_data() { return std::filesystem::exists(kSharedData + "/ict/ict_face.glb"); }
+
+struct MakeHumanToIctFace {
+  std::string source_path = kSharedData + "/makehuman/makehuman_head.glb";
+  std::string target_path = kSharedData + "/ict/ict_face.glb";
+  std::string pairs_path = kSharedData + "/pairs_makehuman_head_to_ict.tsv";
+  BlendshapeSet source = read_gltf(source_path), target = read_gltf(target_path);
+  std::vector<Marker> markers = read_markers(kSharedData + "/markers_makehuman_head_to_ict_face.txt",
+                                             source.vertex_count(), target.vertex_count());
+  std::vector<NamePair> pairs = read_pairs(pairs_path);
+};
+
+}  // namespace keysmith::testing
