@@ -154,6 +154,7 @@ int main(int argc, char** argv) {
       return 0;
     }
   ks::restart_with_huge_pages(argv);  // as keysmith does (host/core/huge_pages.h)
+  ks::keep_freed_memory();
   try {
     const auto o = ks::cli::parse(argc, argv, 1, bench_spec());
     const std::string data = o.get("data").value_or("../shared/data");

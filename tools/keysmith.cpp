@@ -50,7 +50,11 @@ const std::vector<Command> kCommands = {
 
 int main(int argc, char** argv) {
   // Every command but the usage text works on large arrays: once, before
-  // anything else, restart with huge pages for them (host/core/huge_pages.h).
-  if (argc >= 2 && argv[1][0] != '-' && std::string(argv[1]) != "help") ks::restart_with_huge_pages(argv);
+  // anything else, restart with huge pages for them and keep freed blocks for
+  // reuse (host/core/huge_pages.h).
+  if (argc >= 2 && argv[1][0] != '-' && std::string(argv[1]) != "help") {
+    ks::restart_with_huge_pages(argv);
+    ks::keep_freed_memory();
+  }
   return run_command(argc, argv, kCommands, program_usage());
 }

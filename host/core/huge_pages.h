@@ -22,4 +22,14 @@ bool transparent_huge_pages();
 // not restart (or the restart fails): the program then runs as it is.
 void restart_with_huge_pages(char** argv);
 
+// Keeps freed memory in the process for reuse. By default glibc gives blocks
+// above its mmap threshold (128 KiB, rising to 32 MiB) back to the kernel when
+// they are freed, and trims the heap's free top, so each batch's fresh arrays
+// fault their pages in again: on the VM of BENCHMARKS.md that was a third of a
+// full-head retarget's system time and the slow outliers of its set-up.
+// Allocations up to 32 MiB now come from the heap and freed ones stay there;
+// peak memory is unchanged (the same blocks are reused batch after batch).
+// A no-op outside glibc.
+void keep_freed_memory();
+
 }  // namespace keysmith
