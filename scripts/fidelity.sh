@@ -73,10 +73,10 @@ run_set() {
     score "$pair" "retarget, $count automatic regions, hard borders" "$out/$label-$count-hard.glb" "$exclude" "$mirrored"
   done
   $K retarget "${common[@]}" --examples "$examples" --weights clamped --out "$out/$label-default-clamped.glb" > /dev/null
-  score "$pair" "retarget, 36 regions, soft 0.3, clamped" "$out/$label-default-clamped.glb" "$exclude" "$mirrored"
+  score "$pair" "retarget, 18 regions, soft 0.3, clamped" "$out/$label-default-clamped.glb" "$exclude" "$mirrored"
   for mirror in off blend own; do
     $K retarget "${common[@]}" --examples "$examples" --mirror $mirror --out "$out/$label-mirror-$mirror.glb" --report "$out/$label-mirror-$mirror.json" > /dev/null
-    score "$pair" "retarget, 36 regions, soft 0.3, bounded, mirror $mirror" "$out/$label-mirror-$mirror.glb" "$exclude" "$mirrored"
+    score "$pair" "retarget, 18 regions, soft 0.3, bounded, mirror $mirror" "$out/$label-mirror-$mirror.glb" "$exclude" "$mirrored"
   done
   echo "# contact gaps of the default (mirror own) against plain transfer, % of the diagonal"
   $K evaluate --result "$out/$label-mirror-own.glb" --baseline "$out/$label-transfer.glb" --reference "$target" \

@@ -68,7 +68,7 @@ const OptionSpec kQuiet{"quiet", "",
                         "no progress, notes or summary; errors only (progress: a bar on a\n"
                         "terminal, else a line every $KEYSMITH_PROGRESS_SECONDS, default 10)",
                         'q'};
-const OptionSpec kRegionCount{"region-count", "K", "automatic regions to make (default 36)"};
+const OptionSpec kRegionCount{"region-count", "K", "automatic regions to make (default 18)"};
 
 // The options of transfer, and of retarget before its own.
 std::vector<OptionSpec> job_options(const std::string& target_help, const std::string& out_help) {
@@ -197,7 +197,7 @@ CommandSpec regions_spec() {
   c.options = {
       {"target", "TGT", "the target character with its example shapes"},
       {"out", "REG", "where the region labels (one per triangle) are written"},
-      {"count", "K", "regions to make (default 36)"},
+      {"count", "K", "regions to make (default 18)"},
       {"examples", "a,b", "the shapes the regions follow (default: every shape of the target)"},
       {"position-weight", "W",
        "weight of position against motion in the triangle features\n"

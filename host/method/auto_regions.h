@@ -18,12 +18,12 @@ namespace keysmith {
 // what `retarget` uses when no regions are given and what `keysmith regions`
 // writes, and `suggest` segments the source with them at its own count.
 //
-// 36 regions: chosen, with soft borders 0.3, on the validation half of
-// MakeHuman -> ICT face (scripts/choose_defaults.sh, EVALUATION.md): the
-// fewest regions within 1% of the grid's best (0.4934% against 0.4908% at
-// 128); the count matters little once borders are soft, and fewer regions
-// set up faster.
-inline constexpr int kRetargetRegionCount = 36;
+// 18 regions: chosen, with soft borders 0.3 and the ridge of
+// region_weights.h, on the validation half of MakeHuman -> ICT face
+// (scripts/choose_defaults.sh, EVALUATION.md): the fewest regions within 1%
+// of the grid's best (0.4887% against 0.4851% at 36); the count matters
+// little once borders are soft, and fewer regions set up faster.
+inline constexpr int kRetargetRegionCount = 18;
 // Position 100 times the examples' motion makes regions compact patches; on
 // MakeHuman -> ICT face with 36 regions, held-out error 0.534% against 0.560%
 // at weight 1 (EVALUATION.md).

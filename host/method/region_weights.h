@@ -27,10 +27,16 @@ Eigen::VectorXd solve_box_qp(const Eigen::MatrixXd& G, const Eigen::VectorXd& b,
 
 // The Tikhonov term of retarget's region weight solve (and of suggest's
 // scoring of it), relative to the region's own Gram scale (mean diagonal):
-// bounds the condition number of G_r at about 1e4, so float rounding in the
-// GPU's region sums (1e-7) moves a weight by at most about 1e-3 instead of by
-// anything at all when two examples are nearly alike in a region.
-inline constexpr double kRegionWeightRidge = 1e-4;
+// bounds the condition number of G_r at about 1e5, so that the split of
+// weight between two examples nearly alike in a region is well defined and
+// the float backends, whose transfers round differently, get the same
+// weights: results within 1.3e-6 of the diagonal of the double reference on
+// MakeHuman -> ICT face at this ridge, 6.1e-6 at 1e-6
+// (tests/method/test_cross_character_parity.cpp). Chosen on the validation
+// half (EVALUATION.md): the largest ridge within 1% of the best (0.4870%
+// against 0.4844% at 0; 0.4934% at the former 1e-4, set when the GPU summed
+// the regions in float).
+inline constexpr double kRegionWeightRidge = 1e-5;
 
 // The weights of one region by the chosen solve, with a Tikhonov term
 // `ridge` * |w|^2 added (absolute, in the units of G). Where two examples

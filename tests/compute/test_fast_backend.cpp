@@ -316,7 +316,7 @@ TEST(FastBackend, RetargetOfTheBundledFaceIsWithinTheBarOfTheReference) {
   const auto names = ks::match_names(source.names, target.names, std::nullopt);
   auto ref = ks::make_reference_backend();
   auto fast = ks::make_fast_cpu_backend();
-  const ks::JobOptions options;  // the defaults: 36 automatic regions, soft borders, mirror own
+  const ks::JobOptions options;  // the defaults: 18 automatic regions, soft borders, mirror own
   const ks::JobResult want = ks::run_retarget(source, "s", target, "t", names, nullptr, nullptr, *ref, options);
   const ks::JobResult got = ks::run_retarget(source, "s", target, "t", names, nullptr, nullptr, *fast, options);
   ASSERT_EQ(got.shapes.size(), want.shapes.size());

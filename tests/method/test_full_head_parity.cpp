@@ -2,7 +2,7 @@
 // agree on the whole method at full scale:
 // ICT-FaceKit's full head (26,719 vertices, 52,220 triangles, with separate
 // eyes, teeth, lashes), identity 000 onto the generic head, with the default
-// options of `keysmith retarget` (36 automatic regions, soft borders 0.3,
+// options of `keysmith retarget` (18 automatic regions, soft borders 0.3,
 // bounded weights, mirror own) and the README's five examples. Runs on
 // lavapipe in CI; skips where ../shared/data is absent, or where no Vulkan
 // device exists unless KEYSMITH_REQUIRE_VULKAN=1.
