@@ -71,9 +71,8 @@ void restart_with_huge_pages([[maybe_unused]] char** argv) {
 void keep_freed_memory() {
 #if defined(__GLIBC__)
   // 32 MiB is glibc's largest mmap threshold for 64-bit heaps; larger blocks
-  // (a full head's mixing matrix) are still mapped on their own. Setting it
-  // fixes the threshold (no dynamic rise), and a trim threshold that high
-  // keeps the heap's free top.
+  // are still mapped on their own. Setting it fixes the threshold (no
+  // dynamic rise), and a trim threshold that high keeps the heap's free top.
   mallopt(M_MMAP_THRESHOLD, 32 << 20);
   mallopt(M_TRIM_THRESHOLD, 1 << 30);
 #endif

@@ -21,7 +21,7 @@ namespace keysmith {
 // 18 regions: chosen, with soft borders 0.3 and the ridge of
 // region_weights.h, on the validation half of MakeHuman -> ICT face
 // (scripts/choose_defaults.sh, EVALUATION.md): the fewest regions within 1%
-// of the grid's best (0.4887% against 0.4851% at 36); the count matters
+// of the grid's best (0.4912% against 0.4870% at 36); the count matters
 // little once borders are soft, and fewer regions set up faster.
 inline constexpr int kRetargetRegionCount = 18;
 // Position 100 times the examples' motion makes regions compact patches; on
