@@ -1,6 +1,9 @@
 #include "tools/commands.h"
 
 #include <stdexcept>
+#include <string>
+
+#include "host/method/auto_regions.h"
 
 namespace keysmith::cli {
 
@@ -68,7 +71,8 @@ const OptionSpec kQuiet{"quiet", "",
                         "no progress, notes or summary; errors only (progress: a bar on a\n"
                         "terminal, else a line every $KEYSMITH_PROGRESS_SECONDS, default 10)",
                         'q'};
-const OptionSpec kRegionCount{"region-count", "K", "automatic regions to make (default 18)"};
+const OptionSpec kRegionCount{"region-count", "K",
+                              "automatic regions to make (default " + std::to_string(kRetargetRegionCount) + ")"};
 
 // The options of transfer, and of retarget before its own.
 std::vector<OptionSpec> job_options(const std::string& target_help, const std::string& out_help) {
@@ -197,7 +201,7 @@ CommandSpec regions_spec() {
   c.options = {
       {"target", "TGT", "the target character with its example shapes"},
       {"out", "REG", "where the region labels (one per triangle) are written"},
-      {"count", "K", "regions to make (default 18)"},
+      {"count", "K", "regions to make (default " + std::to_string(kRetargetRegionCount) + ")"},
       {"examples", "a,b", "the shapes the regions follow (default: every shape of the target)"},
       {"position-weight", "W",
        "weight of position against motion in the triangle features\n"
@@ -219,7 +223,7 @@ CommandSpec suggest_spec() {
       {"count", "N", "how many expressions to pick (default 5)"},
       {"pairs", "P.tsv", "rank only the source expressions this pairs file names"},
       {"regions", "REG|one", "region labels on the source, or one region (default: automatic)"},
-      {"region-count", "K", "automatic regions to make (default 18)"},
+      {"region-count", "K", "automatic regions to make (default " + std::to_string(kSuggestRegionCount) + ")"},
       {"no-mirror", "", "a one-sided pick does not also stand for its mirrored side"},
       {"report", "R.json", "the ranking as JSON"},
   };

@@ -258,6 +258,38 @@ tri::Mat3 corrected_gradient(const TargetModel& target, const RegionModel& model
   return blend.mapping() * J;
 }
 
+// §3 for a batch: each shape's region weights from the host's double sums of
+// its transferred displacement D[b]; a training example takes its own one-hot
+// weights.
+std::vector<ShapeWeights> fit_batch_weights(const RegionModel& model, const TrainingSet& training,
+                                            const std::vector<int>& batch, const std::vector<Eigen::MatrixXd>& D,
+                                            WeightSolve solve) {
+  std::vector<ShapeWeights> weights(batch.size());
+  parallel_for(
+      static_cast<long>(batch.size()),
+      [&](long b) {
+        weights[b] = fit_shape_weights(model, region_sums(model, D[b]), training.example_of(batch[b]), solve);
+      },
+      1);
+  return weights;
+}
+
+// The reported solve residual of each retargeted keyshape (displacement
+// D[b]) against its corrected gradients, on `samples` sampled rows.
+void report_retarget_residuals(const TargetModel& tm, const RegionModel& model, const MappingDecomposition& maps,
+                               const std::vector<Eigen::MatrixXd>& W, const std::vector<Eigen::MatrixXd>& transferred,
+                               const std::vector<Eigen::MatrixXd>& D, int samples, std::vector<ShapeResult>& shapes) {
+  parallel_for(
+      static_cast<long>(shapes.size()),
+      [&](long b) {
+        const Eigen::MatrixXd s_X = tm.V0 + transferred[b], X = tm.V0 + D[b];
+        shapes[b].solve_residual = relative_residual(
+            tm.rest, tm.identity_rows, X,
+            [&](int p) { return corrected_gradient(tm, model, maps, W[b], s_X, tm.identity_rows.target[p]); }, samples);
+      },
+      1);
+}
+
 }  // namespace
 
 std::vector<std::string> job_output_names(const ShapeSource& source, const std::vector<NamePair>& names,
@@ -384,19 +416,10 @@ JobResult run_retarget(const ShapeSource& source, const TargetModel& tm, const s
     // §1: s_X, as displacements from the target's rest.
     const DeformationTransfer::Batch t = transfer.transfer(read.shapes, -1);  // its residual is not reported
     // §3: the weights of every region, from the host's double sums.
-    std::vector<ShapeWeights> weights(count);
+    const std::vector<ShapeWeights> weights =
+        clock.time("weights", [&] { return fit_batch_weights(model, training, batch, t.D, options.weight_solve); });
     std::vector<Eigen::MatrixXd> W(count);
-    clock.time("weights", [&] {
-      parallel_for(
-          static_cast<long>(count),
-          [&](long b) {
-            weights[b] = fit_shape_weights(model, region_sums(model, t.D[b]), training.example_of(batch[b]),
-                                           options.weight_solve);
-            W[b] = weights[b].W;
-          },
-          1);
-      return 0;
-    });
+    for (size_t b = 0; b < count; ++b) W[b] = weights[b].W;
     // §4-§5: the blend and the right-hand sides, then the solves.
     std::vector<Eigen::MatrixXd> D, Wv;
     clock.time("retarget rhs", [&] {
@@ -413,18 +436,7 @@ JobResult run_retarget(const ShapeSource& source, const TargetModel& tm, const s
 
     std::vector<ShapeResult> shapes(count);
     clock.time("residuals", [&] {
-      parallel_for(
-          static_cast<long>(count),
-          [&](long b) {
-            const Eigen::MatrixXd s_X = tm.V0 + t.D[b], X = tm.V0 + D[b];
-            shapes[b].solve_residual = relative_residual(
-                tm.rest, tm.identity_rows, X,
-                [&](int p) {
-                  return corrected_gradient(tm, model, trained.maps, W[b], s_X, tm.identity_rows.target[p]);
-                },
-                options.residual_samples / 4);
-          },
-          1);
+      report_retarget_residuals(tm, model, trained.maps, W, t.D, D, options.residual_samples / 4, shapes);
       return 0;
     });
     parallel_for(
