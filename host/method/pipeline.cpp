@@ -397,7 +397,8 @@ JobResult run_retarget(const ShapeSource& source, const TargetModel& tm, const s
 
   // §3: the region model, once; §4-§5 on the backend's chain.
   const RegionModel model = clock.time("region model", [&] {
-    return build_region_model(regions, tm, trained.B, training.blended, options.soft_border, clock);
+    return build_region_model(regions, tm, trained.B, training.blended, options.soft_border,
+                              options.mirror == MirrorUse::blend, clock);
   });
   if (options.soft_border > 0) {
     std::ostringstream note;

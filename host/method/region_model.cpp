@@ -40,7 +40,7 @@ RegionSums region_sums(const RegionModel& model, const Eigen::MatrixXd& D) {
 }
 
 RegionModel build_region_model(const Regions& regions, const TargetModel& target, const std::vector<Eigen::MatrixXd>& B,
-                               const std::vector<int>& blended, double soft_border, StageClock& clock) {
+                               const std::vector<int>& blended, double soft_border, bool uncouple, StageClock& clock) {
   RegionModel model;
   model.regions = regions;
   model.vertices = region_vertices(regions, target.rest.F);
@@ -63,11 +63,13 @@ RegionModel build_region_model(const Regions& regions, const TargetModel& target
   model.blended = blended;
   const int Pb = static_cast<int>(blended.size());
   model.blended_gram.assign(static_cast<size_t>(regions.count), Eigen::MatrixXd(Pb, Pb));
-  for (int r = 0; r < regions.count; ++r)
+  for (int r = 0; r < regions.count; ++r) {
+    Eigen::MatrixXd& G = model.blended_gram[static_cast<size_t>(r)];
     for (int a = 0; a < Pb; ++a)
       for (int c = 0; c < Pb; ++c)
-        model.blended_gram[static_cast<size_t>(r)](a, c) =
-            model.gram[static_cast<size_t>(r)](blended[static_cast<size_t>(a)], blended[static_cast<size_t>(c)]);
+        G(a, c) = model.gram[static_cast<size_t>(r)](blended[static_cast<size_t>(a)], blended[static_cast<size_t>(c)]);
+    if (uncouple) G = uncouple_opposed(G);
+  }
   return model;
 }
 

@@ -31,18 +31,21 @@ struct RegionModel {
   Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> B;
   // #F x #regions, rows summing to 1: triangle i blends with mixing.row(i) * W.
   Eigen::SparseMatrix<double, Eigen::RowMajor> mixing;
-  std::vector<Eigen::MatrixXd> gram;          // per region, P x P over every example
-  std::vector<int> blended;                   // the examples a shape's blend may use
-  std::vector<Eigen::MatrixXd> blended_gram;  // per region, the Gram matrix restricted to them
+  std::vector<Eigen::MatrixXd> gram;  // per region, P x P over every example
+  std::vector<int> blended;           // the examples a shape's blend may use
+  // Per region, the Gram matrix restricted to them, with opposed examples
+  // uncoupled (uncouple_opposed) when `uncouple` was asked for.
+  std::vector<Eigen::MatrixXd> blended_gram;
   int examples() const { return gram.empty() ? 0 : static_cast<int>(gram.front().rows()); }
 };
 
 // `B` the examples' displacements s_M - T0 (welded, #V x 3 each), `blended`
 // the ones a blend may use (TrainingSet::blended); `soft_border` the
 // Gaussian's standard deviation as a fraction of the target's diagonal (0:
-// hard borders).
+// hard borders); `uncouple` for a blend that holds mirrored examples
+// (MirrorUse::blend).
 RegionModel build_region_model(const Regions& regions, const TargetModel& target, const std::vector<Eigen::MatrixXd>& B,
-                               const std::vector<int>& blended, double soft_border, StageClock& clock);
+                               const std::vector<int>& blended, double soft_border, bool uncouple, StageClock& clock);
 
 // The §3 sums of one shape with displacement D (#V x 3, welded): for region r,
 // Btv(r, m) = <B_r column m, v_r> and vtv(r) = <v_r, v_r>. In double on the

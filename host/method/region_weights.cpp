@@ -1,6 +1,7 @@
 #include "host/method/region_weights.h"
 
 #include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <stdexcept>
 #include <vector>
@@ -98,6 +99,18 @@ Eigen::VectorXd region_weights(const Eigen::MatrixXd& G_in, const Eigen::VectorX
   const Eigen::MatrixXd G = G_in + ridge * Eigen::MatrixXd::Identity(G_in.rows(), G_in.cols());
   if (solve == WeightSolve::bounded) return solve_box_qp(G, b, 0.0, 1.0);
   return ridged(G).ldlt().solve(b).cwiseMax(0.0).cwiseMin(1.0);
+}
+
+Eigen::MatrixXd uncouple_opposed(const Eigen::MatrixXd& G) {
+  Eigen::MatrixXd out = G;
+  bool changed = false;
+  for (Eigen::Index i = 0; i < G.rows(); ++i)
+    for (Eigen::Index j = 0; j < G.cols(); ++j)
+      if (i != j && out(i, j) < 0) out(i, j) = 0, changed = true;
+  if (!changed) return out;
+  const double lowest = Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(out, Eigen::EigenvaluesOnly).eigenvalues()(0);
+  if (lowest < 0) out.diagonal().array() -= lowest;
+  return out;
 }
 
 double fit_residual(const Eigen::MatrixXd& G, const Eigen::VectorXd& b, double vtv, const Eigen::VectorXd& w) {

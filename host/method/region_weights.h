@@ -38,6 +38,19 @@ Eigen::VectorXd solve_box_qp(const Eigen::MatrixXd& G, const Eigen::VectorXd& b,
 // the regions in float).
 inline constexpr double kRegionWeightRidge = 1e-5;
 
+// G with every negative entry off the diagonal set to zero: two examples that
+// move a region in opposing directions are fitted as if they were unrelated.
+// With an example and its mirror image both in the blend (--mirror blend:
+// mouthLeft and mouthRight, whose mid-face regions move nearly opposite ways),
+// the weight fit otherwise explains a small motion that both share (a pucker
+// of the lips) by adding the two at large weights, where their displacements
+// cancel and their corrections do not: a 15% spike on MakeHuman -> ICT face
+// (EVALUATION.md). An exact match of one example keeps its weight 1 (its
+// right-hand side b is G's own column, whose opposing entries the bounds then
+// hold at 0). Should the result not be positive semi-definite, the diagonal
+// is raised by its most negative eigenvalue.
+Eigen::MatrixXd uncouple_opposed(const Eigen::MatrixXd& G);
+
 // The weights of one region by the chosen solve, with a Tikhonov term
 // `ridge` * |w|^2 added (absolute, in the units of G). Where two examples
 // are nearly alike in a region, G is nearly singular and the split of weight

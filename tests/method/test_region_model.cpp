@@ -91,7 +91,7 @@ TEST(RegionModel, GramIsBTransposeBPerRegionAndTheFitRecoversAnExample) {
                                           ks::testing::bump(V, 0.0, -0.5, 0.5, {0, -0.05, 0.1})};
   auto cpu = ks::make_reference_backend();
   ks::StageClock clock;
-  const ks::RegionModel model = ks::build_region_model(r, tm, B, {0, 1, 2}, 0.0, clock);
+  const ks::RegionModel model = ks::build_region_model(r, tm, B, {0, 1, 2}, 0.0, false, clock);
   ASSERT_EQ(model.examples(), 3);
   for (int g = 0; g < 2; ++g) {
     Eigen::MatrixXd direct = Eigen::MatrixXd::Zero(3, 3);
@@ -141,7 +141,7 @@ TEST(RegionModel, AShapeUnlikeEveryExampleIsFarFromThem) {
   // The only example moves along x; the shape moves along z.
   const std::vector<Eigen::MatrixXd> B = {ks::testing::bump(V, 0.0, 0.0, 0.6, {0.1, 0, 0})};
   ks::StageClock clock;
-  const ks::RegionModel model = ks::build_region_model(r, tm, B, {0}, 0.0, clock);
+  const ks::RegionModel model = ks::build_region_model(r, tm, B, {0}, 0.0, false, clock);
   const ks::RegionSums sums = ks::region_sums(model, ks::testing::bump(V, 0.0, 0.0, 0.6, {0, 0, 0.1}));
   const ks::ShapeWeights w = ks::fit_shape_weights(model, sums, -1, ks::WeightSolve::bounded);
   EXPECT_EQ(w.far_regions, (std::vector<int>{0, 1}));

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
 #include <random>
 
 #include "host/method/region_weights.h"
@@ -106,4 +107,58 @@ TEST(RegionWeights, FarFromExamplesHasResidualNearOne) {
   const Eigen::MatrixXd G = B.transpose() * B;
   const Eigen::VectorXd b = B.transpose() * v;
   EXPECT_NEAR(ks::fit_residual(G, b, v.squaredNorm(), ks::solve_box_qp(G, b)), 1.0, 1e-12);
+}
+
+// Two examples that move a region nearly opposite ways (mouthLeft and its
+// mirror image in a mid-face region) and share a small common motion d. A
+// shape that makes only d is fitted by adding both at half weight, where
+// their displacements cancel; uncoupled, the fit uses each for what it shares
+// with the shape alone, and an exact match of one example keeps weight 1.
+TEST(RegionWeights, UncoupledOpposedExamplesDoNotCancel) {
+  std::mt19937 rng(13);
+  std::normal_distribution<double> n(0, 1);
+  Eigen::VectorXd side(40), d(40);
+  for (int i = 0; i < 40; ++i) side(i) = n(rng), d(i) = n(rng);
+  d *= 0.1 * side.norm() / d.norm();
+  Eigen::MatrixXd B(40, 2);
+  B.col(0) = side + d;   // the example
+  B.col(1) = -side + d;  // its mirror image
+  const Eigen::MatrixXd G = B.transpose() * B;
+  ASSERT_LT(G(0, 1), 0.0);
+  const Eigen::MatrixXd U = ks::uncouple_opposed(G);
+  EXPECT_EQ(U(0, 1), 0.0);
+  EXPECT_EQ(U(1, 0), 0.0);
+  EXPECT_EQ(U.diagonal(), G.diagonal());
+
+  const Eigen::VectorXd coupled = ks::solve_box_qp(G, B.transpose() * d);
+  const Eigen::VectorXd uncoupled = ks::solve_box_qp(U, B.transpose() * d);
+  // Coupled: half of each, which is d exactly, and half of each correction.
+  EXPECT_NEAR(coupled(0), 0.5, 1e-9);
+  EXPECT_NEAR(coupled(1), 0.5, 1e-9);
+  // Uncoupled: each weight is the example's share of d, about 0.01.
+  EXPECT_LT(uncoupled.maxCoeff(), 0.05);
+  for (int m = 0; m < 2; ++m) {
+    const Eigen::VectorXd w = ks::solve_box_qp(U, G.col(m));
+    EXPECT_NEAR(w(m), 1.0, 1e-9);  // the solve's own tiny ridge
+    EXPECT_NEAR(w(1 - m), 0.0, 1e-12);
+  }
+}
+
+// Uncoupling can leave a matrix that is not positive semi-definite (three
+// examples, two opposed and a third their difference); the diagonal is then
+// raised until it is.
+TEST(RegionWeights, UncoupledGramStaysPositiveSemiDefinite) {
+  std::mt19937 rng(14);
+  std::normal_distribution<double> n(0, 1);
+  for (int trial = 0; trial < 200; ++trial) {
+    const int P = 2 + trial % 6;
+    Eigen::MatrixXd B(12, P);
+    for (int i = 0; i < B.size(); ++i) B.data()[i] = n(rng);
+    if (P >= 3) B.col(2) = B.col(0) - B.col(1);
+    const Eigen::MatrixXd U = ks::uncouple_opposed(B.transpose() * B);
+    EXPECT_GE(Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(U).eigenvalues()(0), -1e-9 * U.diagonal().maxCoeff());
+    for (Eigen::Index i = 0; i < P; ++i)
+      for (Eigen::Index j = 0; j < P; ++j)
+        if (i != j) EXPECT_GE(U(i, j), 0.0);
+  }
 }
