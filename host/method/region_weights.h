@@ -42,9 +42,9 @@ inline constexpr double kRegionWeightRidge = 1e-5;
 // move a region in opposing directions are fitted as if they were unrelated.
 // With an example and its mirror image both in the blend (--mirror blend:
 // mouthLeft and mouthRight, whose mid-face regions move nearly opposite ways),
-// the weight fit otherwise explains a small motion that both share (a pucker
-// of the lips) by adding the two at half weight each, where their displacements
-// cancel and their corrections do not: a 15% spike on MakeHuman -> ICT face
+// the weight fit otherwise explains a small motion that both share by adding
+// the two at half weight each, where their displacements cancel and their
+// corrections do not: a 15% spike in cheekPuff on MakeHuman -> ICT face
 // (EVALUATION.md). An exact match of one example keeps its weight 1 (its
 // right-hand side b is G's own column, whose opposing entries the bounds then
 // hold at 0). Should the result not be positive semi-definite, the diagonal
