@@ -15,6 +15,51 @@ namespace keysmith::cli {
 
 namespace ks = keysmith;
 
+namespace {
+
+// The shape of that name in `base`, or null (no baseline, or not in it).
+const ks::ShapeScore* shape_named(const std::optional<ks::Evaluation>& base, const std::string& name) {
+  if (!base) return nullptr;
+  for (const auto& s : base->shapes)
+    if (s.name == name) return &s;
+  return nullptr;
+}
+
+void print_region_table(const ks::Evaluation& ev, const std::optional<ks::Evaluation>& base,
+                        const ks::Regions& regions) {
+  std::printf("\nper region (%s): mean over shapes of the mean error over the region's moving vertices\n",
+              regions.source.c_str());
+  std::printf("%6s %7s %8s%s\n", "region", "shapes", "mean", base ? "  baseline" : "");
+  for (const ks::RegionSummary& r : ev.regions) {
+    std::printf("%6d %7d %8.4f", r.region, r.shapes, r.mean);
+    if (base) std::printf("  %8.4f", base->regions[static_cast<size_t>(r.region)].mean);
+    std::printf("\n");
+  }
+}
+
+void print_contact_table(const ks::Evaluation& ev, const std::optional<ks::Evaluation>& base) {
+  std::printf(
+      "\ncontact gaps: mean distance between the contact pairs, %% of the diagonal "
+      "(difference > 0: open where the artist closed)\n");
+  std::printf("%-24s %-8s %5s %8s %9s %10s%s\n", "shape", "kind", "pairs", "result", "reference", "difference",
+              base ? "  baseline difference" : "");
+  for (const ks::ShapeScore& s : ev.shapes) {
+    if (!s.contact) continue;
+    const ks::ContactGap& c = *s.contact;
+    std::printf("%-24s %-8s %5zu", s.name.c_str(), c.kind.c_str(), c.pairs.size());
+    if (!c.measured) {
+      std::printf("  no contact in the reference shape\n");
+      continue;
+    }
+    std::printf(" %8.4f %9.4f %10.4f", c.result, c.reference, c.gap());
+    if (const ks::ShapeScore* b = shape_named(base, s.name); b && b->contact && b->contact->measured)
+      std::printf("  %19.4f", b->contact->gap());
+    std::printf("\n");
+  }
+}
+
+}  // namespace
+
 int cmd_evaluate(int argc, char** argv) {
   const Options o = parse(argc, argv, 2, command_spec("evaluate"));
   if (!o.positional.empty()) throw UsageError("evaluate takes no positional argument '" + o.positional[0] + "'");
@@ -51,12 +96,6 @@ int cmd_evaluate(int argc, char** argv) {
       if (s.contact) base_options.contacts.emplace(s.reference, s.contact->pairs);
     base = ks::evaluate(ks::read_blendshape_set(*b), *b, reference, reference_path, pairs, base_options);
   }
-  auto baseline_of = [&](const std::string& name) -> const ks::ShapeScore* {
-    if (!base) return nullptr;
-    for (const auto& s : base->shapes)
-      if (s.name == name) return &s;
-    return nullptr;
-  };
 
   std::printf("error against %s, %% of its bounding-box diagonal (%.6g), over vertices moving > %.3g%%\n",
               reference_path.c_str(), ev.diagonal, 100 * ev.moving_threshold);
@@ -65,7 +104,7 @@ int cmd_evaluate(int argc, char** argv) {
   auto print_row = [&](const ks::ShapeScore& s) {
     std::printf("%-24s %7d %8.4f %8.4f %8.4f %7d %7d %8.4f", s.name.c_str(), s.moving, s.mean, s.p95, s.max, s.flipped,
                 s.far, s.drift);
-    if (const ks::ShapeScore* b = baseline_of(s.name)) std::printf("  %13.4f", b->mean);
+    if (const ks::ShapeScore* b = shape_named(base, s.name)) std::printf("  %13.4f", b->mean);
     std::printf("\n");
   };
   for (const ks::ShapeScore& s : ev.shapes)
@@ -104,39 +143,10 @@ int cmd_evaluate(int argc, char** argv) {
   for (const std::string& name : ev.unmatched_combinations)
     std::fprintf(stderr, "note: combination '%s' has a part missing from the result or the reference\n", name.c_str());
 
-  if (regions) {
-    std::printf("\nper region (%s): mean over shapes of the mean error over the region's moving vertices\n",
-                regions->source.c_str());
-    std::printf("%6s %7s %8s%s\n", "region", "shapes", "mean", base ? "  baseline" : "");
-    for (const ks::RegionSummary& r : ev.regions) {
-      std::printf("%6d %7d %8.4f", r.region, r.shapes, r.mean);
-      if (base) std::printf("  %8.4f", base->regions[static_cast<size_t>(r.region)].mean);
-      std::printf("\n");
-    }
-  }
+  if (regions) print_region_table(ev, base, *regions);
 
-  const bool any_contact =
-      std::any_of(ev.shapes.begin(), ev.shapes.end(), [](const ks::ShapeScore& s) { return s.contact.has_value(); });
-  if (any_contact) {
-    std::printf(
-        "\ncontact gaps: mean distance between the contact pairs, %% of the diagonal "
-        "(difference > 0: open where the artist closed)\n");
-    std::printf("%-24s %-8s %5s %8s %9s %10s%s\n", "shape", "kind", "pairs", "result", "reference", "difference",
-                base ? "  baseline difference" : "");
-    for (const ks::ShapeScore& s : ev.shapes) {
-      if (!s.contact) continue;
-      const ks::ContactGap& c = *s.contact;
-      std::printf("%-24s %-8s %5zu", s.name.c_str(), c.kind.c_str(), c.pairs.size());
-      if (!c.measured) {
-        std::printf("  no contact in the reference shape\n");
-        continue;
-      }
-      std::printf(" %8.4f %9.4f %10.4f", c.result, c.reference, c.gap());
-      if (const ks::ShapeScore* b = baseline_of(s.name); b && b->contact && b->contact->measured)
-        std::printf("  %19.4f", b->contact->gap());
-      std::printf("\n");
-    }
-  }
+  if (std::any_of(ev.shapes.begin(), ev.shapes.end(), [](const ks::ShapeScore& s) { return s.contact.has_value(); }))
+    print_contact_table(ev, base);
   for (const std::string& key : ev.unused_contacts)
     std::fprintf(stderr, "note: contact pairs for '%s' match no scored shape\n", key.c_str());
 
