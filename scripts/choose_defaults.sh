@@ -75,3 +75,22 @@ for keep in ${KEEPS:-0 0.01 0.02 0.04}; do
   read -r _ rmean rdrift rworst <<< "$(spike_validation "$out/sr-keep-$keep.glb")"
   printf '%-10s %-30s %s\n' "$keep" "$tmean $tdrift $tworst" "$rmean $rdrift $rworst"
 done
+# The share of pose-space weights in each triangle's blend weights
+# (--pose-space, host/method/pose_space_weights.h), with the other defaults:
+# on the issue's five, on the five `keysmith suggest` picks (their mirrored
+# shapes left out as well) and on the spike character, each validation half.
+suggested=mouthLeft,jawOpen,jawLeft,mouthSmileLeft,noseSneerRight
+suggested_exclude="mouthLeft,mouthRight,jawOpen,jawLeft,jawRight,mouthSmile_L,mouthSmile_R,noseSneer_R,noseSneer_L,$test_half"
+echo "pose-space share, validation halves (mean, drift)"
+printf '%-8s %-18s %-18s %-18s %s\n' share "issue's five" "suggested five" "spike character" "mean of the three"
+for share in ${SHARES:-0 0.25 0.5 0.75 1}; do
+  $K retarget "${common[@]}" --examples $examples --pose-space "$share" --out "$out/p-issue-$share.glb" > /dev/null
+  read -r _ imean idrift <<< "$(validation "$out/p-issue-$share.glb")"
+  $K retarget "${common[@]}" --examples $suggested --pose-space "$share" --out "$out/p-suggest-$share.glb" > /dev/null
+  read -r _ smean sdrift <<< "$(exclude=$suggested_exclude validation "$out/p-suggest-$share.glb")"
+  $K retarget "${spike[@]}" --correspondence "$out/spikes-keep-0.01.corr" --keep-rest 0.01 --examples $spike_examples \
+    --pose-space "$share" --out "$out/sp-$share.glb" > /dev/null
+  read -r _ pmean pdrift _ <<< "$(spike_validation "$out/sp-$share.glb")"
+  printf '%-8s %-18s %-18s %-18s %.4f\n' "$share" "$imean $idrift" "$smean $sdrift" "$pmean $pdrift" \
+    "$(python3 -c "print(($imean + $smean + $pmean) / 3)")"
+done

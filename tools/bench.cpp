@@ -60,6 +60,7 @@ ks::cli::CommandSpec bench_spec() {
        "mixes of them plus the 5 training expressions"},
       {"command", "transfer|retarget|both", "which jobs to time (default both)"},
       {"batch", "B", "shapes per kernel batch (default 32)"},
+      {"pose-space", "S", "retarget's pose-space share, as keysmith --pose-space (default 0.5)"},
       {"out", "DIR", "folder for the output GLBs (default: a temporary one, removed)"},
       {"json", "FILE", "the measurements as JSON"},
       {"no-normals", "",
@@ -164,6 +165,7 @@ int main(int argc, char** argv) {
       throw ks::cli::UsageError("--command must be transfer, retarget or both");
     ks::JobOptions job;
     if (auto b = o.get_int("batch", 1)) job.batch_size = *b;
+    if (auto share = o.get_number("pose-space", 0.0, 1.0)) job.pose_space_share = *share;
     job.examples = {"jawOpen", "eyeBlink_L", "mouthSmile_L", "mouthPucker", "browInnerUp_L"};
 
     const auto start = Clock::now();

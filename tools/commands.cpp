@@ -131,6 +131,10 @@ CommandSpec retarget_spec() {
       {"soft-border", "S",
        "blend region weights across borders with a Gaussian of S times\n"
        "the bounding-box diagonal (default 0.3; 0: hard borders)"},
+      {"pose-space", "S",
+       "share of each triangle's blend weights taken from how closely its\n"
+       "transferred gradient matches each example's (default 0.5; 0: region\n"
+       "weights only, as the paper)"},
       {"weights", "bounded|clamped", "the region weight solve (default bounded)"},
       {"mirror", "own|blend|off",
        "a one-sided example (eyeBlinkLeft) mirrored becomes the opposite\n"

@@ -196,8 +196,8 @@ ks::Fingerprint job_fingerprint(const std::string& command, const Options& o, co
     else
       f.add_file("--regions", *r);
   }
-  for (const char* value : {"only", "examples", "region-count", "weights", "soft-border", "mirror", "source-mesh",
-                            "target-mesh", "keep-rest"})
+  for (const char* value : {"only", "examples", "region-count", "weights", "soft-border", "pose-space", "mirror",
+                            "source-mesh", "target-mesh", "keep-rest"})
     f.add_value(std::string("--") + value, o.get(value).value_or(""));
   f.add_value("--no-mirror", o.has("no-mirror") ? "yes" : "no");
   f.add_value("--no-normals", o.has("no-normals") ? "yes" : "no");
@@ -229,6 +229,7 @@ JobSpec plan_job(const std::string& command, const Options& o) {
   if (auto examples = o.get("examples")) job.examples = split_list(*examples);
   if (auto count = o.get_int("region-count", 1)) job.automatic_region_count = *count;
   if (auto soft = o.get_number("soft-border", 0.0)) job.soft_border = *soft;
+  if (auto share = o.get_number("pose-space", 0.0, 1.0)) job.pose_space_share = *share;
   if (auto keep = o.get_number("keep-rest", 0.0, 1.0)) spec.correspondence.keep_rest_distance = *keep;
   if (auto batch = o.get_int("batch", 1)) job.batch_size = *batch;
   spec.threads = o.get_int("threads", 1);

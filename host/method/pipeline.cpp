@@ -12,6 +12,7 @@
 #include "host/core/errors.h"
 #include "host/method/auto_regions.h"
 #include "host/method/keyshape_solve.h"
+#include "host/method/pose_space_weights.h"
 #include "host/method/region_model.h"
 #include "host/method/stage_clock.h"
 #include "host/method/target_model.h"
@@ -239,8 +240,12 @@ Regions retarget_regions(const Regions* given, const TargetModel& target, const 
 
 // The corrected gradient Blend_i J_i of one triangle, in double: what the
 // retarget's residual report compares the solved keyshape with.
-tri::Mat3 corrected_gradient(const TargetModel& target, const RegionModel& model, const MappingDecomposition& maps,
-                             const Eigen::MatrixXd& W, const Eigen::MatrixXd& X, int i) {
+// `mixing` and `W` give the triangle's weights as mixing.row(i) * W (the
+// region weights, W #regions x P) or, with an identity `mixing`, W's own row
+// (the triangle weights, #F x P).
+tri::Mat3 corrected_gradient(const TargetModel& target, const Eigen::SparseMatrix<double, Eigen::RowMajor>& mixing,
+                             const MappingDecomposition& maps, const Eigen::MatrixXd& W, const Eigen::MatrixXd& X,
+                             int i) {
   const Eigen::MatrixXi& F = target.rest.F;
   const tri::Mat3 J =
       tri::triangle_frame(X.row(F(i, 0)).transpose(), X.row(F(i, 1)).transpose(), X.row(F(i, 2)).transpose()) *
@@ -249,7 +254,7 @@ tri::Mat3 corrected_gradient(const TargetModel& target, const RegionModel& model
   tri::BlendAccumulator blend;
   for (int m = 0; m < P; ++m) {
     double w = 0;  // mixing.row(i) * W, column m
-    for (Eigen::SparseMatrix<double, Eigen::RowMajor>::InnerIterator it(model.mixing, i); it; ++it)
+    for (Eigen::SparseMatrix<double, Eigen::RowMajor>::InnerIterator it(mixing, i); it; ++it)
       w += it.value() * W(it.col(), m);
     const Eigen::MatrixXd& q = maps.quat[static_cast<size_t>(m)];
     blend.add(tri::Quat(q(i, 0), q(i, 1), q(i, 2), q(i, 3)), maps.log_sym[static_cast<size_t>(m)].row(i).transpose(),
@@ -276,19 +281,61 @@ std::vector<ShapeWeights> fit_batch_weights(const RegionModel& model, const Trai
 
 // The reported solve residual of each retargeted keyshape (displacement
 // D[b]) against its corrected gradients, on `samples` sampled rows.
-void report_retarget_residuals(const TargetModel& tm, const RegionModel& model, const MappingDecomposition& maps,
-                               const std::vector<Eigen::MatrixXd>& W, const std::vector<Eigen::MatrixXd>& transferred,
-                               const std::vector<Eigen::MatrixXd>& D, int samples, std::vector<ShapeResult>& shapes) {
+void report_retarget_residuals(const TargetModel& tm, const Eigen::SparseMatrix<double, Eigen::RowMajor>& mixing,
+                               const MappingDecomposition& maps, const std::vector<Eigen::MatrixXd>& W,
+                               const std::vector<Eigen::MatrixXd>& transferred, const std::vector<Eigen::MatrixXd>& D,
+                               int samples, std::vector<ShapeResult>& shapes) {
   parallel_for(
       static_cast<long>(shapes.size()),
       [&](long b) {
         const Eigen::MatrixXd s_X = tm.V0 + transferred[b], X = tm.V0 + D[b];
         shapes[b].solve_residual = relative_residual(
             tm.rest, tm.identity_rows, X,
-            [&](int p) { return corrected_gradient(tm, model, maps, W[b], s_X, tm.identity_rows.target[p]); }, samples);
+            [&](int p) { return corrected_gradient(tm, mixing, maps, W[b], s_X, tm.identity_rows.target[p]); },
+            samples);
       },
       1);
 }
+
+// The pose-space weights of a retarget (docs/method.md, "Pose-space
+// weights"), when its share is above 0: each shape's triangle weights are then
+// made here, the region rows mixed onto the triangles and the pose-space
+// weights mixed in, and the chain reads them as they are through an identity
+// mixing.
+struct PoseSpaceBlend {
+  double share;
+  PoseSpaceModel model;
+  Eigen::SparseMatrix<double, Eigen::RowMajor> identity;
+  Eigen::MatrixXd dense_mixing;  // #F x #regions: with soft borders a dense product is several times faster
+
+  PoseSpaceBlend(double pose_share, const TargetModel& tm, const TrainedMappings& trained, const RegionModel& regions,
+                 StageClock& clock)
+      : share(pose_share) {
+    if (!on()) return;
+    model = clock.time("pose space", [&] { return build_pose_space_model(tm.rest, trained.s); });
+    identity.resize(tm.rest.F.rows(), tm.rest.F.rows());
+    identity.setIdentity();
+    dense_mixing = Eigen::MatrixXd(regions.mixing);
+  }
+  bool on() const { return share > 0; }
+
+  // W[b] (#F x P) for each shape of the batch from its region weights and
+  // its transferred displacement D[b].
+  int triangle_weights(const TargetModel& tm, const TrainingSet& training, const std::vector<int>& batch,
+                       const std::vector<ShapeWeights>& weights, const std::vector<Eigen::MatrixXd>& D,
+                       std::vector<Eigen::MatrixXd>& W) const {
+    parallel_for(
+        static_cast<long>(batch.size()),
+        [&](long b) {
+          W[b].noalias() = dense_mixing * weights[b].W;
+          // A training example keeps its one-hot weights (§2: it comes back exactly).
+          if (training.example_of(batch[b]) < 0)
+            mix_pose_space_weights(W[b], pose_space_weights(model, tm.rest, tm.V0 + D[b]), model, share);
+        },
+        1);
+    return 0;
+  }
+};
 
 }  // namespace
 
@@ -405,8 +452,13 @@ JobResult run_retarget(const ShapeSource& source, const TargetModel& tm, const s
     note << "soft region borders: Gaussian of " << options.soft_border << " times the bounding-box diagonal";
     result.notes.push_back(note.str());
   }
+  // Pose-space weights: each triangle's weights are then made on the host
+  // (region weights mixed, pose-space weights added) and the chain takes
+  // them as they are, through an identity mixing.
+  const PoseSpaceBlend pose(options.pose_space_share, tm, trained, model, clock);
+  const Eigen::SparseMatrix<double, Eigen::RowMajor>& chain_mixing = pose.on() ? pose.identity : model.mixing;
   const std::unique_ptr<RetargetChain> chain = clock.time("chain set-up", [&] {
-    return backend.retarget_chain(RetargetChainData{&tm.rest, &tm.V0, &tm.identity_rows, &trained.maps, &model.mixing});
+    return backend.retarget_chain(RetargetChainData{&tm.rest, &tm.V0, &tm.identity_rows, &trained.maps, &chain_mixing});
   });
   result.setup_seconds = seconds_since(start);
   const double examples_reach = largest_example_motion(training, tm);
@@ -420,7 +472,10 @@ JobResult run_retarget(const ShapeSource& source, const TargetModel& tm, const s
     const std::vector<ShapeWeights> weights =
         clock.time("weights", [&] { return fit_batch_weights(model, training, batch, t.D, options.weight_solve); });
     std::vector<Eigen::MatrixXd> W(count);
-    for (size_t b = 0; b < count; ++b) W[b] = weights[b].W;
+    if (pose.on())
+      clock.time("pose space", [&] { return pose.triangle_weights(tm, training, batch, weights, t.D, W); });
+    else
+      for (size_t b = 0; b < count; ++b) W[b] = weights[b].W;
     // §4-§5: the blend and the right-hand sides, then the solves.
     std::vector<Eigen::MatrixXd> D, Wv;
     clock.time("retarget rhs", [&] {
@@ -437,7 +492,7 @@ JobResult run_retarget(const ShapeSource& source, const TargetModel& tm, const s
 
     std::vector<ShapeResult> shapes(count);
     clock.time("residuals", [&] {
-      report_retarget_residuals(tm, model, trained.maps, W, t.D, D, options.residual_samples / 4, shapes);
+      report_retarget_residuals(tm, chain_mixing, trained.maps, W, t.D, D, options.residual_samples / 4, shapes);
       return 0;
     });
     parallel_for(

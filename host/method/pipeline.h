@@ -25,6 +25,7 @@
 #include "host/io/shape_source.h"
 #include "host/method/auto_regions.h"
 #include "host/method/correspondence/correspondence.h"
+#include "host/method/pose_space_weights.h"
 #include "host/method/region_weights.h"
 #include "host/method/target_model.h"
 #include "host/method/training_set.h"
@@ -42,6 +43,11 @@ struct JobOptions {
   // region count below were chosen by held-out error on MakeHuman -> ICT
   // (EVALUATION.md).
   double soft_border = 0.3;
+  // Pose-space weights (pose_space_weights.h): each triangle's blend weights
+  // are this share of how closely its transferred gradient resembles each
+  // example's, and the rest its region weights; 0 keeps the region weights
+  // alone (the paper's blend). Chosen on the validation halves (EVALUATION.md).
+  double pose_space_share = kPoseSpaceShare;
   // Regions when none are given: this many automatic regions over the
   // triangles' positions, from the training examples (auto_regions.h).
   int automatic_region_count = kRetargetRegionCount;

@@ -479,6 +479,8 @@ def main():
     case("option/soft_border_inf", retarget(extra=["--soft-border", "inf"]), 1, ["--soft-border"])
     case("option/soft_border_nan", retarget(extra=["--soft-border", "nan"]), 1, ["--soft-border"])
     case("option/soft_border_negative", retarget(extra=["--soft-border", "-1"]), 1, ["--soft-border"])
+    case("option/pose_space_above_one", retarget(extra=["--pose-space", "1.5"]), 1, ["--pose-space"])
+    case("option/pose_space_nan", retarget(extra=["--pose-space", "nan"]), 1, ["--pose-space"])
     case("option/batch_zero", transfer(extra=["--batch", "0"]), 1, ["--batch"])
     case("option/threads_negative", transfer(extra=["--threads", "-2"]), 1, ["--threads"])
     case("option/keep_rest_too_large", transfer(extra=["--keep-rest", "2"]), 1, ["--keep-rest"])

@@ -151,9 +151,12 @@ TEST(Pipeline, RetargetLearnsAPerRegionStyle) {
   auto backend = ks::make_reference_backend();
   const auto [target, plain] = styled_scene(source, *backend);
   const ks::Regions regions = upper_lower_regions(target.neutral);
+  // The region weights alone first (the paper's blend): the style is exactly
+  // one example per region, which they can reproduce.
   for (auto solve : {ks::WeightSolve::bounded, ks::WeightSolve::clamped}) {
     ks::JobOptions options;
     options.weight_solve = solve;
+    options.pose_space_share = 0;
     options.soft_border = 0;  // the style changes sharply at y = 0: hard borders fit it
     const ks::JobResult r =
         ks::run_retarget(source, "s", target, "t", same_names(target.names), &regions, nullptr, *backend, options);
@@ -177,10 +180,24 @@ TEST(Pipeline, RetargetLearnsAPerRegionStyle) {
     EXPECT_NEAR(w(0, 0), 1.0, 0.05);
     EXPECT_NEAR(w(1, 1), 1.0, 0.05);
   }
+  // Pose-space weights (the default share) give every triangle some of each
+  // example that deforms it alike, here all three at these small motions:
+  // they blur a style that is exactly one example per region (measured: 0.39
+  // of plain transfer's error; the region weights alone are held under 0.25
+  // above), and stay well below plain transfer.
+  {
+    ks::JobOptions options;
+    options.soft_border = 0;
+    const ks::JobResult r =
+        ks::run_retarget(source, "s", target, "t", same_names(target.names), &regions, nullptr, *backend, options);
+    const Eigen::MatrixXd truth = apply_style(target.neutral.V, find(plain, "mixed").X);
+    EXPECT_LT(mean_error(find(r, "mixed").X, truth), 0.5 * mean_error(find(plain, "mixed").X, truth));
+  }
   // Soft borders blur the style's sharp change at y = 0 over the band, so
   // they do less well here than hard ones, but stay well below plain transfer.
   for (double soft : {0.05, 0.3}) {
     ks::JobOptions options;
+    options.pose_space_share = 0;
     options.soft_border = soft;
     const ks::JobResult r =
         ks::run_retarget(source, "s", target, "t", same_names(target.names), &regions, nullptr, *backend, options);
