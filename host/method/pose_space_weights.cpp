@@ -11,8 +11,8 @@ namespace keysmith {
 namespace {
 
 // Below this evidence a triangle's mix is its region weights to within 1e-12
-// of their size: skipped, which spares the scalp, neck and separate parts
-// of a full head their gradients.
+// of their size: skipped, which spares the triangles no example's transfer
+// moves at all (a full head's separate parts, held at rest) their gradients.
 constexpr double kNoEvidence = 1e-12;
 
 // J(rest -> X) of triangle i, row-major into `out` (9 values).
