@@ -23,6 +23,7 @@
 #include <vector>
 
 #include "compute/kernels.h"
+#include "compute/pose_space.h"
 
 namespace keysmith {
 
@@ -50,10 +51,16 @@ class TransferChain {
 struct RetargetChainData {
   const RestFrames* target = nullptr;
   const Eigen::MatrixXd* target_positions = nullptr;  // the target's rest positions X0, #V x 3
-  const TrianglePairs* rows = nullptr;            // the identity rows of the target
-  const MappingDecomposition* maps = nullptr;     // P examples
+  const TrianglePairs* rows = nullptr;                // the identity rows of the target
+  const MappingDecomposition* maps = nullptr;         // P examples
   // #F x #regions, rows summing to 1: triangle i blends with mixing.row(i) * W.
   const Eigen::SparseMatrix<double, Eigen::RowMajor>* mixing = nullptr;
+  // The pose-space weights (compute/pose_space.h), or none: for the shapes a
+  // call marks, each triangle's weights mixing.row(i) * W are mixed with its
+  // pose-space weights at this share (mix_pose_space_row, J the gradient of
+  // the shape's transfer X0 + D).
+  const PoseSpaceModel* pose = nullptr;
+  double pose_share = 0;
 };
 
 class RetargetChain {
@@ -62,12 +69,25 @@ class RetargetChain {
   // For each shape k with transferred displacement D[k] (#V x 3) and region
   // weights W[k] (#regions x P): rhs[k] = A^T (Blend_i J_i - I) (#V x 3),
   // with J_i the gradient of X0 + D[k] on triangle i and Blend_i blended with
-  // the triangle weights mixing.row(i) * W[k]; and vertex_weights[k] (#V x P),
+  // the triangle weights mixing.row(i) * W[k], mixed with the pose-space
+  // weights where pose_space[k] is nonzero (pose_space empty or all zero, or
+  // no model: the region weights alone); and vertex_weights[k] (#V x P),
   // each vertex's mean of its triangles' weights (vertex_triangle_share), which
   // the keyshape's translation anchor blends the examples' corrections with.
   virtual void rhs(const std::vector<Eigen::MatrixXd>& D, const std::vector<Eigen::MatrixXd>& W,
-                   std::vector<Eigen::MatrixXd>& rhs, std::vector<Eigen::MatrixXd>& vertex_weights) = 0;
+                   const std::vector<uint8_t>& pose_space, std::vector<Eigen::MatrixXd>& rhs,
+                   std::vector<Eigen::MatrixXd>& vertex_weights) = 0;
+  // The region weights alone.
+  void rhs(const std::vector<Eigen::MatrixXd>& D, const std::vector<Eigen::MatrixXd>& W,
+           std::vector<Eigen::MatrixXd>& rhs, std::vector<Eigen::MatrixXd>& vertex_weights) {
+    this->rhs(D, W, {}, rhs, vertex_weights);
+  }
 };
+
+// Whether shape k of a call mixes in the pose-space weights.
+inline bool uses_pose_space(const RetargetChainData& data, const std::vector<uint8_t>& pose_space, size_t k) {
+  return data.pose && data.pose_share > 0 && k < pose_space.size() && pose_space[k] != 0;
+}
 
 // The chains as compositions of a backend's single kernels (compute/kernels.h):
 // gradients of the absolute shape, minus the identity, then the right-hand

@@ -46,15 +46,26 @@ class ComposedRetargetChain final : public RetargetChain {
   }
 
   void rhs(const std::vector<Eigen::MatrixXd>& D, const std::vector<Eigen::MatrixXd>& W,
-           std::vector<Eigen::MatrixXd>& rhs, std::vector<Eigen::MatrixXd>& vertex_weights) override {
+           const std::vector<uint8_t>& pose_space, std::vector<Eigen::MatrixXd>& rhs,
+           std::vector<Eigen::MatrixXd>& vertex_weights) override {
     std::vector<Eigen::MatrixXd> X(D.size()), W_triangle(D.size());
     vertex_weights.resize(D.size());
     for (size_t k = 0; k < D.size(); ++k) {
       X[k] = *data_.target_positions + D[k];
       W_triangle[k] = *data_.mixing * W[k];
-      vertex_weights[k] = share_ * W_triangle[k];
     }
     const std::vector<Eigen::MatrixXd> J = kernels_.deformation_gradients(*data_.target, X);
+    for (size_t k = 0; k < D.size(); ++k) {
+      if (uses_pose_space(data_, pose_space, k)) {
+        // J[k] is #F x 9 column-major: a row is copied out row-major.
+        parallel_for(J[k].rows(), [&](long i) {
+          double Ji[9];
+          for (int a = 0; a < 9; ++a) Ji[a] = J[k](i, a);
+          mix_pose_space_row(*data_.pose, i, Ji, data_.pose_share, &W_triangle[k](i, 0), W_triangle[k].rows());
+        });
+      }
+      vertex_weights[k] = share_ * W_triangle[k];
+    }
     std::vector<Eigen::MatrixXd> C = kernels_.blend_gradients(*data_.maps, W_triangle, J);
     for (Eigen::MatrixXd& c : C) subtract_identity(c, &data_.target->valid);
     rhs = kernels_.gradient_rhs(*data_.target, *data_.rows, C);

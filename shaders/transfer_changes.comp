@@ -2,10 +2,9 @@
 // The transfer chain's gradient changes (compute/chains.h, docs/method.md
 // §0-§1): dQ = Q - I of every source triangle for every shape of a chunk,
 // from the shape's displacement D (X = X0 + D), in the accurate delta form
-// [de1, de2, dn] V^-1 with dn the change of Sumner's normal column taken from
-// the change of the cross product, so float rounds the (small) change rather
-// than the gradient. A deformed triangle that collapses has a zero normal
-// column (tri::triangle_frame): dn = -n. Mirrors transfer_gradient_changes of
+// [de1, de2, dn] V^-1 with dn the change of Sumner's normal column
+// (gradient_change.glsl), so float rounds the (small) change rather than the
+// gradient. Mirrors transfer_gradient_changes of
 // compute/cpu/fast_backend.cpp. gradient_rhs.comp then gathers A^T dQ.
 //
 // Bindings (set 0, std430, flat arrays):
@@ -18,6 +17,7 @@
 // Dispatch: x over triangles, y over shapes.
 #extension GL_GOOGLE_include_directive : require
 #include "push_constants.h"
+#include "gradient_change.glsl"
 
 layout(local_size_x_id = 0) in;
 #define KEYSMITH_UINT_MEMBER(name) uint name;
@@ -28,9 +28,6 @@ layout(std430, set = 0, binding = 1) readonly buffer RestBuffer { float rest[]; 
 layout(std430, set = 0, binding = 2) readonly buffer VinvBuffer { float Vinv[]; };
 layout(std430, set = 0, binding = 3) readonly buffer DBuffer { float D[]; };
 layout(std430, set = 0, binding = 4) writeonly buffer DQBuffer { float dQ[]; };
-
-// tri::kDegenerateRatio, the test of shaders/deformation_gradients.comp.
-const float kDegenerateRatio = 1e-12;
 
 vec3 displacement(uint shape, int v) {
   const uint at = shape * 3u * counts.vertices + 3u * uint(v);
@@ -51,21 +48,7 @@ void main() {
   const vec3 a1 = displacement(k, F[3u * i + 1u]) - p0, a2 = displacement(k, F[3u * i + 2u]) - p0;  // de1, de2
   const vec3 e1 = rest_vec3(i, 0u), e2 = rest_vec3(i, 3u), c = rest_vec3(i, 6u);
   const float c_norm = rest[12u * i + 9u], s = rest[12u * i + 10u];
-  // dc = e1 x de2 + de1 x e2 + de1 x de2 = (e1 + de1) x (e2 + de2) - c.
-  const vec3 dc = cross(e1, a2) + cross(a1, e2) + cross(a1, a2);
-  const vec3 q = c + dc;  // c' of the deformed triangle
-  const float q_norm = length(q);
-  const vec3 f1 = e1 + a1, f2 = e2 + a2;
-  vec3 dn;
-  if (!(q_norm > kDegenerateRatio * (dot(f1, f1) + dot(f2, f2)))) {
-    dn = -c / s;
-  } else {
-    // n' - n = dc / s' + c (1/s' - 1/s), s = sqrt|c|, with
-    // 1/s' - 1/s = -(|c'|^2 - |c|^2) / ((|c| + |c'|)(s + s') s s').
-    const float s2 = sqrt(q_norm);
-    const float grow = 2.0 * dot(c, dc) + dot(dc, dc);
-    dn = dc / s2 - c * (grow / ((c_norm + q_norm) * (s + s2) * s * s2));
-  }
+  const vec3 dn = normal_change(e1, e2, c, c_norm, s, a1, a2);
   // [de1 de2 dn] V^-1, row r of the result = (a1[r], a2[r], dn[r]) V^-1.
   const vec3 r1 = vec3(Vinv[9u * i], Vinv[9u * i + 1u], Vinv[9u * i + 2u]);
   const vec3 r2 = vec3(Vinv[9u * i + 3u], Vinv[9u * i + 4u], Vinv[9u * i + 5u]);

@@ -17,6 +17,9 @@ target_link_libraries(keysmith_tests PRIVATE keysmith_cli GTest::gtest GTest::gt
 target_compile_definitions(keysmith_tests PRIVATE ${KEYSMITH_TEST_DEFINITIONS})
 add_dependencies(keysmith_tests keysmith)
 gtest_discover_tests(keysmith_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+# The fast backend's tests call its inline SIMD helpers (compute/cpu/simd.h)
+# directly; as in compute/, GCC's note on the vector type's ABI is moot there.
+set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/compute/test_fast_backend.cpp PROPERTIES COMPILE_OPTIONS -Wno-psabi)
 
 file(GLOB KEYSMITH_RENDER_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/render/*.cpp)
 add_executable(keysmith_render_tests ${KEYSMITH_RENDER_TEST_SOURCES})

@@ -99,15 +99,85 @@ KEYSMITH_INLINE V gather(const double* v, const int32_t* index) {
   return out;
 }
 
+// ---------------------------------------------------------------- gradients
+
+// A mesh's rest frames in float, blocked by kLanes (all lanes of a block
+// adjacent): per triangle the rest edges e1 e2, their cross product c, |c|,
+// sqrt|c| and the inverse frame V^-1 (row-major; zero on a degenerate rest
+// triangle, which so has no gradient). What a gradient's change needs: the
+// transfer's, and the retarget's for its pose-space weights.
+struct FrameStatic {
+  std::vector<float> e1[3], e2[3], c[3], c_norm, c_sqrt, Vinv[9];
+};
+
+FrameStatic frame_static(const RestFrames& rest, const Eigen::MatrixXd& X0, size_t padded) {
+  FrameStatic f;
+  for (int a = 0; a < 3; ++a) f.e1[a].assign(padded, 0), f.e2[a].assign(padded, 0), f.c[a].assign(padded, 0);
+  f.c_norm.assign(padded, 1), f.c_sqrt.assign(padded, 1);
+  for (auto& v : f.Vinv) v.assign(padded, 0);
+  for (Eigen::Index j = 0; j < rest.F.rows(); ++j) {
+    const auto i = static_cast<size_t>(j);
+    const Eigen::Vector3d p0 = X0.row(rest.F(j, 0)), e1 = X0.row(rest.F(j, 1)).transpose() - p0,
+                          e2 = X0.row(rest.F(j, 2)).transpose() - p0, c = e1.cross(e2);
+    for (int a = 0; a < 3; ++a)
+      f.e1[a][i] = static_cast<float>(e1(a)), f.e2[a][i] = static_cast<float>(e2(a)),
+      f.c[a][i] = static_cast<float>(c(a));
+    if (rest.valid[i]) {
+      f.c_norm[i] = static_cast<float>(c.norm());
+      f.c_sqrt[i] = static_cast<float>(std::sqrt(c.norm()));
+      for (int e = 0; e < 9; ++e) f.Vinv[e][i] = static_cast<float>(rest.Vinv(j, e));
+    }
+  }
+  return f;
+}
+
+// J - I of the triangles of the block at o whose edges change by a1 = de1 and
+// a2 = de2: [de1, de2, dn] V^-1 (row-major into out), with dn the change of
+// Sumner's normal column computed from the change of the cross product, so
+// it is exact zero for an undeformed triangle and accurate for a small
+// change. A deformed triangle that collapses (docs/method.md §0) has a zero
+// normal column: dn = -n.
+KEYSMITH_INLINE void gradient_change(const FrameStatic& f, size_t o, const V a1[3], const V a2[3], V out[9]) {
+  const float ratio = static_cast<float>(tri::kDegenerateRatio);
+  const V a1x = a1[0], a1y = a1[1], a1z = a1[2], a2x = a2[0], a2y = a2[1], a2z = a2[2];
+  const V e1x = simd::load(&f.e1[0][o]), e1y = simd::load(&f.e1[1][o]), e1z = simd::load(&f.e1[2][o]);
+  const V e2x = simd::load(&f.e2[0][o]), e2y = simd::load(&f.e2[1][o]), e2z = simd::load(&f.e2[2][o]);
+  const V cx = simd::load(&f.c[0][o]), cy = simd::load(&f.c[1][o]), cz = simd::load(&f.c[2][o]);
+  // dc = e1 x de2 + de1 x e2 + de1 x de2 = (e1 + de1) x (e2 + de2) - c.
+  const V dcx = e1y * a2z - e1z * a2y + a1y * e2z - a1z * e2y + a1y * a2z - a1z * a2y;
+  const V dcy = e1z * a2x - e1x * a2z + a1z * e2x - a1x * e2z + a1z * a2x - a1x * a2z;
+  const V dcz = e1x * a2y - e1y * a2x + a1x * e2y - a1y * e2x + a1x * a2y - a1y * a2x;
+  const V qx = cx + dcx, qy = cy + dcy, qz = cz + dcz;  // c' of the deformed triangle
+  const V q_norm = simd::sqrt(qx * qx + qy * qy + qz * qz);
+  const V f1x = e1x + a1x, f1y = e1y + a1y, f1z = e1z + a1z, f2x = e2x + a2x, f2y = e2y + a2y, f2z = e2z + a2z;
+  const V edges = f1x * f1x + f1y * f1y + f1z * f1z + f2x * f2x + f2y * f2y + f2z * f2z;
+  // n' - n = dc / s' + c (1/s' - 1/s), s = sqrt|c|, with
+  // 1/s' - 1/s = -(|c'|^2 - |c|^2) / ((|c| + |c'|)(s + s') s s').
+  const V s = simd::load(&f.c_sqrt[o]), cn = simd::load(&f.c_norm[o]);
+  const V s2 = simd::sqrt(q_norm);
+  const V grow = 2.0f * (cx * dcx + cy * dcy + cz * dcz) + dcx * dcx + dcy * dcy + dcz * dcz;
+  const V k = -grow / ((cn + q_norm) * (s + s2) * s * s2);
+  const V inv_s2 = 1.0f / s2;
+  const auto collapsed = !(q_norm > ratio * edges);
+  const V dnx = collapsed ? -cx / s : dcx * inv_s2 + cx * k;
+  const V dny = collapsed ? -cy / s : dcy * inv_s2 + cy * k;
+  const V dnz = collapsed ? -cz / s : dcz * inv_s2 + cz * k;
+  // [de1 de2 dn] V^-1, row-major.
+  const V cols[3][3] = {{a1x, a2x, dnx}, {a1y, a2y, dny}, {a1z, a2z, dnz}};
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c)
+      out[3 * r + c] = cols[r][0] * simd::load(&f.Vinv[c][o]) + cols[r][1] * simd::load(&f.Vinv[3 + c][o]) +
+                       cols[r][2] * simd::load(&f.Vinv[6 + c][o]);
+}
+
 // ---------------------------------------------------------------- transfer
 
 // What the transfer chain keeps of a job, in float, blocked by kLanes.
 struct TransferStatic {
   size_t source_triangles = 0, rows = 0, target_vertices = 0;
-  // Per source triangle: vertices, rest edges e1 e2, cross product c, |c|,
-  // sqrt|c|, and the inverse frame (row-major), all lanes of a block adjacent.
+  // Per source triangle: vertices and rest frames.
   std::vector<int32_t> s0, s1, s2;
-  std::vector<float> e1[3], e2[3], c[3], c_norm, c_sqrt, Vinv[9];
+  FrameStatic frames;
   // Per energy row: its source triangle and the gradient-operator vectors of
   // its target triangle's corners 1 and 2 (corner 0 is minus their sum).
   std::vector<int32_t> row_source, row_t0, row_t1, row_t2;  // and its target triangle's vertices
@@ -124,23 +194,11 @@ TransferStatic transfer_static(const TransferChainData& data) {
   t.target_vertices = rows.vertex_rows_offset.size() - 1;
   const size_t ns = blocks_of(t.source_triangles) * kLanes, nr = blocks_of(t.rows) * kLanes;
   t.s0.assign(ns, 0), t.s1.assign(ns, 0), t.s2.assign(ns, 0);
-  for (int a = 0; a < 3; ++a) t.e1[a].assign(ns, 0), t.e2[a].assign(ns, 0), t.c[a].assign(ns, 0);
-  t.c_norm.assign(ns, 1), t.c_sqrt.assign(ns, 1);
-  for (auto& v : t.Vinv) v.assign(ns, 0);
   for (size_t j = 0; j < t.source_triangles; ++j) {
     const auto J = static_cast<Eigen::Index>(j);
     t.s0[j] = src.F(J, 0), t.s1[j] = src.F(J, 1), t.s2[j] = src.F(J, 2);
-    const Eigen::Vector3d p0 = S0.row(src.F(J, 0)), e1 = S0.row(src.F(J, 1)).transpose() - p0,
-                          e2 = S0.row(src.F(J, 2)).transpose() - p0, c = e1.cross(e2);
-    for (int a = 0; a < 3; ++a)
-      t.e1[a][j] = static_cast<float>(e1(a)), t.e2[a][j] = static_cast<float>(e2(a)),
-      t.c[a][j] = static_cast<float>(c(a));
-    if (src.valid[j]) {
-      t.c_norm[j] = static_cast<float>(c.norm());
-      t.c_sqrt[j] = static_cast<float>(std::sqrt(c.norm()));
-      for (int e = 0; e < 9; ++e) t.Vinv[e][j] = static_cast<float>(src.Vinv(J, e));
-    }
   }
+  t.frames = frame_static(src, S0, ns);
   t.row_source.assign(nr, 0), t.row_t0.assign(nr, 0), t.row_t1.assign(nr, 0), t.row_t2.assign(nr, 0);
   for (int a = 0; a < 3; ++a) t.g1[a].assign(nr, 0), t.g2[a].assign(nr, 0);
   for (size_t p = 0; p < t.rows; ++p) {
@@ -156,51 +214,19 @@ TransferStatic transfer_static(const TransferChainData& data) {
 }
 
 // Q - I of source triangles [block * kLanes, ...) for the displacement D
-// (#V x 3 column-major doubles, `n` rows): [de1, de2, dn] V^-1, with dn the
-// change of Sumner's normal column computed from the change of the cross
-// product, so it is exact zero for an undeformed triangle and accurate for a
-// small change. A deformed triangle that collapses (docs/method.md §0) has a
-// zero normal column: dn = -n.
+// (#V x 3 column-major doubles, `n` rows), as gradient_change gives it.
 KEYSMITH_SIMD_CLONES
 void transfer_gradient_changes(const TransferStatic& t, const double* D, size_t n, size_t first_block,
                                size_t last_block, float* dQ) {
   const double *Dx = D, *Dy = D + n, *Dz = D + 2 * n;
-  const float ratio = static_cast<float>(tri::kDegenerateRatio);
   for (size_t b = first_block; b < last_block; ++b) {
     const size_t o = b * kLanes;
     const int32_t *i0 = &t.s0[o], *i1 = &t.s1[o], *i2 = &t.s2[o];
     const V p0x = gather(Dx, i0), p0y = gather(Dy, i0), p0z = gather(Dz, i0);
-    const V a1x = gather(Dx, i1) - p0x, a1y = gather(Dy, i1) - p0y, a1z = gather(Dz, i1) - p0z;  // de1
-    const V a2x = gather(Dx, i2) - p0x, a2y = gather(Dy, i2) - p0y, a2z = gather(Dz, i2) - p0z;  // de2
-    const V e1x = simd::load(&t.e1[0][o]), e1y = simd::load(&t.e1[1][o]), e1z = simd::load(&t.e1[2][o]);
-    const V e2x = simd::load(&t.e2[0][o]), e2y = simd::load(&t.e2[1][o]), e2z = simd::load(&t.e2[2][o]);
-    const V cx = simd::load(&t.c[0][o]), cy = simd::load(&t.c[1][o]), cz = simd::load(&t.c[2][o]);
-    // dc = e1 x de2 + de1 x e2 + de1 x de2 = (e1 + de1) x (e2 + de2) - c.
-    const V dcx = e1y * a2z - e1z * a2y + a1y * e2z - a1z * e2y + a1y * a2z - a1z * a2y;
-    const V dcy = e1z * a2x - e1x * a2z + a1z * e2x - a1x * e2z + a1z * a2x - a1x * a2z;
-    const V dcz = e1x * a2y - e1y * a2x + a1x * e2y - a1y * e2x + a1x * a2y - a1y * a2x;
-    const V qx = cx + dcx, qy = cy + dcy, qz = cz + dcz;  // c' of the deformed triangle
-    const V q_norm = simd::sqrt(qx * qx + qy * qy + qz * qz);
-    const V f1x = e1x + a1x, f1y = e1y + a1y, f1z = e1z + a1z, f2x = e2x + a2x, f2y = e2y + a2y, f2z = e2z + a2z;
-    const V edges = f1x * f1x + f1y * f1y + f1z * f1z + f2x * f2x + f2y * f2y + f2z * f2z;
-    // n' - n = dc / s' + c (1/s' - 1/s), s = sqrt|c|, with
-    // 1/s' - 1/s = -(|c'|^2 - |c|^2) / ((|c| + |c'|)(s + s') s s').
-    const V s = simd::load(&t.c_sqrt[o]), cn = simd::load(&t.c_norm[o]);
-    const V s2 = simd::sqrt(q_norm);
-    const V grow = 2.0f * (cx * dcx + cy * dcy + cz * dcz) + dcx * dcx + dcy * dcy + dcz * dcz;
-    const V k = -grow / ((cn + q_norm) * (s + s2) * s * s2);
-    const V inv_s2 = 1.0f / s2;
-    const auto collapsed = !(q_norm > ratio * edges);
-    const V dnx = collapsed ? -cx / s : dcx * inv_s2 + cx * k;
-    const V dny = collapsed ? -cy / s : dcy * inv_s2 + cy * k;
-    const V dnz = collapsed ? -cz / s : dcz * inv_s2 + cz * k;
-    // [de1 de2 dn] V^-1, row-major.
-    const V cols[3][3] = {{a1x, a2x, dnx}, {a1y, a2y, dny}, {a1z, a2z, dnz}};
+    const V a1[3] = {gather(Dx, i1) - p0x, gather(Dy, i1) - p0y, gather(Dz, i1) - p0z};  // de1
+    const V a2[3] = {gather(Dx, i2) - p0x, gather(Dy, i2) - p0y, gather(Dz, i2) - p0z};  // de2
     V out[9];
-    for (int r = 0; r < 3; ++r)
-      for (int c = 0; c < 3; ++c)
-        out[3 * r + c] = cols[r][0] * simd::load(&t.Vinv[c][o]) + cols[r][1] * simd::load(&t.Vinv[3 + c][o]) +
-                         cols[r][2] * simd::load(&t.Vinv[6 + c][o]);
+    gradient_change(t.frames, o, a1, a2, out);
     for (int e = 0; e < 9; ++e)
       simd::store(&dQ[(static_cast<size_t>(e) * (last_block - first_block) + (b - first_block)) * kLanes], out[e]);
   }
@@ -293,9 +319,45 @@ struct RetargetStatic {
   std::vector<float> vertex_mixing_dense;
   std::vector<int32_t> vertex_mixing_start, vertex_mixing_region;
   std::vector<float> vertex_mixing_value;
+  // The pose-space weights (compute/pose_space.h), when the chain has a
+  // model: the target's rest frames (gradient_change), each triangle's share
+  // s_i = pose_share * evidence (0 where the reference skips it), and per
+  // example m the 9 planes of (S_m - I) / h at (9 m + a) * padded + i; with
+  // J - I scaled by 1/h too, the kernel's exponents are the squared distances
+  // themselves. And each vertex's 1 / (its triangle corners): a shape with
+  // pose-space weights sums its vertices' mean weights from its triangles'.
+  bool pose = false;
+  FrameStatic frames;
+  std::vector<float> pose_share, pose_gradients;
+  std::vector<double> inverse_degree;
+  float inverse_width = 0;
   size_t vertex_padded() const { return blocks_of(vertices) * kLanes; }
   size_t padded() const { return blocks_of(triangles) * kLanes; }
 };
+
+void pose_space_static(const RetargetChainData& data, RetargetStatic& t) {
+  const PoseSpaceModel& model = *data.pose;
+  const size_t np = t.padded(), P = static_cast<size_t>(t.examples);
+  t.pose = true;
+  t.frames = frame_static(*data.target, *data.target_positions, np);
+  t.inverse_width = static_cast<float>(1.0 / model.width);
+  t.pose_share.assign(np, 0);
+  t.pose_gradients.assign(9 * P * np, 0);
+  parallel_for(static_cast<long>(t.triangles), [&](long li) {
+    const auto i = static_cast<size_t>(li);
+    if (!(model.evidence(li) >= kNoPoseSpaceEvidence)) return;
+    t.pose_share[i] = static_cast<float>(data.pose_share * model.evidence(li));
+    for (size_t m = 0; m < P; ++m)
+      for (size_t a = 0; a < 9; ++a)
+        t.pose_gradients[(9 * m + a) * np + i] = static_cast<float>(
+            (model.gradients(li, static_cast<Eigen::Index>(9 * m + a)) - (a % 4 == 0 ? 1.0 : 0.0)) / model.width);
+  });
+  std::vector<int32_t> degree(t.vertices, 0);
+  for (Eigen::Index i = 0; i < data.target->F.rows(); ++i)
+    for (int c = 0; c < 3; ++c) ++degree[static_cast<size_t>(data.target->F(i, c))];
+  t.inverse_degree.assign(t.vertices, 0.0);
+  for (size_t v = 0; v < t.vertices; ++v) t.inverse_degree[v] = degree[v] > 0 ? 1.0 / degree[v] : 0.0;
+}
 
 RetargetStatic retarget_static(const RetargetChainData& data) {
   RetargetStatic t;
@@ -353,6 +415,7 @@ RetargetStatic retarget_static(const RetargetChainData& data) {
       t.mixing_start.push_back(static_cast<int32_t>(t.mixing_region.size()));
     }
   }
+  if (data.pose && data.pose_share > 0) pose_space_static(data, t);
   // share * mixing: each vertex's mean over its triangles.
   std::vector<int32_t> degree(t.vertices, 0);
   for (size_t i = 0; i < t.triangles; ++i)
@@ -392,6 +455,7 @@ struct RetargetShape {
   const float* Wb;  // kLanes copies of each W(r, m), at (r * P + m) * kLanes
   float* rhs;       // #V x 3 row-major, zero on entry: the gathered corner terms
   double* Wv;       // #V x P column-major: each vertex's mean of its triangles' weights
+  bool pose;        // whether the pose-space weights are mixed in (Wv then zero on entry)
 };
 
 // One block's rows [o, o + live) of a mixing matrix times a shape's region
@@ -418,6 +482,35 @@ KEYSMITH_INLINE void mixed_weights(const float* Mb, const int32_t* start, const 
     }
 }
 
+// The pose-space mix of a block's triangle weights w, in float, for edge
+// changes a1 = de1, a2 = de2 (mix_pose_space_row of compute/pose_space.h):
+// w_m += s (k_m / (k_0 + sum k) - w_m), the exponentials relative to the
+// nearest. A block whose triangles all have share 0 is left alone.
+template <int kP>
+KEYSMITH_INLINE void mix_pose_space(const RetargetStatic& t, size_t o, const V a1[3], const V a2[3], int P, V* w) {
+  const V share = simd::load(&t.pose_share[o]);
+  if (!(simd::max_lane(share) > 0)) return;
+  const size_t np = t.padded();
+  V dJ[9], d0{};
+  gradient_change(t.frames, o, a1, a2, dJ);
+  for (int a = 0; a < 9; ++a) dJ[a] *= t.inverse_width, d0 += dJ[a] * dJ[a];
+  V d[kP > 0 ? kP : kMaxExamples];
+  V nearest = d0;
+  for (int m = 0; m < P; ++m) {
+    d[m] = V{};
+    const float* S = &t.pose_gradients[static_cast<size_t>(9 * m) * np + o];
+    for (int a = 0; a < 9; ++a) {
+      const V e = dJ[a] - simd::load(S + static_cast<size_t>(a) * np);
+      d[m] += e * e;
+    }
+    nearest = d[m] < nearest ? d[m] : nearest;
+  }
+  V sum = simd::exp_nonpositive(nearest - d0);
+  for (int m = 0; m < P; ++m) sum += (d[m] = simd::exp_nonpositive(nearest - d[m]));
+  const V inv_sum = 1.0f / sum;
+  for (int m = 0; m < P; ++m) w[m] += share * (d[m] * inv_sum - w[m]);
+}
+
 // Per block of triangles and shape: the triangle weights w = mixing * W, the
 // blend Blend = Rot Sym (docs/method.md §4) as Blend - I, and each corner's
 // term (Blend J - I) g_c = (Blend - I)(g_c + dJ g_c) + dJ g_c, with dJ g_c the
@@ -436,9 +529,22 @@ KEYSMITH_INLINE void retarget_blocks(const RetargetStatic& t, const RetargetShap
     const float* Mb = t.dense ? t.mixing_dense.data() + b * static_cast<size_t>(R) * kLanes : nullptr;
     for (int sh = 0; sh < count; ++sh) {
       const RetargetShape& job = shapes[sh];
-      // Triangle weights.
-      mixed_weights(Mb, t.mixing_start.data(), t.mixing_region.data(), t.mixing_value.data(), o,
-                    static_cast<int>(std::min<size_t>(kLanes, t.triangles - o)), job.Wb, R, P, w);
+      const int live = static_cast<int>(std::min<size_t>(kLanes, t.triangles - o));
+      const double *Dx = job.D, *Dy = job.D + n, *Dz = job.D + 2 * n;
+      const int32_t *i0 = &t.v0[o], *i1 = &t.v1[o], *i2 = &t.v2[o];
+      const V p0x = gather(Dx, i0), p0y = gather(Dy, i0), p0z = gather(Dz, i0);
+      const V d1[3] = {gather(Dx, i1) - p0x, gather(Dy, i1) - p0y, gather(Dz, i1) - p0z};
+      const V d2[3] = {gather(Dx, i2) - p0x, gather(Dy, i2) - p0y, gather(Dz, i2) - p0z};
+      // Triangle weights, and with pose-space weights their vertex means.
+      mixed_weights(Mb, t.mixing_start.data(), t.mixing_region.data(), t.mixing_value.data(), o, live, job.Wb, R, P, w);
+      if (job.pose) {
+        mix_pose_space<kP>(t, o, d1, d2, P, w);
+        for (int l = 0; l < live; ++l)
+          for (const int32_t v : {i0[l], i1[l], i2[l]}) {
+            const double share = t.inverse_degree[static_cast<size_t>(v)];
+            for (int m = 0; m < P; ++m) job.Wv[static_cast<size_t>(m) * n + static_cast<size_t>(v)] += share * w[m][l];
+          }
+      }
       // Rot = prod of q_m^w_m in example order, L = sum of w_m log Y_m.
       V qw = simd::splat(1.0f), qx{}, qy{}, qz{}, L[6] = {};
       for (int m = 0; m < P; ++m) {
@@ -470,11 +576,6 @@ KEYSMITH_INLINE void retarget_blocks(const RetargetStatic& t, const RetargetShap
         for (int c = 0; c < 3; ++c)
           Bm[3 * r + c] =
               Rm[3 * r + c] + Em[3 * r + c] + Rm[3 * r] * Em[c] + Rm[3 * r + 1] * Em[3 + c] + Rm[3 * r + 2] * Em[6 + c];
-      const double *Dx = job.D, *Dy = job.D + n, *Dz = job.D + 2 * n;
-      const int32_t *i0 = &t.v0[o], *i1 = &t.v1[o], *i2 = &t.v2[o];
-      const V p0x = gather(Dx, i0), p0y = gather(Dy, i0), p0z = gather(Dz, i0);
-      const V d1[3] = {gather(Dx, i1) - p0x, gather(Dy, i1) - p0y, gather(Dz, i1) - p0z};
-      const V d2[3] = {gather(Dx, i2) - p0x, gather(Dy, i2) - p0y, gather(Dz, i2) - p0z};
       const V r11 = simd::load(&t.r11[o]), r12 = simd::load(&t.r12[o]), r22 = simd::load(&t.r22[o]);
       V j1[3], j2[3], h1[3], h2[3];
       for (int k = 0; k < 3; ++k) {
@@ -489,7 +590,6 @@ KEYSMITH_INLINE void retarget_blocks(const RetargetStatic& t, const RetargetShap
         const V u2 = Bm[3 * r] * h2[0] + Bm[3 * r + 1] * h2[1] + Bm[3 * r + 2] * h2[2] + j2[r];
         u[3 + r] = u1, u[6 + r] = u2, u[r] = -(u1 + u2);
       }
-      const int live = static_cast<int>(std::min<size_t>(kLanes, t.triangles - o));
       for (int l = 0; l < live; ++l) {
         const int32_t corner[3] = {i0[l], i1[l], i2[l]};
         for (int c = 0; c < 3; ++c) {
@@ -513,6 +613,7 @@ KEYSMITH_INLINE void vertex_weight_blocks(const RetargetStatic& t, const Retarge
     const float* Mb = t.dense ? t.vertex_mixing_dense.data() + b * static_cast<size_t>(R) * kLanes : nullptr;
     for (int sh = 0; sh < count; ++sh) {
       const RetargetShape& job = shapes[sh];
+      if (job.pose) continue;  // summed from its triangles' weights (retarget_blocks)
       mixed_weights(Mb, t.vertex_mixing_start.data(), t.vertex_mixing_region.data(), t.vertex_mixing_value.data(), o,
                     live, job.Wb, R, P, w);
       for (int m = 0; m < P; ++m)
@@ -558,7 +659,8 @@ class FastRetargetChain final : public RetargetChain {
   explicit FastRetargetChain(const RetargetChainData& data) : t_(retarget_static(data)) {}
 
   void rhs(const std::vector<Eigen::MatrixXd>& D, const std::vector<Eigen::MatrixXd>& W,
-           std::vector<Eigen::MatrixXd>& rhs, std::vector<Eigen::MatrixXd>& vertex_weights) override {
+           const std::vector<uint8_t>& pose_space, std::vector<Eigen::MatrixXd>& rhs,
+           std::vector<Eigen::MatrixXd>& vertex_weights) override {
     const size_t count = D.size(), P = static_cast<size_t>(t_.examples), R = static_cast<size_t>(t_.regions);
     rhs.resize(count);
     vertex_weights.resize(count);
@@ -585,8 +687,12 @@ class FastRetargetChain final : public RetargetChain {
                 std::fill_n(Wk.begin() + static_cast<long>((r * P + m) * kLanes), kLanes,
                             static_cast<float>(W[k](static_cast<Eigen::Index>(r), static_cast<Eigen::Index>(m))));
             sums[k - first].assign(t_.vertices * 3, 0.0f);
-            vertex_weights[k].resize(static_cast<Eigen::Index>(t_.vertices), static_cast<Eigen::Index>(P));
-            jobs.push_back({D[k].data(), Wk.data(), sums[k - first].data(), vertex_weights[k].data()});
+            const bool pose = t_.pose && k < pose_space.size() && pose_space[k] != 0;
+            if (pose)
+              vertex_weights[k].setZero(static_cast<Eigen::Index>(t_.vertices), static_cast<Eigen::Index>(P));
+            else
+              vertex_weights[k].resize(static_cast<Eigen::Index>(t_.vertices), static_cast<Eigen::Index>(P));
+            jobs.push_back({D[k].data(), Wk.data(), sums[k - first].data(), vertex_weights[k].data(), pose});
           }
           retarget_corner_terms(t_, jobs.data(), static_cast<int>(jobs.size()), 0, blocks_of(t_.triangles));
           vertex_mean_weights(t_, jobs.data(), static_cast<int>(jobs.size()));

@@ -51,6 +51,25 @@ KEYSMITH_INLINE float max_lane(V a) {
   return m;
 }
 
+// e^x for x <= 0 (a kernel's weight), relative error below 3e-7: x = n ln 2
+// + y with n an integer and |y| <= ln(2)/2 (ln 2 in two parts, so that y
+// keeps x's precision), e^y by its Taylor series to y^7 and 2^n put into the
+// exponent bits. Arguments below -87 give e^-87 (about 1.6e-38) rather than
+// underflowing to a denormal. Branch-free.
+KEYSMITH_INLINE V exp_nonpositive(V x) {
+  typedef int VI __attribute__((vector_size(kLanes * sizeof(int))));
+  x = x < -87.0f ? splat(-87.0f) : x;
+  const VI n = __builtin_convertvector(x * 1.44269504f - 0.5f, VI);  // round to nearest: x <= 0
+  const V nf = __builtin_convertvector(n, V);
+  const V y = (x - nf * 0.693359375f) + nf * 2.12194440e-4f;
+  const V p =
+      1.0f + y * (1.0f + y * (0.5f + y * (1.0f / 6 +
+                                          y * (1.0f / 24 + y * (1.0f / 120 + y * (1.0f / 720 + y * (1.0f / 5040)))))));
+  const VI bits = (n + 127) << 23;
+  V scale;
+  __builtin_memcpy(&scale, &bits, sizeof scale);
+  return p * scale;
+}
 // The set-up kernels' double lanes: kDoubleLanes doubles in one value (one
 // AVX2 register), and the masks their comparisons give (all bits set in a
 // lane where the comparison holds, zero elsewhere), usable in `m ? a : b`.

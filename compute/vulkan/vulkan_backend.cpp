@@ -402,6 +402,25 @@ std::unique_ptr<Buffer> upload_gradient_rows(vk::StaticUpload& upload, const Eig
   });
 }
 
+// Triangle j's rest record (transfer_changes.comp binding 1, the first 12
+// floats of retarget_changes.comp's pose_rest): the rest edges, their cross
+// product, its norm and square root in double, then float, and whether the
+// rest triangle has a gradient (1 or 0).
+void write_rest_record(const RestFrames& rest, const Eigen::MatrixXd& X0, size_t j, float* t) {
+  const auto J = static_cast<Eigen::Index>(j);
+  const Eigen::Vector3d p0 = X0.row(rest.F(J, 0)), e1 = X0.row(rest.F(J, 1)).transpose() - p0,
+                        e2 = X0.row(rest.F(J, 2)).transpose() - p0, c = e1.cross(e2);
+  const bool valid = rest.valid[j] != 0;
+  for (int a = 0; a < 3; ++a) {
+    t[a] = static_cast<float>(e1(a));
+    t[3 + a] = static_cast<float>(e2(a));
+    t[6 + a] = static_cast<float>(c(a));
+  }
+  t[9] = valid ? static_cast<float>(c.norm()) : 1.0f;
+  t[10] = valid ? static_cast<float>(std::sqrt(c.norm())) : 1.0f;
+  t[11] = valid ? 1.0f : 0.0f;
+}
+
 // The transfer chain: transfer_changes.comp over the source triangles, then
 // gradient_rhs.comp over the energy rows, gathering A^T (Q - I).
 class VulkanTransferChain final : public TransferChain {
@@ -430,26 +449,9 @@ class VulkanTransferChain final : public TransferChain {
     vk::StaticUpload upload(runtime.context, runtime.direct);
     F_ = upload.add(bytes_of<int32_t>(3 * triangles_),
                     [&](void* p) { Eigen::Map<RowMajorI>(static_cast<int32_t*>(p), src.F.rows(), 3) = src.F; });
-    // Per source triangle: the rest edges, their cross product, its norm and
-    // square root in double, then float: what transfer_changes.comp takes
-    // the changes from.
+    // Per source triangle, what transfer_changes.comp takes the changes from.
     rest_ = upload.add(bytes_of<float>(12 * triangles_), [&](void* p) {
-      auto* out = static_cast<float*>(p);
-      for (size_t j = 0; j < triangles_; ++j) {
-        const auto J = static_cast<Eigen::Index>(j);
-        const Eigen::Vector3d p0 = S0.row(src.F(J, 0)), e1 = S0.row(src.F(J, 1)).transpose() - p0,
-                              e2 = S0.row(src.F(J, 2)).transpose() - p0, c = e1.cross(e2);
-        const bool valid = src.valid[j] != 0;
-        float* t = out + 12 * j;
-        for (int a = 0; a < 3; ++a) {
-          t[a] = static_cast<float>(e1(a));
-          t[3 + a] = static_cast<float>(e2(a));
-          t[6 + a] = static_cast<float>(c(a));
-        }
-        t[9] = valid ? static_cast<float>(c.norm()) : 1.0f;
-        t[10] = valid ? static_cast<float>(std::sqrt(c.norm())) : 1.0f;
-        t[11] = valid ? 1.0f : 0.0f;
-      }
+      for (size_t j = 0; j < triangles_; ++j) write_rest_record(src, S0, j, static_cast<float*>(p) + 12 * j);
     });
     Vinv_ = upload.add(bytes_of<float>(9 * triangles_),
                        [&](void* p) { upload_rows(src.Vinv, 0, src.Vinv.rows(), static_cast<float*>(p)); });
@@ -549,15 +551,20 @@ class VulkanRetargetChain final : public RetargetChain {
     // borders, whose rows touch most regions, run in step (retarget_changes.comp).
     dense_mixing_ = R > 0 && 2 * nnz >= T * R;
     const size_t mix_words = dense_mixing_ ? T * R : 2 * nnz;
+    // Without a pose-space model its two buffers hold one record each (bound,
+    // never read: every shape's pose_of is 0).
+    pose_ = data.pose && data.pose_share > 0;
+    const size_t pose_records = pose_ ? T : 1;
     stream_ = std::make_unique<ChainStream>(
-        runtime, std::vector<size_t>{bytes_of<float>(3 * V), bytes_of<float>(R * P)},
+        runtime, std::vector<size_t>{bytes_of<float>(3 * V), bytes_of<float>(R * P), bytes_of<uint32_t>(1)},
         std::vector<size_t>{bytes_of<float>(3 * V), bytes_of<float>(V * P)},
         std::vector<size_t>{bytes_of<float>(9 * T), bytes_of<float>(T * P)},
         std::vector<size_t>{bytes_of<int32_t>(3 * T), bytes_of<float>(6 * T), bytes_of<float>(10 * P * T),
                             bytes_of<int32_t>(T + 1), bytes_of<uint32_t>(mix_words),
                             bytes_of<int32_t>(2 * static_cast<size_t>(rows.rows())), bytes_of<int32_t>(V + 1),
                             bytes_of<uint32_t>(rows.vertex_rows_row.size()), bytes_of<int32_t>(V + 1),
-                            bytes_of<int32_t>(3 * T)});
+                            bytes_of<int32_t>(3 * T), bytes_of<float>(16 * pose_records),
+                            bytes_of<float>(9 * std::max<size_t>(P, 1) * pose_records)});
     const size_t max_groups = runtime.context.limits().max_groups_x;
     fits_ = stream_->fits() && groups(T) <= max_groups && groups(V) <= max_groups;
     if (!fits_) return;
@@ -627,14 +634,16 @@ class VulkanRetargetChain final : public RetargetChain {
     vertex_triangle_ = upload.add(bytes_of<int32_t>(3 * T), [&](void* p) {
       std::copy(triangle.begin(), triangle.end(), static_cast<int32_t*>(p));
     });
+    upload_pose_space(upload, data);
     upload.finish();
-    sets_ = std::make_unique<vk::DescriptorSets>(runtime.context, 3 * ChainStream::kSlots, 19 * ChainStream::kSlots);
+    sets_ = std::make_unique<vk::DescriptorSets>(runtime.context, 3 * ChainStream::kSlots, 22 * ChainStream::kSlots);
   }
 
   bool fits() const { return fits_; }
 
   void rhs(const std::vector<Eigen::MatrixXd>& D, const std::vector<Eigen::MatrixXd>& W,
-           std::vector<Eigen::MatrixXd>& rhs, std::vector<Eigen::MatrixXd>& vertex_weights) override {
+           const std::vector<uint8_t>& pose_space, std::vector<Eigen::MatrixXd>& rhs,
+           std::vector<Eigen::MatrixXd>& vertex_weights) override {
     reported(runtime_.context, "retarget_chain", [&] {
       const auto n = static_cast<Eigen::Index>(vertices_), P = static_cast<Eigen::Index>(examples_),
                  R = static_cast<Eigen::Index>(regions_);
@@ -653,15 +662,19 @@ class VulkanRetargetChain final : public RetargetChain {
           D.size(), chunk,
           [&](size_t s, size_t first, size_t kc) {
             float *d = stream_->staging_input(s, 0), *w = stream_->staging_input(s, 1);
+            auto* pose_of = reinterpret_cast<uint32_t*>(stream_->staging_input(s, 2));
             for_each_shape(kc, [&](size_t j) {
               Eigen::Map<RowMajorF>(d + j * 3 * V, n, 3) =
                   D[first + j].cast<float>();  // not centred: see the transfer chain
               Eigen::Map<RowMajorF>(w + j * RP, R, P) = W[first + j].cast<float>();
+              const size_t k = first + j;
+              pose_of[j] = pose_ && k < pose_space.size() && pose_space[k] != 0 ? 1u : 0u;
             });
           },
           [&](VkCommandBuffer cb, size_t s, size_t kc) {
-            const RetargetChangeCounts changes{u32(triangles_), u32(vertices_), u32(regions_),
-                                               u32(examples_),  u32(kc),        dense_mixing_ ? 1u : 0u};
+            const RetargetChangeCounts changes{u32(triangles_),         u32(vertices_), u32(regions_),
+                                               u32(examples_),          u32(kc),        dense_mixing_ ? 1u : 0u,
+                                               pose_inverse_width_bits_};
             pipelines_.retarget_changes.record(cb, sets_for_[s][0], &changes, groups(triangles_), u32(kc));
             vk::full_barrier(cb);
             // Both read what retarget_changes wrote and write apart.
@@ -691,7 +704,10 @@ class VulkanRetargetChain final : public RetargetChain {
                                              &stream_->input(s, 1),
                                              &stream_->input(s, 0),
                                              &stream_->scratch(0),
-                                             &stream_->scratch(1)};
+                                             &stream_->scratch(1),
+                                             pose_rest_.get(),
+                                             pose_examples_.get(),
+                                             &stream_->input(s, 2)};
     const std::vector<const Buffer*> gather{G_.get(),          rows_.pairs.get(),    rows_.offset.get(),
                                             rows_.entry.get(), &stream_->scratch(0), &stream_->output(s, 0)};
     const std::vector<const Buffer*> mean{vertex_offset_.get(), vertex_triangle_.get(), &stream_->scratch(1),
@@ -707,12 +723,50 @@ class VulkanRetargetChain final : public RetargetChain {
     }
   }
 
+  // retarget_changes.comp's pose_rest and pose_examples (bindings 9, 10).
+  void upload_pose_space(vk::StaticUpload& upload, const RetargetChainData& data) {
+    const size_t T = triangles_, P = examples_;
+    if (!pose_) {
+      pose_rest_ = upload.add(bytes_of<float>(16), [](void* p) { std::fill_n(static_cast<float*>(p), 16, 0.0f); });
+      pose_examples_ = upload.add(bytes_of<float>(9 * std::max<size_t>(P, 1)), [&](void* p) {
+        std::fill_n(static_cast<float*>(p), 9 * std::max<size_t>(P, 1), 0.0f);
+      });
+      return;
+    }
+    const PoseSpaceModel& model = *data.pose;
+    const auto inverse_width = static_cast<float>(1.0 / model.width);
+    std::memcpy(&pose_inverse_width_bits_, &inverse_width, sizeof inverse_width);
+    pose_rest_ = upload.add(bytes_of<float>(16 * T), [&](void* p) {
+      for (size_t i = 0; i < T; ++i) {
+        const auto I = static_cast<Eigen::Index>(i);
+        float* t = static_cast<float*>(p) + 16 * i;
+        write_rest_record(*data.target, *data.target_positions, i, t);
+        for (int a = 0; a < 3; ++a) t[12 + a] = static_cast<float>(data.target->Vinv(I, 6 + a));
+        t[15] =
+            model.evidence(I) >= kNoPoseSpaceEvidence ? static_cast<float>(data.pose_share * model.evidence(I)) : 0.0f;
+      }
+    });
+    pose_examples_ = upload.add(bytes_of<float>(9 * P * T), [&](void* p) {
+      auto* out = static_cast<float*>(p);
+      for (size_t m = 0; m < P; ++m)
+        for (size_t a = 0; a < 9; ++a)
+          for (size_t i = 0; i < T; ++i)
+            out[(9 * m + a) * T + i] = static_cast<float>(
+                (model.gradients(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(9 * m + a)) -
+                 (a % 4 == 0 ? 1.0 : 0.0)) /
+                model.width);
+    });
+  }
+
   ChainRuntime runtime_;
   ChainPipelines pipelines_;
   size_t triangles_ = 0, vertices_ = 0, examples_ = 0, regions_ = 0;
   bool dense_mixing_ = false;
   bool fits_ = false;
-  std::unique_ptr<Buffer> F_, G_, maps_, mix_offset_, mix_, vertex_offset_, vertex_triangle_;
+  bool pose_ = false;
+  uint32_t pose_inverse_width_bits_ = 0;
+  std::unique_ptr<Buffer> F_, G_, maps_, mix_offset_, mix_, vertex_offset_, vertex_triangle_, pose_rest_,
+      pose_examples_;
   RowBuffers rows_;
   std::unique_ptr<vk::DescriptorSets> sets_;
   std::vector<VkDescriptorSet> sets_for_[ChainStream::kSlots];
@@ -750,6 +804,11 @@ void validate(const RetargetChainData& data) {
           "retarget_chain: the mappings need a #F x 4 quat and a #F x 6 log_sym per example");
   require(data.mixing->rows() == m, "retarget_chain: the mixing matrix needs one row per triangle");
   require_rows(*data.rows, static_cast<size_t>(n), m, m, "retarget_chain");
+  if (data.pose)
+    require(data.pose->examples == maps.examples() && data.pose->gradients.rows() == m &&
+                data.pose->gradients.cols() == 9 * maps.examples() && data.pose->evidence.size() == m &&
+                data.pose->width > 0,
+            "retarget_chain: the pose-space model needs #F x 9P gradients, #F evidence and a positive width");
 }
 
 class VulkanBackend final : public KernelBackend {
@@ -1036,7 +1095,7 @@ class VulkanBackend final : public KernelBackend {
         blend_(context_, spirv::blend_gradients.words, spirv::blend_gradients.bytes, 5, sizeof(BlendCounts)),
         transfer_changes_(context_, spirv::transfer_changes.words, spirv::transfer_changes.bytes, 5,
                           sizeof(TransferChangeCounts)),
-        retarget_changes_(context_, spirv::retarget_changes.words, spirv::retarget_changes.bytes, 9,
+        retarget_changes_(context_, spirv::retarget_changes.words, spirv::retarget_changes.bytes, 12,
                           sizeof(RetargetChangeCounts)),
         vertex_weights_(context_, spirv::vertex_weights.words, spirv::vertex_weights.bytes, 4,
                         sizeof(VertexWeightCounts)),

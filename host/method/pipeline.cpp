@@ -239,26 +239,32 @@ Regions retarget_regions(const Regions* given, const TargetModel& target, const 
 }
 
 // The corrected gradient Blend_i J_i of one triangle, in double: what the
-// retarget's residual report compares the solved keyshape with.
-// `mixing` and `W` give the triangle's weights as mixing.row(i) * W (the
-// region weights, W #regions x P) or, with an identity `mixing`, W's own row
-// (the triangle weights, #F x P).
+// retarget's residual report compares the solved keyshape with. The
+// triangle's weights are mixing.row(i) * W (W the region weights, #regions x
+// P), mixed with its pose-space weights at `pose_share` when there is a model
+// (the chain's weights, compute/chains.h).
 tri::Mat3 corrected_gradient(const TargetModel& target, const Eigen::SparseMatrix<double, Eigen::RowMajor>& mixing,
-                             const MappingDecomposition& maps, const Eigen::MatrixXd& W, const Eigen::MatrixXd& X,
-                             int i) {
+                             const MappingDecomposition& maps, const PoseSpaceModel* pose, double pose_share,
+                             const Eigen::MatrixXd& W, const Eigen::MatrixXd& X, int i) {
   const Eigen::MatrixXi& F = target.rest.F;
   const tri::Mat3 J =
       tri::triangle_frame(X.row(F(i, 0)).transpose(), X.row(F(i, 1)).transpose(), X.row(F(i, 2)).transpose()) *
       tri::unpack(target.rest.Vinv.row(i));
   const int P = maps.examples();
+  std::vector<double> w(static_cast<size_t>(P), 0.0);
+  for (int m = 0; m < P; ++m)
+    for (Eigen::SparseMatrix<double, Eigen::RowMajor>::InnerIterator it(mixing, i); it; ++it)
+      w[static_cast<size_t>(m)] += it.value() * W(it.col(), m);
+  if (pose) {
+    double Ji[9];
+    for (int a = 0; a < 9; ++a) Ji[a] = J(a / 3, a % 3);
+    mix_pose_space_row(*pose, i, Ji, pose_share, w.data());
+  }
   tri::BlendAccumulator blend;
   for (int m = 0; m < P; ++m) {
-    double w = 0;  // mixing.row(i) * W, column m
-    for (Eigen::SparseMatrix<double, Eigen::RowMajor>::InnerIterator it(mixing, i); it; ++it)
-      w += it.value() * W(it.col(), m);
     const Eigen::MatrixXd& q = maps.quat[static_cast<size_t>(m)];
     blend.add(tri::Quat(q(i, 0), q(i, 1), q(i, 2), q(i, 3)), maps.log_sym[static_cast<size_t>(m)].row(i).transpose(),
-              w);
+              w[static_cast<size_t>(m)]);
   }
   return blend.mapping() * J;
 }
@@ -280,62 +286,41 @@ std::vector<ShapeWeights> fit_batch_weights(const RegionModel& model, const Trai
 }
 
 // The reported solve residual of each retargeted keyshape (displacement
-// D[b]) against its corrected gradients, on `samples` sampled rows.
-void report_retarget_residuals(const TargetModel& tm, const Eigen::SparseMatrix<double, Eigen::RowMajor>& mixing,
-                               const MappingDecomposition& maps, const std::vector<Eigen::MatrixXd>& W,
+// D[b]) against its corrected gradients, on `samples` sampled rows, with the
+// chain's weights: chain.mixing times the region weights W[b], mixed with the
+// pose-space weights where pose_space[b] is set.
+void report_retarget_residuals(const TargetModel& tm, const RetargetChainData& chain,
+                               const std::vector<Eigen::MatrixXd>& W, const std::vector<uint8_t>& pose_space,
                                const std::vector<Eigen::MatrixXd>& transferred, const std::vector<Eigen::MatrixXd>& D,
                                int samples, std::vector<ShapeResult>& shapes) {
   parallel_for(
       static_cast<long>(shapes.size()),
       [&](long b) {
         const Eigen::MatrixXd s_X = tm.V0 + transferred[b], X = tm.V0 + D[b];
+        const double share = uses_pose_space(chain, pose_space, static_cast<size_t>(b)) ? chain.pose_share : 0.0;
         shapes[b].solve_residual = relative_residual(
             tm.rest, tm.identity_rows, X,
-            [&](int p) { return corrected_gradient(tm, mixing, maps, W[b], s_X, tm.identity_rows.target[p]); },
+            [&](int p) {
+              return corrected_gradient(tm, *chain.mixing, *chain.maps, chain.pose, share, W[b], s_X,
+                                        tm.identity_rows.target[p]);
+            },
             samples);
       },
       1);
 }
 
-// The pose-space weights of a retarget (docs/method.md, "Pose-space
-// weights"), when its share is above 0: each shape's triangle weights are then
-// made here, the region rows mixed onto the triangles and the pose-space
-// weights mixed in, and the chain reads them as they are through an identity
-// mixing.
-struct PoseSpaceBlend {
-  double share;
-  PoseSpaceModel model;
-  Eigen::SparseMatrix<double, Eigen::RowMajor> identity;
-  Eigen::MatrixXd dense_mixing;  // #F x #regions: with soft borders a dense product is several times faster
-
-  PoseSpaceBlend(double pose_share, const TargetModel& tm, const TrainedMappings& trained, const RegionModel& regions,
-                 StageClock& clock)
-      : share(pose_share) {
-    if (!on()) return;
-    model = clock.time("pose space", [&] { return build_pose_space_model(tm.rest, trained.s); });
-    identity.resize(tm.rest.F.rows(), tm.rest.F.rows());
-    identity.setIdentity();
-    dense_mixing = Eigen::MatrixXd(regions.mixing);
+// The retarget chain's inputs for a batch: each shape's region weights, and
+// whether it mixes in the pose-space weights (not a training example, which
+// keeps its one-hot weights: §2, it comes back exactly).
+void chain_inputs(const std::vector<ShapeWeights>& weights, const TrainingSet& training, const std::vector<int>& batch,
+                  bool pose_space, std::vector<Eigen::MatrixXd>& W, std::vector<uint8_t>& pose_of) {
+  W.resize(batch.size());
+  pose_of.resize(batch.size());
+  for (size_t b = 0; b < batch.size(); ++b) {
+    W[b] = weights[b].W;
+    pose_of[b] = pose_space && training.example_of(batch[b]) < 0;
   }
-  bool on() const { return share > 0; }
-
-  // W[b] (#F x P) for each shape of the batch from its region weights and
-  // its transferred displacement D[b].
-  int triangle_weights(const TargetModel& tm, const TrainingSet& training, const std::vector<int>& batch,
-                       const std::vector<ShapeWeights>& weights, const std::vector<Eigen::MatrixXd>& D,
-                       std::vector<Eigen::MatrixXd>& W) const {
-    parallel_for(
-        static_cast<long>(batch.size()),
-        [&](long b) {
-          W[b].noalias() = dense_mixing * weights[b].W;
-          // A training example keeps its one-hot weights (§2: it comes back exactly).
-          if (training.example_of(batch[b]) < 0)
-            mix_pose_space_weights(W[b], pose_space_weights(model, tm.rest, tm.V0 + D[b]), model, share);
-        },
-        1);
-    return 0;
-  }
-};
+}
 
 }  // namespace
 
@@ -452,14 +437,16 @@ JobResult run_retarget(const ShapeSource& source, const TargetModel& tm, const s
     note << "soft region borders: Gaussian of " << options.soft_border << " times the bounding-box diagonal";
     result.notes.push_back(note.str());
   }
-  // Pose-space weights: each triangle's weights are then made on the host
-  // (region weights mixed, pose-space weights added) and the chain takes
-  // them as they are, through an identity mixing.
-  const PoseSpaceBlend pose(options.pose_space_share, tm, trained, model, clock);
-  const Eigen::SparseMatrix<double, Eigen::RowMajor>& chain_mixing = pose.on() ? pose.identity : model.mixing;
-  const std::unique_ptr<RetargetChain> chain = clock.time("chain set-up", [&] {
-    return backend.retarget_chain(RetargetChainData{&tm.rest, &tm.V0, &tm.identity_rows, &trained.maps, &chain_mixing});
-  });
+  // Pose-space weights: the model once; the chain mixes them into each
+  // triangle's weights, where it forms the triangle's gradient anyway.
+  const bool pose_space = options.pose_space_share > 0;
+  const PoseSpaceModel pose = pose_space
+                                  ? clock.time("pose space", [&] { return build_pose_space_model(tm.rest, trained.s); })
+                                  : PoseSpaceModel{};
+  RetargetChainData chain_data{&tm.rest, &tm.V0, &tm.identity_rows, &trained.maps, &model.mixing};
+  if (pose_space) chain_data.pose = &pose, chain_data.pose_share = options.pose_space_share;
+  const std::unique_ptr<RetargetChain> chain =
+      clock.time("chain set-up", [&] { return backend.retarget_chain(chain_data); });
   result.setup_seconds = seconds_since(start);
   const double examples_reach = largest_example_motion(training, tm);
 
@@ -471,15 +458,13 @@ JobResult run_retarget(const ShapeSource& source, const TargetModel& tm, const s
     // §3: the weights of every region, from the host's double sums.
     const std::vector<ShapeWeights> weights =
         clock.time("weights", [&] { return fit_batch_weights(model, training, batch, t.D, options.weight_solve); });
-    std::vector<Eigen::MatrixXd> W(count);
-    if (pose.on())
-      clock.time("pose space", [&] { return pose.triangle_weights(tm, training, batch, weights, t.D, W); });
-    else
-      for (size_t b = 0; b < count; ++b) W[b] = weights[b].W;
+    std::vector<Eigen::MatrixXd> W;
+    std::vector<uint8_t> pose_of;
+    chain_inputs(weights, training, batch, pose_space, W, pose_of);
     // §4-§5: the blend and the right-hand sides, then the solves.
     std::vector<Eigen::MatrixXd> D, Wv;
     clock.time("retarget rhs", [&] {
-      chain->rhs(t.D, W, D, Wv);
+      chain->rhs(t.D, W, pose_of, D, Wv);
       return 0;
     });
     std::vector<Eigen::MatrixXd> references(count);
@@ -492,7 +477,7 @@ JobResult run_retarget(const ShapeSource& source, const TargetModel& tm, const s
 
     std::vector<ShapeResult> shapes(count);
     clock.time("residuals", [&] {
-      report_retarget_residuals(tm, chain_mixing, trained.maps, W, t.D, D, options.residual_samples / 4, shapes);
+      report_retarget_residuals(tm, chain_data, W, pose_of, t.D, D, options.residual_samples / 4, shapes);
       return 0;
     });
     parallel_for(

@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "compute/kernels.h"
+#include "compute/pose_space.h"
 
 namespace keysmith {
 
@@ -32,24 +33,12 @@ inline constexpr double kPoseSpaceShare = 0.5;
 // this distance of the identity), the kernel cannot tell the examples from
 // the neutral and would give each the same weight whatever the shape does;
 // such a triangle takes its region weights instead, through
-// PoseSpaceModel::evidence. A tenth of the kernel's width: on the spike
+// PoseSpaceModel::evidence (compute/pose_space.h). A tenth of the kernel's width: on the spike
 // character (a mouth interior the transfer holds at rest) retarget's
 // validation error is 0.3102% without this, 0.2229% with it, 0.2344% with the
 // region weights alone; 0.02-0.2 score within 1% of each other there and on
 // the mean of the two MakeHuman sets' validation halves.
 inline constexpr double kPoseSpaceEvidenceWidth = 0.05;
-
-struct PoseSpaceModel {
-  // #F x 9P: row i holds the transferred gradient S_m of triangle i for each
-  // example m, row-major 3 x 3 blocks; stored by rows, so that a triangle's
-  // examples are read together.
-  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> gradients;
-  // #F, in [0, 1): 1 - exp(-max over m of |S_m - I|^2 / e^2), e =
-  // kPoseSpaceEvidenceWidth: how much the kernel has to go on in triangle i.
-  Eigen::VectorXd evidence;
-  int examples = 0;
-  double width = kPoseSpaceWidth;
-};
 
 // `rest` the target's frames (welded), `transferred` the examples' plain
 // transfers s_M as positions (#V x 3 each, TrainedMappings::s).
@@ -57,11 +46,11 @@ PoseSpaceModel build_pose_space_model(const RestFrames& rest, const std::vector<
                                       double width = kPoseSpaceWidth);
 
 // The #F x P pose-space weights of the shape whose transfer is X (#V x 3
-// positions): for triangle i with J = J(T0 -> X),
-//   k_0 = exp(-|J - I|^2 / h^2),  k_m = exp(-|J - S_m|^2 / h^2),
-//   w_m = k_m / (k_0 + sum over n of k_n),
-// so each row sums to less than 1, the rest being the neutral's share. A
-// degenerate rest triangle (no gradient) gets zero weights.
+// positions): row i is pose_space_row of J = J(T0 -> X) on triangle i, so
+// each row sums to less than 1, the rest being the neutral's share. A
+// triangle without evidence (a degenerate rest triangle among them) gets
+// zero weights. The retarget chains compute these themselves; this is the
+// whole field at once, for tests and studies.
 Eigen::MatrixXd pose_space_weights(const PoseSpaceModel& model, const RestFrames& rest, const Eigen::MatrixXd& X);
 
 // Per triangle i, with s = share * model.evidence(i):

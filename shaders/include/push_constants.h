@@ -19,8 +19,10 @@
 // retarget_changes.comp and vertex_weights.comp; their gathers are
 // gradient_rhs.comp's.
 #define KEYSMITH_TRANSFER_CHANGE_COUNTS(M) M(triangles) M(vertices) M(shapes)
-// mix_dense: 1 when the mixing matrix is stored dense (retarget_changes.comp)
-#define KEYSMITH_RETARGET_CHANGE_COUNTS(M) M(triangles) M(vertices) M(regions) M(examples) M(shapes) M(mix_dense)
+// mix_dense: 1 when the mixing matrix is stored dense (retarget_changes.comp);
+// pose_inverse_width: 1/h of the pose-space kernel, as float bits.
+#define KEYSMITH_RETARGET_CHANGE_COUNTS(M) M(triangles) M(vertices) M(regions) M(examples) M(shapes) M(mix_dense) \
+  M(pose_inverse_width)
 #define KEYSMITH_VERTEX_WEIGHT_COUNTS(M) M(vertices) M(triangles) M(examples) M(shapes)
 
 #endif

@@ -11,6 +11,7 @@
 #include <random>
 
 #include "compute/chains.h"
+#include "compute/cpu/simd.h"
 #include "compute/kernels.h"
 #include "compute/math/parallel_for.h"
 #include "compute/math/triangle_math.h"
@@ -268,6 +269,108 @@ TEST(FastBackend, RetargetChainMatchesTheReferenceWithSoftAndHardBorders) {
   }
   RecordProperty("max_scaled_error", sci(worst_of_all));
   RecordProperty("max_vertex_weight_error", sci(worst_weight_of_all));
+}
+
+// simd::exp_nonpositive, the kernel's exponential, against the double
+// exponential of the same float argument over its whole range: relative
+// error below the 3e-7 its comment states; e^0 exactly 1; below -87, e^-87.
+TEST(FastBackend, KernelExponentialIsAccurateOverItsRange) {
+  double worst = 0;
+  std::mt19937 rng(31);
+  std::uniform_real_distribution<float> u(-87.0f, 0.0f);
+  for (int n = 0; n < 20000; ++n) {
+    ks::simd::V x;
+    for (int l = 0; l < ks::simd::kLanes; ++l) x[l] = n == 0 && l == 0 ? 0.0f : u(rng);
+    const ks::simd::V e = ks::simd::exp_nonpositive(x);
+    for (int l = 0; l < ks::simd::kLanes; ++l) {
+      const double want = std::exp(static_cast<double>(x[l]));
+      worst = std::max(worst, std::abs(e[l] - want) / want);
+    }
+  }
+  RecordProperty("max_relative_error", sci(worst));
+  EXPECT_LT(worst, 3e-7);
+  EXPECT_EQ(ks::simd::exp_nonpositive(ks::simd::splat(0.0f))[0], 1.0f);
+  const float floor = ks::simd::exp_nonpositive(ks::simd::splat(-1000.0f))[0];
+  EXPECT_NEAR(floor, std::exp(-87.0), 1e-6 * std::exp(-87.0));
+}
+
+// A pose-space model (compute/pose_space.h) whose examples deform like the
+// scene's shapes, scaled: the shapes then sit near the examples in the
+// kernel's space and the weights mix for real. Every seventh triangle has no
+// evidence (the chains skip it), the rest between 0.5 and 1.
+ks::PoseSpaceModel pose_space_model(const Scene& s, int P) {
+  auto ref = ks::make_reference_backend();
+  ks::PoseSpaceModel model;
+  model.examples = P;
+  model.width = 0.5;
+  const Eigen::Index m = s.mesh.F.rows();
+  model.gradients.resize(m, 9 * P);
+  for (int e = 0; e < P; ++e) {
+    const Eigen::MatrixXd J =
+        ref->deformation_gradients(s.rest, {s.mesh.V + (0.7 + 0.1 * e) * s.D[static_cast<size_t>(e) % s.D.size()]})[0];
+    model.gradients.middleCols(9 * e, 9) = J;
+  }
+  model.evidence.resize(m);
+  for (Eigen::Index i = 0; i < m; ++i) model.evidence(i) = i % 7 == 0 ? 0.0 : 0.5 + 0.25 * static_cast<double>(i % 3);
+  return model;
+}
+
+// The reference's triangle weights of shape k: mixing * W, with the
+// pose-space weights mixed in when `pose`.
+Eigen::MatrixXd reference_triangle_weights(const ks::RetargetChainData& data, const Eigen::MatrixXd& W,
+                                           const Eigen::MatrixXd& D, bool pose) {
+  Eigen::MatrixXd W_triangle = *data.mixing * W;
+  if (!pose) return W_triangle;
+  const Eigen::MatrixXd J =
+      ks::make_reference_backend()->deformation_gradients(*data.target, {*data.target_positions + D})[0];
+  for (Eigen::Index i = 0; i < J.rows(); ++i) {
+    double Ji[9];
+    for (int a = 0; a < 9; ++a) Ji[a] = J(i, a);
+    ks::mix_pose_space_row(*data.pose, i, Ji, data.pose_share, &W_triangle(i, 0), W_triangle.rows());
+  }
+  return W_triangle;
+}
+
+// With pose-space weights, on every other shape of a call: the float kernel
+// (its exponentials by simd::exp_nonpositive) against the reference's mix.
+TEST(FastBackend, RetargetChainWithPoseSpaceWeightsMatchesTheReference) {
+  double worst_of_all = 0, worst_weight_of_all = 0, largest_mix = 0;
+  for (const int P : {1, 5, 11}) {
+    SCOPED_TRACE("P = " + std::to_string(P));
+    const Scene s = scene(20, 8, 6);
+    const ks::MappingDecomposition maps = mappings(s, P, 7);
+    const int R = 12;
+    const auto M = mixing(s.mesh.F.rows(), R, true, 8);
+    const auto W = region_weights(static_cast<int>(s.D.size()), R, P, 9);
+    const ks::PoseSpaceModel model = pose_space_model(s, P);
+    const ks::RetargetChainData data{&s.rest, &s.mesh.V, &s.rows, &maps, &M, &model, 0.5};
+    std::vector<uint8_t> pose(s.D.size());
+    for (size_t k = 0; k < pose.size(); ++k) pose[k] = k % 2;
+    auto ref = ks::make_reference_backend();
+    auto fast = ks::make_fast_cpu_backend();
+    std::vector<Eigen::MatrixXd> want, got, want_Wv, got_Wv;
+    ref->retarget_chain(data)->rhs(s.D, W, pose, want, want_Wv);
+    fast->retarget_chain(data)->rhs(s.D, W, pose, got, got_Wv);
+    double worst = 0, worst_weight = 0;
+    for (size_t k = 0; k < s.D.size(); ++k) {
+      const Eigen::MatrixXd W_triangle = reference_triangle_weights(data, W[k], s.D[k], pose[k] != 0);
+      largest_mix = std::max(largest_mix, (W_triangle - M * W[k]).cwiseAbs().maxCoeff());
+      const auto J = ref->deformation_gradients(s.rest, {s.mesh.V + s.D[k]});
+      const auto C = ref->blend_gradients(maps, {W_triangle}, J)[0];
+      worst =
+          std::max(worst, scaled_error(got[k], want[k], corner_scale(s.rest, s.rows, identity_minus(C, s.rest.valid))));
+      worst_weight = std::max(worst_weight, (got_Wv[k] - want_Wv[k]).cwiseAbs().maxCoeff());
+    }
+    worst_of_all = std::max(worst_of_all, worst);
+    worst_weight_of_all = std::max(worst_weight_of_all, worst_weight);
+    EXPECT_LT(worst, kRetargetTol);
+    EXPECT_LT(worst_weight, kVertexWeightTol);
+  }
+  // The pose-space weights moved the triangle weights: the test compares a mix.
+  EXPECT_GT(largest_mix, 0.05);
+  RecordProperty("max_scaled_error", sci(worst_of_all));
+  RecordProperty("max_vertex_weight_error", sci(worst_weight_of_all));
+  RecordProperty("largest_pose_space_change", sci(largest_mix));
 }
 
 TEST(FastBackend, DecompositionMatchesTheReference) {

@@ -111,11 +111,26 @@ struct RetargetErrors {
   double rhs = 0, weights = 0;
 };
 
+// The chain's triangle weights of shape k on the CPU reference: mixing * W,
+// with the pose-space weights mixed in where `pose` marks the shape.
+Eigen::MatrixXd reference_triangle_weights(const RetargetChainData& data, const std::vector<uint8_t>& pose, size_t k,
+                                           const Eigen::MatrixXd& W, const Eigen::MatrixXd& D) {
+  Eigen::MatrixXd W_triangle = *data.mixing * W;
+  if (!uses_pose_space(data, pose, k)) return W_triangle;
+  const Eigen::MatrixXd J = cpu().deformation_gradients(*data.target, {*data.target_positions + D})[0];
+  for (Eigen::Index i = 0; i < J.rows(); ++i) {
+    double Ji[9];
+    for (int a = 0; a < 9; ++a) Ji[a] = J(i, a);
+    mix_pose_space_row(*data.pose, i, Ji, data.pose_share, &W_triangle(i, 0), W_triangle.rows());
+  }
+  return W_triangle;
+}
+
 RetargetErrors retarget_chain_error(const RetargetChainData& data, const std::vector<Eigen::MatrixXd>& D,
-                                    const std::vector<Eigen::MatrixXd>& W) {
+                                    const std::vector<Eigen::MatrixXd>& W, const std::vector<uint8_t>& pose = {}) {
   std::vector<Eigen::MatrixXd> got, got_weights, expected, expected_weights;
-  gpu().retarget_chain(data)->rhs(D, W, got, got_weights);
-  composed_retarget_chain(cpu(), data)->rhs(D, W, expected, expected_weights);
+  gpu().retarget_chain(data)->rhs(D, W, pose, got, got_weights);
+  composed_retarget_chain(cpu(), data)->rhs(D, W, pose, expected, expected_weights);
   EXPECT_EQ(got.size(), D.size());
   EXPECT_EQ(got_weights.size(), D.size());
   const RestFrames& rest = *data.target;
@@ -123,7 +138,7 @@ RetargetErrors retarget_chain_error(const RetargetChainData& data, const std::ve
   RetargetErrors errors;
   for (size_t k = 0; k < D.size(); ++k) {
     // Blend_i (the blend of identity gradients) and C_i = Blend_i J_i - I.
-    const Eigen::MatrixXd W_triangle = *data.mixing * W[k];
+    const Eigen::MatrixXd W_triangle = reference_triangle_weights(data, pose, k, W[k], D[k]);
     Eigen::MatrixXd identity = Eigen::MatrixXd::Zero(m, 9);
     identity.col(0).setOnes(), identity.col(4).setOnes(), identity.col(8).setOnes();
     const Eigen::MatrixXd blend = cpu().blend_gradients(*data.maps, {W_triangle}, {identity})[0];
@@ -243,32 +258,83 @@ TEST(VulkanChains, TransferChainMatchesComposedReferenceOnRandomShapes) {
   EXPECT_LT(error, kTransferChainTol);
 }
 
+// The random retarget of the chain tests: shapes, P = 5 random mappings
+// (three of each example's triangles flagged, so the identity), decomposed by
+// the reference so that both chains blend the same ones, R = 6 random
+// regions and region weights.
+struct RandomRetarget {
+  static constexpr int P = 5, R = 6;
+  Shapes s = random_shapes(26, 20, 6, 24);
+  RestFrames rest = compute_rest_frames(s.V, s.F);
+  TrianglePairs rows = identity_pairs(rest, static_cast<int>(s.V.rows()));
+  int m = static_cast<int>(s.F.rows());
+  MappingDecomposition maps;
+  Eigen::VectorXi labels = random_labels(m, R, 26);
+  std::vector<Eigen::MatrixXd> W = random_weights(static_cast<int>(s.X.size()), R, P, 27);
+  std::vector<Eigen::MatrixXd> D = displacements(s);
+  RandomRetarget() {
+    std::vector<Eigen::MatrixXd> S, T;
+    random_training(P, m, 25, S, T);
+    maps = cpu().decompose_mappings(S, T);
+  }
+};
+
+// The errors of one mixing kind, recorded as test properties and held to the
+// chain's tolerances.
+void expect_within_tolerance(const std::string& kind, const RetargetErrors& errors) {
+  ::testing::Test::RecordProperty(kind + "_rhs_error", sci(errors.rhs));
+  ::testing::Test::RecordProperty(kind + "_weight_error", sci(errors.weights));
+  EXPECT_LT(errors.rhs, kRetargetChainTol) << kind << " borders";
+  EXPECT_LT(errors.weights, kVertexWeightTol) << kind << " borders";
+}
+
 TEST(VulkanChains, RetargetChainMatchesComposedReferenceOnRandomInput) {
   REQUIRE_VULKAN_DEVICE();
-  const Shapes s = random_shapes(26, 20, 6, 24);
-  const RestFrames rest = compute_rest_frames(s.V, s.F);
-  const TrianglePairs rows = identity_pairs(rest, static_cast<int>(s.V.rows()));
-  const int P = 5, R = 6, m = static_cast<int>(s.F.rows());
-  // Random mappings (three of each example's triangles flagged, so the
-  // identity), decomposed by the reference: both chains blend the same ones.
-  std::vector<Eigen::MatrixXd> S, T;
-  random_training(P, m, 25, S, T);
-  const MappingDecomposition maps = cpu().decompose_mappings(S, T);
-  const Eigen::VectorXi labels = random_labels(m, R, 26);
-  const auto W = random_weights(static_cast<int>(s.X.size()), R, P, 27);
-  const std::vector<Eigen::MatrixXd> D = displacements(s);
+  const RandomRetarget r;
   // Hard borders and two regions per row take the sparse layout, soft
   // borders (every region in every row) the dense one.
   for (const std::string kind : {"hard", "two", "soft"}) {
-    const Mixing mixing = kind == "hard"  ? hard_mixing(labels, R)
-                          : kind == "two" ? two_region_mixing(labels, R)
-                                          : soft_mixing(s.V, s.F, labels, R, 4.0);
-    const RetargetChainData data{&rest, &s.V, &rows, &maps, &mixing};
-    const RetargetErrors errors = retarget_chain_error(data, D, W);
-    RecordProperty(kind + "_rhs_error", sci(errors.rhs));
-    RecordProperty(kind + "_weight_error", sci(errors.weights));
-    EXPECT_LT(errors.rhs, kRetargetChainTol) << kind << " borders";
-    EXPECT_LT(errors.weights, kVertexWeightTol) << kind << " borders";
+    const Mixing mixing = kind == "hard"  ? hard_mixing(r.labels, r.R)
+                          : kind == "two" ? two_region_mixing(r.labels, r.R)
+                                          : soft_mixing(r.s.V, r.s.F, r.labels, r.R, 4.0);
+    const RetargetChainData data{&r.rest, &r.s.V, &r.rows, &r.maps, &mixing};
+    expect_within_tolerance(kind, retarget_chain_error(data, r.D, r.W));
+  }
+}
+
+// With pose-space weights (compute/pose_space.h) on every other shape: a
+// model whose examples deform as the shapes do, scaled, so that the kernel
+// mixes for real; every fifth triangle without evidence (skipped). The float
+// kernel's exponents, squared distances d over h^2, carry an absolute error
+// of about eps |d|: the shapes are scaled to a face's range, within a few
+// kernel widths of the examples (d below about 4 here; at full size, d up to
+// 40, the vertex weights differ by 1e-5).
+TEST(VulkanChains, RetargetChainWithPoseSpaceWeightsMatchesComposedReference) {
+  REQUIRE_VULKAN_DEVICE();
+  RandomRetarget r;
+  const int P = r.P, m = r.m;
+  for (Eigen::MatrixXd& d : r.D) d *= 0.3;
+  PoseSpaceModel model;
+  model.examples = P;
+  model.width = 0.5;
+  model.gradients.resize(m, 9 * P);
+  for (int e = 0; e < P; ++e)
+    model.gradients.middleCols(9 * e, 9) =
+        cpu().deformation_gradients(r.rest, {r.s.V + (0.7 + 0.1 * e) * r.D[static_cast<size_t>(e) % r.D.size()]})[0];
+  model.evidence.resize(m);
+  for (int i = 0; i < m; ++i) model.evidence(i) = i % 5 == 0 ? 0.0 : 0.6 + 0.2 * (i % 2);
+  std::vector<uint8_t> pose(r.D.size());
+  for (size_t k = 0; k < pose.size(); ++k) pose[k] = k % 2;
+  for (const std::string kind : {"hard", "soft"}) {
+    const Mixing mixing = kind == "hard" ? hard_mixing(r.labels, r.R) : soft_mixing(r.s.V, r.s.F, r.labels, r.R, 4.0);
+    const RetargetChainData data{&r.rest, &r.s.V, &r.rows, &r.maps, &mixing, &model, 0.5};
+    double largest_mix = 0;
+    for (size_t k = 0; k < r.D.size(); ++k)
+      largest_mix =
+          std::max(largest_mix,
+                   (reference_triangle_weights(data, pose, k, r.W[k], r.D[k]) - mixing * r.W[k]).cwiseAbs().maxCoeff());
+    EXPECT_GT(largest_mix, 0.05) << "the pose-space weights move the triangle weights";
+    expect_within_tolerance(kind, retarget_chain_error(data, r.D, r.W, pose));
   }
 }
 
