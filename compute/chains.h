@@ -84,9 +84,13 @@ class RetargetChain {
   }
 };
 
-// Whether shape k of a call mixes in the pose-space weights.
+// Whether shape k of a call mixes in the pose-space weights, for a chain
+// that has a model (and a share above 0) or not.
+inline bool uses_pose_space(bool has_model, const std::vector<uint8_t>& pose_space, size_t k) {
+  return has_model && k < pose_space.size() && pose_space[k] != 0;
+}
 inline bool uses_pose_space(const RetargetChainData& data, const std::vector<uint8_t>& pose_space, size_t k) {
-  return data.pose && data.pose_share > 0 && k < pose_space.size() && pose_space[k] != 0;
+  return uses_pose_space(data.pose && data.pose_share > 0, pose_space, k);
 }
 
 // The chains as compositions of a backend's single kernels (compute/kernels.h):

@@ -352,11 +352,6 @@ void pose_space_static(const RetargetChainData& data, RetargetStatic& t) {
         t.pose_gradients[(9 * m + a) * np + i] = static_cast<float>(
             (model.gradients(li, static_cast<Eigen::Index>(9 * m + a)) - (a % 4 == 0 ? 1.0 : 0.0)) / model.width);
   });
-  std::vector<int32_t> degree(t.vertices, 0);
-  for (Eigen::Index i = 0; i < data.target->F.rows(); ++i)
-    for (int c = 0; c < 3; ++c) ++degree[static_cast<size_t>(data.target->F(i, c))];
-  t.inverse_degree.assign(t.vertices, 0.0);
-  for (size_t v = 0; v < t.vertices; ++v) t.inverse_degree[v] = degree[v] > 0 ? 1.0 / degree[v] : 0.0;
 }
 
 RetargetStatic retarget_static(const RetargetChainData& data) {
@@ -415,12 +410,16 @@ RetargetStatic retarget_static(const RetargetChainData& data) {
       t.mixing_start.push_back(static_cast<int32_t>(t.mixing_region.size()));
     }
   }
-  if (data.pose && data.pose_share > 0) pose_space_static(data, t);
   // share * mixing: each vertex's mean over its triangles.
   std::vector<int32_t> degree(t.vertices, 0);
   for (size_t i = 0; i < t.triangles; ++i)
     ++degree[static_cast<size_t>(t.v0[i])], ++degree[static_cast<size_t>(t.v1[i])],
         ++degree[static_cast<size_t>(t.v2[i])];
+  if (data.pose && data.pose_share > 0) {
+    pose_space_static(data, t);
+    t.inverse_degree.assign(t.vertices, 0.0);
+    for (size_t v = 0; v < t.vertices; ++v) t.inverse_degree[v] = degree[v] > 0 ? 1.0 / degree[v] : 0.0;
+  }
   if (t.dense) {
     // Summed straight into the dense blocks, in double, then rounded.
     std::vector<double> sum(t.vertex_padded() * R, 0.0);
@@ -687,7 +686,7 @@ class FastRetargetChain final : public RetargetChain {
                 std::fill_n(Wk.begin() + static_cast<long>((r * P + m) * kLanes), kLanes,
                             static_cast<float>(W[k](static_cast<Eigen::Index>(r), static_cast<Eigen::Index>(m))));
             sums[k - first].assign(t_.vertices * 3, 0.0f);
-            const bool pose = t_.pose && k < pose_space.size() && pose_space[k] != 0;
+            const bool pose = uses_pose_space(t_.pose, pose_space, k);
             if (pose)
               vertex_weights[k].setZero(static_cast<Eigen::Index>(t_.vertices), static_cast<Eigen::Index>(P));
             else

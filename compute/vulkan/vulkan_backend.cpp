@@ -668,7 +668,7 @@ class VulkanRetargetChain final : public RetargetChain {
                   D[first + j].cast<float>();  // not centred: see the transfer chain
               Eigen::Map<RowMajorF>(w + j * RP, R, P) = W[first + j].cast<float>();
               const size_t k = first + j;
-              pose_of[j] = pose_ && k < pose_space.size() && pose_space[k] != 0 ? 1u : 0u;
+              pose_of[j] = uses_pose_space(pose_, pose_space, k) ? 1u : 0u;
             });
           },
           [&](VkCommandBuffer cb, size_t s, size_t kc) {

@@ -238,6 +238,44 @@ struct GlbWriter::Impl {
     if (!finished && !final_temp.empty() && !persistent) ::unlink(final_temp.c_str());
   }
 
+  // The glTF JSON of the finished file: the members in the order
+  // nlohmann::json sorts them, as tinygltf wrote them.
+  std::string document() const {
+    // mesh.extras: the target's own members and targetNames, keys sorted
+    // (nlohmann::json's order); the names list is spliced in as written.
+    json mesh_extras = json::object();
+    if (!scene.mesh_extras.empty()) mesh_extras = json::parse(scene.mesh_extras);
+    mesh_extras["targetNames"] = "\x01names";
+    std::string extras_text = mesh_extras.dump();
+    // tinygltf turned an empty name list into null.
+    const std::string slot = "\"targetNames\":" + json("\x01names").dump();
+    extras_text.replace(extras_text.find(slot), slot.size(),
+                        "\"targetNames\":" + (name_count > 0 ? "[" + names + "]" : std::string("null")));
+    std::string mesh = "{\"extras\":" + extras_text;
+    if (!scene.mesh_name.empty()) mesh += ",\"name\":" + json(scene.mesh_name).dump();
+    mesh += ",\"primitives\":[{\"attributes\":{";
+    if (normals) mesh += "\"NORMAL\":2,";
+    mesh += "\"POSITION\":0},\"indices\":1,\"mode\":4";
+    if (target_count > 0) mesh += ",\"targets\":[" + targets + "]";
+    mesh += "}]";
+    if (weight_count > 0) mesh += ",\"weights\":[" + weights + "]";
+    mesh += "}";
+    // asset.extras: the target's, with a shard's identity beside them.
+    json asset = json::object();
+    if (!scene.asset_extras.empty()) asset = json::parse(scene.asset_extras);
+    if (!asset_extras.empty()) asset.update(json::parse(asset_extras));
+    json node = json::object();
+    if (!scene.transform_json.empty()) node = json::parse(scene.transform_json);
+    node["mesh"] = 0;
+    if (!scene.node_name.empty()) node["name"] = scene.node_name;
+    std::string content = "{\"accessors\":[" + accessors + "],\"asset\":{";
+    if (!asset.empty()) content += "\"extras\":" + asset.dump() + ",";
+    content += "\"generator\":\"keysmith " KEYSMITH_VERSION "\",\"version\":\"2.0\"}";
+    content += ",\"bufferViews\":[" + views + "],\"buffers\":[{\"byteLength\":" + std::to_string(data_size) + "}]";
+    content += ",\"meshes\":[" + mesh + "],\"nodes\":[" + node.dump() + "],\"scene\":0,\"scenes\":[{\"nodes\":[0]}]}";
+    return content;
+  }
+
   void check_usable(const char* call) const {
     if (finished) throw std::logic_error(std::string("GlbWriter::") + call + " after finish()");
     if (broken) fail(path, "cannot write: an earlier write of this file failed");
@@ -610,39 +648,7 @@ void GlbWriter::finish() {
   Impl& w = *impl_;
   w.check_usable("finish");
 
-  // The members in the order nlohmann::json sorts them, as tinygltf wrote them.
-  // mesh.extras: the target's own members and targetNames, keys sorted
-  // (nlohmann::json's order); the names list is spliced in as written.
-  json mesh_extras = json::object();
-  if (!w.scene.mesh_extras.empty()) mesh_extras = json::parse(w.scene.mesh_extras);
-  mesh_extras["targetNames"] = "\x01names";
-  std::string extras_text = mesh_extras.dump();
-  // tinygltf turned an empty name list into null.
-  const std::string slot = "\"targetNames\":" + json("\x01names").dump();
-  extras_text.replace(extras_text.find(slot), slot.size(),
-                      "\"targetNames\":" + (w.name_count > 0 ? "[" + w.names + "]" : std::string("null")));
-  std::string mesh = "{\"extras\":" + extras_text;
-  if (!w.scene.mesh_name.empty()) mesh += ",\"name\":" + json(w.scene.mesh_name).dump();
-  mesh += ",\"primitives\":[{\"attributes\":{";
-  if (w.normals) mesh += "\"NORMAL\":2,";
-  mesh += "\"POSITION\":0},\"indices\":1,\"mode\":4";
-  if (w.target_count > 0) mesh += ",\"targets\":[" + w.targets + "]";
-  mesh += "}]";
-  if (w.weight_count > 0) mesh += ",\"weights\":[" + w.weights + "]";
-  mesh += "}";
-  // asset.extras: the target's, with a shard's identity beside them.
-  json asset_extras = json::object();
-  if (!w.scene.asset_extras.empty()) asset_extras = json::parse(w.scene.asset_extras);
-  if (!w.asset_extras.empty()) asset_extras.update(json::parse(w.asset_extras));
-  json node = json::object();
-  if (!w.scene.transform_json.empty()) node = json::parse(w.scene.transform_json);
-  node["mesh"] = 0;
-  if (!w.scene.node_name.empty()) node["name"] = w.scene.node_name;
-  std::string content = "{\"accessors\":[" + w.accessors + "],\"asset\":{";
-  if (!asset_extras.empty()) content += "\"extras\":" + asset_extras.dump() + ",";
-  content += "\"generator\":\"keysmith " KEYSMITH_VERSION "\",\"version\":\"2.0\"}";
-  content += ",\"bufferViews\":[" + w.views + "],\"buffers\":[{\"byteLength\":" + std::to_string(w.data_size) + "}]";
-  content += ",\"meshes\":[" + mesh + "],\"nodes\":[" + node.dump() + "],\"scene\":0,\"scenes\":[{\"nodes\":[0]}]}";
+  std::string content = w.document();
 
   // GLB: 12-byte header, the JSON chunk padded with spaces, the BIN chunk
   // padded with zeros, every chunk 4-byte aligned.
