@@ -26,21 +26,23 @@ common=("${base[@]}" --correspondence "$out/mh-ict_face.corr")
 test_half=$(awk -F'\t' '!/^#/ && $1 == "test" {gsub(/\+/, ",", $3); out = out (out ? "," : "") $3} END {print out}' \
   scripts/fidelity_split.tsv)
 exclude="jawOpen,eyeBlink_L,mouthSmile_L,mouthPucker,browInnerUp_L,browInnerUp_R,eyeBlink_R,mouthSmile_R,$test_half"
-validation() {  # RESULT -> "count mean drift"
+# The mean over the vertices the reference moves (a set the result cannot
+# change; docs/evaluate.md) comes last, beside the mean over moving vertices.
+validation() {  # RESULT -> "count mean drift reference-moving-mean"
   $K evaluate --result "$1" --reference $target --pairs $pairs --exclude "$exclude" --report "${1%.glb}.json" > /dev/null
   python3 -c 'import json, sys; r = json.load(open(sys.argv[1]))["result"]
-print("%d %.4f %.4f" % (sum(1 for s in r["shapes"] if not s.get("combination")), r["mean_of_means_percent"],
-      r["mean_drift_percent"]))' "${1%.glb}.json"
+print("%d %.4f %.4f %.4f" % (sum(1 for s in r["shapes"] if not s.get("combination")), r["mean_of_means_percent"],
+      r["mean_drift_percent"], r["mean_of_reference_moving_means_percent"]))' "${1%.glb}.json"
 }
 $K transfer "${common[@]}" --out "$out/transfer.glb" > /dev/null
-echo "plain transfer: validation shapes, mean, drift: $(validation "$out/transfer.glb")"
-printf '%-8s %-8s %-10s %s\n' regions soft "mean" "drift"
+echo "plain transfer: validation shapes, mean, drift, where the reference moves: $(validation "$out/transfer.glb")"
+printf '%-8s %-8s %-10s %-10s %s\n' regions soft "mean" "drift" "where the reference moves"
 for count in ${COUNTS:-18 36 72 128}; do
   for soft in ${SOFTS:-0 0.1 0.2 0.3 0.5}; do
     $K retarget "${common[@]}" --examples $examples --region-count "$count" --soft-border "$soft" \
       --out "$out/r-$count-$soft.glb" > /dev/null
-    read -r _ mean drift <<< "$(validation "$out/r-$count-$soft.glb")"
-    printf '%-8s %-8s %-10s %s\n' "$count" "$soft" "$mean" "$drift"
+    read -r _ mean drift reference_moving <<< "$(validation "$out/r-$count-$soft.glb")"
+    printf '%-8s %-8s %-10s %-10s %s\n' "$count" "$soft" "$mean" "$drift" "$reference_moving"
   done
 done
 printf '%-10s %-22s %s\n' keep-rest "transfer mean, drift" "retarget mean, drift"
@@ -48,8 +50,8 @@ for keep in ${KEEPS:-0 0.01 0.02 0.04}; do
   corr=(--correspondence "$out/mh-ict_face-keep-$keep.corr" --keep-rest "$keep")
   $K transfer "${base[@]}" "${corr[@]}" --out "$out/t-keep-$keep.glb" > /dev/null
   $K retarget "${base[@]}" "${corr[@]}" --examples $examples --out "$out/r-keep-$keep.glb" > /dev/null
-  read -r _ tmean tdrift <<< "$(validation "$out/t-keep-$keep.glb")"
-  read -r _ rmean rdrift <<< "$(validation "$out/r-keep-$keep.glb")"
+  read -r _ tmean tdrift _ <<< "$(validation "$out/t-keep-$keep.glb")"
+  read -r _ rmean rdrift _ <<< "$(validation "$out/r-keep-$keep.glb")"
   printf '%-10s %-22s %s\n' "$keep" "$tmean $tdrift" "$rmean $rdrift"
 done
 # The same on the spike character's validation half (ICT face -> ICT full
@@ -82,15 +84,16 @@ done
 suggested=mouthLeft,jawOpen,jawLeft,mouthSmileLeft,noseSneerRight
 suggested_exclude="mouthLeft,mouthRight,jawOpen,jawLeft,jawRight,mouthSmile_L,mouthSmile_R,noseSneer_R,noseSneer_L,$test_half"
 echo "pose-space share, validation halves (mean, drift)"
-printf '%-8s %-18s %-18s %-18s %s\n' share "issue's five" "suggested five" "spike character" "mean of the three"
+printf '%-8s %-18s %-18s %-18s %-18s %s\n' share "issue's five" "suggested five" "spike character" "mean of the three" \
+  "the two MakeHuman sets where the reference moves"
 for share in ${SHARES:-0 0.25 0.5 0.75 1}; do
   $K retarget "${common[@]}" --examples $examples --pose-space "$share" --out "$out/p-issue-$share.glb" > /dev/null
-  read -r _ imean idrift <<< "$(validation "$out/p-issue-$share.glb")"
+  read -r _ imean idrift iref <<< "$(validation "$out/p-issue-$share.glb")"
   $K retarget "${common[@]}" --examples $suggested --pose-space "$share" --out "$out/p-suggest-$share.glb" > /dev/null
-  read -r _ smean sdrift <<< "$(exclude=$suggested_exclude validation "$out/p-suggest-$share.glb")"
+  read -r _ smean sdrift sref <<< "$(exclude=$suggested_exclude validation "$out/p-suggest-$share.glb")"
   $K retarget "${spike[@]}" --correspondence "$out/spikes-keep-0.01.corr" --keep-rest 0.01 --examples $spike_examples \
     --pose-space "$share" --out "$out/sp-$share.glb" > /dev/null
   read -r _ pmean pdrift _ <<< "$(spike_validation "$out/sp-$share.glb")"
-  printf '%-8s %-18s %-18s %-18s %.4f\n' "$share" "$imean $idrift" "$smean $sdrift" "$pmean $pdrift" \
-    "$(python3 -c "print(($imean + $smean + $pmean) / 3)")"
+  printf '%-8s %-18s %-18s %-18s %-18.4f %s\n' "$share" "$imean $idrift" "$smean $sdrift" "$pmean $pdrift" \
+    "$(python3 -c "print(($imean + $smean + $pmean) / 3)")" "$iref $sref"
 done

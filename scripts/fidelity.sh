@@ -27,8 +27,10 @@ test_targets=$(split_half_targets test)
 
 # score LABEL METHOD RESULT EXCLUDE MIRRORED: the mean held-out error over all
 # scored shapes; then, without the mirrored shapes, over the validation half
-# and over the test half, with the test half's worst vertex, shapes with
-# vertices more than 3% off, and drift of the still vertices.
+# and over the test half, each beside the same mean over the vertices the
+# reference moves ("ref", a set the result cannot change: `keysmith
+# evaluate`), with the test half's worst vertex, shapes with vertices more
+# than 3% off, and drift of the still vertices.
 # A pair without a split in that file (Godette: one shape held out that is no
 # mirror image) shows "-" for validation and all its unmirrored shapes as test.
 score() {
@@ -37,19 +39,21 @@ score() {
     awk '/mean over shapes/ {printf "%2d %.4f", $4, $5}')
   if [ "$pair" = mh-ict_face ]; then
     validation=$($K evaluate --result "$3" --reference "$target" --pairs "$pairs" \
-                   --exclude "$4${5:+,$5},$test_targets" | awk '/mean over shapes/ {printf "%2d %.4f", $4, $5}')
+                   --exclude "$4${5:+,$5},$test_targets" |
+                   awk '/mean over shapes/ {n = $4; m = $5} /reference moves/ {r = $8 + 0}
+                        END {printf "%2d %.4f %.4f", n, m, r}')
     other_half=",$validation_targets"
   fi
   $K evaluate --result "$3" --reference "$target" --pairs "$pairs" --exclude "$4${5:+,$5}$other_half" \
     --report "${3%.glb}-test.json" > /dev/null
   test=$(python3 -c 'import json, sys; r = json.load(open(sys.argv[1]))["result"]
 n = sum(1 for s in r["shapes"] if not s.get("combination"))
-print("%2d %.4f  %5.2f%% %2d  %.4f" % (n, r["mean_of_means_percent"], r["worst_vertex_percent"],
-      r["shapes_with_far_vertices"], r["mean_drift_percent"]))' "${3%.glb}-test.json")
-  printf '%-12s %-52s %-10s %-10s %s\n' "$1" "$2" "$all" "$validation" "$test"
+print("%2d %.4f %.4f  %5.2f%% %2d  %.4f" % (n, r["mean_of_means_percent"], r["mean_of_reference_moving_means_percent"],
+      r["worst_vertex_percent"], r["shapes_with_far_vertices"], r["mean_drift_percent"]))' "${3%.glb}-test.json")
+  printf '%-12s %-52s %-10s %-17s %s\n' "$1" "$2" "$all" "$validation" "$test"
 }
 header() {
-  printf '%-12s %-52s %-10s %-10s %s\n' pair method "all" "valid." "test  (worst, >3%, drift)"
+  printf '%-12s %-52s %-10s %-17s %s\n' pair method "all" "valid. (ref)" "test  (ref, worst, >3%, drift)"
 }
 
 # run_set LABEL EXAMPLES (source names) EXCLUDE (target names) MIRRORED (target
@@ -162,20 +166,20 @@ spike_half() { awk -F'\t' -v want="$1" '!/^#/ && $1 == want {out = out (out ? ",
 spike_score() {  # LABEL RESULT EXCLUDE
   local validation
   validation=$($K evaluate --result "$2" --reference "$target" --exclude "$3,$(spike_half test)" |
-    awk '/mean over shapes/ {printf "%2d %.4f", $4, $5}')
+    awk '/mean over shapes/ {n = $4; m = $5} /reference moves/ {r = $8 + 0} END {printf "%2d %.4f %.4f", n, m, r}')
   $K evaluate --result "$2" --reference "$target" --exclude "$3,$(spike_half validation)" \
     --report "${2%.glb}-test.json" > /dev/null
-  printf '%-44s %-10s %s\n' "$1" "$validation" "$(python3 -c 'import json, sys; r = json.load(open(sys.argv[1]))["result"]
+  printf '%-44s %-17s %s\n' "$1" "$validation" "$(python3 -c 'import json, sys; r = json.load(open(sys.argv[1]))["result"]
 n = sum(1 for s in r["shapes"] if not s.get("combination"))
-print("%2d %.4f  %5.2f%% %2d  %.4f" % (n, r["mean_of_means_percent"], r["worst_vertex_percent"],
-      r["shapes_with_far_vertices"], r["mean_drift_percent"]))' "${2%.glb}-test.json")"
+print("%2d %.4f %.4f  %5.2f%% %2d  %.4f" % (n, r["mean_of_means_percent"], r["mean_of_reference_moving_means_percent"],
+      r["worst_vertex_percent"], r["shapes_with_far_vertices"], r["mean_drift_percent"]))' "${2%.glb}-test.json")"
 }
 spikes() {
   source=$D/ict/ict_face.glb target=$D/ict/ict.glb
   local examples=jawOpen,eyeBlink_L,mouthSmile_L,mouthPucker,browInnerUp_L mirrored
   local common=(--source "$source" --target "$target" --markers scripts/markers_ict_face_to_head.txt --backend cpu --quiet)
   echo "# spikes: ICT face -> ICT full head; retarget examples $examples"
-  printf '%-44s %-10s %s\n' method "valid." "test  (worst, >3%, drift)"
+  printf '%-44s %-17s %s\n' method "valid. (ref)" "test  (ref, worst, >3%, drift)"
   for keep in 0 0.01; do
     local corr=(--correspondence "$out/spikes-keep-$keep.corr" --keep-rest "$keep")
     $K transfer "${common[@]}" "${corr[@]}" --out "$out/spikes-transfer-keep-$keep.glb" > /dev/null

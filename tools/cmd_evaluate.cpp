@@ -114,6 +114,11 @@ int cmd_evaluate(int argc, char** argv) {
   std::printf("%-24s %7d %8.4f", "mean over shapes", ev.scored_count(), ev.mean_of_means());
   if (base) std::printf("  %56.4f", base->mean_of_means());
   std::printf("\n");
+  // The same mean over a set the result cannot change
+  // (ShapeScore::reference_moving_mean).
+  std::printf("mean over the vertices the reference moves: %.4f%%", ev.mean_of_reference_moving_means());
+  if (base) std::printf(" (baseline %.4f%%)", base->mean_of_reference_moving_means());
+  std::printf("\n");
   // Drift: what the mean over moving vertices cannot see (ShapeScore::drift).
   std::printf("drift of the vertices the reference holds still: mean %.4f%%", ev.mean_drift());
   if (base) std::printf(" (baseline %.4f%%)", base->mean_drift());

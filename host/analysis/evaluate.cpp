@@ -28,6 +28,10 @@ double Evaluation::mean_of_means() const { return mean_over_scored(&ShapeScore::
 
 double Evaluation::mean_drift() const { return mean_over_scored(&ShapeScore::drift); }
 
+double Evaluation::mean_of_reference_moving_means() const {
+  return mean_over_scored(&ShapeScore::reference_moving_mean);
+}
+
 std::vector<std::pair<std::string, double>> shapes_worse_than(const Evaluation& result, const Evaluation& baseline,
                                                               double factor) {
   std::vector<std::pair<std::string, double>> worse;
@@ -369,10 +373,13 @@ Evaluation evaluate(const BlendshapeSet& result, const std::string& result_path,
     std::vector<double> e;
     std::vector<double> sum(membership.empty() ? 0 : region_sum.size(), 0.0);
     std::vector<int> count(sum.size(), 0);
-    double still_error = 0;
+    double still_error = 0, reference_moving_error = 0;
     int still = 0;
     for (Eigen::Index v = 0; v < error.size(); ++v) {
-      if (!(moved_truth(v) > threshold)) still_error += error(v), ++still;
+      if (!(moved_truth(v) > threshold))
+        still_error += error(v), ++still;
+      else
+        reference_moving_error += error(v);
       if (!(moved_result(v) > threshold || moved_truth(v) > threshold)) continue;
       e.push_back(error(v));
       if (!membership.empty())
@@ -383,6 +390,8 @@ Evaluation evaluate(const BlendshapeSet& result, const std::string& result_path,
     }
     score_errors(std::move(e), to_percent, s);
     s.drift = still > 0 ? still_error / still * to_percent : 0.0;
+    const double reference_moving = static_cast<double>(error.size() - still);
+    s.reference_moving_mean = reference_moving > 0 ? reference_moving_error / reference_moving * to_percent : 0.0;
     for (size_t r = 0; r < sum.size(); ++r) {
       if (count[r] == 0) continue;
       const RegionScore rs{static_cast<int>(r), count[r], sum[r] / count[r] * to_percent};

@@ -63,6 +63,12 @@ struct ShapeScore {
   // vertices cannot see a result that slides its still part by just under the
   // threshold; this can. Users notice a forehead that moves under jawOpen.
   double drift = 0;
+  // The mean error, % of the diagonal, over the vertices the reference moves
+  // (by more than the threshold): a set the result cannot change. The mean
+  // over moving vertices counts every vertex the result moves too, so a
+  // result that moves still vertices a little more than the threshold adds
+  // vertices of small error and lowers its own mean; this one it raises.
+  double reference_moving_mean = 0;
   // Triangles whose normal points against the reference neutral's normal of
   // the same triangle, in the result and in the reference shape.
   int flipped = 0, reference_flipped = 0;
@@ -88,7 +94,9 @@ struct Evaluation {
   std::vector<std::string> unmatched_combinations;
   double mean_of_means() const;  // over the shapes that are not combinations, % of the diagonal
   double mean_drift() const;     // ShapeScore::drift over the same shapes
-  int scored_count() const;      // shapes that are not combinations
+  // ShapeScore::reference_moving_mean over the same shapes.
+  double mean_of_reference_moving_means() const;
+  int scored_count() const;  // shapes that are not combinations
   // The worst vertex of the scored shapes (% of the diagonal) and its shape
   // ("" when none is scored); how many scored shapes have a far vertex.
   double worst_vertex() const;

@@ -21,6 +21,7 @@ nlohmann::json to_json(const Evaluation& e, bool with_regions) {
   j["moving_threshold"] = e.moving_threshold;
   j["mean_of_means_percent"] = e.mean_of_means();
   j["mean_drift_percent"] = e.mean_drift();
+  j["mean_of_reference_moving_means_percent"] = e.mean_of_reference_moving_means();
   // Spikes: the worst vertex of any scored shape, and the shapes with
   // vertices more than far_vertex_percent off.
   j["worst_vertex_percent"] = e.worst_vertex();
@@ -31,11 +32,17 @@ nlohmann::json to_json(const Evaluation& e, bool with_regions) {
   j["unmatched_combinations"] = e.unmatched_combinations;
   nlohmann::json shapes = nlohmann::json::array();
   for (const auto& s : e.shapes) {
-    nlohmann::json js = {{"name", s.name},        {"reference", s.reference},
-                         {"moving", s.moving},    {"mean_percent", s.mean},
-                         {"p95_percent", s.p95},  {"max_percent", s.max},
-                         {"far_vertices", s.far}, {"drift_percent", s.drift},
-                         {"flipped", s.flipped},  {"reference_flipped", s.reference_flipped}};
+    nlohmann::json js = {{"name", s.name},
+                         {"reference", s.reference},
+                         {"moving", s.moving},
+                         {"mean_percent", s.mean},
+                         {"p95_percent", s.p95},
+                         {"max_percent", s.max},
+                         {"far_vertices", s.far},
+                         {"drift_percent", s.drift},
+                         {"reference_moving_mean_percent", s.reference_moving_mean},
+                         {"flipped", s.flipped},
+                         {"reference_flipped", s.reference_flipped}};
     if (s.combination) js["combination"] = true;
     if (with_regions) {
       nlohmann::json regions = nlohmann::json::array();

@@ -222,6 +222,35 @@ TEST(Evaluate, DriftShowsAStillPartSlidingUnderTheThreshold) {
   EXPECT_NEAR(e.mean_drift(), 0.05, 1e-9);
 }
 
+// The other blind spot: a result that moves the still part by a little more
+// than the threshold makes those vertices "moving", each with a small error,
+// and lowers its own mean over moving vertices below the exact shape's error
+// elsewhere. The mean over the vertices the reference moves keeps its set.
+TEST(Evaluate, TheMeanWhereTheReferenceMovesIgnoresVerticesTheResultAdds) {
+  const ks::Mesh m = ks::testing::dome_grid(9);
+  const Eigen::MatrixXd truth = m.V + ks::testing::bump(m.V, 0.0, 0.0, 0.3, {0.0, 0.0, 0.1});
+  const ks::BlendshapeSet reference = make_set(m, {"puff"}, {truth});
+  const double diagonal = ks::bounding_box_diagonal(m.V), threshold = 1e-3 * diagonal;
+  // Off by 1% of the diagonal where the reference moves; the still part slid
+  // by twice the threshold (0.2%).
+  Eigen::MatrixXd off = truth;
+  int still = 0;
+  for (Eigen::Index v = 0; v < m.V.rows(); ++v) {
+    const bool moves = (truth.row(v) - m.V.row(v)).norm() > threshold;
+    off(v, 0) += moves ? 10.0 * threshold : 2.0 * threshold;
+    still += moves ? 0 : 1;
+  }
+  ASSERT_GT(still, 0);
+  ASSERT_LT(still, m.V.rows());
+  const ks::Evaluation e = evaluate(make_set(m, {"puff"}, {off}), reference);
+  const ks::ShapeScore& s = shape(e, "puff");
+  EXPECT_EQ(s.moving, m.V.rows());  // every vertex moves in the result
+  EXPECT_LT(s.mean, 0.9);           // diluted by the still vertices' 0.2%
+  EXPECT_NEAR(s.reference_moving_mean, 1.0, 1e-9);
+  EXPECT_NEAR(s.drift, 0.2, 1e-9);
+  EXPECT_NEAR(e.mean_of_reference_moving_means(), 1.0, 1e-9);
+}
+
 TEST(Evaluate, RegionMeansSeeOnlyTheirRegion) {
   const ks::Mesh m = ks::testing::dome_grid(9);
   ks::Regions regions;
