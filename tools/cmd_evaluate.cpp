@@ -131,12 +131,18 @@ int cmd_evaluate(int argc, char** argv) {
   if (base) {
     // The shapes the result makes worse than the baseline: a method that
     // wins on the mean may still lose on a shape an artist looks at.
-    const auto worse = ks::shapes_worse_than(ev, *base, 1.1);
-    std::printf("%zu of %d shapes more than 10%% worse than the baseline%s", worse.size(), ev.scored_count(),
-                worse.empty() ? "" : ":");
-    for (size_t k = 0; k < worse.size(); ++k)
-      std::printf("%s %s %.2fx", k ? "," : "", worse[k].first.c_str(), worse[k].second);
-    std::printf("\n");
+    // The same on the mean where the reference moves, which a result cannot
+    // lower by moving more vertices slightly (ShapeScore::reference_moving_mean).
+    for (const auto& [score, where] :
+         {std::pair{&ks::ShapeScore::mean, ""},
+          std::pair{&ks::ShapeScore::reference_moving_mean, " where the reference moves"}}) {
+      const auto worse = ks::shapes_worse_than(ev, *base, 1.1, score);
+      std::printf("%zu of %d shapes more than 10%% worse than the baseline%s%s", worse.size(), ev.scored_count(), where,
+                  worse.empty() ? "" : ":");
+      for (size_t k = 0; k < worse.size(); ++k)
+        std::printf("%s %s %.2fx", k ? "," : "", worse[k].first.c_str(), worse[k].second);
+      std::printf("\n");
+    }
   }
   if (ev.scored_count() < static_cast<int>(ev.shapes.size())) {
     std::printf("combinations (displacements added; not in the mean):\n");

@@ -33,14 +33,14 @@ double Evaluation::mean_of_reference_moving_means() const {
 }
 
 std::vector<std::pair<std::string, double>> shapes_worse_than(const Evaluation& result, const Evaluation& baseline,
-                                                              double factor) {
+                                                              double factor, double ShapeScore::*score) {
   std::vector<std::pair<std::string, double>> worse;
   for (const ShapeScore& s : result.shapes) {
     if (s.combination) continue;
     const auto b = std::find_if(baseline.shapes.begin(), baseline.shapes.end(),
                                 [&](const ShapeScore& t) { return !t.combination && t.name == s.name; });
-    if (b != baseline.shapes.end() && b->mean > 0 && s.mean > factor * b->mean)
-      worse.emplace_back(s.name, s.mean / b->mean);
+    if (b != baseline.shapes.end() && (*b).*score > 0 && s.*score > factor * (*b).*score)
+      worse.emplace_back(s.name, s.*score / (*b).*score);
   }
   std::stable_sort(worse.begin(), worse.end(), [](const auto& a, const auto& b) { return a.second > b.second; });
   return worse;

@@ -110,9 +110,12 @@ struct Evaluation {
 // The scored shapes of `result` whose mean error exceeds `factor` times the
 // same shape's in `baseline` (by name; shapes the baseline lacks or scores 0
 // are skipped), with that ratio, the worst first: "no shape more than 10%
-// worse than plain transfer" is factor 1.1.
+// worse than plain transfer" is factor 1.1. `score` picks the mean compared:
+// ShapeScore::mean, or ShapeScore::reference_moving_mean (where the reference
+// moves).
 std::vector<std::pair<std::string, double>> shapes_worse_than(const Evaluation& result, const Evaluation& baseline,
-                                                              double factor);
+                                                              double factor,
+                                                              double ShapeScore::*score = &ShapeScore::mean);
 
 struct EvaluateOptions {
   // A vertex "moves" when it is displaced by more than this fraction of the

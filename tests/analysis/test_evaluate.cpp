@@ -198,6 +198,16 @@ TEST(Evaluate, ShapesWorseThanTheBaselineAreListedWorstFirst) {
   EXPECT_DOUBLE_EQ(worse[0].second, 1.5);
   EXPECT_EQ(worse[1].first, "c");
   EXPECT_TRUE(ks::shapes_worse_than(result, baseline, 2.0).empty());
+  // The same comparison on the mean where the reference moves: "d", equal on
+  // the mean over moving vertices, is 30% worse where the artist moved.
+  result.shapes[3].reference_moving_mean = 1.3;
+  baseline.shapes.push_back(score("d", 1.0));
+  baseline.shapes.back().reference_moving_mean = 1.0;
+  const auto worse_where_moving = ks::shapes_worse_than(result, baseline, 1.1, &ks::ShapeScore::reference_moving_mean);
+  ASSERT_EQ(worse_where_moving.size(), 1u);
+  EXPECT_EQ(worse_where_moving[0].first, "d");
+  EXPECT_DOUBLE_EQ(worse_where_moving[0].second, 1.3);
+  EXPECT_TRUE(ks::shapes_worse_than(result, baseline, 1.1).size() == 2u);
 }
 
 // The blind spot of the mean over moving vertices: a result whose still part
