@@ -234,8 +234,8 @@ TEST(Evaluate, DriftShowsAStillPartSlidingUnderTheThreshold) {
 
 // The other blind spot: a result that moves the still part by a little more
 // than the threshold makes those vertices "moving", each with a small error,
-// and lowers its own mean over moving vertices below the exact shape's error
-// elsewhere. The mean over the vertices the reference moves keeps its set.
+// and pulls its mean over moving vertices below the 1% it is off wherever the
+// artist moved. The mean over the vertices the reference moves keeps its set.
 TEST(Evaluate, TheMeanWhereTheReferenceMovesIgnoresVerticesTheResultAdds) {
   const ks::Mesh m = ks::testing::dome_grid(9);
   const Eigen::MatrixXd truth = m.V + ks::testing::bump(m.V, 0.0, 0.0, 0.3, {0.0, 0.0, 0.1});
