@@ -68,32 +68,39 @@ run_set() {
   header
   $K transfer "${common[@]}" --out "$out/$label-transfer.glb" > /dev/null
   score "$pair" "plain transfer" "$out/$label-transfer.glb" "$exclude" "$mirrored"
-  for weights in bounded clamped; do
-    $K retarget "${common[@]}" --examples "$examples" --weights $weights --regions one --out "$out/$label-one-$weights.glb" > /dev/null
-    score "$pair" "retarget, 1 region, $weights" "$out/$label-one-$weights.glb" "$exclude" "$mirrored"
+  # The default: one region, bounded weights, mirror own (EVALUATION.md, "How
+  # the defaults were chosen"); its report feeds the far-from-examples check.
+  $K retarget "${common[@]}" --examples "$examples" --out "$out/$label-default.glb" \
+    --report "$out/$label-default.json" > /dev/null
+  $K retarget "${common[@]}" --examples "$examples" --weights clamped --out "$out/$label-one-clamped.glb" > /dev/null
+  score "$pair" "retarget, 1 region, clamped" "$out/$label-one-clamped.glb" "$exclude" "$mirrored"
+  for mirror in off blend; do
+    $K retarget "${common[@]}" --examples "$examples" --mirror $mirror --out "$out/$label-one-mirror-$mirror.glb" > /dev/null
+    score "$pair" "retarget, 1 region, bounded, mirror $mirror" "$out/$label-one-mirror-$mirror.glb" "$exclude" "$mirrored"
   done
   for count in 18 36; do
     $K retarget "${common[@]}" --examples "$examples" --region-count $count --soft-border 0 --out "$out/$label-$count-hard.glb" > /dev/null
     score "$pair" "retarget, $count automatic regions, hard borders" "$out/$label-$count-hard.glb" "$exclude" "$mirrored"
   done
-  $K retarget "${common[@]}" --examples "$examples" --weights clamped --out "$out/$label-default-clamped.glb" > /dev/null
-  score "$pair" "retarget, 18 regions, soft 0.3, clamped" "$out/$label-default-clamped.glb" "$exclude" "$mirrored"
+  $K retarget "${common[@]}" --examples "$examples" --regions auto --weights clamped --out "$out/$label-18-soft-clamped.glb" > /dev/null
+  score "$pair" "retarget, 18 regions, soft 0.3, clamped" "$out/$label-18-soft-clamped.glb" "$exclude" "$mirrored"
   for mirror in off blend own; do
-    $K retarget "${common[@]}" --examples "$examples" --mirror $mirror --out "$out/$label-mirror-$mirror.glb" --report "$out/$label-mirror-$mirror.json" > /dev/null
-    score "$pair" "retarget, 18 regions, soft 0.3, bounded, mirror $mirror" "$out/$label-mirror-$mirror.glb" "$exclude" "$mirrored"
+    $K retarget "${common[@]}" --examples "$examples" --regions auto --mirror $mirror --out "$out/$label-18-soft-$mirror.glb" > /dev/null
+    score "$pair" "retarget, 18 regions, soft 0.3, bounded, mirror $mirror" "$out/$label-18-soft-$mirror.glb" "$exclude" "$mirrored"
   done
-  echo "# contact gaps of the default (mirror own) against plain transfer, % of the diagonal"
-  $K evaluate --result "$out/$label-mirror-own.glb" --baseline "$out/$label-transfer.glb" --reference "$target" \
+  score "$pair" "retarget, default (1 region, bounded, mirror own)" "$out/$label-default.glb" "$exclude" "$mirrored"
+  echo "# contact gaps of the default against plain transfer, % of the diagonal"
+  $K evaluate --result "$out/$label-default.glb" --baseline "$out/$label-transfer.glb" --reference "$target" \
     --pairs "$pairs" --exclude "$exclude" | sed -n '/^contact gaps/,$p'
   echo "# the default against plain transfer, shape by shape: the test half (every shape not mirrored without a split)"
   local other_half=""
   [ "$pair" = mh-ict_face ] && other_half=",$validation_targets"
-  $K evaluate --result "$out/$label-mirror-own.glb" --baseline "$out/$label-transfer.glb" --reference "$target" \
+  $K evaluate --result "$out/$label-default.glb" --baseline "$out/$label-transfer.glb" --reference "$target" \
     --pairs "$pairs" --exclude "$exclude${mirrored:+,$mirrored}$other_half" | grep "worse than the baseline"
   echo "# does the far-from-examples share predict the gain? default / transfer error by share (not mirrored)"
-  $K evaluate --result "$out/$label-mirror-own.glb" --baseline "$out/$label-transfer.glb" --reference "$target" \
+  $K evaluate --result "$out/$label-default.glb" --baseline "$out/$label-transfer.glb" --reference "$target" \
     --pairs "$pairs" --exclude "$exclude${mirrored:+,$mirrored}" --report "$out/$label-own-eval.json" > /dev/null
-  python3 - "$out/$label-mirror-own.json" "$out/$label-own-eval.json" <<'PY'
+  python3 - "$out/$label-default.json" "$out/$label-own-eval.json" <<'PY'
 import json, sys
 job, ev = (json.load(open(f)) for f in sys.argv[1:3])
 share = {s["name"]: s.get("far_from_examples", {}).get("motion_share", 0.0) for s in job["shapes"]}

@@ -61,6 +61,9 @@ ks::cli::CommandSpec bench_spec() {
       {"command", "transfer|retarget|both", "which jobs to time (default both)"},
       {"batch", "B", "shapes per kernel batch (default 32)"},
       {"pose-space", "S", "retarget's pose-space share, as keysmith --pose-space (default 0.5)"},
+      {"regions", "one|auto",
+       "retarget's regions, as keysmith --regions: one region (default) or\n"
+       "18 automatic regions with soft borders"},
       {"out", "DIR", "folder for the output GLBs (default: a temporary one, removed)"},
       {"json", "FILE", "the measurements as JSON"},
       {"no-normals", "",
@@ -166,6 +169,9 @@ int main(int argc, char** argv) {
     ks::JobOptions job;
     if (auto b = o.get_int("batch", 1)) job.batch_size = *b;
     if (auto share = o.get_number("pose-space", 0.0, 1.0)) job.pose_space_share = *share;
+    const std::string regions = o.get("regions").value_or("one");
+    if (regions != "one" && regions != "auto") throw ks::cli::UsageError("--regions must be one or auto");
+    job.automatic_regions = regions == "auto";
     job.examples = {"jawOpen", "eyeBlink_L", "mouthSmile_L", "mouthPucker", "browInnerUp_L"};
 
     const auto start = Clock::now();

@@ -71,8 +71,9 @@ const OptionSpec kQuiet{"quiet", "",
                         "no progress, notes or summary; errors only (progress: a bar on a\n"
                         "terminal, else a line every $KEYSMITH_PROGRESS_SECONDS, default 10)",
                         'q'};
-const OptionSpec kRegionCount{"region-count", "K",
-                              "automatic regions to make (default " + std::to_string(kRetargetRegionCount) + ")"};
+const OptionSpec kRegionCount{
+    "region-count", "K",
+    "automatic regions to make (default " + std::to_string(kRetargetRegionCount) + "; means --regions auto)"};
 
 // The options of transfer, and of retarget before its own.
 std::vector<OptionSpec> job_options(const std::string& target_help, const std::string& out_help) {
@@ -124,9 +125,10 @@ CommandSpec retarget_spec() {
       {"examples", "a,b,c",
        "which target shapes are training examples (default: every target\n"
        "shape paired with a source expression)"},
-      {"regions", "REG|one",
-       "region labels per triangle or vertex, or one region; default:\n"
-       "automatic regions from the examples (--region-count)"},
+      {"regions", "REG|one|auto",
+       "region labels per triangle or vertex, one region (the default), or\n"
+       "automatic regions from the examples (auto; --region-count or\n"
+       "--soft-border without --regions also mean auto)"},
       kRegionCount,
       {"soft-border", "S",
        "blend region weights across borders with a Gaussian of S times\n"
@@ -201,7 +203,7 @@ CommandSpec regions_spec() {
   CommandSpec c;
   c.name = "regions";
   c.synopsis = "--target TGT --out REG [options]";
-  c.summary = "automatic regions from the target's artist examples, as retarget makes them";
+  c.summary = "automatic regions from the target's artist examples, as retarget --regions auto makes them";
   c.options = {
       {"target", "TGT", "the target character with its example shapes"},
       {"out", "REG", "where the region labels (one per triangle) are written"},

@@ -191,8 +191,8 @@ ks::Fingerprint job_fingerprint(const std::string& command, const Options& o, co
   for (const char* file : {"markers", "pairs"})
     if (auto path = o.get(file)) f.add_file(std::string("--") + file, *path);
   if (auto r = o.get("regions")) {
-    if (*r == "one")
-      f.add_value("--regions", "one");
+    if (*r == "one" || *r == "auto")
+      f.add_value("--regions", *r);
     else
       f.add_file("--regions", *r);
   }
@@ -229,6 +229,10 @@ JobSpec plan_job(const std::string& command, const Options& o) {
   if (auto examples = o.get("examples")) job.examples = split_list(*examples);
   if (auto count = o.get_int("region-count", 1)) job.automatic_region_count = *count;
   if (auto soft = o.get_number("soft-border", 0.0)) job.soft_border = *soft;
+  // Without --regions, one region; --regions auto, or a count or border
+  // width of automatic regions, asks for automatic regions.
+  job.automatic_regions = o.get("regions") ? *o.get("regions") == "auto"
+                                           : o.get("region-count").has_value() || o.get("soft-border").has_value();
   if (auto share = o.get_number("pose-space", 0.0, 1.0)) job.pose_space_share = *share;
   if (auto keep = o.get_number("keep-rest", 0.0, 1.0)) spec.correspondence.keep_rest_distance = *keep;
   if (auto batch = o.get_int("batch", 1)) job.batch_size = *batch;
@@ -426,11 +430,11 @@ int execute_job(const JobSpec& spec, SharedWork& shared, const std::string& labe
   std::vector<std::string> backend_notes;
   ks::KernelBackend& backend = shared.backend(spec.backend, o.get("device").value_or(""), backend_notes);
 
-  // Retarget: --regions FILE, --regions one (the whole mesh), or automatic regions.
+  // Retarget: --regions FILE, or none given to the job: one region, or
+  // automatic regions (--regions auto, JobOptions::automatic_regions).
   std::optional<ks::Regions> regions;
-  if (auto r = o.get("regions"))
-    regions = *r == "one" ? ks::single_region(target.triangle_count())
-                          : ks::read_regions(*r, target.neutral.F, target.vertex_count());
+  if (auto r = o.get("regions"); r && *r != "one" && *r != "auto")
+    regions = ks::read_regions(*r, target.neutral.F, target.vertex_count());
 
   // Results are written as their batches finish: the GLB's binary part and
   // the journal of finished shapes go to the job's state folder beside the

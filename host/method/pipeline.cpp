@@ -225,12 +225,13 @@ void append(std::vector<std::string>& notes, const std::vector<std::string>& mor
   notes.insert(notes.end(), more.begin(), more.end());
 }
 
-// The regions a retarget uses: the given labels, or automatic ones from where
-// the blended examples move (the welded target keeps the file's triangle
-// order, so labels carry over).
+// The regions a retarget uses: the given labels, one region, or automatic ones
+// from where the blended examples move (the welded target keeps the file's
+// triangle order, so labels carry over).
 Regions retarget_regions(const Regions* given, const TargetModel& target, const TrainingSet& training,
                          const JobOptions& options, StageClock& clock) {
   if (given) return *given;
+  if (!options.automatic_regions) return single_region(static_cast<int>(target.rest.F.rows()));
   AutoRegionOptions ro;
   ro.count = options.automatic_region_count;
   std::vector<Eigen::MatrixXd> fields;
@@ -432,7 +433,7 @@ JobResult run_retarget(const ShapeSource& source, const TargetModel& tm, const s
     return build_region_model(regions, tm, trained.B, training.blended, options.soft_border,
                               options.mirror == MirrorUse::blend, clock);
   });
-  if (options.soft_border > 0) {
+  if (options.soft_border > 0 && regions.count > 1) {
     std::ostringstream note;
     note << "soft region borders: Gaussian of " << options.soft_border << " times the bounding-box diagonal";
     result.notes.push_back(note.str());

@@ -37,19 +37,25 @@ struct JobOptions {
   // 150 bytes per triangle per shape) while giving the kernels enough work.
   int batch_size = 32;
   WeightSolve weight_solve = WeightSolve::bounded;
-  // Soft region borders: each triangle blends the weights of nearby regions
-  // with a Gaussian of this standard deviation, as a fraction of the target's
-  // bounding-box diagonal; 0 keeps hard borders. The default and the automatic
-  // region count below were chosen by held-out error on MakeHuman -> ICT
-  // (EVALUATION.md).
+  // Soft region borders (automatic or given regions): each triangle blends
+  // the weights of nearby regions with a Gaussian of this standard deviation,
+  // as a fraction of the target's bounding-box diagonal; 0 keeps hard borders.
+  // The width and the automatic region count below were chosen on MakeHuman ->
+  // ICT's validation half for automatic regions (EVALUATION.md).
   double soft_border = 0.3;
   // Pose-space weights (pose_space_weights.h): each triangle's blend weights
   // are this share of how closely its transferred gradient resembles each
   // example's, and the rest its region weights; 0 keeps the region weights
   // alone (the paper's blend). Chosen on the validation halves (EVALUATION.md).
   double pose_space_share = kPoseSpaceShare;
-  // Regions when none are given: this many automatic regions over the
-  // triangles' positions, from the training examples (auto_regions.h).
+  // Regions when none are given: one region over the whole target, or, with
+  // automatic_regions, automatic_region_count regions over the triangles'
+  // positions, from the training examples (auto_regions.h). One region is the
+  // default: on the validation halves, where the artist's shapes move, no
+  // count of automatic regions came closer to them, and every count moved the
+  // still part of the face more (EVALUATION.md, "How the defaults were
+  // chosen").
+  bool automatic_regions = false;
   int automatic_region_count = kRetargetRegionCount;
   // Source expressions to produce (source names); empty: all.
   std::vector<std::string> only;
@@ -177,7 +183,8 @@ JobResult run_transfer(const ShapeSource& source, const BlendshapeSet& target, c
                        const JobOptions& options, ResultSink* sink = nullptr);
 
 // The full method: the target's own shapes matched in `names` are the training
-// examples. `regions` null: automatic regions (options.automatic_region_count).
+// examples. `regions` null: one region, or automatic regions with
+// options.automatic_regions.
 JobResult run_retarget(const ShapeSource& source, const BlendshapeSet& target, const std::string& target_path,
                        const std::vector<NamePair>& names, const Regions* regions, const Correspondence* correspondence,
                        KernelBackend& backend, const JobOptions& options, ResultSink* sink = nullptr);

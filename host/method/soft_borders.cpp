@@ -87,7 +87,8 @@ Eigen::SparseMatrix<double, Eigen::RowMajor> region_mixing(const Eigen::MatrixXd
   const Eigen::Index m = F.rows();
   const int count = regions.count;
   Eigen::SparseMatrix<double, Eigen::RowMajor> A(m, count);
-  if (!(radius > 0)) {
+  // Hard borders, or one region (whose every weight row is its own): one-hot.
+  if (!(radius > 0) || count == 1) {
     std::vector<Eigen::Triplet<double>> entries;
     for (Eigen::Index i = 0; i < m; ++i) entries.emplace_back(static_cast<int>(i), regions.triangle_region(i), 1.0);
     A.setFromTriplets(entries.begin(), entries.end());

@@ -419,14 +419,19 @@ TEST(FastBackend, RetargetOfTheBundledFaceIsWithinTheBarOfTheReference) {
   const auto names = ks::match_names(source.names, target.names, std::nullopt);
   auto ref = ks::make_reference_backend();
   auto fast = ks::make_fast_cpu_backend();
-  const ks::JobOptions options;  // the defaults: 18 automatic regions, soft borders, mirror own
-  const ks::JobResult want = ks::run_retarget(source, "s", target, "t", names, nullptr, nullptr, *ref, options);
-  const ks::JobResult got = ks::run_retarget(source, "s", target, "t", names, nullptr, nullptr, *fast, options);
-  ASSERT_EQ(got.shapes.size(), want.shapes.size());
   const double diagonal = ks::bounding_box_diagonal(target.neutral.V);
   double worst = 0;
-  for (size_t k = 0; k < want.shapes.size(); ++k)
-    worst = std::max(worst, (got.shapes[k].X - want.shapes[k].X).rowwise().norm().maxCoeff() / diagonal);
+  // The defaults (one region, mirror own), then 18 automatic regions with
+  // soft borders, whose weights vary from triangle to triangle.
+  for (const bool automatic : {false, true}) {
+    ks::JobOptions options;
+    options.automatic_regions = automatic;
+    const ks::JobResult want = ks::run_retarget(source, "s", target, "t", names, nullptr, nullptr, *ref, options);
+    const ks::JobResult got = ks::run_retarget(source, "s", target, "t", names, nullptr, nullptr, *fast, options);
+    ASSERT_EQ(got.shapes.size(), want.shapes.size());
+    for (size_t k = 0; k < want.shapes.size(); ++k)
+      worst = std::max(worst, (got.shapes[k].X - want.shapes[k].X).rowwise().norm().maxCoeff() / diagonal);
+  }
   RecordProperty("max_vertex_error_of_diagonal", sci(worst));
   EXPECT_LT(worst, kJobTol);
 }

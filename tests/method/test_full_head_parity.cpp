@@ -2,8 +2,9 @@
 // agree on the whole method at full scale:
 // ICT-FaceKit's full head (26,719 vertices, 52,220 triangles, with separate
 // eyes, teeth, lashes), identity 000 onto the generic head, with the default
-// options of `keysmith retarget` (18 automatic regions, soft borders 0.3,
-// bounded weights, mirror own) and the README's five examples. Runs on
+// options of `keysmith retarget --regions auto` (18 automatic regions, soft
+// borders 0.3, bounded weights, mirror own: the weights vary from triangle to
+// triangle, unlike the default one region's) and the README's five examples. Runs on
 // lavapipe in CI; skips where ../shared/data is absent, or where no Vulkan
 // device exists unless KEYSMITH_REQUIRE_VULKAN=1.
 #include <gtest/gtest.h>
@@ -52,10 +53,16 @@ const std::vector<std::string> kShapes = {"jawLeft",        "jawForward",     "m
 
 // The double reference's results on the full head, computed once for both
 // tests (about 10 s on two cores).
+ks::JobOptions automatic_regions() {
+  ks::JobOptions options;
+  options.automatic_regions = true;
+  return options;
+}
+
 struct Reference {
   ks::BlendshapeSet source, target;
   std::vector<ks::NamePair> names;
-  ks::JobOptions options;  // the defaults of `keysmith retarget`
+  ks::JobOptions options = automatic_regions();  // `keysmith retarget --regions auto`
   double diagonal = 0;
   ks::JobResult transfer, retarget;
 };

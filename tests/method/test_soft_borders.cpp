@@ -129,3 +129,16 @@ TEST(SoftBorder, RowsSumToOneAndAFarTriangleKeepsItsRegion) {
     alone += A.row(i).nonZeros() == 1 && A.coeff(i, r.triangle_region(i)) == 1.0;
   EXPECT_GT(alone, A.rows() / 2);
 }
+
+// One region: every triangle's row is that region at weight 1, whatever the
+// border width, as the Gaussian mix of a single region would give.
+TEST(SoftBorder, OneRegionMixesNothing) {
+  const ks::Mesh m = ks::testing::dome_grid(9);
+  const ks::Regions one = ks::single_region(static_cast<int>(m.F.rows()));
+  for (double radius : {0.0, 0.3}) {
+    const auto A = ks::region_mixing(m.V, m.F, one, radius, 40);
+    ASSERT_EQ(A.cols(), 1);
+    EXPECT_EQ(A.nonZeros(), m.F.rows());
+    for (Eigen::Index i = 0; i < A.rows(); ++i) EXPECT_EQ(A.coeff(i, 0), 1.0) << i;
+  }
+}

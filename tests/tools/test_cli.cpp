@@ -315,17 +315,35 @@ TEST_F(Cli, NumericOptionsNameTheRangeAndTheValue) {
 }
 
 // One automatic-region policy: the regions `keysmith regions` writes for a
-// target are the ones retarget makes for itself, so retargeting with that file
-// gives the same bytes as retargeting without one.
+// target are the ones retarget makes for itself with --regions auto (or a
+// --region-count), so retargeting with that file gives the same bytes.
 TEST_F(Cli, RegionsCommandWritesTheRegionsRetargetUses) {
   const std::string pair = "--source " + kExample + "/source.glb --target " + kExample + "/target.glb --backend cpu";
   const CliRun regions = run("regions --target " + kExample + "/target.glb --out " + path("regions.txt"));
   ASSERT_EQ(regions.code, 0) << regions.err;
-  const CliRun automatic = run("retarget " + pair + " --out " + path("automatic.glb"));
+  const CliRun automatic = run("retarget " + pair + " --regions auto --out " + path("automatic.glb"));
   ASSERT_EQ(automatic.code, 0) << automatic.err;
+  const CliRun counted = run("retarget " + pair + " --region-count 18 --out " + path("counted.glb"));
+  ASSERT_EQ(counted.code, 0) << counted.err;
   const CliRun given = run("retarget " + pair + " --regions " + path("regions.txt") + " --out " + path("given.glb"));
   ASSERT_EQ(given.code, 0) << given.err;
   EXPECT_EQ(slurp(path("automatic.glb")), slurp(path("given.glb")));
+  EXPECT_EQ(slurp(path("counted.glb")), slurp(path("given.glb")));
+}
+
+// Without --regions, retarget blends over one region (JobOptions::
+// automatic_regions, EVALUATION.md): the same bytes as --regions one, and not
+// those of automatic regions.
+TEST_F(Cli, RetargetUsesOneRegionByDefault) {
+  const std::string pair = "--source " + kExample + "/source.glb --target " + kExample + "/target.glb --backend cpu";
+  const CliRun plain = run("retarget " + pair + " --out " + path("default.glb"));
+  ASSERT_EQ(plain.code, 0) << plain.err;
+  const CliRun one = run("retarget " + pair + " --regions one --out " + path("one.glb"));
+  ASSERT_EQ(one.code, 0) << one.err;
+  const CliRun automatic = run("retarget " + pair + " --regions auto --out " + path("automatic.glb"));
+  ASSERT_EQ(automatic.code, 0) << automatic.err;
+  EXPECT_EQ(slurp(path("default.glb")), slurp(path("one.glb")));
+  EXPECT_NE(slurp(path("default.glb")), slurp(path("automatic.glb")));
 }
 
 // The target's context comes back in the output: heads scaled to metres and
@@ -337,7 +355,8 @@ TEST_F(Cli, RegionsCommandWritesTheRegionsRetargetUses) {
 // listing them, until --target-mesh chooses.
 TEST_F(Cli, TargetContextComesBackAndSeveralMeshesAreChosen) {
   namespace kt = keysmith::testing;
-  const std::string plain = path("input_plain.glb"), source = path("input_placed_source.glb"), placed = path("input_placed.glb");
+  const std::string plain = path("input_plain.glb"), source = path("input_placed_source.glb"),
+                    placed = path("input_placed.glb");
   const auto place = [&](const std::string& from, const std::string& to, const std::string& name) {
     fs::copy_file(from, to);
     kt::edit_json(to, [&](nlohmann::json& j) {
@@ -353,7 +372,8 @@ TEST_F(Cli, TargetContextComesBackAndSeveralMeshesAreChosen) {
       run("transfer --source " + kExample + "/source.glb --target " + kExample + "/target.glb --out " + plain + only)
           .code,
       0);
-  const CliRun r = run("transfer --source " + source + " --target " + placed + " --out " + path("input_out.glb") + only);
+  const CliRun r =
+      run("transfer --source " + source + " --target " + placed + " --out " + path("input_out.glb") + only);
   ASSERT_EQ(r.code, 0) << r.err;
   const nlohmann::json out = kt::json_of(path("input_out.glb"));
   EXPECT_EQ(
@@ -381,7 +401,8 @@ TEST_F(Cli, TargetContextComesBackAndSeveralMeshesAreChosen) {
   });
   const std::string job = "transfer --source " + kExample + "/source.glb" + only + " --target ";
   const CliRun refused = run(job + two + " --out " + path("input_two_out.glb"));
-  expect_bad_input(refused, "input_two.glb: has 2 meshes (Face, FaceCopy): choose one with --source-mesh or --target-mesh");
+  expect_bad_input(refused,
+                   "input_two.glb: has 2 meshes (Face, FaceCopy): choose one with --source-mesh or --target-mesh");
   const CliRun chosen = run(job + two + " --target-mesh FaceCopy --out " + path("input_two_out.glb"));
   EXPECT_EQ(chosen.code, 0) << chosen.err;
   EXPECT_EQ(kt::json_of(path("input_two_out.glb"))["meshes"][0]["name"], "FaceCopy");
@@ -394,8 +415,8 @@ TEST_F(Cli, TargetContextComesBackAndSeveralMeshesAreChosen) {
 TEST_F(Cli, PairsFileNamesOutputsTheTargetLacks) {
   const std::string pairs = path("input_pairs.tsv");
   std::ofstream(pairs) << "jawOpen\tJaw_Open\nmouthSmile_L\tmouthSmile_L\nnoSuchShape\tnowhere\n";
-  const std::string job = " --source " + kExample + "/source.glb --pairs " + pairs +
-                          " --only jawOpen,mouthSmile_L,eyeBlink_L";
+  const std::string job =
+      " --source " + kExample + "/source.glb --pairs " + pairs + " --only jawOpen,mouthSmile_L,eyeBlink_L";
   const CliRun r = run("retarget" + job + " --target " + kExample + "/target.glb --out " + path("input_first.glb"));
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_NE(r.err.find("warning: " + pairs + ": line 3: 'noSuchShape' -> 'nowhere' names neither"), std::string::npos)
@@ -411,8 +432,8 @@ TEST_F(Cli, PairsFileNamesOutputsTheTargetLacks) {
 // A misspelt or differently spelt shape name is answered with the nearest
 // name there is: the same expression in the file's spelling, or a typo away.
 TEST_F(Cli, MisspeltShapeNamesGetASuggestion) {
-  const std::string job = "retarget --source " + kExample + "/source.glb --target " + kExample +
-                          "/target.glb --out " + path("x.glb");
+  const std::string job =
+      "retarget --source " + kExample + "/source.glb --target " + kExample + "/target.glb --out " + path("x.glb");
   const CliRun only = run(job + " --only eyeBlinkLeft");
   expect_bad_input(only, "--only names 'eyeBlinkLeft', which is not a source expression (did you mean 'eyeBlink_L'?)");
   const CliRun examples = run(job + " --examples jawOpn");

@@ -35,6 +35,9 @@ TEST(CorrespondenceStudy, TheFitsScheduleIsNotWhatSeparatesTransferFromTheIndepe
   held_out.exclude = {"jawOpen", "eyeBlink_L", "mouthSmile_L", "mouthPucker", "browInnerUp_L", "browInnerUp_R"};
   ks::JobOptions retarget_options;
   retarget_options.examples = {"jawOpen", "eyeBlinkLeft", "mouthSmileLeft", "mouthPucker", "browInnerUp"};
+  // The study was made with the retarget default of its day, 18 automatic
+  // regions with soft borders (docs/correspondence.md); kept so.
+  retarget_options.automatic_regions = true;
   auto backend = ks::make_fast_cpu_backend();
 
   struct Scores {
