@@ -1,8 +1,8 @@
 // The float backends (Vulkan, the fast CPU one) and the double reference
 // agree on the whole method at full scale:
 // ICT-FaceKit's full head (26,719 vertices, 52,220 triangles, with separate
-// eyes, teeth, lashes), identity 000 onto the generic head, with the default
-// options of `keysmith retarget --regions auto` (18 automatic regions, soft
+// eyes, teeth, lashes), identity 000 onto the generic head, with the options
+// of `keysmith retarget --regions auto` (18 automatic regions, soft
 // borders 0.3, bounded weights, mirror own: the weights vary from triangle to
 // triangle, unlike the default one region's) and the README's five examples. Runs on
 // lavapipe in CI; skips where ../shared/data is absent, or where no Vulkan
@@ -51,14 +51,14 @@ const std::vector<std::string> kShapes = {"jawLeft",        "jawForward",     "m
                                           "mouthRollLower", "mouthStretch_R", "mouthFrown_R", "browDown_L",
                                           "cheekPuff_R",    "eyeSquint_R",    "eyeLookUp_L",  "noseSneer_L"};
 
-// The double reference's results on the full head, computed once for both
-// tests (about 10 s on two cores).
 ks::JobOptions automatic_regions() {
   ks::JobOptions options;
   options.automatic_regions = true;
   return options;
 }
 
+// The double reference's results on the full head, computed once for both
+// tests (about 10 s on two cores).
 struct Reference {
   ks::BlendshapeSet source, target;
   std::vector<ks::NamePair> names;
