@@ -231,8 +231,8 @@ JobSpec plan_job(const std::string& command, const Options& o) {
   if (auto soft = o.get_number("soft-border", 0.0)) job.soft_border = *soft;
   // Without --regions, one region; --regions auto, or a count or border
   // width of automatic regions, asks for automatic regions.
-  job.automatic_regions = o.get("regions") ? *o.get("regions") == "auto"
-                                           : o.get("region-count").has_value() || o.get("soft-border").has_value();
+  const std::optional<std::string> regions = o.get("regions");
+  job.automatic_regions = regions ? *regions == "auto" : o.get("region-count") || o.get("soft-border");
   if (auto share = o.get_number("pose-space", 0.0, 1.0)) job.pose_space_share = *share;
   if (auto keep = o.get_number("keep-rest", 0.0, 1.0)) spec.correspondence.keep_rest_distance = *keep;
   if (auto batch = o.get_int("batch", 1)) job.batch_size = *batch;

@@ -327,6 +327,44 @@ bool combine(const std::vector<std::string>& names, const BlendshapeSet& result,
   return true;
 }
 
+// One shape's vertices by the sets its score is taken over: the errors of the
+// vertices that move in the result or the reference (with each region's sum
+// and count of them), and the mean error, % of the diagonal, of the vertices
+// the reference holds still (the drift) and of those it moves.
+struct VertexSets {
+  std::vector<double> moving;
+  std::vector<double> region_sum;
+  std::vector<int> region_count;
+  double drift = 0, reference_moving_mean = 0;
+};
+
+VertexSets split_vertices(const Eigen::VectorXd& error, const Eigen::VectorXd& moved_result,
+                          const Eigen::VectorXd& moved_truth, double threshold, double to_percent,
+                          const std::vector<std::vector<int>>& membership, size_t regions) {
+  VertexSets sets;
+  sets.region_sum.assign(regions, 0.0);
+  sets.region_count.assign(regions, 0);
+  double still_error = 0, reference_moving_error = 0;
+  int still = 0;
+  for (Eigen::Index v = 0; v < error.size(); ++v) {
+    if (!(moved_truth(v) > threshold))
+      still_error += error(v), ++still;
+    else
+      reference_moving_error += error(v);
+    if (!(moved_result(v) > threshold || moved_truth(v) > threshold)) continue;
+    sets.moving.push_back(error(v));
+    if (regions > 0)
+      for (int r : membership[static_cast<size_t>(v)]) {
+        sets.region_sum[static_cast<size_t>(r)] += error(v);
+        ++sets.region_count[static_cast<size_t>(r)];
+      }
+  }
+  const double reference_moving = static_cast<double>(error.size() - still);
+  sets.drift = still > 0 ? still_error / still * to_percent : 0.0;
+  sets.reference_moving_mean = reference_moving > 0 ? reference_moving_error / reference_moving * to_percent : 0.0;
+  return sets;
+}
+
 }  // namespace
 
 Evaluation evaluate(const BlendshapeSet& result, const std::string& result_path, const BlendshapeSet& reference,
@@ -370,31 +408,15 @@ Evaluation evaluate(const BlendshapeSet& result, const std::string& result_path,
     s.reference = parts.front();
     for (size_t p = 1; p < parts.size(); ++p) s.reference += "+" + parts[p];
 
-    std::vector<double> e;
-    std::vector<double> sum(membership.empty() ? 0 : region_sum.size(), 0.0);
-    std::vector<int> count(sum.size(), 0);
-    double still_error = 0, reference_moving_error = 0;
-    int still = 0;
-    for (Eigen::Index v = 0; v < error.size(); ++v) {
-      if (!(moved_truth(v) > threshold))
-        still_error += error(v), ++still;
-      else
-        reference_moving_error += error(v);
-      if (!(moved_result(v) > threshold || moved_truth(v) > threshold)) continue;
-      e.push_back(error(v));
-      if (!membership.empty())
-        for (int r : membership[static_cast<size_t>(v)]) {
-          sum[static_cast<size_t>(r)] += error(v);
-          ++count[static_cast<size_t>(r)];
-        }
-    }
-    score_errors(std::move(e), to_percent, s);
-    s.drift = still > 0 ? still_error / still * to_percent : 0.0;
-    const double reference_moving = static_cast<double>(error.size() - still);
-    s.reference_moving_mean = reference_moving > 0 ? reference_moving_error / reference_moving * to_percent : 0.0;
-    for (size_t r = 0; r < sum.size(); ++r) {
-      if (count[r] == 0) continue;
-      const RegionScore rs{static_cast<int>(r), count[r], sum[r] / count[r] * to_percent};
+    VertexSets sets = split_vertices(error, moved_result, moved_truth, threshold, to_percent, membership,
+                                     membership.empty() ? 0 : region_sum.size());
+    score_errors(std::move(sets.moving), to_percent, s);
+    s.drift = sets.drift;
+    s.reference_moving_mean = sets.reference_moving_mean;
+    for (size_t r = 0; r < sets.region_sum.size(); ++r) {
+      const int count = sets.region_count[r];
+      if (count == 0) continue;
+      const RegionScore rs{static_cast<int>(r), count, sets.region_sum[r] / count * to_percent};
       s.regions.push_back(rs);
       if (combination) continue;  // the region summary is over the shapes themselves
       region_sum[r] += rs.mean;

@@ -210,21 +210,31 @@ TEST(Evaluate, ShapesWorseThanTheBaselineAreListedWorstFirst) {
   EXPECT_TRUE(ks::shapes_worse_than(result, baseline, 1.1).size() == 2u);
 }
 
+// An artist's "puff" on a dome: a bump that moves part of the grid and
+// leaves the rest still (by the default moving threshold, 0.1%).
+namespace {
+struct Puff {
+  ks::Mesh m = ks::testing::dome_grid(9);
+  Eigen::MatrixXd truth = m.V + ks::testing::bump(m.V, 0.0, 0.0, 0.3, {0.0, 0.0, 0.1});
+  ks::BlendshapeSet reference = make_set(m, {"puff"}, {truth});
+  double threshold = 1e-3 * ks::bounding_box_diagonal(m.V);
+  bool moves(Eigen::Index v) const { return (truth.row(v) - m.V.row(v)).norm() > threshold; }
+  ks::Evaluation score(const Eigen::MatrixXd& X) const { return evaluate(make_set(m, {"puff"}, {X}), reference); }
+};
+}  // namespace
+
 // The blind spot of the mean over moving vertices: a result whose still part
 // slides by half the moving threshold scores the same mean as the exact
 // result, and only the drift shows it (half the threshold, 0.05%).
 TEST(Evaluate, DriftShowsAStillPartSlidingUnderTheThreshold) {
-  const ks::Mesh m = ks::testing::dome_grid(9);
-  const Eigen::MatrixXd truth = m.V + ks::testing::bump(m.V, 0.0, 0.0, 0.3, {0.0, 0.0, 0.1});
-  const ks::BlendshapeSet reference = make_set(m, {"puff"}, {truth});
-  const double diagonal = ks::bounding_box_diagonal(m.V), threshold = 1e-3 * diagonal;
-  Eigen::MatrixXd slid = truth;
+  const Puff p;
+  Eigen::MatrixXd slid = p.truth;
   int still = 0;
-  for (Eigen::Index v = 0; v < m.V.rows(); ++v)
-    if ((truth.row(v) - m.V.row(v)).norm() <= threshold) slid(v, 0) += 0.5 * threshold, ++still;
+  for (Eigen::Index v = 0; v < p.m.V.rows(); ++v)
+    if (!p.moves(v)) slid(v, 0) += 0.5 * p.threshold, ++still;
   ASSERT_GT(still, 0);
-  const ks::Evaluation exact = evaluate(make_set(m, {"puff"}, {truth}), reference);
-  const ks::Evaluation e = evaluate(make_set(m, {"puff"}, {slid}), reference);
+  const ks::Evaluation exact = p.score(p.truth);
+  const ks::Evaluation e = p.score(slid);
   EXPECT_EQ(shape(e, "puff").moving, shape(exact, "puff").moving);
   EXPECT_NEAR(shape(e, "puff").mean, shape(exact, "puff").mean, 1e-12);
   EXPECT_NEAR(shape(exact, "puff").drift, 0.0, 1e-12);
@@ -237,25 +247,21 @@ TEST(Evaluate, DriftShowsAStillPartSlidingUnderTheThreshold) {
 // and pulls its mean over moving vertices below the 1% it is off wherever the
 // artist moved. The mean over the vertices the reference moves keeps its set.
 TEST(Evaluate, TheMeanWhereTheReferenceMovesIgnoresVerticesTheResultAdds) {
-  const ks::Mesh m = ks::testing::dome_grid(9);
-  const Eigen::MatrixXd truth = m.V + ks::testing::bump(m.V, 0.0, 0.0, 0.3, {0.0, 0.0, 0.1});
-  const ks::BlendshapeSet reference = make_set(m, {"puff"}, {truth});
-  const double diagonal = ks::bounding_box_diagonal(m.V), threshold = 1e-3 * diagonal;
+  const Puff p;
   // Off by 1% of the diagonal where the reference moves; the still part slid
   // by twice the threshold (0.2%).
-  Eigen::MatrixXd off = truth;
+  Eigen::MatrixXd off = p.truth;
   int still = 0;
-  for (Eigen::Index v = 0; v < m.V.rows(); ++v) {
-    const bool moves = (truth.row(v) - m.V.row(v)).norm() > threshold;
-    off(v, 0) += moves ? 10.0 * threshold : 2.0 * threshold;
-    still += moves ? 0 : 1;
+  for (Eigen::Index v = 0; v < p.m.V.rows(); ++v) {
+    off(v, 0) += p.moves(v) ? 10.0 * p.threshold : 2.0 * p.threshold;
+    still += p.moves(v) ? 0 : 1;
   }
   ASSERT_GT(still, 0);
-  ASSERT_LT(still, m.V.rows());
-  const ks::Evaluation e = evaluate(make_set(m, {"puff"}, {off}), reference);
+  ASSERT_LT(still, p.m.V.rows());
+  const ks::Evaluation e = p.score(off);
   const ks::ShapeScore& s = shape(e, "puff");
-  EXPECT_EQ(s.moving, m.V.rows());  // every vertex moves in the result
-  EXPECT_LT(s.mean, 0.9);           // diluted by the still vertices' 0.2%
+  EXPECT_EQ(s.moving, p.m.V.rows());  // every vertex moves in the result
+  EXPECT_LT(s.mean, 0.9);             // diluted by the still vertices' 0.2%
   EXPECT_NEAR(s.reference_moving_mean, 1.0, 1e-9);
   EXPECT_NEAR(s.drift, 0.2, 1e-9);
   EXPECT_NEAR(e.mean_of_reference_moving_means(), 1.0, 1e-9);

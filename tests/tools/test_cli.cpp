@@ -38,6 +38,14 @@ class Cli : public ::testing::Test {
 
   CliRun run(const std::string& args) const { return keysmith::testing::run_keysmith(args, dir_); }
   std::string path(const std::string& name) const { return (dir_ / name).string(); }
+  // The bytes of the bundled example retargeted on the cpu backend with
+  // `options` into `file` (empty, and a failure, when the run fails).
+  std::string retarget_example(const std::string& options, const std::string& file) const {
+    const CliRun r = run("retarget --source " + kExample + "/source.glb --target " + kExample +
+                         "/target.glb --backend cpu " + options + " --out " + path(file));
+    EXPECT_EQ(r.code, 0) << r.err;
+    return r.code == 0 ? slurp(path(file)) : std::string();
+  }
   // Files in the test folder other than the captured output.
   int stray_files() const {
     int n = 0;
@@ -318,32 +326,22 @@ TEST_F(Cli, NumericOptionsNameTheRangeAndTheValue) {
 // target are the ones retarget makes for itself with --regions auto (or a
 // --region-count), so retargeting with that file gives the same bytes.
 TEST_F(Cli, RegionsCommandWritesTheRegionsRetargetUses) {
-  const std::string pair = "--source " + kExample + "/source.glb --target " + kExample + "/target.glb --backend cpu";
   const CliRun regions = run("regions --target " + kExample + "/target.glb --out " + path("regions.txt"));
   ASSERT_EQ(regions.code, 0) << regions.err;
-  const CliRun automatic = run("retarget " + pair + " --regions auto --out " + path("automatic.glb"));
-  ASSERT_EQ(automatic.code, 0) << automatic.err;
-  const CliRun counted = run("retarget " + pair + " --region-count 18 --out " + path("counted.glb"));
-  ASSERT_EQ(counted.code, 0) << counted.err;
-  const CliRun given = run("retarget " + pair + " --regions " + path("regions.txt") + " --out " + path("given.glb"));
-  ASSERT_EQ(given.code, 0) << given.err;
-  EXPECT_EQ(slurp(path("automatic.glb")), slurp(path("given.glb")));
-  EXPECT_EQ(slurp(path("counted.glb")), slurp(path("given.glb")));
+  const std::string given = retarget_example("--regions " + path("regions.txt"), "given.glb");
+  ASSERT_FALSE(given.empty());
+  EXPECT_EQ(retarget_example("--regions auto", "automatic.glb"), given);
+  EXPECT_EQ(retarget_example("--region-count 18", "counted.glb"), given);
 }
 
 // Without --regions, retarget blends over one region (JobOptions::
 // automatic_regions, EVALUATION.md): the same bytes as --regions one, and not
 // those of automatic regions.
 TEST_F(Cli, RetargetUsesOneRegionByDefault) {
-  const std::string pair = "--source " + kExample + "/source.glb --target " + kExample + "/target.glb --backend cpu";
-  const CliRun plain = run("retarget " + pair + " --out " + path("default.glb"));
-  ASSERT_EQ(plain.code, 0) << plain.err;
-  const CliRun one = run("retarget " + pair + " --regions one --out " + path("one.glb"));
-  ASSERT_EQ(one.code, 0) << one.err;
-  const CliRun automatic = run("retarget " + pair + " --regions auto --out " + path("automatic.glb"));
-  ASSERT_EQ(automatic.code, 0) << automatic.err;
-  EXPECT_EQ(slurp(path("default.glb")), slurp(path("one.glb")));
-  EXPECT_NE(slurp(path("default.glb")), slurp(path("automatic.glb")));
+  const std::string plain = retarget_example("", "default.glb");
+  ASSERT_FALSE(plain.empty());
+  EXPECT_EQ(retarget_example("--regions one", "one.glb"), plain);
+  EXPECT_NE(retarget_example("--regions auto", "automatic.glb"), plain);
 }
 
 // The target's context comes back in the output: heads scaled to metres and
