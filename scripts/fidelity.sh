@@ -52,6 +52,21 @@ print("%2d %.4f %.4f  %5.2f%% %2d  %.4f" % (n, r["mean_of_means_percent"], r["me
       r["worst_vertex_percent"], r["shapes_with_far_vertices"], r["mean_drift_percent"]))' "${3%.glb}-test.json")
   printf '%-12s %-52s %-10s %-17s %s\n' "$1" "$2" "$all" "$validation" "$test"
 }
+# far_split RESULT... -- EVALUATE_ARGS: for each result, how many of its
+# vertices more than 3% off move less than the artist's (motion the result
+# lacks: an example would carry it) and how many farther (an overshoot: a
+# spike of the solve); `keysmith evaluate`'s "short" (docs/evaluate.md).
+far_split() {
+  local results=()
+  while [ "$1" != -- ]; do results+=("$1"); shift; done
+  shift
+  echo "# far vertices of the test half: short of the artist's motion, or overshoot"
+  for result in "${results[@]}"; do
+    printf '%-36s ' "$(basename "${result%.glb}")"
+    $K evaluate --result "$result" --reference "$target" "$@" |
+      awk '/far vertices,/ {print; found = 1} END {if (!found) print "no far vertices"}'
+  done
+}
 header() {
   printf '%-12s %-52s %-10s %-17s %s\n' pair method "all" "valid. (ref)" "test  (ref, worst, >3%, drift)"
 }
@@ -97,6 +112,8 @@ run_set() {
   [ "$pair" = mh-ict_face ] && other_half=",$validation_targets"
   $K evaluate --result "$out/$label-default.glb" --baseline "$out/$label-transfer.glb" --reference "$target" \
     --pairs "$pairs" --exclude "$exclude${mirrored:+,$mirrored}$other_half" | grep "worse than the baseline"
+  far_split "$out/$label-transfer.glb" "$out/$label-default.glb" -- --pairs "$pairs" \
+    --exclude "$exclude${mirrored:+,$mirrored}$other_half"
   echo "# does the far-from-examples share predict the gain? default / transfer error by share (not mirrored)"
   $K evaluate --result "$out/$label-default.glb" --baseline "$out/$label-transfer.glb" --reference "$target" \
     --pairs "$pairs" --exclude "$exclude${mirrored:+,$mirrored}" --report "$out/$label-own-eval.json" > /dev/null
@@ -196,6 +213,7 @@ spikes() {
     spike_score "plain transfer, --keep-rest $keep" "$out/spikes-transfer-keep-$keep.glb" "$examples,$mirrored"
     spike_score "retarget (default), --keep-rest $keep" "$out/spikes-retarget-keep-$keep.glb" "$examples,$mirrored"
   done
+  far_split "$out"/spikes-{transfer,retarget}-keep-{0,0.01}.glb -- --exclude "$examples,$mirrored,$(spike_half validation)"
   echo
 }
 spikes

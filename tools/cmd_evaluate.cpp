@@ -99,11 +99,11 @@ int cmd_evaluate(int argc, char** argv) {
 
   std::printf("error against %s, %% of its bounding-box diagonal (%.6g), over vertices moving > %.3g%%\n",
               reference_path.c_str(), ev.diagonal, 100 * ev.moving_threshold);
-  std::printf("%-24s %7s %8s %8s %8s %7s %7s %8s%s\n", "shape", "moving", "mean", "p95", "max", "flipped", "far",
-              "drift", base ? "  baseline mean" : "");
+  std::printf("%-24s %7s %8s %8s %8s %7s %7s %7s %8s%s\n", "shape", "moving", "mean", "p95", "max", "flipped", "far",
+              "short", "drift", base ? "  baseline mean" : "");
   auto print_row = [&](const ks::ShapeScore& s) {
-    std::printf("%-24s %7d %8.4f %8.4f %8.4f %7d %7d %8.4f", s.name.c_str(), s.moving, s.mean, s.p95, s.max, s.flipped,
-                s.far, s.drift);
+    std::printf("%-24s %7d %8.4f %8.4f %8.4f %7d %7d %7d %8.4f", s.name.c_str(), s.moving, s.mean, s.p95, s.max,
+                s.flipped, s.far, s.far_short, s.drift);
     if (const ks::ShapeScore* b = shape_named(base, s.name)) std::printf("  %13.4f", b->mean);
     std::printf("\n");
   };
@@ -112,7 +112,7 @@ int cmd_evaluate(int argc, char** argv) {
   // scripts/fidelity.sh reads fields 4 and 5 of this line: keep them the
   // count and the mean.
   std::printf("%-24s %7d %8.4f", "mean over shapes", ev.scored_count(), ev.mean_of_means());
-  if (base) std::printf("  %56.4f", base->mean_of_means());
+  if (base) std::printf("  %64.4f", base->mean_of_means());
   std::printf("\n");
   // The same mean over a set the result cannot change
   // (ShapeScore::reference_moving_mean).
@@ -128,6 +128,14 @@ int cmd_evaluate(int argc, char** argv) {
   std::printf("worst vertex %.4f%% (%s); %d of %d shapes have vertices more than %g%% of the diagonal off\n",
               ev.worst_vertex(), ev.worst_shape().c_str(), ev.far_shape_count(), ev.scored_count(),
               ks::kFarVertexPercent);
+  // How the far vertices are off ("short" above): short of the artist's
+  // motion (an example would carry it), or beyond it (a spike of the solve, or
+  // a source that moves more than the target's artist).
+  if (ev.far_vertex_count() > 0)
+    std::printf(
+        "of their %d far vertices, %d move less than the artist's (motion the result lacks) and %d farther "
+        "(overshoot)\n",
+        ev.far_vertex_count(), ev.far_short_count(), ev.far_vertex_count() - ev.far_short_count());
   if (base) {
     // The shapes the result makes worse than the baseline: a method that
     // wins on the mean may still lose on a shape an artist looks at.

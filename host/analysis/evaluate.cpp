@@ -65,6 +65,20 @@ int Evaluation::far_shape_count() const {
       std::count_if(shapes.begin(), shapes.end(), [](const ShapeScore& s) { return !s.combination && s.far > 0; }));
 }
 
+int Evaluation::far_vertex_count() const {
+  int count = 0;
+  for (const ShapeScore& s : shapes)
+    if (!s.combination) count += s.far;
+  return count;
+}
+
+int Evaluation::far_short_count() const {
+  int count = 0;
+  for (const ShapeScore& s : shapes)
+    if (!s.combination) count += s.far_short;
+  return count;
+}
+
 int Evaluation::scored_count() const {
   return static_cast<int>(
       std::count_if(shapes.begin(), shapes.end(), [](const ShapeScore& s) { return !s.combination; }));
@@ -329,10 +343,12 @@ bool combine(const std::vector<std::string>& names, const BlendshapeSet& result,
 
 // One shape's vertices by the sets its score is taken over: the errors of the
 // vertices that move in the result or the reference (with each region's sum
-// and count of them), and the mean error, % of the diagonal, of the vertices
-// the reference holds still (the drift) and of those it moves.
+// and count of them), the far ones the result moves less than the reference,
+// and the mean error, % of the diagonal, of the vertices the reference holds
+// still (the drift) and of those it moves.
 struct VertexSets {
   std::vector<double> moving;
+  int far_short = 0;  // ShapeScore::far_short
   std::vector<double> region_sum;
   std::vector<int> region_count;
   double drift = 0, reference_moving_mean = 0;
@@ -353,6 +369,7 @@ VertexSets split_vertices(const Eigen::VectorXd& error, const Eigen::VectorXd& m
       reference_moving_error += error(v);
     if (!(moved_result(v) > threshold || moved_truth(v) > threshold)) continue;
     sets.moving.push_back(error(v));
+    if (error(v) * to_percent > kFarVertexPercent && moved_result(v) < moved_truth(v)) ++sets.far_short;
     if (regions > 0)
       for (int r : membership[static_cast<size_t>(v)]) {
         sets.region_sum[static_cast<size_t>(r)] += error(v);
@@ -411,6 +428,7 @@ Evaluation evaluate(const BlendshapeSet& result, const std::string& result_path,
     VertexSets sets = split_vertices(error, moved_result, moved_truth, threshold, to_percent, membership,
                                      membership.empty() ? 0 : region_sum.size());
     score_errors(std::move(sets.moving), to_percent, s);
+    s.far_short = sets.far_short;
     s.drift = sets.drift;
     s.reference_moving_mean = sets.reference_moving_mean;
     for (size_t r = 0; r < sets.region_sum.size(); ++r) {

@@ -58,6 +58,12 @@ struct ShapeScore {
   int moving = 0;                     // vertices that move in the result or the reference
   double mean = 0, p95 = 0, max = 0;  // % of the diagonal, over the moving vertices
   int far = 0;                        // moving vertices more than kFarVertexPercent off
+  // Of those, the ones the result displaces less than the artist's shape does:
+  // motion the result lacks there (the source does not make it, and no
+  // example carries it). The other far - far_short vertices the result sends
+  // farther than the artist's: a spike the solve made, or a source that moves
+  // much more than the target's artist. The two call for different cures.
+  int far_short = 0;
   // Drift: the mean error, % of the diagonal, of the vertices the reference
   // holds still (moving by at most the threshold). The mean over moving
   // vertices cannot see a result that slides its still part by just under the
@@ -102,6 +108,10 @@ struct Evaluation {
   double worst_vertex() const;
   std::string worst_shape() const;
   int far_shape_count() const;
+  // Far vertices over the scored shapes, and how many of them are short
+  // (ShapeScore::far_short).
+  int far_vertex_count() const;
+  int far_short_count() const;
 
  private:
   double mean_over_scored(double ShapeScore::*field) const;  // that field's mean over the non-combinations

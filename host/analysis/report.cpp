@@ -28,6 +28,10 @@ nlohmann::json to_json(const Evaluation& e, bool with_regions) {
   j["worst_vertex_shape"] = e.worst_shape();
   j["far_vertex_percent"] = kFarVertexPercent;
   j["shapes_with_far_vertices"] = e.far_shape_count();
+  // Of the far vertices, those the result moves less than the artist does
+  // (ShapeScore::far_short): short of the artist's motion, not beyond it.
+  j["far_vertices"] = e.far_vertex_count();
+  j["far_vertices_short"] = e.far_short_count();
   j["unmatched"] = e.unmatched;
   j["unmatched_combinations"] = e.unmatched_combinations;
   nlohmann::json shapes = nlohmann::json::array();
@@ -43,6 +47,7 @@ nlohmann::json to_json(const Evaluation& e, bool with_regions) {
                          {"reference_moving_mean_percent", s.reference_moving_mean},
                          {"flipped", s.flipped},
                          {"reference_flipped", s.reference_flipped}};
+    js["far_vertices_short"] = s.far_short;
     if (s.combination) js["combination"] = true;
     if (with_regions) {
       nlohmann::json regions = nlohmann::json::array();

@@ -180,6 +180,33 @@ TEST(Evaluate, FarVerticesAndTheWorstVertexShowSpikes) {
   EXPECT_EQ(e.far_shape_count(), 1);
 }
 
+// Far vertices split by cure: where the result stays put and the artist moved
+// a patch 6% of the diagonal, every far vertex is short (the motion is
+// missing); where the result sends a vertex the artist held still 5% off, it
+// is far but not short (an overshoot, the spike a solve makes).
+TEST(Evaluate, FarVerticesShortOfTheArtistsMotionAreToldFromOvershoot) {
+  const ks::Mesh m = ks::testing::dome_grid(9);
+  const double diagonal = ks::bounding_box_diagonal(m.V);
+  const Eigen::MatrixXd truth = m.V + ks::testing::bump(m.V, 0.0, 0.0, 0.3, {0.0, 0.0, 0.06 * diagonal});
+  const ks::BlendshapeSet reference = make_set(m, {"missing", "overshoot"}, {truth, truth});
+  Eigen::MatrixXd overshoot = truth;
+  const int corner = 0;  // outside the bump: the reference holds it still
+  ASSERT_LT((truth.row(corner) - m.V.row(corner)).norm(), 1e-3 * diagonal);
+  overshoot(corner, 2) += 0.05 * diagonal;
+  const ks::Evaluation e = evaluate(make_set(m, {"missing", "overshoot"}, {m.V, overshoot}), reference);
+  const ks::ShapeScore& missing = shape(e, "missing");
+  int expected_far = 0;  // the reference's displacement is the flat result's error
+  for (Eigen::Index v = 0; v < m.V.rows(); ++v)
+    if ((truth.row(v) - m.V.row(v)).norm() > 0.03 * diagonal) ++expected_far;
+  ASSERT_GT(expected_far, 0);
+  EXPECT_EQ(missing.far, expected_far);
+  EXPECT_EQ(missing.far_short, expected_far);
+  EXPECT_EQ(shape(e, "overshoot").far, 1);
+  EXPECT_EQ(shape(e, "overshoot").far_short, 0);
+  EXPECT_EQ(e.far_vertex_count(), expected_far + 1);
+  EXPECT_EQ(e.far_short_count(), expected_far);
+}
+
 // Shapes worse than a baseline by more than a factor, the worst first;
 // combinations and shapes the baseline lacks or scores 0 are not compared.
 TEST(Evaluate, ShapesWorseThanTheBaselineAreListedWorstFirst) {
@@ -489,10 +516,12 @@ TEST(Evaluate, CommandWritesRegionsFlipsAndGaps) {
   for (const char* side : {"result", "baseline"}) {
     const nlohmann::json& e = j.at(side);
     ASSERT_EQ(e.at("regions").size(), 2u) << side;
+    EXPECT_TRUE(e.contains("far_vertices") && e.contains("far_vertices_short")) << side;
     const nlohmann::json* blink = nullptr;
     for (const auto& s : e.at("shapes")) {
       EXPECT_TRUE(s.contains("flipped") && s.contains("reference_flipped") && s.contains("regions")) << s.dump();
       EXPECT_TRUE(s.contains("mean_percent") && s.contains("p95_percent") && s.contains("max_percent")) << s.dump();
+      EXPECT_TRUE(s.contains("far_vertices") && s.contains("far_vertices_short")) << s.dump();
       if (s.at("name") == "eyeBlink_L") blink = &s;
     }
     ASSERT_NE(blink, nullptr) << side;
