@@ -59,27 +59,28 @@ int cmd_render(int argc, char** argv) {
 
   // Heat maps: every distance first, so that one scale serves all images.
   const auto reference_path = o.get("reference");
+  const ks::HeatMode heat_mode = o.has("heat-split") ? ks::HeatMode::split : ks::HeatMode::distance;
   std::vector<Eigen::VectorXd> distance;
   double scale = 0;
   if (reference_path) {
     const ks::BlendshapeSet reference = ks::read_blendshape_set(*reference_path);
     double largest = 0;
     for (const std::string& name : names) {
-      distance.push_back(ks::distance_to_reference(set, in_path, name, reference, *reference_path));
-      largest = std::max(largest, distance.back().maxCoeff());
+      distance.push_back(ks::distance_to_reference(set, in_path, name, reference, *reference_path, heat_mode));
+      largest = std::max(largest, distance.back().cwiseAbs().maxCoeff());
     }
     scale = o.get_number("heat-max", 0).value_or(0);
     if (scale == 0) scale = ks::nice_ceiling(largest);
     if (scale == 0) scale = 1;  // identical sets: any scale shows all clay
-  } else if (o.get("heat-max")) {
-    throw UsageError("--heat-max needs --reference");
+  } else if (o.get("heat-max") || o.has("heat-split")) {
+    throw UsageError(std::string(o.get("heat-max") ? "--heat-max" : "--heat-split") + " needs --reference");
   }
   make_output_folder(out_dir);
 
   const ks::SetCameras cameras = ks::frame_set(set.neutral, options);
   const ks::Image bar = reference_path
                             ? ks::color_bar(options.render.width, scale, fs::path(*reference_path).filename().string(),
-                                            ks::kSheetBackground)
+                                            ks::kSheetBackground, heat_mode)
                             : ks::Image();
   const int cell_w = std::min(options.render.width, 256);
   const int cell_h =
@@ -95,7 +96,7 @@ int cmd_render(int argc, char** argv) {
     ks::RenderedShape cell{names[k], {}, ""};
     if (reference_path) {
       char caption[48];
-      std::snprintf(caption, sizeof caption, "max %.2f%%", distance[k].maxCoeff());
+      std::snprintf(caption, sizeof caption, "max %.2f%%", distance[k].cwiseAbs().maxCoeff());
       cell.caption = caption;
     }
     for (size_t v = 0; v < views.size(); ++v) {
@@ -115,15 +116,16 @@ int cmd_render(int argc, char** argv) {
               ks::facing_name(options.framing.facing), seconds,
               seconds / static_cast<double>(names.size() * cameras.views.size()), written, out_dir.c_str());
   if (reference_path)
-    std::printf("heat maps: distance to %s, colour scale 0..%g%% of its bounding-box diagonal\n",
-                reference_path->c_str(), scale);
+    std::printf("heat maps: distance to %s, colour scale 0..%g%% of its bounding-box diagonal%s\n",
+                reference_path->c_str(), scale,
+                heat_mode == ks::HeatMode::split ? " (cool: moved less than the reference, warm: farther)" : "");
   if (sheet) {
     const int n = static_cast<int>(cells.size());
     const int columns = std::min(n, static_cast<int>(std::ceil(std::sqrt(n * 4.0 / 3.0))));
-    const ks::Image footer = reference_path
-                                 ? ks::color_bar(std::min(520, columns * (cell_w + 8)), scale,
-                                                 fs::path(*reference_path).filename().string(), ks::kSheetBackground)
-                                 : ks::Image();
+    const ks::Image footer =
+        reference_path ? ks::color_bar(std::min(520, columns * (cell_w + 8)), scale,
+                                       fs::path(*reference_path).filename().string(), ks::kSheetBackground, heat_mode)
+                       : ks::Image();
     const std::string title = reference_path ? in_path + " against " + *reference_path : in_path;
     const std::string sheet_path = (fs::path(out_dir) / "sheet.png").string();
     ks::write_png(ks::contact_sheet(cells, cameras.views, title, columns, footer), sheet_path);

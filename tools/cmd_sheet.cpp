@@ -44,6 +44,10 @@ int cmd_sheet(int argc, char** argv) {
                                            [&](const ks::SheetColumn& c) { return c.label == *options.heat_against; }))
     throw UsageError("--heat " + *options.heat_against + ": no column has that label");
   options.heat_max_percent = o.get_number("heat-max", 0).value_or(0);
+  if (o.has("heat-split")) {
+    if (!options.heat_against) throw UsageError("--heat-split needs --heat");
+    options.heat_mode = ks::HeatMode::split;
+  }
 
   options.title = o.get("title").value_or("");
   const ks::Image sheet = ks::comparison_sheet(columns, options);

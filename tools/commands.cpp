@@ -255,6 +255,9 @@ CommandSpec render_spec() {
       {"shapes", "a,b", "only these shapes; the neutral is 'neutral' (default: all and the neutral)"},
       {"reference", "REF.glb", "error heat maps: each shape's distance to REF's shape of that name"},
       {"heat-max", "PCT", "the heat scale's top, in % of the diagonal (default: from the data)"},
+      {"heat-split", "",
+       "heat maps in two scales: cool where the shape moves a vertex less than\n"
+       "REF does (motion it lacks), warm where it moves it farther"},
       {"sheet", "", "also DIR/sheet.png, every image on one contact sheet"},
       {"exr", "", "also each image as a half-float OpenEXR (linear RGB, alpha: coverage)"},
   };
@@ -292,6 +295,9 @@ CommandSpec sheet_spec() {
       {"rows", "a,b", "the expressions to show (default: every one of any column)"},
       {"heat", "LABEL", "heat-map columns: each file's distance to that column's shapes"},
       {"heat-max", "PCT", "the heat scale's top, in % of the diagonal (default: from the data)"},
+      {"heat-split", "",
+       "heat maps in two scales: cool where a file moves a vertex less than\n"
+       "the --heat column does, warm where it moves it farther"},
       {"title", "TEXT", "a title over the sheet"},
   };
   const auto shared = render_options("256x256", "front (one view)");

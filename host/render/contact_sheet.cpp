@@ -139,8 +139,9 @@ Image comparison_sheet(const std::vector<SheetColumn>& columns, const Comparison
     for (const std::string& row : options.rows) {
       std::optional<Eigen::VectorXd> d;
       if (has(columns[c], row) && has(*reference, row)) {
-        d = distance_to_reference(columns[c].set, columns[c].path, row, reference->set, reference->path);
-        largest = std::max(largest, d->maxCoeff());
+        d = distance_to_reference(columns[c].set, columns[c].path, row, reference->set, reference->path,
+                                  options.heat_mode);
+        largest = std::max(largest, d->cwiseAbs().maxCoeff());
       }
       distance[c].push_back(std::move(d));
     }
@@ -170,7 +171,7 @@ Image comparison_sheet(const std::vector<SheetColumn>& columns, const Comparison
         const Eigen::MatrixXf colors = heat_colors(*distance[c][r], scale);
         grid[r][g + 1] =
             render_shape(columns[c].set, columns[c].path, options.rows[r], cameras, render.render, &colors).front();
-        captions[r][g + 1] = max_caption(distance[c][r]->maxCoeff());
+        captions[r][g + 1] = max_caption(distance[c][r]->cwiseAbs().maxCoeff());
       }
     }
     g += heat[c] ? 2 : 1;
@@ -185,7 +186,7 @@ Image comparison_sheet(const std::vector<SheetColumn>& columns, const Comparison
         std::any_of(layout.captions.begin(), layout.captions.end(), [](const std::string& s) { return !s.empty(); });
     if (!any_caption) layout.captions.clear();
     layout.footer = color_bar(std::min(520, layout.columns * (render.render.width + kPad)), scale, reference->label,
-                              kSheetBackground);
+                              kSheetBackground, options.heat_mode);
   } else {
     layout.captions.clear();
   }

@@ -62,6 +62,9 @@ struct ComparisonOptions {
   // distance to the reference's shapes.
   std::optional<std::string> heat_against;
   double heat_max_percent = 0;  // scale top; 0: nice_ceiling of the largest distance shown
+  // HeatMode::split: the heat-map columns also tell short of the reference's
+  // motion (cool) from beyond it (warm).
+  HeatMode heat_mode = HeatMode::distance;
 };
 
 // One row per expression, one column per set (each framed from its own

@@ -11,16 +11,25 @@ Eigen::VectorXd vertex_distance_percent(const Eigen::MatrixXd& X, const Eigen::M
   return (X - R).rowwise().norm() * (100.0 / diagonal);
 }
 
-Rgba heat_color(double t) {
-  struct Stop {
-    double t;
-    std::array<float, 3> rgb;
-  };
-  static constexpr Stop stops[] = {{0.00, {0.72f, 0.69f, 0.65f}},
-                                   {0.20, {0.98f, 0.88f, 0.42f}},
-                                   {0.45, {0.98f, 0.58f, 0.16f}},
-                                   {0.72, {0.84f, 0.18f, 0.13f}},
-                                   {1.00, {0.48f, 0.04f, 0.36f}}};
+Eigen::VectorXd signed_distance_percent(const Eigen::MatrixXd& X, const Eigen::MatrixXd& X0, const Eigen::MatrixXd& R,
+                                        const Eigen::MatrixXd& R0, double diagonal) {
+  Eigen::VectorXd d = vertex_distance_percent(X, R, diagonal);
+  const Eigen::VectorXd moved = (X - X0).rowwise().norm(), moved_reference = (R - R0).rowwise().norm();
+  for (Eigen::Index v = 0; v < d.size(); ++v)
+    if (moved(v) < moved_reference(v)) d(v) = -d(v);
+  return d;
+}
+
+namespace {
+
+struct Stop {
+  double t;
+  std::array<float, 3> rgb;
+};
+
+// Piecewise-linear colour ramp through `stops` (t ascending from 0 to 1).
+template <size_t N>
+Rgba ramp(const Stop (&stops)[N], double t) {
   t = std::clamp(t, 0.0, 1.0);
   size_t k = 1;
   while (k + 1 < std::size(stops) && stops[k].t < t) ++k;
@@ -31,10 +40,30 @@ Rgba heat_color(double t) {
   return c;
 }
 
+// Both ramps start at the renderer's clay (RenderOptions::albedo) and keep
+// their stops apart in lightness, so that shading does not mix them up.
+constexpr Stop kWarm[] = {{0.00, {0.72f, 0.69f, 0.65f}},
+                          {0.20, {0.98f, 0.88f, 0.42f}},
+                          {0.45, {0.98f, 0.58f, 0.16f}},
+                          {0.72, {0.84f, 0.18f, 0.13f}},
+                          {1.00, {0.48f, 0.04f, 0.36f}}};
+constexpr Stop kCool[] = {{0.00, {0.72f, 0.69f, 0.65f}},
+                          {0.20, {0.56f, 0.86f, 0.90f}},
+                          {0.45, {0.22f, 0.62f, 0.92f}},
+                          {0.72, {0.13f, 0.27f, 0.80f}},
+                          {1.00, {0.16f, 0.05f, 0.42f}}};
+
+}  // namespace
+
+Rgba heat_color(double t) { return ramp(kWarm, t); }
+
+Rgba cool_color(double t) { return ramp(kCool, t); }
+
 Eigen::MatrixXf heat_colors(const Eigen::VectorXd& percent, double max_percent) {
   Eigen::MatrixXf C(percent.size(), 3);
   for (Eigen::Index v = 0; v < percent.size(); ++v) {
-    const Rgba c = heat_color(max_percent > 0 ? percent(v) / max_percent : 0.0);
+    const double t = max_percent > 0 ? percent(v) / max_percent : 0.0;
+    const Rgba c = t < 0 ? cool_color(-t) : heat_color(t);
     C.row(v) << c[0], c[1], c[2];
   }
   return C;
@@ -70,26 +99,40 @@ int tick_intervals(double max_percent) {
 
 }  // namespace
 
-Image color_bar(int width, double max_percent, const std::string& what, const Rgba& background) {
+Image color_bar(int width, double max_percent, const std::string& what, const Rgba& background, HeatMode mode) {
   const TextStyle label{12, false, {0.85f, 0.85f, 0.85f, 1.0f}, TextAlign::center};
   const int height = 54, bar_top = 8, bar_height = 12;
   const int margin = std::max(24, text_width(percent_label(max_percent), label) / 2 + 6);
   const int x0 = margin, x1 = width - margin;
+  const bool split = mode == HeatMode::split;
   Image bar(width, height, background);
   for (int x = x0; x < x1; ++x) {
-    const Rgba c = heat_color(static_cast<double>(x - x0) / std::max(1, x1 - x0 - 1));
+    // t from 0 to 1 along the bar; split: from -1 (short) to 1 (beyond).
+    double t = static_cast<double>(x - x0) / std::max(1, x1 - x0 - 1);
+    if (split) t = 2 * t - 1;
+    const Rgba c = t < 0 ? cool_color(-t) : heat_color(t);
     for (int y = bar_top; y < bar_top + bar_height; ++y) std::copy_n(c.data(), 4, bar.pixel(x, y));
   }
+  // Ticks at short numbers: 0..max, or max..0..max for a split bar.
   const int ticks = tick_intervals(max_percent);
-  for (int k = 0; k <= ticks; ++k) {
-    const int x = x0 + (x1 - 1 - x0) * k / ticks;
+  const int marks = split ? 2 * ticks : ticks;
+  for (int k = 0; k <= marks; ++k) {
+    const int x = x0 + (x1 - 1 - x0) * k / marks;
     for (int y = bar_top + bar_height; y < bar_top + bar_height + 4; ++y)
       std::copy_n(label.color.data(), 4, bar.pixel(x, y));
-    draw_text(bar, x, bar_top + bar_height + 16, percent_label(max_percent * k / ticks), label);
+    const int step = split ? std::abs(k - ticks) : k;
+    // A split bar has twice the marks in the same width: labels at its ends,
+    // its middle and (when they fall on a mark) halfway, so that they do not
+    // run together.
+    if (split && step != 0 && step != ticks && !(ticks % 2 == 0 && 2 * step == ticks)) continue;
+    draw_text(bar, x, bar_top + bar_height + 16, percent_label(max_percent * step / ticks), label);
   }
   TextStyle caption = label;
   caption.color = {0.65f, 0.65f, 0.65f, 1.0f};
-  draw_text(bar, width / 2, height - 4, "distance to " + what + ", % of bounding-box diagonal", caption);
+  draw_text(bar, width / 2, height - 4,
+            split ? "short of " + what + " | beyond it: distance, % of bounding-box diagonal"
+                  : "distance to " + what + ", % of bounding-box diagonal",
+            caption);
   return bar;
 }
 

@@ -30,12 +30,15 @@ std::vector<Image> render_shape(const BlendshapeSet& set, const std::string& pat
 }
 
 Eigen::VectorXd distance_to_reference(const BlendshapeSet& set, const std::string& path, const std::string& name,
-                                      const BlendshapeSet& reference, const std::string& reference_path) {
+                                      const BlendshapeSet& reference, const std::string& reference_path,
+                                      HeatMode mode) {
   if (reference.vertex_count() != set.vertex_count())
     throw InputError(reference_path + ": has " + std::to_string(reference.vertex_count()) + " vertices, " + path +
                      " has " + std::to_string(set.vertex_count()) + "; heat maps need the same vertices");
-  return vertex_distance_percent(shape_positions(set, path, name), shape_positions(reference, reference_path, name),
-                                 bounding_box_diagonal(reference.neutral.V));
+  const Eigen::MatrixXd &X = shape_positions(set, path, name), &R = shape_positions(reference, reference_path, name);
+  const double diagonal = bounding_box_diagonal(reference.neutral.V);
+  return mode == HeatMode::split ? signed_distance_percent(X, set.neutral.V, R, reference.neutral.V, diagonal)
+                                 : vertex_distance_percent(X, R, diagonal);
 }
 
 }  // namespace keysmith

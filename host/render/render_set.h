@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "host/core/mesh.h"
+#include "host/render/heat_map.h"
 #include "host/render/render.h"
 
 namespace keysmith {
@@ -39,9 +40,12 @@ std::vector<Image> render_shape(const BlendshapeSet& set, const std::string& pat
 
 // Per-vertex distance (#V) of shape `name` of `set` to the shape of the same
 // name in `reference` (neutral to neutral for "neutral"), in % of the
-// reference neutral's bounding-box diagonal. Throws InputError when the
-// reference lacks the shape or the vertex counts differ.
+// reference neutral's bounding-box diagonal; HeatMode::split: negative where
+// the shape moves the vertex less far from its neutral than the reference
+// does (signed_distance_percent). Throws InputError when the reference lacks
+// the shape or the vertex counts differ.
 Eigen::VectorXd distance_to_reference(const BlendshapeSet& set, const std::string& path, const std::string& name,
-                                      const BlendshapeSet& reference, const std::string& reference_path);
+                                      const BlendshapeSet& reference, const std::string& reference_path,
+                                      HeatMode mode = HeatMode::distance);
 
 }  // namespace keysmith

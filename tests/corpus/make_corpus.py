@@ -525,9 +525,13 @@ def main():
     case("merge/part_not_a_shard", ["merge", "--out", "{OUT}/m.glb", P("source.glb")], 2, ["source.glb"])
     case("render/input_junk", ["render", junk, "--out", "{OUT}/r"], 2, ["junk.glb"])
     case("render/size_inf", ["render", P("source.glb"), "--out", "{OUT}/r", "--size", "infxinf"], 1, ["--size"])
+    case("render/heat_split_without_reference", ["render", P("source.glb"), "--out", "{OUT}/r", "--heat-split"], 1,
+         ["--heat-split", "--reference"])
     case("diff/b_fifo", ["diff", P("source.glb"), P("other_fifo.glb")], 2, ["other_fifo.glb"], timeout=20)
     case("sheet/column_missing", ["sheet", "--columns", "a=" + P("no_such.glb"), "--out", "{OUT}/s.png"], 2,
          ["no_such.glb"])
+    case("sheet/heat_split_without_heat", ["sheet", "--columns", "a=" + P("source.glb"), "--out", "{OUT}/s.png",
+                                           "--heat-split"], 1, ["--heat-split", "--heat"])
 
     # ------------------------------------------------ batch manifests
     write(P("jobs_syntax.json"), b'{"jobs": [')

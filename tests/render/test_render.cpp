@@ -354,6 +354,44 @@ TEST(HeatMap, DistancesScaleAndColours) {
   EXPECT_EQ(ks::heat_color(2.0), ks::heat_color(1.0));  // clamped above the scale
 }
 
+// Split maps: a vertex the shape moves 1 where the reference moves 3 is short
+// (negative, cool), one moved 3 where the reference moves 1 is beyond (warm),
+// both 2 units off; a vertex that matches is 0 and clay. The split colour
+// bar runs from the cool ramp's top on the left to the warm one's on the right.
+TEST(HeatMap, SplitMapsTellShortOfTheReferenceFromBeyondIt) {
+  Eigen::MatrixXd neutral = Eigen::MatrixXd::Zero(3, 3), X = neutral, R = neutral;
+  X(0, 1) = 1;
+  R(0, 1) = 3;
+  X(1, 1) = 3;
+  R(1, 1) = 1;
+  X(2, 1) = R(2, 1) = 2;
+  const Eigen::VectorXd d = ks::signed_distance_percent(X, neutral, R, neutral, 10.0);
+  EXPECT_DOUBLE_EQ(d(0), -20);  // 2 units of a 10-unit diagonal, short
+  EXPECT_DOUBLE_EQ(d(1), 20);   // beyond
+  EXPECT_DOUBLE_EQ(d(2), 0);
+  const Eigen::VectorXd unsigned_distance = ks::vertex_distance_percent(X, R, 10.0);
+  EXPECT_TRUE(d.cwiseAbs().isApprox(unsigned_distance));
+
+  const Eigen::MatrixXf colors = ks::heat_colors(d, 20);
+  EXPECT_GT(colors(0, 2), colors(0, 0));  // cool: more blue than red
+  EXPECT_GT(colors(1, 0), colors(1, 2));  // warm: more red than blue
+  const ks::Rgba clay = ks::RenderOptions().albedo, cool_zero = ks::cool_color(0);
+  for (int c = 0; c < 3; ++c) {
+    EXPECT_FLOAT_EQ(colors(2, c), clay[c]);
+    EXPECT_FLOAT_EQ(cool_zero[c], clay[c]);  // both scales meet at a plain render
+  }
+
+  const ks::Rgba background{0, 0, 0, 1};
+  const ks::Image bar = ks::color_bar(300, 2, "ref", background, ks::HeatMode::split);
+  const int y = 12;  // inside the bar's strip (rows 8..19)
+  const float* left = bar.pixel(26, y);
+  const float* middle = bar.pixel(150, y);
+  const float* right = bar.pixel(273, y);
+  EXPECT_GT(left[2], left[0]);
+  EXPECT_GT(right[0], right[2]);
+  for (int c = 0; c < 3; ++c) EXPECT_NEAR(middle[c], clay[c], 0.02) << c;
+}
+
 TEST(Sheet, LayoutHasRoomForEveryCellAndLabel) {
   ks::SheetLayout layout;
   layout.title = "title";
@@ -436,6 +474,24 @@ TEST_F(RenderCli, RenderCommandWritesImagesHeatMapsAndASheet) {
   ASSERT_EQ(heat.code, 0) << heat.err;
   EXPECT_TRUE(fs::exists(path("heat/jawDown_front_heat.png")));
   EXPECT_GT(ks::read_image(path("heat/jawDown_front_heat.png")).height, 48) << "a colour bar below the render";
+
+  // Split against a reference whose jaw opens further: the shape falls short
+  // of it, so the split map is cool where the plain one is warm.
+  ks::BlendshapeSet further = dome_set();
+  further.shapes[2] += ks::testing::bump(further.neutral.V, 0.0, -0.7, 0.3, {0, -0.08, 0});
+  ks::write_glb(further, path("further.glb"));
+  auto blue_over_red = [&](const std::string& dir, const std::string& flags) {
+    const Run split = run("render " + path("a.glb") + " --out " + path(dir) +
+                          " --shapes jawDown --size 48x48 --reference " + path("further.glb") + flags);
+    EXPECT_EQ(split.code, 0) << split.err;
+    const ks::Image image = ks::read_image(path(dir + "/jawDown_front_heat.png"));
+    double sum = 0;
+    for (int y = 0; y < 48; ++y)  // the render, not the colour bar below it
+      for (int x = 0; x < 48; ++x) sum += image.pixel(x, y)[2] - image.pixel(x, y)[0];
+    return sum;
+  };
+  const double plain = blue_over_red("plain", ""), split = blue_over_red("split", " --heat-split");
+  EXPECT_GT(split, plain + 1.0) << "short vertices are drawn in the cool scale";
 }
 
 TEST_F(RenderCli, BadInputGetsOneErrorLine) {
@@ -469,6 +525,8 @@ TEST_F(RenderCli, UsageErrorsExitOne) {
   ks::write_glb(dome_set(), path("a.glb"));
   EXPECT_EQ(run("render " + path("a.glb") + " --out " + path("o") + " --views top").code, 1);
   EXPECT_EQ(run("sheet --columns nolabel --out " + path("s.png")).code, 1);
+  EXPECT_EQ(run("render " + path("a.glb") + " --out " + path("o") + " --heat-split").code, 1);  // needs --reference
+  EXPECT_EQ(run("sheet --columns a=" + path("a.glb") + " --out " + path("s.png") + " --heat-split").code, 1);
 }
 
 // --- backends ------------------------------------------------------------------------
