@@ -155,8 +155,9 @@ CommandSpec evaluate_spec() {
   c.synopsis = "--result OUT.glb --reference REF.glb [options]";
   c.summary =
       "per-shape error against the artist's shapes, in % of the reference's bounding-box\n"
-      "diagonal: mean, p95 and max over the moving vertices, far vertices, flipped\n"
-      "triangles, per-region scores, eyelid and lip contact gaps";
+      "diagonal: mean, p95 and max over the moving vertices, far vertices (short of the\n"
+      "artist's motion or beyond it), flipped triangles, per-region scores, eyelid and lip\n"
+      "contact gaps";
   c.options = {
       {"result", "OUT.glb", "the shapes to score (a result of transfer or retarget)"},
       {"reference", "REF.glb", "the artist's shapes of the same character"},
