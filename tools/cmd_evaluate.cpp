@@ -25,6 +25,49 @@ const ks::ShapeScore* shape_named(const std::optional<ks::Evaluation>& base, con
   return nullptr;
 }
 
+// The lines under the shape table: the means over other vertex sets, the
+// spikes, and with a baseline the shapes more than 10% worse than it.
+void print_summary(const ks::Evaluation& ev, const std::optional<ks::Evaluation>& base) {
+  // The same mean over a set the result cannot change
+  // (ShapeScore::reference_moving_mean).
+  std::printf("mean over the vertices the reference moves: %.4f%%", ev.mean_of_reference_moving_means());
+  if (base) std::printf(" (baseline %.4f%%)", base->mean_of_reference_moving_means());
+  std::printf("\n");
+  // Drift: what the mean over moving vertices cannot see (ShapeScore::drift).
+  std::printf("drift of the vertices the reference holds still: mean %.4f%%", ev.mean_drift());
+  if (base) std::printf(" (baseline %.4f%%)", base->mean_drift());
+  std::printf("\n");
+  // Spikes show in every table: the worst vertex, and the shapes that have
+  // vertices more than kFarVertexPercent off ("far" above).
+  std::printf("worst vertex %.4f%% (%s); %d of %d shapes have vertices more than %g%% of the diagonal off\n",
+              ev.worst_vertex(), ev.worst_shape().c_str(), ev.far_shape_count(), ev.scored_count(),
+              ks::kFarVertexPercent);
+  // How the far vertices are off ("short" above): short of the artist's
+  // motion (an example would carry it), or beyond it (a spike of the solve, or
+  // a source that moves more than the target's artist).
+  if (ev.far_vertex_count() > 0)
+    std::printf(
+        "of their %d far vertices, %d move less than the artist's (motion the result lacks) and %d farther "
+        "(overshoot)\n",
+        ev.far_vertex_count(), ev.far_short_count(), ev.far_vertex_count() - ev.far_short_count());
+  if (base) {
+    // The shapes the result makes worse than the baseline: a method that
+    // wins on the mean may still lose on a shape an artist looks at.
+    // The same on the mean where the reference moves, which a result cannot
+    // lower by moving more vertices slightly (ShapeScore::reference_moving_mean).
+    for (const auto& [score, where] :
+         {std::pair{&ks::ShapeScore::mean, ""},
+          std::pair{&ks::ShapeScore::reference_moving_mean, " where the reference moves"}}) {
+      const auto worse = ks::shapes_worse_than(ev, *base, 1.1, score);
+      std::printf("%zu of %d shapes more than 10%% worse than the baseline%s%s", worse.size(), ev.scored_count(), where,
+                  worse.empty() ? "" : ":");
+      for (size_t k = 0; k < worse.size(); ++k)
+        std::printf("%s %s %.2fx", k ? "," : "", worse[k].first.c_str(), worse[k].second);
+      std::printf("\n");
+    }
+  }
+}
+
 void print_region_table(const ks::Evaluation& ev, const std::optional<ks::Evaluation>& base,
                         const ks::Regions& regions) {
   std::printf("\nper region (%s): mean over shapes of the mean error over the region's moving vertices\n",
@@ -114,44 +157,7 @@ int cmd_evaluate(int argc, char** argv) {
   std::printf("%-24s %7d %8.4f", "mean over shapes", ev.scored_count(), ev.mean_of_means());
   if (base) std::printf("  %64.4f", base->mean_of_means());
   std::printf("\n");
-  // The same mean over a set the result cannot change
-  // (ShapeScore::reference_moving_mean).
-  std::printf("mean over the vertices the reference moves: %.4f%%", ev.mean_of_reference_moving_means());
-  if (base) std::printf(" (baseline %.4f%%)", base->mean_of_reference_moving_means());
-  std::printf("\n");
-  // Drift: what the mean over moving vertices cannot see (ShapeScore::drift).
-  std::printf("drift of the vertices the reference holds still: mean %.4f%%", ev.mean_drift());
-  if (base) std::printf(" (baseline %.4f%%)", base->mean_drift());
-  std::printf("\n");
-  // Spikes show in every table: the worst vertex, and the shapes that have
-  // vertices more than kFarVertexPercent off ("far" above).
-  std::printf("worst vertex %.4f%% (%s); %d of %d shapes have vertices more than %g%% of the diagonal off\n",
-              ev.worst_vertex(), ev.worst_shape().c_str(), ev.far_shape_count(), ev.scored_count(),
-              ks::kFarVertexPercent);
-  // How the far vertices are off ("short" above): short of the artist's
-  // motion (an example would carry it), or beyond it (a spike of the solve, or
-  // a source that moves more than the target's artist).
-  if (ev.far_vertex_count() > 0)
-    std::printf(
-        "of their %d far vertices, %d move less than the artist's (motion the result lacks) and %d farther "
-        "(overshoot)\n",
-        ev.far_vertex_count(), ev.far_short_count(), ev.far_vertex_count() - ev.far_short_count());
-  if (base) {
-    // The shapes the result makes worse than the baseline: a method that
-    // wins on the mean may still lose on a shape an artist looks at.
-    // The same on the mean where the reference moves, which a result cannot
-    // lower by moving more vertices slightly (ShapeScore::reference_moving_mean).
-    for (const auto& [score, where] :
-         {std::pair{&ks::ShapeScore::mean, ""},
-          std::pair{&ks::ShapeScore::reference_moving_mean, " where the reference moves"}}) {
-      const auto worse = ks::shapes_worse_than(ev, *base, 1.1, score);
-      std::printf("%zu of %d shapes more than 10%% worse than the baseline%s%s", worse.size(), ev.scored_count(), where,
-                  worse.empty() ? "" : ":");
-      for (size_t k = 0; k < worse.size(); ++k)
-        std::printf("%s %s %.2fx", k ? "," : "", worse[k].first.c_str(), worse[k].second);
-      std::printf("\n");
-    }
-  }
+  print_summary(ev, base);
   if (ev.scored_count() < static_cast<int>(ev.shapes.size())) {
     std::printf("combinations (displacements added; not in the mean):\n");
     for (const ks::ShapeScore& s : ev.shapes)
