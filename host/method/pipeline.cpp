@@ -143,17 +143,28 @@ class Results {
   }
 
   // One note naming the shapes unlike every example, most affected first.
+  // With one region a shape's share is all or nothing, so the line gives
+  // the names alone.
   void note_far_shapes() {
     finish();
     if (far_.empty()) return;
     std::stable_sort(far_.begin(), far_.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
+    const bool whole_face = job_.region_count == 1;
     std::ostringstream note;
-    note << "far from every example (share of the motion in regions where the examples' best blend leaves over "
-         << static_cast<int>(100 * kFarFitResidual) << "% unexplained, so the correction there is extrapolated): ";
+    note << "far from every example ("
+         << (whole_face ? "the examples' best blend leaves over "
+                        : "share of the motion in regions where the "
+                          "examples' best blend leaves over ")
+         << static_cast<int>(100 * kFarFitResidual) << "% "
+         << (whole_face ? "of the motion unexplained, so the correction is extrapolated): "
+                        : "unexplained, so the correction there is extrapolated): ")
+         << far_.size() << " of " << job_.shape_count << " shapes: ";
     // The first ten on the line; every shape's share is in the report.
     const size_t listed = std::min<size_t>(far_.size(), 10);
-    for (size_t k = 0; k < listed; ++k)
-      note << (k ? ", " : "") << far_[k].second << " " << static_cast<int>(std::lround(100 * far_[k].first)) << "%";
+    for (size_t k = 0; k < listed; ++k) {
+      note << (k ? ", " : "") << far_[k].second;
+      if (!whole_face) note << " " << static_cast<int>(std::lround(100 * far_[k].first)) << "%";
+    }
     if (far_.size() > listed) note << " and " << far_.size() - listed << " more (--report: far_from_examples)";
     job_.notes.push_back(note.str());
   }

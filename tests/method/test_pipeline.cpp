@@ -232,6 +232,19 @@ TEST(Pipeline, AShapeUnlikeEveryExampleIsReportedFarFromThem) {
            n.find("mixed") == std::string::npos;
   });
   EXPECT_TRUE(noted);
+
+  // With one region a shape's share is 0 or 1: the note counts and names the
+  // far shapes, without shares.
+  const ks::JobResult whole = ks::run_retarget(source, "s", target, "t", names, nullptr, nullptr, *backend, {});
+  ASSERT_EQ(whole.region_count, 1);
+  EXPECT_EQ(find(whole, "cheekOut").far_motion_share, 1.0);
+  const auto note = std::find_if(whole.notes.begin(), whole.notes.end(),
+                                 [](const std::string& n) { return n.rfind("far from every example", 0) == 0; });
+  ASSERT_NE(note, whole.notes.end());
+  const std::string listed = note->substr(note->find(" shapes: ") + 9);
+  EXPECT_NE(listed.find("cheekOut"), std::string::npos) << *note;
+  EXPECT_EQ(listed.find('%'), std::string::npos) << *note;
+  EXPECT_NE(note->find(" of " + std::to_string(whole.shape_count) + " shapes: "), std::string::npos) << *note;
 }
 
 TEST(Pipeline, BatchSizeDoesNotChangeResults) {
