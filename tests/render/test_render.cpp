@@ -389,7 +389,9 @@ TEST(HeatMap, SplitMapsTellShortOfTheReferenceFromBeyondIt) {
   const float* right = bar.pixel(273, y);
   EXPECT_GT(left[2], left[0]);
   EXPECT_GT(right[0], right[2]);
-  for (int c = 0; c < 3; ++c) EXPECT_NEAR(middle[c], clay[c], 0.02) << c;
+  // The middle pixel lies 0.004 of the scale from 0: within 0.01 of clay on
+  // the warm ramp's first segment (slope below 1.5 per unit).
+  for (int c = 0; c < 3; ++c) EXPECT_NEAR(middle[c], clay[c], 0.01) << c;
 }
 
 TEST(Sheet, LayoutHasRoomForEveryCellAndLabel) {
