@@ -149,6 +149,31 @@ class GlbSink final : public ks::ResultSink {
   ks::GlbWriter glb_;
 };
 
+// The floor of a job's speed, printed and put in `report`: two
+// back-substitutions per shape on the factored target system, one 3-column
+// solve at a time (Eigen's), and the same through the batched displacement
+// solve the jobs use.
+void measure_floor(const ks::BlendshapeSet& target, nlohmann::json& report) {
+  const ks::TargetModel tm = ks::prepare_target(target);
+  const Eigen::MatrixXd rhs = Eigen::MatrixXd::Random(tm.weld.welded_count(), 3);
+  const int solves = 100;
+  auto t0 = Clock::now();
+  double guard = 0;
+  for (int k = 0; k < solves; ++k) guard += tm.identity_system->solve(rhs)(0, 0);
+  const double per_solve = seconds_since(t0) / solves;
+  std::vector<Eigen::MatrixXd> batch(64, rhs);
+  t0 = Clock::now();
+  tm.identity_system->solve_displacements(batch);
+  const double per_batched = seconds_since(t0) / 64;
+  std::printf("floor: %.2f ms per back-substitution (3 columns, one core), %.1f shapes/s for two per shape%s\n",
+              1000 * per_solve, 1.0 / (2 * per_solve), guard == 0.123456 ? " " : "");
+  std::printf("batched back-substitution: %.2f ms per shape's 3 columns (one core, 8 shapes a pass)\n",
+              1000 * per_batched);
+  report["floor_ms_per_solve"] = 1000 * per_solve;
+  report["floor_shapes_per_second"] = 1.0 / (2 * per_solve);
+  report["batched_ms_per_solve"] = 1000 * per_batched;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -242,28 +267,8 @@ int main(int argc, char** argv) {
                          {"stages", stages}};
     }
 
-    // The floor: two back-substitutions per shape on the factored target
-    // system, one 3-column solve at a time (Eigen's), and the same through
-    // the batched displacement solve the jobs use.
-    const ks::TargetModel tm = ks::prepare_target(target);
-    const Eigen::MatrixXd rhs = Eigen::MatrixXd::Random(tm.weld.welded_count(), 3);
-    const int solves = 100;
-    auto t0 = Clock::now();
-    double guard = 0;
-    for (int k = 0; k < solves; ++k) guard += tm.identity_system->solve(rhs)(0, 0);
-    const double per_solve = seconds_since(t0) / solves;
-    std::vector<Eigen::MatrixXd> batch(64, rhs);
-    t0 = Clock::now();
-    tm.identity_system->solve_displacements(batch);
-    const double per_batched = seconds_since(t0) / 64;
-    std::printf("floor: %.2f ms per back-substitution (3 columns, one core), %.1f shapes/s for two per shape%s\n",
-                1000 * per_solve, 1.0 / (2 * per_solve), guard == 0.123456 ? " " : "");
-    std::printf("batched back-substitution: %.2f ms per shape's 3 columns (one core, 8 shapes a pass)\n",
-                1000 * per_batched);
+    measure_floor(target, report);
     std::printf("peak memory: %.0f MiB\n", peak_rss_mib());
-    report["floor_ms_per_solve"] = 1000 * per_solve;
-    report["floor_shapes_per_second"] = 1.0 / (2 * per_solve);
-    report["batched_ms_per_solve"] = 1000 * per_batched;
     report["peak_rss_mib"] = peak_rss_mib();
     if (auto j = o.get("json")) ks::write_text_atomically(*j, report.dump(2) + "\n");
     if (own_out) fs::remove_all(out_dir);
