@@ -7,7 +7,8 @@ include(GoogleTest)
 
 set(KEYSMITH_TEST_DEFINITIONS
     KEYSMITH_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
-    KEYSMITH_BINARY="$<TARGET_FILE:keysmith>")
+    KEYSMITH_BINARY="$<TARGET_FILE:keysmith>"
+    KEYSMITH_BENCH_BINARY="$<TARGET_FILE:bench>")
 
 file(GLOB_RECURSE KEYSMITH_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 list(FILTER KEYSMITH_TEST_SOURCES EXCLUDE REGEX "/fuzz/")  # libFuzzer harnesses: tests/fuzz
@@ -15,7 +16,7 @@ list(FILTER KEYSMITH_TEST_SOURCES EXCLUDE REGEX "/render/")
 add_executable(keysmith_tests ${KEYSMITH_TEST_SOURCES})
 target_link_libraries(keysmith_tests PRIVATE keysmith_cli GTest::gtest GTest::gtest_main)
 target_compile_definitions(keysmith_tests PRIVATE ${KEYSMITH_TEST_DEFINITIONS})
-add_dependencies(keysmith_tests keysmith)
+add_dependencies(keysmith_tests keysmith bench)
 gtest_discover_tests(keysmith_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
 # The fast backend's tests call its inline SIMD helpers (compute/cpu/simd.h)
 # directly; as in compute/, GCC's note on the vector type's ABI is moot there.

@@ -273,8 +273,7 @@ int main(int argc, char** argv) {
     if (auto j = o.get("json")) ks::write_text_atomically(*j, report.dump(2) + "\n");
     if (own_out) fs::remove_all(out_dir);
     return 0;
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "error: %s\n", e.what());
-    return 2;
+  } catch (...) {
+    return ks::cli::report_current_error("bench");
   }
 }

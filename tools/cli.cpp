@@ -301,11 +301,19 @@ int run_command(int argc, char** argv, const std::vector<Command>& commands, con
     for (const OptionSpec& option : list.command->options)
       std::printf("--%s%s\n", option.name.c_str(), option.value.empty() ? "" : " VALUE");
     return code(ExitCode::success);
-  } catch (const UsageError& e) {
+  } catch (...) {
     const bool known =
         std::any_of(commands.begin(), commands.end(), [&](const Command& c) { return command == c.name; });
-    std::fprintf(stderr, "error: %s\nrun `keysmith %s--help` for usage\n", one_line(e.what()).c_str(),
-                 known ? (command + " ").c_str() : "");
+    return report_current_error(known ? "keysmith " + command : "keysmith");
+  }
+}
+
+int report_current_error(const std::string& help_command) {
+  auto code = [](ExitCode c) { return static_cast<int>(c); };
+  try {
+    throw;
+  } catch (const UsageError& e) {
+    std::fprintf(stderr, "error: %s\nrun `%s --help` for usage\n", one_line(e.what()).c_str(), help_command.c_str());
     return code(ExitCode::usage);
   } catch (const InputError& e) {
     std::fprintf(stderr, "error: %s\n", one_line(e.what()).c_str());

@@ -95,6 +95,12 @@ std::string command_help(const CommandSpec& command);
 // error into one `error:` line on stderr and its exit code (exit_code.h).
 int run_command(int argc, char** argv, const std::vector<Command>& commands, const std::string& usage);
 
+// For a catch block: prints the exception being handled as one `error:` line
+// on stderr (a usage error followed by "run `<help_command> --help` for
+// usage") and returns its exit code (exit_code.h): 1 for a UsageError, 2
+// InputError, 3 NumericalError or anything else, 5 DeviceError.
+int report_current_error(const std::string& help_command);
+
 // Subcommands: each takes the whole argv (argv[1] is its name) and returns the
 // exit code; errors are thrown and mapped to exit codes by main.
 int cmd_inspect(int argc, char** argv);

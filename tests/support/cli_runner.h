@@ -22,11 +22,16 @@ inline std::string slurp(const std::string& path) {
   return std::string(std::istreambuf_iterator<char>(in), {});
 }
 
-// `args` after the binary's name; stdout.txt and stderr.txt land in `scratch`.
-inline CliRun run_keysmith(const std::string& args, const std::filesystem::path& scratch) {
+// Runs `binary` with `args`; stdout.txt and stderr.txt land in `scratch`.
+inline CliRun run_binary(const std::string& binary, const std::string& args, const std::filesystem::path& scratch) {
   const std::string out = (scratch / "stdout.txt").string(), err = (scratch / "stderr.txt").string();
-  const int status = std::system((std::string(KEYSMITH_BINARY) + " " + args + " >" + out + " 2>" + err).c_str());
+  const int status = std::system((binary + " " + args + " >" + out + " 2>" + err).c_str());
   return {WEXITSTATUS(status), slurp(out), slurp(err)};
+}
+
+// `args` after the keysmith binary's name.
+inline CliRun run_keysmith(const std::string& args, const std::filesystem::path& scratch) {
+  return run_binary(KEYSMITH_BINARY, args, scratch);
 }
 
 }  // namespace keysmith::testing

@@ -213,6 +213,25 @@ TEST_F(Cli, HelpListsEveryOptionTheCommandAccepts) {
   }
 }
 
+// `bench` keeps keysmith's conventions: --help lists its options and the exit
+// codes, a usage error is exit 1 with a pointer to the help, missing data is
+// bad input (exit 2) naming the file.
+TEST_F(Cli, BenchHasHelpAndKeysmithsExitCodes) {
+  auto bench = [&](const std::string& args) {
+    return keysmith::testing::run_binary(KEYSMITH_BENCH_BINARY, args, dir_);
+  };
+  const CliRun help = bench("--help");
+  EXPECT_EQ(help.code, 0) << help.err;
+  for (const std::string option : {"--shapes", "--command", "--backend", "--regions", "exit codes"})
+    EXPECT_NE(help.out.find(option), std::string::npos) << option << "\n" << help.out;
+  const CliRun usage = bench("--regions sideways");
+  EXPECT_EQ(usage.code, 1) << usage.err;
+  EXPECT_NE(usage.err.find("run `bench --help`"), std::string::npos) << usage.err;
+  const CliRun missing = bench("--data " + path("no_such_data"));
+  EXPECT_EQ(missing.code, 2) << missing.err;
+  EXPECT_NE(missing.err.find(path("no_such_data")), std::string::npos) << missing.err;
+}
+
 // keysmith restarts itself once with glibc's huge-page tunable where the
 // kernel gives huge pages on request (host/core/huge_pages.h); the report says
 // whether it runs with them, $KEYSMITH_HUGE_PAGES=0 turns the restart off, and
