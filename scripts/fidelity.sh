@@ -55,7 +55,8 @@ print("%2d %.4f %.4f  %5.2f%% %2d  %.4f" % (n, r["mean_of_means_percent"], r["me
 # far_split RESULT... -- EVALUATE_ARGS: for each result, how many of its
 # vertices more than 3% off move less than the artist's (motion the result
 # lacks: an example would carry it) and how many farther (an overshoot: a
-# spike of the solve); `keysmith evaluate`'s "short" (docs/evaluate.md).
+# spike of the solve, or a source that moves more than the target's artist);
+# `keysmith evaluate`'s "short" (docs/evaluate.md).
 far_split() {
   local results=()
   while [ "$1" != -- ]; do results+=("$1"); shift; done

@@ -330,6 +330,9 @@ int report_current_error(const std::string& help_command) {
   } catch (const std::exception& e) {
     std::fprintf(stderr, "error: %s\n", one_line(e.what()).c_str());
     return code(ExitCode::numerical);
+  } catch (...) {
+    std::fprintf(stderr, "error: an unknown error\n");
+    return code(ExitCode::numerical);
   }
 }
 

@@ -98,7 +98,8 @@ int run_command(int argc, char** argv, const std::vector<Command>& commands, con
 // For a catch block: prints the exception being handled as one `error:` line
 // on stderr (a usage error followed by "run `<help_command> --help` for
 // usage") and returns its exit code (exit_code.h): 1 for a UsageError, 2
-// InputError, 3 NumericalError or anything else, 5 DeviceError.
+// InputError, 3 NumericalError, out of memory or anything else, 5
+// DeviceError.
 int report_current_error(const std::string& help_command);
 
 // Subcommands: each takes the whole argv (argv[1] is its name) and returns the
