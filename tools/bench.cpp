@@ -195,7 +195,7 @@ int main(int argc, char** argv) {
     if (auto b = o.get_int("batch", 1)) job.batch_size = *b;
     if (auto share = o.get_number("pose-space", 0.0, 1.0)) job.pose_space_share = *share;
     const std::string regions = o.get("regions").value_or("one");
-    if (regions != "one" && regions != "auto") throw ks::cli::UsageError("--regions must be one or auto");
+    if (!ks::cli::is_region_keyword(regions)) throw ks::cli::UsageError("--regions must be one or auto");
     job.automatic_regions = regions == "auto";
     job.examples = {"jawOpen", "eyeBlink_L", "mouthSmile_L", "mouthPucker", "browInnerUp_L"};
 

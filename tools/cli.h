@@ -95,6 +95,9 @@ std::string command_help(const CommandSpec& command);
 // error into one `error:` line on stderr and its exit code (exit_code.h).
 int run_command(int argc, char** argv, const std::vector<Command>& commands, const std::string& usage);
 
+// The values of --regions that name no file: one region, or automatic ones.
+inline bool is_region_keyword(const std::string& value) { return value == "one" || value == "auto"; }
+
 // For a catch block: prints the exception being handled as one `error:` line
 // on stderr (a usage error followed by "run `<help_command> --help` for
 // usage") and returns its exit code (exit_code.h): 1 for a UsageError, 2

@@ -97,7 +97,7 @@ std::vector<ManifestJob> read_manifest(const std::string& path, const std::optio
         throw InputError(field + (kListOptions.count(key) ? ": takes a string or a list of strings"
                                                           : ": takes a string or a number"));
       }
-      if (kPathOptions.count(key) && !(key == "regions" && (text_value == "one" || text_value == "auto")) &&
+      if (kPathOptions.count(key) && !(key == "regions" && is_region_keyword(text_value)) &&
           fs::path(text_value).is_relative())
         text_value = (base / text_value).lexically_normal().string();
       args.push_back("--" + key);

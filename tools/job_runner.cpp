@@ -191,7 +191,7 @@ ks::Fingerprint job_fingerprint(const std::string& command, const Options& o, co
   for (const char* file : {"markers", "pairs"})
     if (auto path = o.get(file)) f.add_file(std::string("--") + file, *path);
   if (auto r = o.get("regions")) {
-    if (*r == "one" || *r == "auto")
+    if (is_region_keyword(*r))
       f.add_value("--regions", *r);
     else
       f.add_file("--regions", *r);
@@ -433,7 +433,7 @@ int execute_job(const JobSpec& spec, SharedWork& shared, const std::string& labe
   // Retarget: --regions FILE, or none given to the job: one region, or
   // automatic regions (--regions auto, JobOptions::automatic_regions).
   std::optional<ks::Regions> regions;
-  if (auto r = o.get("regions"); r && *r != "one" && *r != "auto")
+  if (auto r = o.get("regions"); r && !is_region_keyword(*r))
     regions = ks::read_regions(*r, target.neutral.F, target.vertex_count());
 
   // Results are written as their batches finish: the GLB's binary part and

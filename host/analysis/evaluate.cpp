@@ -65,19 +65,16 @@ int Evaluation::far_shape_count() const {
       std::count_if(shapes.begin(), shapes.end(), [](const ShapeScore& s) { return !s.combination && s.far > 0; }));
 }
 
-int Evaluation::far_vertex_count() const {
-  int count = 0;
+int Evaluation::sum_over_scored(int ShapeScore::*field) const {
+  int sum = 0;
   for (const ShapeScore& s : shapes)
-    if (!s.combination) count += s.far;
-  return count;
+    if (!s.combination) sum += s.*field;
+  return sum;
 }
 
-int Evaluation::far_short_count() const {
-  int count = 0;
-  for (const ShapeScore& s : shapes)
-    if (!s.combination) count += s.far_short;
-  return count;
-}
+int Evaluation::far_vertex_count() const { return sum_over_scored(&ShapeScore::far); }
+
+int Evaluation::far_short_count() const { return sum_over_scored(&ShapeScore::far_short); }
 
 int Evaluation::scored_count() const {
   return static_cast<int>(

@@ -115,6 +115,7 @@ struct Evaluation {
 
  private:
   double mean_over_scored(double ShapeScore::*field) const;  // that field's mean over the non-combinations
+  int sum_over_scored(int ShapeScore::*field) const;         // that field's sum over the non-combinations
 };
 
 // The scored shapes of `result` whose mean error exceeds `factor` times the

@@ -151,14 +151,13 @@ class Results {
     std::stable_sort(far_.begin(), far_.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
     const bool whole_face = job_.region_count == 1;
     std::ostringstream note;
+    const std::string percent = std::to_string(static_cast<int>(100 * kFarFitResidual)) + "%";
     note << "far from every example ("
-         << (whole_face ? "the examples' best blend leaves over "
-                        : "share of the motion in regions where the "
-                          "examples' best blend leaves over ")
-         << static_cast<int>(100 * kFarFitResidual) << "% "
-         << (whole_face ? "of the motion unexplained, so the correction is extrapolated): "
-                        : "unexplained, so the correction there is extrapolated): ")
-         << far_.size() << " of " << job_.shape_count << " shapes: ";
+         << (whole_face ? "the examples' best blend leaves over " + percent +
+                              " of the motion unexplained, so the correction is extrapolated"
+                        : "share of the motion in regions where the examples' best blend leaves over " + percent +
+                              " unexplained, so the correction there is extrapolated")
+         << "): " << far_.size() << " of " << job_.shape_count << " shapes: ";
     // The first ten on the line; every shape's share is in the report.
     const size_t listed = std::min<size_t>(far_.size(), 10);
     for (size_t k = 0; k < listed; ++k) {
