@@ -3,7 +3,8 @@
 # plain transfer against retarget with each weight solve, region choice and
 # use of mirrored examples, scored against the target's own shapes on the
 # expressions left out of training, for the issue's five examples and for the
-# five `keysmith suggest` picks; and the spike character (ICT face -> full head).
+# five `keysmith suggest` picks, and with the picks `suggest --have` adds to the
+# issue's five; and the spike character (ICT face -> full head).
 #   bash scripts/fidelity.sh [OUT_DIR]   (needs ../shared/data, a build, python3)
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -24,6 +25,16 @@ split_half_targets() {
 }
 validation_targets=$(split_half_targets validation)
 test_targets=$(split_half_targets test)
+
+# report_scores EVALUATE_JSON: count, mean, mean where the reference moves,
+# worst vertex, shapes with vertices more than 3% off, drift (combinations of
+# shapes are not counted).
+report_scores() {
+  python3 -c 'import json, sys; r = json.load(open(sys.argv[1]))["result"]
+n = sum(1 for s in r["shapes"] if not s.get("combination"))
+print("%2d %.4f %.4f  %5.2f%% %2d  %.4f" % (n, r["mean_of_means_percent"], r["mean_of_reference_moving_means_percent"],
+      r["worst_vertex_percent"], r["shapes_with_far_vertices"], r["mean_drift_percent"]))' "$1"
+}
 
 # score LABEL METHOD RESULT EXCLUDE MIRRORED: the mean held-out error over all
 # scored shapes; then, without the mirrored shapes, over the validation half
@@ -46,10 +57,7 @@ score() {
   fi
   $K evaluate --result "$3" --reference "$target" --pairs "$pairs" --exclude "$4${5:+,$5}$other_half" \
     --report "${3%.glb}-test.json" > /dev/null
-  test=$(python3 -c 'import json, sys; r = json.load(open(sys.argv[1]))["result"]
-n = sum(1 for s in r["shapes"] if not s.get("combination"))
-print("%2d %.4f %.4f  %5.2f%% %2d  %.4f" % (n, r["mean_of_means_percent"], r["mean_of_reference_moving_means_percent"],
-      r["worst_vertex_percent"], r["shapes_with_far_vertices"], r["mean_drift_percent"]))' "${3%.glb}-test.json")
+  test=$(report_scores "${3%.glb}-test.json")
   printf '%-12s %-52s %-10s %-17s %s\n' "$1" "$2" "$all" "$validation" "$test"
 }
 # far_split RESULT... -- EVALUATE_ARGS: for each result, how many of its
@@ -166,6 +174,35 @@ fidelity_pair() {  # PAIR SOURCE TARGET MARKERS PAIRS ISSUE_EXAMPLES(source name
 
 fidelity_pair mh-ict_face $D/makehuman/makehuman_head.glb $D/ict/ict_face.glb $D/markers_makehuman_head_to_ict_face.txt $D/pairs_makehuman_head_to_ict.tsv \
   jawOpen,eyeBlinkLeft,mouthSmileLeft,mouthPucker,browInnerUp
+# More examples (EVALUATION.md, "More examples"): the issue's five, then the
+# picks `keysmith suggest --have` adds to them (three, then five), scored on
+# the held-out shapes none of the ten covers, so that every row scores the
+# same shapes.
+more_examples() {
+  local five=jawOpen,eyeBlinkLeft,mouthSmileLeft,mouthPucker,browInnerUp ten eight
+  ten=$($K suggest --source "$source" --pairs "$pairs" --have "$five" --count 5 | awk '/^retarget --examples/ {print $3}')
+  eight=$(cut -d, -f1-8 <<< "$ten")
+  local common=(--source "$source" --target "$target" --markers "$markers" --pairs "$pairs"
+                --correspondence "$out/$pair.corr" --backend cpu --quiet)
+  $K retarget "${common[@]}" --examples "$eight" --out "$out/more-8.glb" > /dev/null
+  $K retarget "${common[@]}" --examples "$ten" --out "$out/more-10.glb" --report "$out/more-10.json" > /dev/null
+  local covered
+  covered="$(target_names "$ten"),$(mirrored_of "$out/more-10.json")"
+  echo "# more examples: the issue's five, then suggest --have's next picks ($ten)"
+  echo "# held-out shapes none of the ten covers: count, mean, where the reference moves, worst, >3%, drift"
+  for half in validation test; do
+    local other=$validation_targets
+    [ $half = validation ] && other=$test_targets
+    for entry in "plain transfer:$pair-issue-transfer" "retarget, 5 examples:$pair-issue-default" \
+                 "retarget, 8 examples:more-8" "retarget, 10 examples:more-10"; do
+      $K evaluate --result "$out/${entry#*:}.glb" --reference "$target" --pairs "$pairs" --exclude "$covered,$other" \
+        --report "$out/more-scores.json" > /dev/null
+      printf '%-10s %-22s %s\n' $half "${entry%%:*}" "$(report_scores "$out/more-scores.json")"
+    done
+  done
+  echo
+}
+more_examples
 fidelity_pair mh-godette $D/makehuman/makehuman_head.glb $D/godette/godette_face.glb $D/markers_makehuman_head_to_godette.txt \
   $D/pairs_makehuman_head_to_godette.tsv eyeBlinkLeft,viseme_aa,viseme_I,viseme_U,viseme_E
 # The other way round: ICT-FaceKit identity 000 (full head) onto the MakeHuman
@@ -194,10 +231,7 @@ spike_score() {  # LABEL RESULT EXCLUDE
     awk '/mean over shapes/ {n = $4; m = $5} /reference moves/ {r = $8 + 0} END {printf "%2d %.4f %.4f", n, m, r}')
   $K evaluate --result "$2" --reference "$target" --exclude "$3,$(spike_half validation)" \
     --report "${2%.glb}-test.json" > /dev/null
-  printf '%-44s %-17s %s\n' "$1" "$validation" "$(python3 -c 'import json, sys; r = json.load(open(sys.argv[1]))["result"]
-n = sum(1 for s in r["shapes"] if not s.get("combination"))
-print("%2d %.4f %.4f  %5.2f%% %2d  %.4f" % (n, r["mean_of_means_percent"], r["mean_of_reference_moving_means_percent"],
-      r["worst_vertex_percent"], r["shapes_with_far_vertices"], r["mean_drift_percent"]))' "${2%.glb}-test.json")"
+  printf '%-44s %-17s %s\n' "$1" "$validation" "$(report_scores "${2%.glb}-test.json")"
 }
 spikes() {
   source=$D/ict/ict_face.glb target=$D/ict/ict.glb

@@ -21,6 +21,7 @@ int cmd_suggest(int argc, char** argv) {
   ks::SuggestOptions options;
   if (auto c = o.get_int("count", 1)) options.count = *c;
   options.mirror = !o.has("no-mirror");
+  if (auto have = o.get("have")) options.have = split_list(*have);
   const ks::BlendshapeSet source = ks::read_blendshape_set(source_path);
   // With a pairs file, only expressions the target has a shape name for.
   if (auto p = o.get("pairs"))
@@ -38,16 +39,24 @@ int cmd_suggest(int argc, char** argv) {
     if (auto k = o.get_int("region-count", 1)) ro.count = *k;
     regions = ks::automatic_regions(source.neutral.V, source.neutral.F, ks::example_displacements(source, {}), ro);
   }
-  const auto ranking = ks::suggest_examples(source, source_path, regions, options);
+  const ks::SuggestionRanking ranking = ks::suggest_examples(source, source_path, regions, options);
 
-  std::printf("examples to sculpt first for %s (%d regions: %s%s)\n", source_path.c_str(), regions.count,
-              regions.source.c_str(), options.mirror ? "; a one-sided pick is mirrored to the other side" : "");
-  std::printf("%4s  %-28s %-28s %s\n", "rank", "expression", "also covers (mirrored)", "unexplained");
+  std::printf("examples to sculpt %s for %s (%d regions: %s%s)\n", options.have.empty() ? "first" : "next",
+              source_path.c_str(), regions.count, regions.source.c_str(),
+              options.mirror ? "; a one-sided pick is mirrored to the other side" : "");
   std::string list;
-  for (size_t k = 0; k < ranking.size(); ++k) {
-    const ks::Suggestion& s = ranking[k];
+  for (const std::string& name : ranking.have) list += (list.empty() ? "" : ",") + name;
+  if (!options.have.empty())
+    std::printf("the examples you have (%s) leave %.2f%% unexplained\n", list.c_str(),
+                100 * ranking.unexplained_by_have);
+  std::printf("%4s  %-28s %-28s %s\n", "rank", "expression", "also covers (mirrored)", "unexplained");
+  // The retarget line lists what the artist has (as given) and the picks.
+  list.clear();
+  for (const std::string& name : options.have) list += (list.empty() ? "" : ",") + name;
+  for (size_t k = 0; k < ranking.picks.size(); ++k) {
+    const ks::Suggestion& s = ranking.picks[k];
     std::printf("%4zu  %-28s %-28s %10.2f%%\n", k + 1, s.name.c_str(), s.mirrored.c_str(), 100 * s.unexplained);
-    list += (k ? "," : "") + s.name;
+    list += (list.empty() ? "" : ",") + s.name;
   }
   std::printf(
       "unexplained: mean over the expressions of the share of each one's displacement energy\n"

@@ -237,13 +237,15 @@ std::string evaluation_json(const Evaluation& result, const Evaluation* baseline
 }
 
 std::string suggestion_json(const std::string& source_path, int region_count, bool mirror,
-                            const std::vector<Suggestion>& ranking) {
+                            const SuggestionRanking& ranking) {
   nlohmann::json j;
   j["source"] = source_path;
   j["regions"] = region_count;
   j["mirror"] = mirror;
+  j["have"] = ranking.have;
+  j["unexplained_by_have"] = ranking.unexplained_by_have;
   nlohmann::json picks = nlohmann::json::array();
-  for (const Suggestion& s : ranking)
+  for (const Suggestion& s : ranking.picks)
     picks.push_back({{"name", s.name}, {"mirrored", s.mirrored}, {"unexplained", s.unexplained}});
   j["ranking"] = picks;
   return j.dump(2) + "\n";

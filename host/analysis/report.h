@@ -55,6 +55,6 @@ std::string evaluation_json(const Evaluation& result, const Evaluation* baseline
 
 // The ranking of `suggest` for the source at `source_path`.
 std::string suggestion_json(const std::string& source_path, int region_count, bool mirror,
-                            const std::vector<Suggestion>& ranking);
+                            const SuggestionRanking& ranking);
 
 }  // namespace keysmith

@@ -71,8 +71,8 @@ double unexplained_share(const std::vector<Eigen::MatrixXd>& grams, const std::v
 
 }  // namespace
 
-std::vector<Suggestion> suggest_examples(const BlendshapeSet& source, const std::string& source_path,
-                                         const Regions& regions, const SuggestOptions& options) {
+SuggestionRanking suggest_examples(const BlendshapeSet& source, const std::string& source_path, const Regions& regions,
+                                   const SuggestOptions& options) {
   check_region_count(regions, source.triangle_count(), "source");
   // Expressions that move at all; one that does not needs no example.
   std::vector<int> moving;
@@ -80,28 +80,56 @@ std::vector<Suggestion> suggest_examples(const BlendshapeSet& source, const std:
     if ((source.shapes[static_cast<size_t>(k)] - source.neutral.V).cwiseAbs().maxCoeff() > 0) moving.push_back(k);
   if (moving.empty()) throw InputError(source_path + ": no expression moves any vertex; nothing to rank");
   const int N = static_cast<int>(moving.size());
-  for (const std::string& c : options.candidates)
-    if (source.find(c) < 0) throw InputError(source_path + ": no expression '" + c + "' to suggest");
+  const auto require_expression = [&](const std::string& name, const char* what) {
+    if (source.find(name) < 0)
+      throw InputError(source_path + ": no expression '" + name + "' " + what + did_you_mean_shape(name, source.names));
+  };
+  for (const std::string& c : options.candidates) require_expression(c, "to suggest");
+  for (const std::string& h : options.have) require_expression(h, "to start the ranking from");
   const auto grams = region_grams(source, moving, regions);
+  const auto name_of = [&](int k) -> const std::string& {
+    return source.names[static_cast<size_t>(moving[static_cast<size_t>(k)])];
+  };
+  const auto moving_index = [&](const std::string& name) {
+    for (int k = 0; k < N; ++k)
+      if (name_of(k) == name) return k;
+    return -1;
+  };
   std::vector<bool> candidate(static_cast<size_t>(N), options.candidates.empty());
-  for (int k = 0; k < N; ++k)
-    for (const std::string& c : options.candidates)
-      if (source.names[static_cast<size_t>(moving[static_cast<size_t>(k)])] == c)
-        candidate[static_cast<size_t>(k)] = true;
+  for (const std::string& c : options.candidates)
+    if (const int k = moving_index(c); k >= 0) candidate[static_cast<size_t>(k)] = true;
 
   // The opposite-side partner of each moving expression (index into moving).
   std::vector<int> partner(static_cast<size_t>(N), -1);
   if (options.mirror)
     for (int k = 0; k < N; ++k)
-      if (const auto other = opposite_side_name(source.names[static_cast<size_t>(moving[static_cast<size_t>(k)])]))
-        for (int j = 0; j < N; ++j)
-          if (source.names[static_cast<size_t>(moving[static_cast<size_t>(j)])] == *other)
-            partner[static_cast<size_t>(k)] = j;
+      if (const auto other = opposite_side_name(name_of(k))) partner[static_cast<size_t>(k)] = moving_index(*other);
 
+  SuggestionRanking out;
   std::vector<int> chosen;
-  std::vector<Suggestion> ranking;
   std::vector<bool> covered(static_cast<size_t>(N), false);
-  while (static_cast<int>(ranking.size()) < std::min(options.count, N)) {
+  // Takes expression k as an example, with its partner unless that is one
+  // already; returns the partner taken, or -1.
+  const auto take = [&](int k) {
+    chosen.push_back(k);
+    covered[static_cast<size_t>(k)] = true;
+    const int p = partner[static_cast<size_t>(k)];
+    if (p < 0 || covered[static_cast<size_t>(p)]) return -1;
+    chosen.push_back(p);
+    covered[static_cast<size_t>(p)] = true;
+    return p;
+  };
+  out.have = options.have;  // a listed expression that moves nothing explains nothing, and needs no example
+  for (const std::string& h : options.have) {
+    const int k = moving_index(h);
+    if (k < 0 || covered[static_cast<size_t>(k)]) continue;
+    const int p = take(k);
+    if (p >= 0 && std::find(options.have.begin(), options.have.end(), name_of(p)) == options.have.end())
+      out.have.push_back(name_of(p));
+  }
+  if (!chosen.empty()) out.unexplained_by_have = unexplained_share(grams, chosen, N);
+
+  while (static_cast<int>(out.picks.size()) < std::min(options.count, N)) {
     std::vector<double> score(static_cast<size_t>(N), std::numeric_limits<double>::infinity());
     parallel_for(
         N,
@@ -118,19 +146,12 @@ std::vector<Suggestion> suggest_examples(const BlendshapeSet& source, const std:
     const int best = static_cast<int>(std::min_element(score.begin(), score.end()) - score.begin());
     if (!std::isfinite(score[static_cast<size_t>(best)])) break;  // every expression is covered
     Suggestion s;
-    s.name = source.names[static_cast<size_t>(moving[static_cast<size_t>(best)])];
-    chosen.push_back(best);
-    covered[static_cast<size_t>(best)] = true;
-    const int p = partner[static_cast<size_t>(best)];
-    if (p >= 0 && !covered[static_cast<size_t>(p)]) {
-      s.mirrored = source.names[static_cast<size_t>(moving[static_cast<size_t>(p)])];
-      chosen.push_back(p);
-      covered[static_cast<size_t>(p)] = true;
-    }
+    s.name = name_of(best);
+    if (const int p = take(best); p >= 0) s.mirrored = name_of(p);
     s.unexplained = score[static_cast<size_t>(best)];
-    ranking.push_back(s);
+    out.picks.push_back(s);
   }
-  return ranking;
+  return out;
 }
 
 }  // namespace keysmith

@@ -9,7 +9,8 @@
 // smallest share of each expression's displacement unexplained, averaged over
 // the expressions (each counts alike, a blink as much as jawOpen); with
 // mirrored examples, choosing a one-sided expression also brings its
-// opposite side (as retarget would mirror it).
+// opposite side (as retarget would mirror it). Given the examples an artist
+// has already sculpted, the ranking goes on from them: which to sculpt next.
 #pragma once
 
 #include <string>
@@ -26,6 +27,9 @@ struct SuggestOptions {
   // Expressions that may be picked (those the target will have a shape for);
   // empty: any. Coverage is still measured over every source expression.
   std::vector<std::string> candidates;
+  // Expressions already sculpted (source names): the ranking starts from
+  // them (and from their opposite sides, with `mirror`) and picks `count` more.
+  std::vector<std::string> have;
 };
 
 struct Suggestion {
@@ -36,10 +40,18 @@ struct Suggestion {
   double unexplained = 1.0;
 };
 
+struct SuggestionRanking {
+  // SuggestOptions::have, then the opposite sides they bring by mirroring.
+  std::vector<std::string> have;
+  // The share they leave unexplained on their own (1 with none).
+  double unexplained_by_have = 1.0;
+  std::vector<Suggestion> picks;  // best first
+};
+
 // `regions` label the source's triangles. Throws InputError (naming
 // `source_path`) when the source has no expression that moves, or a candidate
-// is not one of its expressions.
-std::vector<Suggestion> suggest_examples(const BlendshapeSet& source, const std::string& source_path,
-                                         const Regions& regions, const SuggestOptions& options);
+// or an expression it already has is not one of its expressions.
+SuggestionRanking suggest_examples(const BlendshapeSet& source, const std::string& source_path, const Regions& regions,
+                                   const SuggestOptions& options);
 
 }  // namespace keysmith

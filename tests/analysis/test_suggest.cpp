@@ -47,7 +47,7 @@ TEST(Suggest, PicksSpanTheSetOnceEveryMotionIsCovered) {
   const ks::Regions one = ks::single_region(s.triangle_count());
   ks::SuggestOptions options;
   options.count = 3;  // with mirroring, three picks can cover all five motions
-  const auto ranking = ks::suggest_examples(s, "set.glb", one, options);
+  const auto ranking = ks::suggest_examples(s, "set.glb", one, options).picks;
   ASSERT_EQ(ranking.size(), 3u);
   std::set<std::string> covered;
   for (size_t k = 0; k < ranking.size(); ++k) {
@@ -68,14 +68,14 @@ TEST(Suggest, WithoutMirroringThreePicksCannotCoverFiveMotions) {
   ks::SuggestOptions options;
   options.count = 3;
   options.mirror = false;
-  const auto ranking = ks::suggest_examples(s, "set.glb", ks::single_region(s.triangle_count()), options);
+  const auto ranking = ks::suggest_examples(s, "set.glb", ks::single_region(s.triangle_count()), options).picks;
   ASSERT_EQ(ranking.size(), 3u);
   for (const auto& pick : ranking) EXPECT_TRUE(pick.mirrored.empty());
   EXPECT_GT(ranking.back().unexplained, 0.05);
   // Asked for more than there is: every moving expression once ("still"
   // needs no example), and then nothing is left unexplained.
   options.count = 20;
-  const auto all = ks::suggest_examples(s, "set.glb", ks::single_region(s.triangle_count()), options);
+  const auto all = ks::suggest_examples(s, "set.glb", ks::single_region(s.triangle_count()), options).picks;
   EXPECT_EQ(all.size(), 7u);
   EXPECT_EQ(all.back().unexplained, 0.0);
 }
@@ -86,7 +86,7 @@ TEST(Suggest, OnlyCandidatesArePickedAndUnknownOnesAreInputErrors) {
   ks::SuggestOptions options;
   options.count = 2;
   options.candidates = {"surprise", "grin"};
-  const auto ranking = ks::suggest_examples(s, "set.glb", one, options);
+  const auto ranking = ks::suggest_examples(s, "set.glb", one, options).picks;
   ASSERT_EQ(ranking.size(), 2u);
   EXPECT_EQ((std::set<std::string>{ranking[0].name, ranking[1].name}), (std::set<std::string>{"surprise", "grin"}));
   options.candidates = {"frown"};
@@ -95,6 +95,58 @@ TEST(Suggest, OnlyCandidatesArePickedAndUnknownOnesAreInputErrors) {
     FAIL() << "expected an InputError";
   } catch (const ks::InputError& e) {
     EXPECT_NE(std::string(e.what()).find("set.glb"), std::string::npos);
+  }
+}
+
+// Greedy ranking: started from the examples an artist has, it goes on as the
+// ranking from scratch goes on after picking them. So given its first pick,
+// the ranking continues with its own second and third picks, and what the
+// given example leaves unexplained is the first pick's score.
+TEST(Suggest, TheExamplesAnArtistHasContinueTheRanking) {
+  const ks::BlendshapeSet s = motions_set();
+  const ks::Regions one = ks::single_region(s.triangle_count());
+  ks::SuggestOptions options;
+  options.count = 3;
+  const ks::SuggestionRanking fresh = ks::suggest_examples(s, "set.glb", one, options);
+  ASSERT_EQ(fresh.picks.size(), 3u);
+  EXPECT_TRUE(fresh.have.empty());
+  EXPECT_EQ(fresh.unexplained_by_have, 1.0);
+
+  options.have = {fresh.picks[0].name};
+  options.count = 2;
+  const ks::SuggestionRanking next = ks::suggest_examples(s, "set.glb", one, options);
+  std::vector<std::string> have = {fresh.picks[0].name};
+  if (!fresh.picks[0].mirrored.empty()) have.push_back(fresh.picks[0].mirrored);
+  EXPECT_EQ(next.have, have);
+  EXPECT_NEAR(next.unexplained_by_have, fresh.picks[0].unexplained, 1e-12);
+  ASSERT_EQ(next.picks.size(), 2u);
+  for (size_t k = 0; k < 2; ++k) {
+    EXPECT_EQ(next.picks[k].name, fresh.picks[k + 1].name);
+    EXPECT_EQ(next.picks[k].mirrored, fresh.picks[k + 1].mirrored);
+    EXPECT_NEAR(next.picks[k].unexplained, fresh.picks[k + 1].unexplained, 1e-12);
+  }
+
+  // Both brows given: neither is picked again, and the two picks left
+  // (mirrored smile, jaw) cover the rest.
+  options.have = {"browUpLeft", "browUpRight"};
+  const ks::SuggestionRanking brows = ks::suggest_examples(s, "set.glb", one, options);
+  EXPECT_EQ(brows.have, options.have);
+  std::set<std::string> covered;
+  for (const auto& pick : brows.picks) {
+    covered.insert(pick.name);
+    if (!pick.mirrored.empty()) covered.insert(pick.mirrored);
+  }
+  EXPECT_EQ(covered, (std::set<std::string>{"smileLeft", "smileRight", "jawOpen"}));
+  EXPECT_LT(brows.picks.back().unexplained, 1e-3);
+  EXPECT_GT(brows.unexplained_by_have, brows.picks.front().unexplained);
+
+  options.have = {"jawOpn"};
+  try {
+    ks::suggest_examples(s, "set.glb", one, options);
+    FAIL() << "expected an InputError";
+  } catch (const ks::InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("set.glb"), std::string::npos);
+    EXPECT_NE(std::string(e.what()).find("did you mean 'jawOpen'"), std::string::npos) << e.what();
   }
 }
 

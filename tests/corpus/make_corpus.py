@@ -521,6 +521,8 @@ def main():
     case("regions/command_count_zero", ["regions", "--target", P("target.glb"), "--out", "{OUT}/r.txt", "--count",
                                         "0"], 1, ["--count"])
     case("suggest/source_collapsed", ["suggest", "--source", P("collapsed.glb")], 2, ["collapsed.glb", "degenerate"])
+    case("suggest/have_unknown", ["suggest", "--source", P("source.glb"), "--have", "noSuchShape"], 2,
+         ["source.glb", "noSuchShape"])
     case("merge/part_junk", ["merge", "--out", "{OUT}/m.glb", junk], 2, ["junk.glb"])
     case("merge/part_not_a_shard", ["merge", "--out", "{OUT}/m.glb", P("source.glb")], 2, ["source.glb"])
     case("render/input_junk", ["render", junk, "--out", "{OUT}/r"], 2, ["junk.glb"])

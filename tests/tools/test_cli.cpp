@@ -293,6 +293,21 @@ TEST_F(Cli, SuggestRanksTheBundledSource) {
   const std::string report = slurp(path("suggest.json"));
   EXPECT_NE(report.find("\"ranking\""), std::string::npos) << report;
   EXPECT_NE(report.find("\"unexplained\""), std::string::npos) << report;
+  // Given the examples an artist has, the ranking goes on from them: the
+  // retarget line keeps them first, and the report names them with the
+  // opposite sides mirroring brings.
+  const CliRun next = run("suggest --source " + kExample + "/source.glb --have jawOpen,eyeBlink_L --count 2 --report " +
+                          path("next.json"));
+  ASSERT_EQ(next.code, 0) << next.err;
+  EXPECT_NE(next.out.find("examples to sculpt next"), std::string::npos) << next.out;
+  EXPECT_NE(next.out.find("retarget --examples jawOpen,eyeBlink_L,"), std::string::npos) << next.out;
+  const std::string next_report = slurp(path("next.json"));
+  EXPECT_NE(next_report.find("\"eyeBlink_R\""), std::string::npos) << next_report;
+  EXPECT_NE(next_report.find("\"unexplained_by_have\""), std::string::npos) << next_report;
+  fs::remove(path("next.json"));
+  const CliRun unknown = run("suggest --source " + kExample + "/source.glb --have jawOpn");
+  EXPECT_EQ(unknown.code, 2) << unknown.err;
+  EXPECT_NE(unknown.err.find("did you mean 'jawOpen'"), std::string::npos) << unknown.err;
   // A count below one is a usage error, and nothing is written.
   fs::remove(path("suggest.json"));
   const CliRun bad = run("suggest --source " + kExample + "/source.glb --count 0 --report " + path("suggest.json"));
