@@ -1,4 +1,5 @@
 // keysmith suggest: which source expressions to sculpt first as examples.
+#include <algorithm>
 #include <cstdio>
 
 #include "host/analysis/report.h"
@@ -21,12 +22,22 @@ int cmd_suggest(int argc, char** argv) {
   ks::SuggestOptions options;
   if (auto c = o.get_int("count", 1)) options.count = *c;
   options.mirror = !o.has("no-mirror");
-  if (auto have = o.get("have")) options.have = split_list(*have);
+  // As given, for the retarget line (retarget's --examples takes these names too).
+  std::vector<std::string> have_given;
+  if (auto have = o.get("have")) have_given = split_list(*have);
+  options.have = have_given;
   const ks::BlendshapeSet source = ks::read_blendshape_set(source_path);
-  // With a pairs file, only expressions the target has a shape name for.
+  // With a pairs file, only expressions the target has a shape name for; and
+  // an example the artist has may go by its target name (eyeBlink_L).
   if (auto p = o.get("pairs"))
-    for (const ks::NamePair& pair : ks::read_pairs(*p))
-      if (source.find(pair.source) >= 0) options.candidates.push_back(pair.source);
+    for (const ks::NamePair& pair : ks::read_pairs(*p)) {
+      if (source.find(pair.source) < 0) continue;
+      options.candidates.push_back(pair.source);
+      for (std::string& name : options.have)
+        if (source.find(name) < 0 && (pair.target_label() == name ||
+                                      std::find(pair.target.begin(), pair.target.end(), name) != pair.target.end()))
+          name = pair.source;
+    }
   ks::Regions regions;
   if (auto r = o.get("regions")) {
     regions = *r == "one" ? ks::single_region(source.triangle_count())
@@ -52,7 +63,7 @@ int cmd_suggest(int argc, char** argv) {
   std::printf("%4s  %-28s %-28s %s\n", "rank", "expression", "also covers (mirrored)", "unexplained");
   // The retarget line lists what the artist has (as given) and the picks.
   list.clear();
-  for (const std::string& name : options.have) list += (list.empty() ? "" : ",") + name;
+  for (const std::string& name : have_given) list += (list.empty() ? "" : ",") + name;
   for (size_t k = 0; k < ranking.picks.size(); ++k) {
     const ks::Suggestion& s = ranking.picks[k];
     std::printf("%4zu  %-28s %-28s %10.2f%%\n", k + 1, s.name.c_str(), s.mirrored.c_str(), 100 * s.unexplained);

@@ -305,6 +305,14 @@ TEST_F(Cli, SuggestRanksTheBundledSource) {
   EXPECT_NE(next_report.find("\"eyeBlink_R\""), std::string::npos) << next_report;
   EXPECT_NE(next_report.find("\"unexplained_by_have\""), std::string::npos) << next_report;
   fs::remove(path("next.json"));
+  // With a pairs file, an example the artist has may go by its target name.
+  std::ofstream(path("renamed.tsv")) << "jawOpen\tJawDrop\neyeBlink_L\tBlinkL\nmouthSmile_L\tSmileL\n";
+  const CliRun renamed =
+      run("suggest --source " + kExample + "/source.glb --pairs " + path("renamed.tsv") + " --have JawDrop --count 1");
+  ASSERT_EQ(renamed.code, 0) << renamed.err;
+  EXPECT_NE(renamed.out.find("the examples you have (jawOpen)"), std::string::npos) << renamed.out;
+  EXPECT_NE(renamed.out.find("retarget --examples JawDrop,"), std::string::npos) << renamed.out;
+  fs::remove(path("renamed.tsv"));
   const CliRun unknown = run("suggest --source " + kExample + "/source.glb --have jawOpn");
   EXPECT_EQ(unknown.code, 2) << unknown.err;
   EXPECT_NE(unknown.err.find("did you mean 'jawOpen'"), std::string::npos) << unknown.err;
