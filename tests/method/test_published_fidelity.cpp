@@ -1,0 +1,118 @@
+// The headline rows of EVALUATION.md ("The issue's five", MakeHuman head ->
+// ICT face) are still what the code gives: plain transfer and the default
+// retarget, scored on both halves of scripts/fidelity_split.tsv with the
+// training examples and the shapes mirroring makes left out. A change that
+// moves any of these figures by more than 0.1% changes the published table:
+// rerun `bash scripts/fidelity.sh` and update EVALUATION.md and the figures
+// here together. The bar of issue "Fidelity II" that the default meets (no
+// held-out shape more than 10% worse than plain transfer) is checked as a
+// fact of its own. Skips without ../shared/data.
+#include <gtest/gtest.h>
+
+#include <fstream>
+#include <sstream>
+
+#include "compute/kernels.h"
+#include "host/analysis/evaluate.h"
+#include "host/method/correspondence/correspondence_solve.h"
+#include "host/method/pipeline.h"
+#include "tests/support/shared_pairs.h"
+
+namespace ks = keysmith;
+
+namespace {
+
+// The target shapes of one half of the fixed split ("validation" or "test").
+std::vector<std::string> split_half(const std::string& half) {
+  std::ifstream in(std::string(KEYSMITH_SOURCE_DIR) + "/scripts/fidelity_split.tsv");
+  std::vector<std::string> targets;
+  std::string line;
+  while (std::getline(in, line)) {
+    if (line.empty() || line[0] == '#') continue;
+    std::istringstream fields(line);
+    std::string which, source, target;
+    std::getline(fields, which, '\t');
+    std::getline(fields, source, '\t');
+    std::getline(fields, target, '\t');
+    if (which != half) continue;
+    std::istringstream parts(target);  // "A+B" names both parts
+    for (std::string part; std::getline(parts, part, '+');) targets.push_back(part);
+  }
+  return targets;
+}
+
+struct Figures {
+  double mean, reference_moving, worst, drift;
+  int far_shapes;
+};
+
+void expect_figures(const ks::Evaluation& e, const Figures& published, const std::string& label) {
+  // 0.1%: far above the float backends' 1e-6 and the tables' rounding, far
+  // below any change of method.
+  const auto expect_close = [&](double measured, double value, const char* what) {
+    EXPECT_NEAR(measured / value, 1.0, 1e-3) << label << ": " << what << " " << measured << ", published " << value;
+  };
+  expect_close(e.mean_of_means(), published.mean, "mean over moving vertices");
+  expect_close(e.mean_of_reference_moving_means(), published.reference_moving, "mean where the reference moves");
+  if (published.worst > 0) {
+    expect_close(e.worst_vertex(), published.worst, "worst vertex");
+    expect_close(e.mean_drift(), published.drift, "drift");
+    EXPECT_EQ(e.far_shape_count(), published.far_shapes) << label << ": shapes with vertices more than 3% off";
+  }
+}
+
+}  // namespace
+
+TEST(FidelityRealData, TheIssueSetOnMakeHumanToIctFaceIsAsEvaluationMdSays) {
+  if (!ks::testing::has_shared_data()) GTEST_SKIP() << "needs ../shared/data (absent here)";
+  const ks::testing::MakeHumanToIctFace pair;
+  const ks::CorrespondenceSolve solved =
+      ks::solve_correspondence(pair.source.neutral, pair.target.neutral, pair.markers, "m");
+  const auto names = ks::match_names(pair.source.names, pair.target.names, pair.pairs, pair.pairs_path);
+  auto backend = ks::make_reference_backend();
+  ks::JobOptions options;
+  const ks::JobResult transfer = ks::run_transfer(pair.source, pair.source_path, pair.target, pair.target_path, names,
+                                                  &solved.correspondence, *backend, options);
+  options.examples = {"jawOpen", "eyeBlinkLeft", "mouthSmileLeft", "mouthPucker", "browInnerUp"};
+  const ks::JobResult retarget = ks::run_retarget(pair.source, pair.source_path, pair.target, pair.target_path, names,
+                                                  nullptr, &solved.correspondence, *backend, options);
+  ASSERT_EQ(transfer.failed_count(), 0);
+  ASSERT_EQ(retarget.failed_count(), 0);
+
+  std::vector<std::string> left_out = {"jawOpen",     "eyeBlink_L",    "mouthSmile_L",
+                                       "mouthPucker", "browInnerUp_L", "browInnerUp_R"};
+  for (const auto& [example, mirrored] : retarget.mirrored) left_out.push_back(mirrored);
+  ASSERT_EQ(left_out.size(), 8u);  // eyeBlink_R and mouthSmile_R are mirrored
+
+  // half -> (plain transfer, default retarget), EVALUATION.md's table; the
+  // worst vertex, far shapes and drift are published for the test half.
+  const std::vector<std::pair<std::string, std::pair<Figures, Figures>>> published = {
+      {"validation", {{0.6143, 0.7296, 0, 0, 0}, {0.5585, 0.7300, 0, 0, 0}}},
+      {"test", {{0.6062, 0.6553, 5.44, 0.0299, 5}, {0.5243, 0.6447, 5.43, 0.0608, 4}}},
+  };
+  for (const auto& [half, figures] : published) {
+    ks::EvaluateOptions eval;
+    eval.exclude = left_out;
+    for (const std::string& shape : split_half(half == "test" ? "validation" : "test")) eval.exclude.push_back(shape);
+    const ks::Evaluation plain = ks::evaluate(ks::result_set(pair.target, transfer), "transfer", pair.target,
+                                              pair.target_path, pair.pairs, eval);
+    const ks::Evaluation result = ks::evaluate(ks::result_set(pair.target, retarget), "retarget", pair.target,
+                                               pair.target_path, pair.pairs, eval);
+    EXPECT_EQ(plain.scored_count(), 22) << half;
+    expect_figures(plain, figures.first, half + ", plain transfer");
+    expect_figures(result, figures.second, half + ", retarget");
+
+    // No shape of the test half more than 10% worse than plain transfer, over
+    // moving vertices or where the reference moves (the validation half has
+    // one where the reference moves: eyeLookDown_L, 1.17x).
+    if (half != "test") continue;
+    ASSERT_EQ(plain.shapes.size(), result.shapes.size());
+    for (size_t k = 0; k < result.shapes.size(); ++k) {
+      const ks::ShapeScore &r = result.shapes[k], &p = plain.shapes[k];
+      ASSERT_EQ(r.name, p.name);
+      if (r.combination) continue;
+      EXPECT_LE(r.mean, 1.1 * p.mean) << half << ": " << r.name;
+      EXPECT_LE(r.reference_moving_mean, 1.1 * p.reference_moving_mean) << half << ": " << r.name;
+    }
+  }
+}
