@@ -177,7 +177,7 @@ fidelity_pair mh-ict_face $D/makehuman/makehuman_head.glb $D/ict/ict_face.glb $D
 # More examples (EVALUATION.md, "More examples"): the five, then the
 # picks `keysmith suggest --have` adds to them (three, then five), scored on
 # the held-out shapes none of the ten covers, so that every row scores the
-# same shapes.
+# same shapes. Runs after fidelity_pair mh-ict_face, on its pair and outputs.
 more_examples() {
   local five=jawOpen,eyeBlinkLeft,mouthSmileLeft,mouthPucker,browInnerUp ten eight
   ten=$($K suggest --source "$source" --pairs "$pairs" --have "$five" --count 5 | awk '/^retarget --examples/ {print $3}')

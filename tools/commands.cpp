@@ -230,7 +230,7 @@ CommandSpec suggest_spec() {
       {"count", "N", "how many expressions to pick (default 5)"},
       {"have", "A,B",
        "the examples already sculpted (source names, or --pairs target names):\n"
-       "the ranking goes on from them to which to sculpt next"},
+       "the ranking goes on from them: which to sculpt next"},
       {"pairs", "P.tsv", "rank only the source expressions this pairs file names"},
       {"regions", "REG|one", "region labels on the source, or one region (default: automatic)"},
       {"region-count", "K", "automatic regions to make (default " + std::to_string(kSuggestRegionCount) + ")"},
