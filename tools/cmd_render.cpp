@@ -63,7 +63,8 @@ int cmd_render(int argc, char** argv) {
   std::vector<Eigen::VectorXd> distance;
   double scale = 0;
   if (reference_path) {
-    const ks::BlendshapeSet reference = ks::read_blendshape_set(*reference_path);
+    ks::BlendshapeSet reference = ks::read_blendshape_set(*reference_path);
+    if (auto pairs = o.get("pairs")) ks::add_paired_names(reference, ks::read_pairs(*pairs));
     double largest = 0;
     for (const std::string& name : names) {
       distance.push_back(ks::distance_to_reference(set, in_path, name, reference, *reference_path, heat_mode));
@@ -72,8 +73,11 @@ int cmd_render(int argc, char** argv) {
     scale = o.get_number("heat-max", 0).value_or(0);
     if (scale == 0) scale = ks::nice_ceiling(largest);
     if (scale == 0) scale = 1;  // identical sets: any scale shows all clay
-  } else if (o.get("heat-max") || o.has("heat-split")) {
-    throw UsageError(std::string(o.get("heat-max") ? "--heat-max" : "--heat-split") + " needs --reference");
+  } else if (o.get("heat-max") || o.has("heat-split") || o.get("pairs")) {
+    throw UsageError(std::string(o.get("heat-max") ? "--heat-max"
+                                 : o.get("pairs")  ? "--pairs"
+                                                   : "--heat-split") +
+                     " needs --reference");
   }
   make_output_folder(out_dir);
 

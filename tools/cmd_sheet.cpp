@@ -5,6 +5,7 @@
 #include <cstdio>
 
 #include "host/io/blendshape_io.h"
+#include "host/io/pairs.h"
 #include "host/render/contact_sheet.h"
 #include "host/render/image_io.h"
 #include "tools/cli.h"
@@ -31,8 +32,22 @@ int cmd_sheet(int argc, char** argv) {
     columns.push_back({spec.substr(0, eq), path, ks::read_blendshape_set(path)});
   }
   if (columns.empty()) throw UsageError("--columns needs at least one LABEL=FILE");
+  // With a pairs file, every column also knows each expression by its result
+  // name, so a source column lines up with the target's.
+  std::vector<std::string> paired;
+  if (auto pairs_path = o.get("pairs")) {
+    const std::vector<ks::NamePair> pairs = ks::read_pairs(*pairs_path);
+    for (ks::SheetColumn& c : columns) ks::add_paired_names(c.set, pairs);
+    for (const ks::NamePair& p : pairs) {
+      const std::string name = ks::output_name(p.source, pairs);
+      if (std::any_of(columns.begin(), columns.end(), [&](const ks::SheetColumn& c) { return c.set.find(name) >= 0; }))
+        paired.push_back(name);
+    }
+  }
   if (auto rows = o.get("rows")) {
     options.rows = split_list(*rows);
+  } else if (o.get("pairs")) {
+    options.rows = paired;
   } else {  // every expression of any column, in the order first seen
     for (const ks::SheetColumn& c : columns)
       for (const std::string& n : c.set.names)

@@ -258,6 +258,9 @@ CommandSpec render_spec() {
       {"out", "DIR", "the folder for the images (SHAPE_VIEW.png)"},
       {"shapes", "a,b", "only these shapes; the neutral is 'neutral' (default: all and the neutral)"},
       {"reference", "REF.glb", "error heat maps: each shape's distance to REF's shape of that name"},
+      {"pairs", "P.tsv",
+       "REF's shapes also under the result names of this pairs file (a split\n"
+       "pair's halves added up, as retarget names that result)"},
       {"heat-max", "PCT", "the heat scale's top, in % of the diagonal (default: from the data)"},
       {"heat-split", "",
        "heat maps in two scales: cool where the shape moves a vertex less than\n"
@@ -296,7 +299,13 @@ CommandSpec sheet_spec() {
   c.options = {
       {"columns", "LABEL=FILE,...", "the files to compare, each under its label"},
       {"out", "SHEET.png", "the sheet"},
-      {"rows", "a,b", "the expressions to show (default: every one of any column)"},
+      {"rows", "a,b",
+       "the expressions to show (default: every one of any column; with\n"
+       "--pairs, every result name of the pairs that a column has)"},
+      {"pairs", "P.tsv",
+       "each file's shapes also under the result names of this pairs file: a\n"
+       "source's expressions by their target names, a split pair's halves\n"
+       "added up under the source's name, as retarget names that result"},
       {"heat", "LABEL", "heat-map columns: each file's distance to that column's shapes"},
       {"heat-max", "PCT", "the heat scale's top, in % of the diagonal (default: from the data)"},
       {"heat-split", "",

@@ -1,5 +1,7 @@
 #include "host/render/render_set.h"
 
+#include <algorithm>
+
 #include "host/core/errors.h"
 #include "host/render/heat_map.h"
 
@@ -13,6 +15,29 @@ const Eigen::MatrixXd& shape_positions(const BlendshapeSet& set, const std::stri
   for (size_t i = 0; i < set.names.size() && i < 12; ++i) known += (i ? ", " : "") + set.names[i];
   if (set.names.size() > 12) known += ", ... (" + std::to_string(set.names.size()) + " shapes)";
   throw InputError(path + ": no shape '" + name + "' (it has: " + (known.empty() ? "no shapes" : known) + ")");
+}
+
+std::vector<std::string> add_paired_names(BlendshapeSet& set, const std::vector<NamePair>& pairs) {
+  std::vector<std::string> added;
+  for (const NamePair& p : pairs) {
+    const std::string name = output_name(p.source, pairs);
+    if (set.find(name) >= 0) continue;
+    Eigen::MatrixXd shape;
+    const bool halves = p.target.size() > 1 && std::all_of(p.target.begin(), p.target.end(),
+                                                           [&](const std::string& t) { return set.find(t) >= 0; });
+    if (halves) {
+      shape = set.neutral.V;
+      for (const std::string& t : p.target) shape += set.shapes[static_cast<size_t>(set.find(t))] - set.neutral.V;
+    } else if (const int k = set.find(p.source); k >= 0) {
+      shape = set.shapes[static_cast<size_t>(k)];
+    } else {
+      continue;
+    }
+    set.names.push_back(name);
+    set.shapes.push_back(std::move(shape));
+    added.push_back(name);
+  }
+  return added;
 }
 
 SetCameras frame_set(const Mesh& neutral, const SetRenderOptions& options) {

@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "host/core/mesh.h"
+#include "host/io/pairs.h"
 #include "host/render/heat_map.h"
 #include "host/render/render.h"
 
@@ -19,6 +20,14 @@ inline constexpr const char* kNeutralName = "neutral";
 // The vertex positions of shape `name` of `set`, or of the neutral for
 // "neutral". Throws InputError("<path>: no shape 'x' (it has: a, b, ...)").
 const Eigen::MatrixXd& shape_positions(const BlendshapeSet& set, const std::string& path, const std::string& name);
+
+// Gives `set` the result names of `pairs` (output_name) that it lacks, so that
+// one row of a sheet shows one expression in every column: a source
+// character's expression under its result's name (MakeHuman's eyeBlinkLeft as
+// eyeBlink_L), and a split pair's halves added up under the source's name, as
+// retarget names that result (ICT's cheekPuff_L and cheekPuff_R as cheekPuff).
+// Returns the names added, in the pairs' order.
+std::vector<std::string> add_paired_names(BlendshapeSet& set, const std::vector<NamePair>& pairs);
 
 struct SetRenderOptions {
   RenderOptions render;

@@ -529,6 +529,10 @@ def main():
     case("render/size_inf", ["render", P("source.glb"), "--out", "{OUT}/r", "--size", "infxinf"], 1, ["--size"])
     case("render/heat_split_without_reference", ["render", P("source.glb"), "--out", "{OUT}/r", "--heat-split"], 1,
          ["--heat-split", "--reference"])
+    case("render/pairs_without_reference", ["render", P("source.glb"), "--out", "{OUT}/r", "--pairs", P("no.tsv")],
+         1, ["--pairs", "--reference"])
+    case("sheet/pairs_missing", ["sheet", "--columns", "a=" + P("source.glb"), "--pairs", P("no_such_pairs.tsv"),
+                                 "--out", "{OUT}/s.png"], 2, ["no_such_pairs.tsv"])
     case("diff/b_fifo", ["diff", P("source.glb"), P("other_fifo.glb")], 2, ["other_fifo.glb"], timeout=20)
     case("sheet/column_missing", ["sheet", "--columns", "a=" + P("no_such.glb"), "--out", "{OUT}/s.png"], 2,
          ["no_such.glb"])

@@ -410,6 +410,39 @@ TEST(Sheet, LayoutHasRoomForEveryCellAndLabel) {
   EXPECT_EQ(white, 3 * 40 * 30) << "three cells pasted, the missing one a placeholder";
 }
 
+// A pairs file lines up characters of other names: a source expression is
+// also known by its result's name, and a split pair's halves add up under the
+// source's name, so that a sheet row or a heat map finds the same expression
+// in every file.
+TEST(Sheet, PairedNamesGiveEveryFileTheResultNames) {
+  ks::BlendshapeSet set = dome_set();  // browUp, cheekPuff, jawDown
+  const Eigen::MatrixXd& V = set.neutral.V;
+  set.names.push_back("cheekPuff_L");  // the halves of a split shape
+  set.shapes.push_back(V + ks::testing::bump(V, 0.5, -0.1, 0.3, {0.05, 0, 0.2}));
+  set.names.push_back("cheekPuff_R");
+  set.shapes.push_back(V + ks::testing::bump(V, -0.5, -0.1, 0.3, {-0.05, 0, 0.2}));
+  const auto pair = [](std::string source, std::vector<std::string> target) {
+    ks::NamePair p;
+    p.source = std::move(source);
+    p.target = std::move(target);
+    return p;
+  };
+  const std::vector<ks::NamePair> pairs = {
+      pair("jawDown", {"jawOpen"}),                  // the source's name: the result's name added
+      pair("puff", {"cheekPuff_L", "cheekPuff_R"}),  // split: the halves added up as "puff"
+      pair("browUp", {"browUp"}),                    // already there: nothing added
+      pair("wink", {"wink_L", "wink_R"}),            // neither the halves nor the source: nothing
+  };
+  const std::vector<std::string> added = ks::add_paired_names(set, pairs);
+  EXPECT_EQ(added, (std::vector<std::string>{"jawOpen", "puff"}));
+  ASSERT_EQ(set.shape_count(), 7);
+  EXPECT_EQ(set.shapes[static_cast<size_t>(set.find("jawOpen"))], set.shapes[static_cast<size_t>(set.find("jawDown"))]);
+  const Eigen::MatrixXd sum = set.shapes[static_cast<size_t>(set.find("cheekPuff_L"))] +
+                              set.shapes[static_cast<size_t>(set.find("cheekPuff_R"))] - V;
+  EXPECT_LT((set.shapes[static_cast<size_t>(set.find("puff"))] - sum).cwiseAbs().maxCoeff(), 1e-12);
+  EXPECT_TRUE(ks::add_paired_names(set, pairs).empty()) << "a second call adds nothing";
+}
+
 // --- diff ---------------------------------------------------------------------
 
 TEST(RenderDiff, SetAgainstItselfIsZero) {
@@ -494,6 +527,55 @@ TEST_F(RenderCli, RenderCommandWritesImagesHeatMapsAndASheet) {
   };
   const double plain = blue_over_red("plain", ""), split = blue_over_red("split", " --heat-split");
   EXPECT_GT(split, plain + 1.0) << "short vertices are drawn in the cool scale";
+}
+
+TEST_F(RenderCli, PairsLineUpFilesOfOtherNames) {
+  // A source of its own names, a result named as retarget names it (a split
+  // pair under the source's name) and an artist's set that splits cheekPuff
+  // into halves, as ICT does.
+  ks::BlendshapeSet source = dome_set();
+  source.names = {"browRaise", "puff", "jawDrop"};
+  ks::write_glb(source, path("src.glb"));
+  ks::BlendshapeSet result = dome_set();
+  result.names = {"browUp", "puff", "jawDown"};
+  ks::write_glb(result, path("result.glb"));
+  ks::BlendshapeSet artist = dome_set();
+  const Eigen::MatrixXd& V = artist.neutral.V;
+  artist.names = {"browUp", "cheekPuff_L", "jawDown", "cheekPuff_R"};
+  artist.shapes.push_back(V + ks::testing::bump(V, -0.5, -0.1, 0.3, {-0.05, 0, 0.2}));
+  ks::write_glb(artist, path("artist.glb"));
+  std::ofstream(path("pairs.tsv")) << "browRaise\tbrowUp\npuff\tcheekPuff_L+cheekPuff_R\njawDrop\tjawDown\n";
+
+  // The artist's split shape is no "puff" without the pairs; with them every
+  // row (the pairs' result names) is in every column.
+  const std::string columns = " --columns src=" + path("src.glb") + ",result=" + path("result.glb") +
+                              ",artist=" + path("artist.glb") + " --size 32x32";
+  const Run plain = run("render " + path("result.glb") + " --out " + path("plain") + " --shapes puff --size 32x32" +
+                        " --reference " + path("artist.glb"));
+  expect_bad_input(plain, "artist.glb");
+  const Run paired =
+      run("sheet" + columns + " --pairs " + path("pairs.tsv") + " --heat artist --out " + path("paired.png"));
+  ASSERT_EQ(paired.code, 0) << paired.err;
+  EXPECT_NE(paired.out.find("3 rows x 3 sets"), std::string::npos) << paired.out;
+  const ks::Image sheet = ks::read_image(path("paired.png"));
+  const Run unpaired =
+      run("sheet" + columns + " --rows browUp,puff,jawDown --heat artist --out " + path("unpaired.png"));
+  ASSERT_EQ(unpaired.code, 0) << unpaired.err;
+  // Without the pairs, src has none of the rows and artist lacks puff: cells
+  // become placeholders, and the sheet has less of the clay colour.
+  const auto bright = [](const ks::Image& image) {
+    double sum = 0;
+    for (size_t i = 0; i < image.rgba.size(); i += 4) sum += image.rgba[i] > 0.5f;
+    return sum;
+  };
+  EXPECT_GT(bright(sheet), 1.5 * bright(ks::read_image(path("unpaired.png"))));
+
+  const Run heat = run("render " + path("result.glb") + " --out " + path("heat") + " --shapes puff --size 32x32" +
+                       " --reference " + path("artist.glb") + " --pairs " + path("pairs.tsv"));
+  EXPECT_EQ(heat.code, 0) << heat.err;
+  EXPECT_TRUE(fs::exists(path("heat/puff_front_heat.png")));
+  EXPECT_EQ(run("render " + path("result.glb") + " --out " + path("o") + " --pairs " + path("pairs.tsv")).code, 1)
+      << "--pairs needs --reference";
 }
 
 TEST_F(RenderCli, BadInputGetsOneErrorLine) {
