@@ -59,11 +59,19 @@ Rgba heat_color(double t) { return ramp(kWarm, t); }
 
 Rgba cool_color(double t) { return ramp(kCool, t); }
 
+namespace {
+
+// A split map's colour: t in [-1, 1], the cool ramp below 0 (short), the
+// warm one above (beyond); a plain map only has t >= 0.
+Rgba signed_heat_color(double t) { return t < 0 ? cool_color(-t) : heat_color(t); }
+
+}  // namespace
+
 Eigen::MatrixXf heat_colors(const Eigen::VectorXd& percent, double max_percent) {
   Eigen::MatrixXf C(percent.size(), 3);
   for (Eigen::Index v = 0; v < percent.size(); ++v) {
     const double t = max_percent > 0 ? percent(v) / max_percent : 0.0;
-    const Rgba c = t < 0 ? cool_color(-t) : heat_color(t);
+    const Rgba c = signed_heat_color(t);
     C.row(v) << c[0], c[1], c[2];
   }
   return C;
@@ -110,7 +118,7 @@ Image color_bar(int width, double max_percent, const std::string& what, const Rg
     // t from 0 to 1 along the bar; split: from -1 (short) to 1 (beyond).
     double t = static_cast<double>(x - x0) / std::max(1, x1 - x0 - 1);
     if (split) t = 2 * t - 1;
-    const Rgba c = t < 0 ? cool_color(-t) : heat_color(t);
+    const Rgba c = signed_heat_color(t);
     for (int y = bar_top; y < bar_top + bar_height; ++y) std::copy_n(c.data(), 4, bar.pixel(x, y));
   }
   // Ticks at short numbers: 0..max, or max..0..max for a split bar.

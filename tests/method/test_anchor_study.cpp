@@ -15,9 +15,7 @@
 #include "compute/kernels.h"
 #include "host/analysis/evaluate.h"
 #include "host/io/blendshape_io.h"
-#include "host/io/markers.h"
 #include "host/io/pairs.h"
-#include "host/method/correspondence/correspondence_solve.h"
 #include "host/method/target_model.h"
 #include "host/method/transfer.h"
 #include "tests/support/shared_pairs.h"
@@ -48,14 +46,13 @@ void anchor_to_mean(Eigen::MatrixXd& D, const Eigen::MatrixXd& reference, const 
 TEST(AnchorStudy, TheMedianKeepsTheStillPartStillWhereAMovingMeanWouldGameTheScore) {
   if (!ks::testing::has_shared_data()) GTEST_SKIP() << "needs ../shared/data (absent here)";
   const ks::testing::MakeHumanToIctFace pair;
-  const std::string &source_path = pair.source_path, &target_path = pair.target_path, &pairs_path = pair.pairs_path;
+  const std::string &source_path = pair.source_path, &target_path = pair.target_path;
   const ks::BlendshapeSet &source = pair.source, &target = pair.target;
-  const std::vector<ks::Marker>& markers = pair.markers;
-  const ks::CorrespondenceSolve solved = ks::solve_correspondence(source.neutral, target.neutral, markers, "m");
+  const ks::CorrespondenceSolve solved = pair.default_correspondence();
   const std::vector<ks::NamePair>& pairs = pair.pairs;
 
   ks::BlendshapeSet shapes;  // the source expressions the target has, by source name
-  for (const ks::NamePair& p : ks::match_names(source.names, target.names, pairs, pairs_path))
+  for (const ks::NamePair& p : pair.matched_names())
     if (p.in_target) shapes.names.push_back(p.source), shapes.shapes.push_back(source.shapes[source.find(p.source)]);
 
   const ks::TargetModel tm = ks::prepare_target(target);

@@ -12,7 +12,6 @@
 
 #include "compute/kernels.h"
 #include "host/analysis/evaluate.h"
-#include "host/method/correspondence/correspondence_solve.h"
 #include "host/method/pipeline.h"
 #include "tests/support/shared_pairs.h"
 
@@ -21,9 +20,8 @@ namespace ks = keysmith;
 TEST(MirrorRealData, BlendOfAnExampleAndItsMirrorImageMakesNoSpike) {
   if (!ks::testing::has_shared_data()) GTEST_SKIP() << "needs ../shared/data (absent here)";
   const ks::testing::MakeHumanToIctFace pair;
-  const ks::CorrespondenceSolve solved =
-      ks::solve_correspondence(pair.source.neutral, pair.target.neutral, pair.markers, "m");
-  const auto names = ks::match_names(pair.source.names, pair.target.names, pair.pairs, pair.pairs_path);
+  const ks::CorrespondenceSolve solved = pair.default_correspondence();
+  const auto names = pair.matched_names();
   auto backend = ks::make_reference_backend();
   ks::JobOptions options;
   options.examples = {"mouthLeft", "jawOpen", "jawLeft", "mouthSmileLeft", "noseSneerRight"};

@@ -14,7 +14,6 @@
 
 #include "compute/kernels.h"
 #include "host/analysis/evaluate.h"
-#include "host/method/correspondence/correspondence_solve.h"
 #include "host/method/pipeline.h"
 #include "tests/support/shared_pairs.h"
 
@@ -66,9 +65,8 @@ void expect_figures(const ks::Evaluation& e, const Figures& published, const std
 TEST(FidelityRealData, TheIssueSetOnMakeHumanToIctFaceIsAsEvaluationMdSays) {
   if (!ks::testing::has_shared_data()) GTEST_SKIP() << "needs ../shared/data (absent here)";
   const ks::testing::MakeHumanToIctFace pair;
-  const ks::CorrespondenceSolve solved =
-      ks::solve_correspondence(pair.source.neutral, pair.target.neutral, pair.markers, "m");
-  const auto names = ks::match_names(pair.source.names, pair.target.names, pair.pairs, pair.pairs_path);
+  const ks::CorrespondenceSolve solved = pair.default_correspondence();
+  const auto names = pair.matched_names();
   auto backend = ks::make_reference_backend();
   ks::JobOptions options;
   const ks::JobResult transfer = ks::run_transfer(pair.source, pair.source_path, pair.target, pair.target_path, names,

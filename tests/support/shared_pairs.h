@@ -10,6 +10,7 @@
 #include "host/io/blendshape_io.h"
 #include "host/io/markers.h"
 #include "host/io/pairs.h"
+#include "host/method/correspondence/correspondence_solve.h"
 
 namespace keysmith::testing {
 
@@ -25,6 +26,13 @@ struct MakeHumanToIctFace {
   std::vector<Marker> markers = read_markers(kSharedData + "/markers_makehuman_head_to_ict_face.txt",
                                              source.vertex_count(), target.vertex_count());
   std::vector<NamePair> pairs = read_pairs(pairs_path);
+
+  // The source expressions the target names, through the pairs file.
+  std::vector<NamePair> matched_names() const { return match_names(source.names, target.names, pairs, pairs_path); }
+  // The correspondence of the markers with the default options.
+  CorrespondenceSolve default_correspondence() const {
+    return solve_correspondence(source.neutral, target.neutral, markers, "markers");
+  }
 };
 
 }  // namespace keysmith::testing
