@@ -1,7 +1,7 @@
 #version 450
 // The corrected gradient Blend_i * J_i of every triangle for every shape of a
-// chunk (docs/method.md §4-5): Rot = product over m, in example order, of
-// slerp(1, q_m, w_m) = q_m^w_m; Sym = exp(sum over m of w_m log Y_m);
+// chunk (docs/method.md §4-5): Rot = exp(sum over m of w_m log q_m);
+// Sym = exp(sum over m of w_m log Y_m), both independent of the example order;
 // Blend = Rot * Sym, with the triangle's own weights w. Mirrors
 // CpuBackend::blend_gradients (compute/cpu/cpu_backend.cpp) with
 // tri::blend_mapping.
@@ -34,16 +34,16 @@ void main() {
   const uint i = gl_GlobalInvocationID.x, k = gl_GlobalInvocationID.y;
   if (i >= counts.triangles || k >= counts.shapes) return;
   const uint w_at = (k * counts.triangles + i) * counts.examples;
-  vec4 rot = vec4(0.0, 0.0, 0.0, 1.0);
+  vec3 v = vec3(0.0);
   Sym L = Sym(vec3(0.0), vec3(0.0));
   for (uint m = 0u; m < counts.examples; ++m) {
     const float w = weights[w_at + m];
     const uint item = m * counts.triangles + i;
-    rot = quat_mul(rot, quat_power(quat_from_storage(quat[item]), w));
+    v += w * quat_log(quat_from_storage(quat[item]));
     L.d += w * vec3(log_sym[6u * item], log_sym[6u * item + 1u], log_sym[6u * item + 2u]);
     L.o += w * vec3(log_sym[6u * item + 3u], log_sym[6u * item + 4u], log_sym[6u * item + 5u]);
   }
-  const mat3 blend = quat_to_mat3(normalize(rot)) * sym_to_mat3(sym_exp(L));
+  const mat3 blend = quat_to_mat3(quat_exp(v)) * sym_to_mat3(sym_exp(L));
   float rows[9];
   const uint at = 9u * (k * counts.triangles + i);
   for (int e = 0; e < 9; ++e) rows[e] = J[at + uint(e)];

@@ -128,8 +128,9 @@ void main() {
     for (uint m = 0u; m < P; ++m) sum += exp_nonpositive(nearest - pose_distance(m, i, dJ));
     inv_sum = 1.0 / sum;
   }
-  // Rot = product of q_m^w_m in example order, L = sum of w_m log Y_m.
-  vec4 rot = vec4(0.0, 0.0, 0.0, 1.0);
+  // Rot = exp(v), v = sum of w_m log q_m, L = sum of w_m log Y_m: sums, so
+  // the order of the examples does not matter.
+  vec3 v = vec3(0.0);
   Sym L = Sym(vec3(0.0), vec3(0.0));
   for (uint m0 = 0u; m0 < P; m0 += kBlock) {
     float w[kBlock];
@@ -155,11 +156,9 @@ void main() {
       const uint m = m0 + j;
       if (share > 0.0) w[j] += share * (exp_nonpositive(nearest - pose_distance(m, i, dJ)) * inv_sum - w[j]);
       weights[w_at + m] = w[j];
-      // q^w = (cos(w h), sin(w h) a): h and a come from the host in double,
-      // and sin_cos is accurate on every driver (quaternion.glsl).
-      const vec2 sc = sin_cos(w[j] * map_plane(m, 0u, i));
+      // log q_m = h a: h and a come from the host in double (no arc tangent here).
       const vec3 axis = vec3(map_plane(m, 1u, i), map_plane(m, 2u, i), map_plane(m, 3u, i));
-      rot = quat_mul(rot, vec4(sc.x * axis, sc.y));
+      v += (w[j] * map_plane(m, 0u, i)) * axis;
       L.d += w[j] * vec3(map_plane(m, 4u, i), map_plane(m, 5u, i), map_plane(m, 6u, i));
       L.o += w[j] * vec3(map_plane(m, 7u, i), map_plane(m, 8u, i), map_plane(m, 9u, i));
     }
@@ -167,7 +166,7 @@ void main() {
   const Sym E = sym_expm1(L);
   // R - I of the unit quaternion (v, a): 2 a [v]x + 2 [v]x^2; GLSL's mat3 is
   // column-major, so each vec3 below is a column.
-  const vec4 q = rot * inversesqrt(dot(rot, rot));
+  const vec4 q = quat_exp(v);
   const float x = q.x, y = q.y, z = q.z, a = q.w;
   const mat3 Rm = mat3(-2.0 * (y * y + z * z), 2.0 * (x * y + a * z), 2.0 * (x * z - a * y),   // column 0
                        2.0 * (x * y - a * z), -2.0 * (x * x + z * z), 2.0 * (y * z + a * x),   // column 1

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <limits>
 #include <new>
@@ -11,10 +12,12 @@
 
 #include <CLI/CLI.hpp>
 
+#include "compute/math/parallel_for.h"
 #include "host/core/edit_distance.h"
 #include "host/core/errors.h"
 #include "host/io/blendshape_io.h"
 #include "tools/exit_code.h"
+#include "tools/progress.h"
 
 namespace keysmith::cli {
 
@@ -265,6 +268,19 @@ std::string command_help(const CommandSpec& command) {
   return app.help();
 }
 
+void check_environment() {
+  if (const char* threads = std::getenv("KEYSMITH_THREADS"); threads && *threads && !environment_threads())
+    throw UsageError("$KEYSMITH_THREADS needs a whole number from 1 to " + std::to_string(max_threads()) + " (" +
+                     std::to_string(kMaxThreadsPerCore) + " per hardware thread), got '" + one_line(threads) + "'");
+  if (const char* seconds = std::getenv("KEYSMITH_PROGRESS_SECONDS");
+      seconds && *seconds && !environment_progress_seconds()) {
+    std::ostringstream message;
+    message << "$KEYSMITH_PROGRESS_SECONDS needs a number of seconds from " << kMinProgressSeconds << " to "
+            << kMaxProgressSeconds << ", got '" << one_line(seconds) << "'";
+    throw UsageError(message.str());
+  }
+}
+
 int run_command(int argc, char** argv, const std::vector<Command>& commands, const std::string& usage) {
   auto code = [](ExitCode c) { return static_cast<int>(c); };
   if (argc < 2) {
@@ -291,6 +307,7 @@ int run_command(int argc, char** argv, const std::vector<Command>& commands, con
           return code(ExitCode::success);
         }
       }
+      check_environment();
       return c.run(argc, argv);
     }
     throw UsageError("unknown command '" + command + "'");

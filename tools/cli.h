@@ -98,6 +98,12 @@ int run_command(int argc, char** argv, const std::vector<Command>& commands, con
 // The values of --regions that name no file: one region, or automatic ones.
 inline bool is_region_keyword(const std::string& value) { return value == "one" || value == "auto"; }
 
+// The environment's settings parsed as options are: $KEYSMITH_THREADS a
+// whole number from 1 to max_threads(), $KEYSMITH_PROGRESS_SECONDS a finite
+// number of seconds in range; otherwise a UsageError naming the variable.
+// run_command checks them before any command runs.
+void check_environment();
+
 // For a catch block: prints the exception being handled as one `error:` line
 // on stderr (a usage error followed by "run `<help_command> --help` for
 // usage") and returns its exit code (exit_code.h): 1 for a UsageError, 2

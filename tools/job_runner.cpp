@@ -11,6 +11,7 @@
 
 #include "compute/backend_choice.h"
 #include "compute/math/parallel_for.h"
+#include "host/io/obj_folder_writer.h"
 #include "host/analysis/report.h"
 #include "host/batch/fingerprint.h"
 #include "host/batch/job_state.h"
@@ -142,7 +143,7 @@ class JobSink final : public ks::ResultSink {
 
 // Refuses, before any work, outputs that could not be written or would
 // overwrite an input: a missing folder, a folder where a file goes, the
-// source itself. Found at the end, they would cost the whole job.
+// source itself, an OBJ folder output over a folder keysmith did not write. Found at the end, they would cost the whole job.
 void check_output_paths(const JobSpec& spec) {
   namespace fs = std::filesystem;
   const Options& o = spec.options;
@@ -159,6 +160,11 @@ void check_output_paths(const JobSpec& spec) {
     const bool glb_out = option != "--out" || ks::is_glb_output(path);
     if (glb_out && fs::is_directory(path, ec))
       throw ks::InputError(path + ": cannot write " + option + ": it is a folder");
+    // An OBJ folder output replaces its folder: only an empty one or
+    // keysmith's own earlier output, never a folder of other files.
+    if (std::string why; !glb_out && !ks::obj_folder_replaceable(path, why))
+      throw ks::InputError(path + ": cannot write " + option + ": " + why +
+                           "; give a new or empty folder (keysmith replaces only its own OBJ folder output)");
     for (const auto& [input_option, input] : inputs)
       if (fs::exists(path, ec) && fs::exists(input, ec) && fs::equivalent(path, input, ec))
         throw ks::InputError(path + ": " + option + " names the " + input_option +
@@ -236,7 +242,7 @@ JobSpec plan_job(const std::string& command, const Options& o) {
   if (auto share = o.get_number("pose-space", 0.0, 1.0)) job.pose_space_share = *share;
   if (auto keep = o.get_number("keep-rest", 0.0, 1.0)) spec.correspondence.keep_rest_distance = *keep;
   if (auto batch = o.get_int("batch", 1)) job.batch_size = *batch;
-  spec.threads = o.get_int("threads", 1);
+  spec.threads = o.get_int("threads", 1, static_cast<int>(ks::max_threads()));  // a shared machine (parallel_for.h)
   if (auto text = o.get("shard")) {
     try {
       spec.shard = ks::parse_shard(*text);

@@ -34,8 +34,8 @@ Progress::Progress(std::string label, size_t total, size_t done_before, Mode mod
       mode_(mode),
       start_(std::chrono::steady_clock::now()),
       interval_(10.0) {
-  if (const char* env = std::getenv("KEYSMITH_PROGRESS_SECONDS"); env && std::atof(env) > 0)
-    interval_ = std::chrono::duration<double>(std::atof(env));
+  if (const std::optional<double> seconds = environment_progress_seconds())
+    interval_ = std::chrono::duration<double>(*seconds);
   const std::lock_guard<std::mutex> lock(mutex_);
   if (mode_ == Mode::terminal) {
     draw();

@@ -7,13 +7,31 @@
 #pragma once
 
 #include <chrono>
+#include <cmath>
+#include <cstdlib>
 #include <condition_variable>
 #include <cstddef>
 #include <mutex>
+#include <optional>
 #include <string>
 #include <thread>
 
 namespace keysmith::cli {
+
+// The log line interval from $KEYSMITH_PROGRESS_SECONDS: a finite number of
+// seconds from kMinProgressSeconds to kMaxProgressSeconds, else nothing
+// (unset, or not such a number: the command line refuses it as a usage
+// error before a job starts, cli::check_environment).
+inline constexpr double kMinProgressSeconds = 0.01, kMaxProgressSeconds = 86400.0;
+inline std::optional<double> environment_progress_seconds() {
+  const char* env = std::getenv("KEYSMITH_PROGRESS_SECONDS");
+  if (!env || !*env) return std::nullopt;
+  char* end = nullptr;
+  const double value = std::strtod(env, &end);
+  if (*end != '\0' || !std::isfinite(value) || value < kMinProgressSeconds || value > kMaxProgressSeconds)
+    return std::nullopt;
+  return value;
+}
 
 class Progress {
  public:

@@ -544,22 +544,25 @@ KEYSMITH_INLINE void retarget_blocks(const RetargetStatic& t, const RetargetShap
             for (int m = 0; m < P; ++m) job.Wv[static_cast<size_t>(m) * n + static_cast<size_t>(v)] += share * w[m][l];
           }
       }
-      // Rot = prod of q_m^w_m in example order, L = sum of w_m log Y_m.
-      V qw = simd::splat(1.0f), qx{}, qy{}, qz{}, L[6] = {};
+      // Rot = exp(sum of w_m log q_m), L = sum of w_m log Y_m: sums, so the
+      // order of the examples does not matter. log q_m = h_m a_m.
+      V vx{}, vy{}, vz{}, L[6] = {};
       for (int m = 0; m < P; ++m) {
         const size_t at = static_cast<size_t>(m) * np + o;
         const V wm = w[m];
-        V sn, cs;
-        simd::sin_cos(wm * simd::load(&t.theta[at]), sn, cs);
-        const V px = sn * simd::load(&t.axis[0][at]), py = sn * simd::load(&t.axis[1][at]),
-                pz = sn * simd::load(&t.axis[2][at]);
-        const V nw = qw * cs - qx * px - qy * py - qz * pz;
-        const V nx = qw * px + qx * cs + qy * pz - qz * py;
-        const V ny = qw * py - qx * pz + qy * cs + qz * px;
-        const V nz = qw * pz + qx * py - qy * px + qz * cs;
-        qw = nw, qx = nx, qy = ny, qz = nz;
+        const V wh = wm * simd::load(&t.theta[at]);
+        vx += wh * simd::load(&t.axis[0][at]), vy += wh * simd::load(&t.axis[1][at]);
+        vz += wh * simd::load(&t.axis[2][at]);
         for (int e = 0; e < 6; ++e) L[e] += wm * simd::load(&t.log_sym[e][at]);
       }
+      // exp(v) = (cos |v|, sin |v| v / |v|); below 1e-6 the first-order (1, v),
+      // normalised below, equals it to float rounding.
+      const V s = simd::sqrt(vx * vx + vy * vy + vz * vz);
+      V sn, cs;
+      simd::sin_cos(s, sn, cs);
+      const auto rotates = s > 1e-6f;
+      const V scale = rotates ? sn / (rotates ? s : simd::splat(1.0f)) : simd::splat(1.0f);
+      const V qw = rotates ? cs : simd::splat(1.0f), qx = scale * vx, qy = scale * vy, qz = scale * vz;
       V E[6];
       sym_expm1(L, E);
       // R - I of the unit quaternion (a, v): 2 a [v]x + 2 [v]x^2.

@@ -93,16 +93,26 @@ KEYSMITH_INLINE bool any(MD m) {
   return false;
 }
 
-// sin(h) and cos(h) for 0 <= h <= pi/2 (a quaternion power's half angle):
-// Taylor series of the half angle, accurate to 2e-9 there, then the double
-// angle formulas. Branch-free.
+// sin(h) and cos(h) for 0 <= h < 1e4 (the half angle of a blended rotation,
+// which a sum of weighted logarithms can take past pi/2): h = k pi/2 + r
+// with |r| <= pi/4, pi/2 in three parts (Cody & Waite) so that r keeps its
+// low bits, minimax polynomials for sin r and cos r (Cephes' sinf and cosf,
+// within 2 ulp there) and the quadrant k mod 4 picking and negating them, as
+// shaders/include/quaternion.glsl's sin_cos does. Branch-free.
 KEYSMITH_INLINE void sin_cos(V h, V& s, V& c) {
-  const V x = 0.5f * h, x2 = x * x;
-  const V sx = x * (1.0f + x2 * (-1.0f / 6 + x2 * (1.0f / 120 + x2 * (-1.0f / 5040 + x2 * (1.0f / 362880)))));
-  const V cx =
-      1.0f + x2 * (-0.5f + x2 * (1.0f / 24 + x2 * (-1.0f / 720 + x2 * (1.0f / 40320 + x2 * (-1.0f / 3628800)))));
-  s = 2.0f * sx * cx;
-  c = 1.0f - 2.0f * sx * sx;
+  typedef int VI __attribute__((vector_size(kLanes * sizeof(int))));
+  const VI k = __builtin_convertvector(h * 0.63661977f + 0.5f, VI);  // round to nearest: h >= 0
+  const V kf = __builtin_convertvector(k, V);
+  const V r = ((h - kf * 1.5703125f) - kf * 4.837512969970703125e-4f) - kf * 7.54978995489188216e-8f;
+  const V z = r * r;
+  const V sr = r + r * z * ((-1.9515295891e-4f * z + 8.3321608736e-3f) * z - 1.6666654611e-1f);
+  const V cr = 1.0f - 0.5f * z +
+               z * z * ((2.443315711809948e-5f * z - 1.388731625493765e-3f) * z + 4.166664568298827e-2f);
+  const VI quadrant = k & 3;
+  const VI swap = (quadrant & 1) != 0;
+  const V sin_r = swap ? cr : sr, cos_r = swap ? sr : cr;
+  s = (quadrant & 2) != 0 ? -sin_r : sin_r;
+  c = ((quadrant + 1) & 2) != 0 ? -cos_r : cos_r;
 }
 
 }  // namespace keysmith::simd

@@ -6,18 +6,42 @@
 // (thread_local) survives from one loop to the next, and a loop costs a wake-up
 // instead of a thread start. A loop started from inside a loop body runs
 // serially on that thread. $KEYSMITH_THREADS (or set_threads) sets the
-// thread count.
+// thread count, never more than max_threads(): the machine may be shared,
+// and a count taken unchecked from the environment can fill its process
+// table.
 #pragma once
 
 #include <algorithm>
+#include <cerrno>
 #include <condition_variable>
 #include <cstdlib>
 #include <functional>
 #include <mutex>
+#include <optional>
 #include <thread>
 #include <vector>
 
 namespace keysmith {
+
+// The most threads a pool starts: this many per hardware thread. More buys
+// nothing on compute-bound loops; the command line refuses a larger
+// --threads or $KEYSMITH_THREADS as a usage error, and the pool caps any
+// other request here.
+inline constexpr long kMaxThreadsPerCore = 4;
+inline long hardware_threads() { return static_cast<long>(std::max(1u, std::thread::hardware_concurrency())); }
+inline long max_threads() { return kMaxThreadsPerCore * hardware_threads(); }
+
+// $KEYSMITH_THREADS as a thread count: a whole number from 1 to
+// max_threads(), else nothing (unset, or not such a number).
+inline std::optional<long> environment_threads() {
+  const char* env = std::getenv("KEYSMITH_THREADS");
+  if (!env || !*env) return std::nullopt;
+  char* end = nullptr;
+  errno = 0;
+  const long value = std::strtol(env, &end, 10);
+  if (errno != 0 || *end != '\0' || value < 1 || value > max_threads()) return std::nullopt;
+  return value;
+}
 
 class ThreadPool {
  public:
@@ -71,10 +95,8 @@ class ThreadPool {
   ~ThreadPool() { stop_workers(); }
 
   void start_workers(long count) {
-    if (count <= 0) {
-      count = static_cast<long>(std::max(1u, std::thread::hardware_concurrency()));
-      if (const char* env = std::getenv("KEYSMITH_THREADS"); env && std::atol(env) > 0) count = std::atol(env);
-    }
+    if (count <= 0) count = environment_threads().value_or(hardware_threads());
+    count = std::min(count, max_threads());
     stop_ = false;
     for (long t = 1; t < count; ++t) workers_.emplace_back([this] { worker(); });
   }

@@ -88,21 +88,25 @@ inline Quat rotation_quaternion(const Mat3& R) {
   return q;
 }
 
-// slerp(identity, q, w) = q^w for a unit quaternion with q.w() >= 0.
-inline Quat quaternion_power(const Quat& q, double w) {
+// Half the rotation vector of a unit quaternion with q.w() >= 0: h a for
+// q = (cos h, sin h a), the quaternion's logarithm. atan2(s, w) / s stays
+// accurate as s -> 0 (it tends to 1 / w), so no switch to a first-order
+// form is needed.
+inline Vec3 half_rotation_vector(const Quat& q) {
   const double s = q.vec().norm();
-  if (s < 1e-12) {
-    // Near identity q^w = (1, w v) to first order; normalising keeps it unit.
-    Quat p(1.0, w * q.x(), w * q.y(), w * q.z());
-    return p.normalized();
-  }
-  const double half = std::atan2(s, q.w());  // half the rotation angle
-  const Vec3 axis = q.vec() / s;
-  const double h = w * half;
-  Quat p;
-  p.w() = std::cos(h);
-  p.vec() = std::sin(h) * axis;
-  return p;
+  if (s == 0) return Vec3::Zero();
+  return (std::atan2(s, q.w()) / s) * q.vec();
+}
+
+// The unit quaternion (cos |v|, sin |v| v / |v|) of half a rotation vector:
+// the inverse of half_rotation_vector.
+inline Quat quaternion_exp(const Vec3& v) {
+  const double s = v.norm();
+  if (s == 0) return Quat::Identity();
+  Quat q;
+  q.w() = std::cos(s);
+  q.vec() = (std::sin(s) / s) * v;
+  return q;
 }
 
 // Symmetric 3x3 stored as 6 numbers (xx, yy, zz, xy, xz, yz).
@@ -133,19 +137,20 @@ inline Mat3 sym_exp(const Mat3& L) {
 }
 
 // The blended mapping of docs/method.md §4 for one triangle, accumulated one
-// example at a time (in the training order: the product does not commute):
-//   Rot = prod over m of q_m^{w_m},  Sym = exp(sum over m of w_m log Y_m),
+// example at a time. Both parts are weighted sums of logarithms, so the blend
+// does not depend on the order of the examples:
+//   Rot = exp(sum over m of w_m log q_m),  Sym = exp(sum over m of w_m log Y_m),
 //   Blend = Rot * Sym.
 class BlendAccumulator {
  public:
   void add(const Quat& q, const Sym6& log_Y, double w) {
-    rot_ = rot_ * quaternion_power(q, w);
+    v_ += w * half_rotation_vector(q);
     L_ += w * log_Y;
   }
-  Mat3 mapping() const { return rot_.normalized().toRotationMatrix() * sym_exp(sym_unpack(L_)); }
+  Mat3 mapping() const { return quaternion_exp(v_).toRotationMatrix() * sym_exp(sym_unpack(L_)); }
 
  private:
-  Quat rot_ = Quat::Identity();
+  Vec3 v_ = Vec3::Zero();
   Sym6 L_ = Sym6::Zero();
 };
 

@@ -9,9 +9,11 @@
 #include <limits>
 #include <optional>
 #include <unordered_map>
+#include <vector>
 
 #include "compute/math/parallel_for.h"
 #include "host/core/embree_scene.h"
+#include "host/core/mesh.h"
 #include "host/core/mesh_ops.h"
 
 namespace keysmith {
@@ -24,18 +26,34 @@ struct ClosestPointIndex::Impl {
   std::vector<uint8_t> boundary_edge;    // 3 per primitive: edge (corner c, corner c+1) is open
   std::vector<uint8_t> boundary_vertex;  // #V
   std::optional<EmbreeScene> embree;     // made last, once the subset is known
+  // Distances within `tie` of the nearest are ties, decided by the lowest
+  // triangle index; `slack` widens Embree's float culling radius. Both scale
+  // with the mesh's size and distance from the origin (see the constructor).
+  double tie = 0, slack = 0;
   ClosestHit query(const Eigen::Vector3d& p, const Eigen::Vector3d& n, double radius, double min_cos) const;
 };
 
 namespace {
+
+// A query collects every compatible point within the tie tolerance of the
+// nearest found so far; the nearest decides the set, the lowest triangle
+// index the winner. Ties are common (a point nearest to an edge or corner
+// that several triangles share), and without a rule that ignores rounding,
+// which of them wins would depend on where the mesh stands: a moved or
+// turned character would get other correspondence rows.
+struct Candidate {
+  ClosestHit hit;
+  int primitive = -1;
+};
 
 struct Query {
   const ClosestPointIndex::Impl* index;
   Eigen::Vector3d p, n;
   bool test_normal;
   double min_cos;
-  ClosestHit best;
-  int primitive = -1;
+  double radius;                           // no point at or beyond it
+  double nearest;                          // the nearest distance found so far (radius at first)
+  std::vector<Candidate>& near;            // within tie of `nearest` when found (the thread's scratch)
 };
 
 bool visit(RTCPointQueryFunctionArguments* args) {
@@ -47,14 +65,23 @@ bool visit(RTCPointQueryFunctionArguments* args) {
   const Eigen::Vector3d w = closest_on_triangle(q->p, a, b, c);
   const Eigen::Vector3d x = w(0) * a + w(1) * b + w(2) * c;
   const double d = (x - q->p).norm();
-  if (!(d < q->best.distance)) return false;
-  q->best.triangle = t;
-  q->best.point = x;
-  q->best.barycentric = w;
-  q->best.distance = d;
-  q->primitive = static_cast<int>(args->primID);
-  args->query->radius = static_cast<float>(d);
-  return true;
+  if (!(d < q->radius) || !(d <= q->nearest + ix->tie)) return false;
+  Candidate found;
+  found.hit.triangle = t;
+  found.hit.point = x;
+  found.hit.barycentric = w;
+  found.hit.distance = d;
+  found.primitive = static_cast<int>(args->primID);
+  q->near.push_back(found);
+  if (d < q->nearest) {
+    q->nearest = d;
+    // Float culling: the query sphere, widened by the slack, still reaches
+    // every triangle whose exact distance ties.
+    args->query->radius =
+        std::nextafter(static_cast<float>(d + ix->tie + ix->slack), std::numeric_limits<float>::infinity());
+    return true;
+  }
+  return false;
 }
 
 }  // namespace
@@ -125,6 +152,13 @@ ClosestPointIndex::ClosestPointIndex(const Eigen::MatrixXd& V, const Eigen::Matr
     }
   }
 
+  // Exact ties differ by double rounding, about 1e-16 of the coordinates'
+  // magnitude; Embree's float copy of the mesh is off by up to 6e-8 of it.
+  // 1e-9 and 1e-6 of the size plus the distance from the origin stand far
+  // above each and far below any distance that tells two surfaces apart.
+  const double magnitude = V.rows() > 0 ? bounding_box_diagonal(V) + V.cwiseAbs().maxCoeff() : 0.0;
+  ix.tie = 1e-9 * magnitude;
+  ix.slack = 1e-6 * magnitude;
   ix.embree.emplace("closest-point index", "verbose=0");
   ix.embree->add_triangles(V, F, ix.triangles);
   ix.embree->commit();
@@ -136,31 +170,36 @@ const Eigen::MatrixXd& ClosestPointIndex::triangle_normals() const { return impl
 
 ClosestHit ClosestPointIndex::Impl::query(const Eigen::Vector3d& p, const Eigen::Vector3d& n, double radius,
                                           double min_cos) const {
-  Query q{this, p, n, n.squaredNorm() > 0, min_cos, {}, -1};
-  q.best.distance = radius;
+  static thread_local std::vector<Candidate> scratch;
+  scratch.clear();
+  Query q{this, p, n, n.squaredNorm() > 0, min_cos, radius, radius, scratch};
   if (triangles.empty()) return ClosestHit{};
   RTCPointQuery query;
   query.x = static_cast<float>(p(0));
   query.y = static_cast<float>(p(1));
   query.z = static_cast<float>(p(2));
   query.time = 0.f;
-  // Rounded up so that float rounding never drops a point at exactly `radius`.
-  query.radius = std::nextafter(static_cast<float>(radius), std::numeric_limits<float>::infinity());
+  // Widened so that float rounding never drops a point at exactly `radius`.
+  query.radius = std::nextafter(static_cast<float>(radius + slack), std::numeric_limits<float>::infinity());
   RTCPointQueryContext context;
   rtcInitPointQueryContext(&context);
   rtcPointQuery(embree->scene(), &query, &context, visit, &q);
-  if (q.primitive < 0) return ClosestHit{};
+  const Candidate* winner = nullptr;
+  for (const Candidate& c : q.near)
+    if (c.hit.distance <= q.nearest + tie && (!winner || c.hit.triangle < winner->hit.triangle)) winner = &c;
+  if (!winner) return ClosestHit{};
+  ClosestHit best = winner->hit;
   // On the boundary: the point sits on an open edge (its opposite corner's
   // weight is 0) or on a corner that is a boundary vertex.
-  const Eigen::Vector3d& w = q.best.barycentric;
-  const int t = q.best.triangle;
+  const Eigen::Vector3d& w = best.barycentric;
+  const int t = best.triangle;
   for (int c = 0; c < 3; ++c) {
     const int opposite = (c + 2) % 3;  // edge (c, c+1) has weight 0 at corner c+2
-    if (w(opposite) == 0.0 && boundary_edge[3 * static_cast<size_t>(q.primitive) + static_cast<size_t>(c)])
-      q.best.on_boundary = true;
-    if (w(c) == 1.0 && boundary_vertex[static_cast<size_t>(F(t, c))]) q.best.on_boundary = true;
+    if (w(opposite) == 0.0 && boundary_edge[3 * static_cast<size_t>(winner->primitive) + static_cast<size_t>(c)])
+      best.on_boundary = true;
+    if (w(c) == 1.0 && boundary_vertex[static_cast<size_t>(F(t, c))]) best.on_boundary = true;
   }
-  return q.best;
+  return best;
 }
 
 ClosestHit ClosestPointIndex::closest(const Eigen::Vector3d& p, const Eigen::Vector3d& normal, double radius,

@@ -1,5 +1,6 @@
 #include "host/core/mesh_ops.h"
 
+#include <Eigen/Eigenvalues>
 #include <Eigen/Geometry>
 
 #include <algorithm>
@@ -9,6 +10,19 @@
 #include <unordered_map>
 
 namespace keysmith {
+
+Eigen::Matrix3d principal_axes(const Eigen::MatrixXd& V) {
+  if (V.rows() < 2) return Eigen::Matrix3d::Identity();
+  const Eigen::MatrixXd centred = V.rowwise() - V.colwise().mean();
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> axes(centred.transpose() * centred);
+  return axes.eigenvectors();
+}
+
+double principal_diagonal(const Eigen::MatrixXd& V) {
+  if (V.rows() == 0) return 0.0;
+  const Eigen::MatrixXd along = V * principal_axes(V);
+  return (along.colwise().maxCoeff() - along.colwise().minCoeff()).norm();
+}
 
 Eigen::MatrixXd vertex_normals(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F, Seams seams) {
   if (seams == Seams::shared) return vertex_normals(V, F, coincident_vertex_groups(V));

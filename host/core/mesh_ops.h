@@ -13,6 +13,19 @@
 
 namespace keysmith {
 
+// The diagonal of V's bounding box in V's own principal axes (the
+// eigenvectors of its vertices' covariance): the length every stage of the
+// method measures distances against (search radii, kept-rest distances,
+// border widths). Unlike the bounding box in the file's axes it is the same
+// for V under any rotation and translation, and scales with V, so a
+// character placed otherwise gets the same result in its own frame
+// (docs/method.md, "Invariances"). On a character modelled along the file's
+// axes the two agree to about 1% (ICT face 26.83 against 27.08).
+double principal_diagonal(const Eigen::MatrixXd& V);
+// Those axes: the covariance's unit eigenvectors as columns, by increasing
+// variance (the identity for fewer than two vertices).
+Eigen::Matrix3d principal_axes(const Eigen::MatrixXd& V);
+
 // How vertex_normals treats vertices duplicated at one position (UV seams).
 enum class Seams {
   separate,  // each vertex has the normal of its own triangles only

@@ -28,6 +28,37 @@ std::string read_file(const fs::path& p) {
 
 }  // namespace
 
+bool obj_folder_replaceable(const std::string& folder, std::string& why) {
+  std::error_code ec;
+  const fs::file_status status = fs::symlink_status(folder, ec);
+  if (ec || status.type() == fs::file_type::not_found) return true;
+  if (status.type() != fs::file_type::directory) {
+    why = "it is not a folder";
+    return false;
+  }
+  bool marked = false;
+  std::string other;
+  int entries = 0;
+  for (fs::directory_iterator it(folder, ec), end; !ec && it != end; it.increment(ec)) {
+    ++entries;
+    const fs::path& p = it->path();
+    const fs::file_status s = it->symlink_status(ec);
+    if (p.filename() == kObjFolderMark && fs::is_regular_file(s))
+      marked = true;
+    else if (!(fs::is_regular_file(s) && p.extension() == ".obj") && other.empty())
+      other = p.filename().string();
+  }
+  if (ec) {
+    why = "cannot list it: " + ec.message();
+    return false;
+  }
+  if (entries == 0 || (marked && other.empty())) return true;
+  why = marked ? "it holds '" + other + "', which keysmith did not write"
+               : "it holds " + std::to_string(entries) + " entries that are no keysmith output (" +
+                     (other.empty() ? std::string("OBJ files without keysmith's mark") : "'" + other + "'") + ")";
+  return false;
+}
+
 ObjFolderWriter::ObjFolderWriter(const std::string& folder, const Mesh& neutral, const std::string& staging)
     : folder_(folder),
       staging_(staging.empty() ? folder + ".tmp-" + std::to_string(::getpid()) : staging),
@@ -86,6 +117,10 @@ size_t ObjFolderWriter::resume(const std::vector<Record>& done) {
 
 void ObjFolderWriter::finish() {
   std::error_code ec;
+  write_text_atomically((fs::path(staging_) / kObjFolderMark).string(),
+                        "keysmith OBJ folder output: a later keysmith run may replace this folder\n");
+  std::string why;
+  if (!obj_folder_replaceable(folder_, why)) fail(folder_, why + "; keysmith replaces only an empty folder or its own");
   if (fs::exists(folder_, ec)) {
     // rename() does not replace a folder that holds files: move it aside first.
     const std::string old = folder_ + ".old-" + std::to_string(::getpid());

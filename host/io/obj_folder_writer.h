@@ -14,6 +14,16 @@
 
 namespace keysmith {
 
+// The file every OBJ folder keysmith writes holds: the mark that lets a
+// later run replace it (obj_folder_replaceable).
+inline constexpr const char* kObjFolderMark = ".keysmith-output";
+
+// Whether an OBJ-folder output may go to `folder`: it does not exist, or is
+// an empty folder, or is an earlier keysmith OBJ folder output (it holds
+// kObjFolderMark and nothing but .obj files besides). Anything else would
+// be destroyed by the replacement; `why` then says what is in the way.
+bool obj_folder_replaceable(const std::string& folder, std::string& why);
+
 class ObjFolderWriter {
  public:
   // Starts `folder` with `neutral`. `staging`: where the files wait (kept
@@ -40,8 +50,10 @@ class ObjFolderWriter {
   // removes every other shape file. Returns how many it took.
   size_t resume(const std::vector<Record>& done);
 
-  // Renames the staging folder to the destination (an existing folder there
-  // is replaced). Throws InputError "<folder>: cannot write: <reason>".
+  // Marks the staging folder (kObjFolderMark) and renames it to the
+  // destination; an existing folder there is replaced only when
+  // obj_folder_replaceable allows it. Throws InputError "<folder>: cannot
+  // write: <reason>".
   void finish();
 
  private:

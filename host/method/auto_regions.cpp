@@ -446,6 +446,9 @@ Regions automatic_regions(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F,
                           const std::vector<Eigen::MatrixXd>& displacements, const AutoRegionOptions& options) {
   const Eigen::Index m = F.rows();
   const int k = static_cast<int>(std::clamp<Eigen::Index>(options.count, 1, m));
+  // The file's bounding box, not principal_diagonal: the regions stay those
+  // the defaults of --regions auto were chosen with. They are the same for a
+  // moved or scaled target, not for a turned one (docs/method.md, "Invariances").
   const double diag = bounding_box_diagonal(V);
   const auto fields = static_cast<Eigen::Index>(displacements.size());
   // Features: centroid / diagonal, and each field's centroid displacement

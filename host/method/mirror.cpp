@@ -136,7 +136,7 @@ Eigen::MatrixXd MirrorMap::mirror_displacement(const Eigen::MatrixXd& D, const E
 
 MirrorMap find_mirror_map(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F) {
   if (V.rows() == 0 || F.rows() == 0) throw NumericalError("mirror map: the mesh is empty");
-  const double diagonal = bounding_box_diagonal(V);
+  const double diagonal = principal_diagonal(V);
   const ClosestPointIndex index(V, F);
   // Seams::separate keeps the fitted map as it was: shared normals differ at seam copies (240 of Godette's vertices).
   const Eigen::MatrixXd normals = vertex_normals(V, F, Seams::separate);

@@ -13,6 +13,7 @@
 namespace keysmith {
 
 PoissonSystem::PoissonSystem(const Eigen::MatrixXd& V0, const RestFrames& rest, const TrianglePairs& pairs) : V0_(V0) {
+  axes_ = keysmith::principal_axes(V0);
   const int n = static_cast<int>(V0.rows());
   const Eigen::MatrixXi& F = rest.F;
 
@@ -220,17 +221,19 @@ void anchor_displacement(Eigen::MatrixXd& D, const Eigen::MatrixXd& reference, c
     const int first = start[q], last = start[q + 1];
     if (first == last) continue;
     for (int a = 0; a < 3; ++a) {
+      const Eigen::Vector3d axis = system.principal_axes().col(a);
       values.resize(static_cast<size_t>(last - first));
       for (int e = first; e < last; ++e)
-        values[static_cast<size_t>(e - first)] = reference(vertex[e], a) - D(vertex[e], a);
+        values[static_cast<size_t>(e - first)] = (reference.row(vertex[e]) - D.row(vertex[e])).dot(axis);
       // Median; for an even count the mean of the two middle values, so that
-      // median(-x) = -median(x) and a shape offset by t comes back exactly.
+      // median(-x) = -median(x) (either sign of an axis gives one shift) and
+      // a shape offset by t comes back exactly.
       const size_t mid = values.size() / 2;
       std::nth_element(values.begin(), values.begin() + static_cast<long>(mid), values.end());
       double shift = values[mid];
       if (values.size() % 2 == 0)
         shift = 0.5 * (shift + *std::max_element(values.begin(), values.begin() + static_cast<long>(mid)));
-      for (int e = first; e < last; ++e) D(vertex[e], a) += shift;
+      for (int e = first; e < last; ++e) D.row(vertex[e]) += shift * axis.transpose();
     }
   }
 }

@@ -59,11 +59,15 @@ class PoissonSystem {
   // .. piece_start[q + 1] - 1].
   const std::vector<int>& piece_start() const { return piece_start_; }
   const std::vector<int>& piece_vertex() const { return piece_vertex_; }
+  // The principal axes of the rest positions (columns): the axes the anchor
+  // takes its medians along, which turn with the character.
+  const Eigen::Matrix3d& principal_axes() const { return axes_; }
 
  private:
   void factor(const Eigen::SparseMatrix<double>& K, int unknowns);
 
   Eigen::MatrixXd V0_;
+  Eigen::Matrix3d axes_ = Eigen::Matrix3d::Identity();
   Eigen::VectorXi piece_;
   int piece_count_ = 0;
   std::vector<int> piece_start_, piece_vertex_;
@@ -83,7 +87,9 @@ class PoissonSystem {
 
 // Per-piece translation in displacement form: shifts each connected piece of
 // the displacement D (#V x 3) so that the median, over the piece's vertices
-// and per axis, of reference - D equals zero. `reference` is the displacement
+// and along each of the rest mesh's principal axes, of reference - D equals
+// zero. The principal axes, not the file's, so that a turned character gets
+// the same shift turned (docs/method.md, "Invariances"). `reference` is the displacement
 // the result should follow: the source's own displacement carried to the
 // target for plain transfer, the examples' for retarget. The median makes the
 // still majority of a piece (the forehead of a jawOpen) stay put without being

@@ -1,11 +1,13 @@
 #include "host/method/target_model.h"
 
+#include "host/core/mesh_ops.h"
+
 namespace keysmith {
 
 TargetModel prepare_target(const BlendshapeSet& target) {
   TargetModel t;
   t.set = &target;
-  t.diagonal = bounding_box_diagonal(target.neutral.V);
+  t.diagonal = principal_diagonal(target.neutral.V);
   // Coincident within 1e-9 of the diagonal in every shape: float32 files
   // store seam copies bit-identically, so this only absorbs rounding.
   t.weld = weld_coincident_vertices(target.neutral.V, target.shapes, 1e-9 * t.diagonal);

@@ -22,7 +22,7 @@ struct TargetModel {
   RestFrames rest;     // on welded vertices, triangles in file order
   TrianglePairs identity_rows;
   std::unique_ptr<PoissonSystem> identity_system;
-  double diagonal = 0;  // bounding-box diagonal of the neutral
+  double diagonal = 0;  // principal_diagonal of the neutral (mesh_ops.h)
 };
 
 // Welds `target`'s coincident vertices, computes its rest frames and factors

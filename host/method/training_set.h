@@ -43,9 +43,9 @@ struct TrainingExample {
 };
 
 struct TrainingSet {
-  // In blend order (§4: the product of quaternion powers does not commute):
-  // the target file's morph-target order, mirrored examples after the
-  // artist's.
+  // In the target file's morph-target order, mirrored examples after the
+  // artist's: the order of the weights' columns and of the report. The
+  // blend itself (§4) does not depend on it.
   std::vector<TrainingExample> examples;
   // Which examples a shape's blend may use: all, or with MirrorUse::own_shape
   // (and off) only the artist's.

@@ -1,18 +1,13 @@
 // Unit quaternions for the rotation part of the blend (docs/method.md §4). In
 // registers a quaternion is vec4(x, y, z, w); in storage it is (w, x, y, z)
-// (compute/kernels.h). Mirrors tri::rotation_quaternion and
-// tri::quaternion_power of compute/math/triangle_math.h, and Eigen's
-// Quaternion product and toRotationMatrix.
+// (compute/kernels.h). Mirrors tri::rotation_quaternion,
+// tri::half_rotation_vector and tri::quaternion_exp of
+// compute/math/triangle_math.h, and Eigen's toRotationMatrix.
 #ifndef KEYSMITH_QUATERNION_GLSL
 #define KEYSMITH_QUATERNION_GLSL
 
 vec4 quat_from_storage(vec4 wxyz) { return vec4(wxyz.y, wxyz.z, wxyz.w, wxyz.x); }
 vec4 quat_to_storage(vec4 q) { return vec4(q.w, q.x, q.y, q.z); }
-
-// Hamilton product a * b.
-vec4 quat_mul(vec4 a, vec4 b) {
-  return vec4(a.w * b.xyz + b.w * a.xyz + cross(a.xyz, b.xyz), a.w * b.w - dot(a.xyz, b.xyz));
-}
 
 // Quaternion of a rotation matrix (Shepperd's method, as Eigen: the largest of
 // w, x, y, z is taken from the diagonal so that no square root of a small
@@ -81,15 +76,24 @@ vec2 sin_cos(float h) {
   return vec2(-c, s);
 }
 
-// slerp(identity, q, w) = q^w. Below a vector part of 1e-6 the first-order
-// form (1, w v), normalised, equals the exact one to float rounding (the
-// neglected terms are of order (w |v|)^2 = 1e-12); the CPU reference switches
-// at 1e-12 in double for the same reason.
-vec4 quat_power(vec4 q, float w) {
+// log q = h a for q = (sin h a, cos h) with w >= 0: half the rotation vector.
+// Below a vector part of 1e-6, h / sin h = 1 to float rounding (the neglected
+// term is h^2 / 6 < 2e-13), so the vector part itself is returned.
+vec3 quat_log(vec4 q) {
   const float s = length(q.xyz);
-  if (s < 1e-6) return normalize(vec4(w * q.xyz, 1.0));
-  const vec2 sc = sin_cos(w * atan2_upper(s, q.w));  // w times half the rotation angle
-  return vec4(sc.x * (q.xyz / s), sc.y);
+  if (s < 1e-6) return q.xyz;
+  return (atan2_upper(s, q.w) / s) * q.xyz;
+}
+
+// exp(v) = (sin |v| v / |v|, cos |v|), the inverse of quat_log. Below 1e-6
+// the first-order form (v, 1), normalised, equals it to float rounding (the
+// neglected terms are of order |v|^2 = 1e-12); the CPU reference is exact in
+// double.
+vec4 quat_exp(vec3 v) {
+  const float s = length(v);
+  if (s < 1e-6) return normalize(vec4(v, 1.0));
+  const vec2 sc = sin_cos(s);
+  return vec4(sc.x * (v / s), sc.y);
 }
 
 // Rotation matrix of a unit quaternion.

@@ -2,7 +2,10 @@
 from its zip into Debian's Blender 3.4 (headless), with the bundled example's
 source and target imported as objects, the panel's Retarget must give the
 target the shape keys `keysmith retarget` writes for the same shapes, at the
-same positions (1e-5 of the diagonal).
+same positions (1e-5 of the diagonal), matched by vertex index; a target
+with a loose vertex (which the glTF export drops) is refused before keysmith
+runs, and a result that does not fit the object's faces is refused, each
+naming the object.
 
   python3 tests/blender/test_addon.py --keysmith build/tools/keysmith [--blender blender]
 Exit 0: passed; 1: failed; 77: Blender is missing (a failure under CI)."""
@@ -61,6 +64,13 @@ def main():
             print(("ok    " if worst < 1e-5 else "FAIL  ") + f"{name}: {worst:.2e} of the diagonal from the CLI's")
             if worst >= 1e-5:
                 failures.append(name)
+        refusals = [("loose vertex", got["loose"][1], ["'Loose'", "1 loose vertex"]),
+                    ("other faces", got["faces"], ["'Holed'", "other faces"])]
+        for what, message, words in refusals:
+            good = all(w in message for w in words)
+            print(("ok    " if good else "FAIL  ") + f"{what}: {message or 'not refused'}")
+            if not good:
+                failures.append(what)
         print("passed" if not failures else "failed: " + ", ".join(failures))
         return 1 if failures else 0
     finally:

@@ -2,7 +2,9 @@
 imported into Blender 3.4 and exported again with Blender's defaults, as an
 artist who touches the file would; the export must keep keysmith's vertices,
 their order and every shape, so that the re-exported file serves as a target
-with the original markers and gives the same result as the original file.
+with the original markers and gives the same result as the original file,
+and a retarget onto the re-export of a whole result (its shape keys in the
+result's order) with the artist's examples gives that result back.
 A file without normals, which Blender shades flat and exports split at every
 triangle corner, is refused by the markers' round-trip guard (exit 2).
 
@@ -114,6 +116,19 @@ def main():
              "--out", result, "--quiet"])
     difference = max_difference(on_original, on_export) / diagonal
     check(difference < 1e-5, f"transfer onto the export equals transfer onto the original ({difference:.2e})")
+
+    # Retarget onto the re-export of a whole result, whose shape keys Blender
+    # keeps in the result's order (the source's, not the artist's): with the
+    # artist's shapes as the examples, the result comes back.
+    whole, whole_again = os.path.join(work, "whole.glb"), os.path.join(work, "whole_export.glb")
+    run([ks, "retarget", "--source", src, "--target", tgt, "--out", whole, "--quiet"])
+    blender_roundtrip(a.blender, whole, whole_again, work)
+    examples = ",".join(read_shapes(tgt)[1])
+    again_result = os.path.join(work, "on_whole_export.glb")
+    run([ks, "retarget", "--source", src, "--target", whole_again, "--examples", examples, "--out", again_result,
+         "--quiet"])
+    difference = max_difference(whole, again_result) / diagonal
+    check(difference < 1e-5, f"retarget onto the export of a result gives that result ({difference:.2e})")
 
     # Without normals Blender splits every corner; the markers no longer fit.
     flat_again = os.path.join(work, "blender_export_flat.glb")

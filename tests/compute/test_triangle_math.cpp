@@ -1,6 +1,7 @@
 // Mathematical identities of the per-triangle reference (docs/method.md §0, §4).
 #include <gtest/gtest.h>
 
+#include <numbers>
 #include <random>
 
 #include "compute/kernels.h"
@@ -140,18 +141,23 @@ TEST(TriangleMath, SymmetricLogExpRoundTrip) {
   }
 }
 
-TEST(TriangleMath, SlerpEndpointsAndShortArc) {
+TEST(TriangleMath, QuaternionLogAndExpAreInversesAndScaledLogsAreSlerp) {
   std::mt19937 rng(5);
   for (int trial = 0; trial < 200; ++trial) {
     const Quat q = ks::tri::rotation_quaternion(Quat::UnitRandom().toRotationMatrix());
     EXPECT_GE(q.w(), 0.0);
-    EXPECT_LT(ks::tri::quaternion_power(q, 0.0).angularDistance(Quat::Identity()), kTight);
-    EXPECT_LT(ks::tri::quaternion_power(q, 1.0).angularDistance(q), 1e-9);
-    // Halfway: twice the half-power is the whole rotation, and the angle halves.
-    const Quat h = ks::tri::quaternion_power(q, 0.5);
-    EXPECT_LT((h * h).angularDistance(q), 1e-9);
-    EXPECT_NEAR(h.angularDistance(Quat::Identity()), 0.5 * q.angularDistance(Quat::Identity()), 1e-9);
+    const ks::tri::Vec3 v = ks::tri::half_rotation_vector(q);
+    EXPECT_LE(v.norm(), 0.5 * std::numbers::pi + kTight);  // the short arc
+    EXPECT_LT(ks::tri::quaternion_exp(v).angularDistance(q), 1e-9);
+    EXPECT_LT(ks::tri::quaternion_exp(0.0 * v).angularDistance(Quat::Identity()), kTight);
+    // exp(w log q) = slerp(1, q, w).
+    for (const double w : {0.25, 0.5, 0.8})
+      EXPECT_LT(ks::tri::quaternion_exp(w * v).angularDistance(Quat::Identity().slerp(w, q)), 1e-9);
   }
+  // Near the identity the logarithm keeps its relative accuracy.
+  const Quat tiny(std::sqrt(1.0 - 1e-18), 1e-9, 0.0, 0.0);
+  EXPECT_NEAR(ks::tri::half_rotation_vector(tiny).x() / 1e-9, 1.0, 1e-12);
+  EXPECT_EQ(ks::tri::half_rotation_vector(Quat::Identity()).norm(), 0.0);
 }
 
 TEST(TriangleMath, BlendOneHotReturnsThatMapping) {
@@ -175,6 +181,43 @@ TEST(TriangleMath, BlendOneHotReturnsThatMapping) {
   }
   // Zero weights give the identity.
   EXPECT_LT((ks::tri::blend_mapping(quats, logs, Eigen::VectorXd::Zero(P)) - Mat3::Identity()).norm(), kTight);
+}
+
+// The blend is a weighted sum of logarithms: any order of the examples gives
+// the same mapping (a product of quaternion powers would not), and where the
+// rotations share an axis it is their product of powers.
+TEST(TriangleMath, BlendDoesNotDependOnTheOrderOfTheExamples) {
+  std::mt19937 rng(8);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  const int P = 5;
+  for (int trial = 0; trial < 100; ++trial) {
+    Eigen::Matrix<double, Eigen::Dynamic, 4> quats(P, 4);
+    Eigen::Matrix<double, Eigen::Dynamic, 6> logs(P, 6);
+    Eigen::VectorXd w(P);
+    for (int m = 0; m < P; ++m) {
+      Mat3 R, Y;
+      ASSERT_TRUE(ks::tri::polar_decomposition(random_mapping(rng), R, Y));
+      const Quat q = ks::tri::rotation_quaternion(R);
+      quats.row(m) << q.w(), q.x(), q.y(), q.z();
+      logs.row(m) = ks::tri::sym_pack(ks::tri::sym_log(Y)).transpose();
+      w(m) = u(rng);
+    }
+    std::vector<int> order = {3, 0, 4, 2, 1};
+    Eigen::Matrix<double, Eigen::Dynamic, 4> quats2(P, 4);
+    Eigen::Matrix<double, Eigen::Dynamic, 6> logs2(P, 6);
+    Eigen::VectorXd w2(P);
+    for (int m = 0; m < P; ++m) quats2.row(m) = quats.row(order[m]), logs2.row(m) = logs.row(order[m]), w2(m) = w(order[m]);
+    const Mat3 a = ks::tri::blend_mapping(quats, logs, w), b = ks::tri::blend_mapping(quats2, logs2, w2);
+    EXPECT_LT((a - b).norm(), 1e-12 * (1 + a.norm()));
+  }
+  const ks::tri::Vec3 axis = ks::tri::Vec3(1, 2, -1).normalized();
+  const Quat q1(Eigen::AngleAxisd(0.7, axis)), q2(Eigen::AngleAxisd(-0.3, axis));
+  Eigen::Matrix<double, 2, 4> quats;
+  quats << q1.w(), q1.x(), q1.y(), q1.z(), q2.w(), q2.x(), q2.y(), q2.z();
+  const Eigen::Matrix<double, 2, 6> logs = Eigen::Matrix<double, 2, 6>::Zero();
+  const Eigen::Vector2d w(0.5, 0.25);
+  const Mat3 product = Eigen::AngleAxisd(0.5 * 0.7 - 0.25 * 0.3, axis).toRotationMatrix();
+  EXPECT_LT((ks::tri::blend_mapping(quats, logs, w) - product).norm(), 1e-12);
 }
 
 TEST(TriangleMath, BlendNeverFlips) {

@@ -138,3 +138,24 @@ TEST(ClosestPoint, TriangleNormalsAreUnit) {
   ASSERT_EQ(n.rows(), 2);
   for (Eigen::Index t = 0; t < 2; ++t) EXPECT_NEAR((n.row(t) - kUp.transpose()).norm(), 0, kTol);
 }
+
+// A point at the same distance from two triangles (here on the edge they
+// share) goes to the lower triangle index, wherever the mesh stands: the
+// choice must not follow the rounding of its coordinates.
+TEST(ClosestPoint, TiesGoToTheLowerTriangleIndexWhereverTheMeshStands) {
+  Eigen::MatrixXd V(4, 3);
+  V << 0, 0, 0, 1, 0, 0, 0, 1, 0, 1, 1, 0;
+  Eigen::MatrixXi F(2, 3);
+  F << 0, 1, 2, 1, 3, 2;
+  for (const double offset : {0.0, 0.3, 1.7, 1234.5}) {
+    const Eigen::RowVector3d t(offset, -2.0 * offset, 0.5 * offset);
+    const Eigen::MatrixXd moved = V.rowwise() + t;
+    const ks::ClosestPointIndex index(moved, F);
+    for (const double s : {0.1, 0.37, 0.5, 0.81}) {
+      const Eigen::Vector3d p = (Eigen::RowVector3d(1.0 - s, s, 0.25) + t).transpose();
+      const ks::ClosestHit hit = index.closest(p, Eigen::Vector3d::Zero(), 10.0, -2.0);
+      EXPECT_EQ(hit.triangle, 0) << "offset " << offset << ", s " << s;
+      EXPECT_NEAR(hit.distance, 0.25, 1e-9);
+    }
+  }
+}

@@ -85,8 +85,8 @@ TEST(FidelityRealData, TheIssueSetOnMakeHumanToIctFaceIsAsEvaluationMdSays) {
   // half -> (plain transfer, default retarget), EVALUATION.md's table; the
   // worst vertex, far shapes and drift are published for the test half.
   const std::vector<std::pair<std::string, std::pair<Figures, Figures>>> published = {
-      {"validation", {{0.6143, 0.7296, 0, 0, 0}, {0.5585, 0.7300, 0, 0, 0}}},
-      {"test", {{0.6062, 0.6553, 5.44, 0.0299, 5}, {0.5243, 0.6447, 5.43, 0.0608, 4}}},
+      {"validation", {{0.6136, 0.7297, 0, 0, 0}, {0.5586, 0.7302, 0, 0, 0}}},
+      {"test", {{0.6052, 0.6549, 5.45, 0.0299, 5}, {0.5249, 0.6444, 5.44, 0.0603, 4}}},
   };
   for (const auto& [half, figures] : published) {
     ks::EvaluateOptions eval;

@@ -255,8 +255,8 @@ TEST_F(BatchJobs, ObjFolderOutputStreamsAndResumes) {
     EXPECT_EQ(slurp((fs::path(folder) / e.path().filename()).string()), slurp(e.path().string()))
         << e.path().filename();
   }
-  EXPECT_EQ(files, 1201u);
-  EXPECT_EQ(std::distance(fs::directory_iterator(folder), fs::directory_iterator()), 1201);
+  EXPECT_EQ(files, 1202u);  // Neutral.obj, 1200 shapes and keysmith's mark (obj_folder_writer.h)
+  EXPECT_EQ(std::distance(fs::directory_iterator(folder), fs::directory_iterator()), 1202);
   EXPECT_FALSE(fs::exists(folder + ".partial"));
 }
 

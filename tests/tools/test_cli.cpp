@@ -23,6 +23,7 @@ const std::string kRoot = KEYSMITH_SOURCE_DIR;
 const std::string kExample = kRoot + "/examples/ict_face";
 
 using keysmith::testing::CliRun;
+using keysmith::testing::run_binary;
 using keysmith::testing::slurp;
 
 class Cli : public ::testing::Test {
@@ -478,4 +479,65 @@ TEST_F(Cli, MisspeltShapeNamesGetASuggestion) {
   expect_bad_input(only, "--only names 'eyeBlinkLeft', which is not a source expression (did you mean 'eyeBlink_L'?)");
   const CliRun examples = run(job + " --examples jawOpn");
   expect_bad_input(examples, "(did you mean 'jawOpen'?)");
+}
+
+// The environment's settings are parsed like options (a shared machine's
+// process table, a log that floods): a thread count beyond 4 per hardware
+// thread, a non-number, an infinite or vanishing progress interval are each
+// a usage error naming the variable, before anything runs or is written.
+TEST_F(Cli, EnvironmentSettingsAreParsedLikeOptions) {
+  const std::string transfer = "transfer --source " + kExample + "/source.glb --target " + kExample +
+                               "/target.glb --backend cpu --out " + path("out.glb");
+  for (const std::string& setting :
+       {"KEYSMITH_THREADS=100000", "KEYSMITH_THREADS=2x", "KEYSMITH_THREADS=0", "KEYSMITH_PROGRESS_SECONDS=inf",
+        "KEYSMITH_PROGRESS_SECONDS=1e-300", "KEYSMITH_PROGRESS_SECONDS=nan"}) {
+    const CliRun r = run_binary("env " + setting + " " KEYSMITH_BINARY, transfer, dir_);
+    EXPECT_EQ(r.code, 1) << setting << ": " << r.err;
+    const std::string variable = setting.substr(0, setting.find('='));
+    EXPECT_EQ(r.err.rfind("error: $" + variable + " needs ", 0), 0u) << r.err;
+    EXPECT_EQ(stray_files(), 0) << setting;
+  }
+  const CliRun threads = run(transfer + " --threads 100000");
+  EXPECT_EQ(threads.code, 1) << threads.err;
+  EXPECT_NE(threads.err.find("--threads needs a whole number from 1 to "), std::string::npos) << threads.err;
+  const CliRun fine = run_binary("env KEYSMITH_THREADS=1 KEYSMITH_PROGRESS_SECONDS=0.5 " KEYSMITH_BINARY, transfer,
+                                 dir_);
+  EXPECT_EQ(fine.code, 0) << fine.err;
+}
+
+// An OBJ-folder output never destroys what keysmith did not write: a folder
+// holding the inputs themselves (or any other file) is refused before any
+// work with exit 2, and every file in it stays; an empty folder, and
+// keysmith's own earlier output (marked), are replaced.
+TEST_F(Cli, ObjFolderOutputNeverReplacesAFolderOfOtherFiles) {
+  const fs::path d = dir_ / "inputs";
+  fs::create_directories(d);
+  fs::copy_file(kExample + "/source.glb", d / "src.glb");
+  fs::copy_file(kExample + "/target.glb", d / "tgt.glb");
+  const std::string inputs = " --source " + (d / "src.glb").string() + " --target " + (d / "tgt.glb").string();
+  const CliRun refused = run("transfer --backend cpu --only jawOpen" + inputs + " --out " + d.string());
+  EXPECT_EQ(refused.code, 2) << refused.err;
+  EXPECT_NE(refused.err.find("it holds 2 entries that are no keysmith output"), std::string::npos) << refused.err;
+  EXPECT_EQ(std::count(refused.err.begin(), refused.err.end(), '\n'), 1) << refused.err;
+  EXPECT_TRUE(fs::exists(d / "src.glb") && fs::exists(d / "tgt.glb"));
+  EXPECT_EQ(std::distance(fs::directory_iterator(d), fs::directory_iterator()), 2);
+
+  const fs::path empty = dir_ / "empty";
+  fs::create_directories(empty);
+  EXPECT_EQ(run("transfer --backend cpu --only jawOpen" + inputs + " --out " + empty.string()).code, 0);
+  EXPECT_TRUE(fs::exists(empty / "Neutral.obj") && fs::exists(empty / ".keysmith-output"));
+  // Its own output again, and an OBJ folder without the mark refused.
+  const CliRun again = run("transfer --backend cpu --only jawOpen,eyeBlink_L" + inputs + " --out " + empty.string());
+  EXPECT_EQ(again.code, 0) << again.err;
+  EXPECT_TRUE(fs::exists(empty / "eyeBlink_L.obj"));
+  // A file of someone else's beside keysmith's own is refused too.
+  std::ofstream(empty / "notes.txt") << "mine\n";
+  const CliRun beside = run("transfer --backend cpu --only jawOpen" + inputs + " --out " + empty.string());
+  EXPECT_EQ(beside.code, 2) << beside.err;
+  EXPECT_NE(beside.err.find("it holds 'notes.txt', which keysmith did not write"), std::string::npos) << beside.err;
+  fs::remove(empty / "notes.txt");
+  fs::remove(empty / ".keysmith-output");
+  const CliRun unmarked = run("transfer --backend cpu --only jawOpen" + inputs + " --out " + empty.string());
+  EXPECT_EQ(unmarked.code, 2) << unmarked.err;
+  EXPECT_TRUE(fs::exists(empty / "eyeBlink_L.obj"));
 }

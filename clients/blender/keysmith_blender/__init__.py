@@ -8,8 +8,10 @@ and a markers file (for characters of different topology), and press
 Retarget (or Transfer, for plain deformation transfer). The add-on exports
 both objects as GLB files, runs the keysmith command line on them, shows its
 progress in the status bar, and brings the result back as shape keys on the
-target object (named as keysmith names them; an existing key of that name is
-replaced). keysmith's errors are shown as Blender reports.
+target object, vertex by vertex by index (named as keysmith names them; an
+existing key of that name is replaced). keysmith's errors are shown as
+Blender reports; an object with loose vertices, or a result that does not fit
+the target's vertices and faces, is refused with a report naming the object.
 
 The keysmith program is the one set in the add-on's preferences, else
 $KEYSMITH, else `keysmith` on PATH. Install: Edit > Preferences > Add-ons > Install..., and pick the
@@ -33,7 +35,6 @@ import tempfile
 
 import bpy
 from bpy.props import BoolProperty, EnumProperty, PointerProperty, StringProperty
-from mathutils import kdtree
 
 _PROGRESS = re.compile(r"(\d+)/(\d+) shapes")
 
@@ -125,9 +126,43 @@ def run_keysmith(args, on_progress):
     return process.wait(), errors, notes
 
 
+class MismatchError(Exception):
+    """The result does not fit the object (another vertex count or topology)."""
+
+
+def loose_vertex_count(mesh):
+    """Vertices in no face: the glTF export drops them, so the result would
+    not line up with the object's vertices."""
+    used = set()
+    for polygon in mesh.polygons:
+        used.update(polygon.vertices)
+    return len(mesh.vertices) - len(used)
+
+
+def _edges(mesh):
+    return {tuple(sorted(e.vertices)) for e in mesh.edges}
+
+
+def same_topology(mesh, result):
+    """True when `result` (triangles) is `mesh` (any polygons) triangulated,
+    vertex for vertex: n - 2 triangles per n-sided polygon, every edge of the
+    mesh an edge of the result, and one more edge per polygon corner beyond
+    three (the diagonals of its triangulation) and no other."""
+    if len(mesh.vertices) != len(result.vertices):
+        return False
+    if len(result.polygons) != sum(len(p.vertices) - 2 for p in mesh.polygons):
+        return False
+    edges, result_edges = _edges(mesh), _edges(result)
+    diagonals = sum(len(p.vertices) - 3 for p in mesh.polygons)
+    return edges <= result_edges and len(result_edges) == len(edges) + diagonals
+
+
 def apply_result(result_path, target):
-    """The result's shape keys onto `target`, vertex by vertex (matched by
-    position, so that a vertex the export split comes back to its own)."""
+    """The result's shape keys onto `target`, vertex by vertex by index: the
+    exported GLB keeps Blender's vertex order and keysmith's result the
+    target file's, so vertex i of the result is vertex i of the object
+    (tests/blender/test_roundtrip.py proves the order survives). Raises
+    MismatchError, naming the object, when the result does not fit it."""
     before = set(bpy.data.objects)
     bpy.ops.import_scene.gltf(filepath=result_path)
     imported = [o for o in bpy.data.objects if o not in before]
@@ -136,22 +171,21 @@ def apply_result(result_path, target):
         if len(meshes) != 1:
             raise RuntimeError("keysmith's result has %d meshes with shape keys" % len(meshes))
         result = meshes[0]
-        keys = result.data.shape_keys.key_blocks
-        basis = keys[0]
-        tree = kdtree.KDTree(len(basis.data))
-        for i, point in enumerate(basis.data):
-            tree.insert(point.co, i)
-        tree.balance()
         mesh = target.data
-        match = [tree.find(v.co)[1] for v in mesh.vertices]
+        if len(result.data.vertices) != len(mesh.vertices):
+            raise MismatchError("'%s' has %d vertices and keysmith's result %d: it does not fit the object"
+                                % (target.name, len(mesh.vertices), len(result.data.vertices)))
+        if not same_topology(mesh, result.data):
+            raise MismatchError("'%s' and keysmith's result have the same vertex count but other faces: "
+                                "it does not fit the object" % target.name)
+        keys = result.data.shape_keys.key_blocks
         if not mesh.shape_keys:
             target.shape_key_add(name="Basis", from_mix=False)
         names = []
+        coordinates = [0.0] * (3 * len(mesh.vertices))
         for key in list(keys)[1:]:
             block = mesh.shape_keys.key_blocks.get(key.name) or target.shape_key_add(name=key.name, from_mix=False)
-            coordinates = [0.0] * (3 * len(mesh.vertices))
-            for v, j in enumerate(match):
-                coordinates[3 * v:3 * v + 3] = key.data[j].co
+            key.data.foreach_get("co", coordinates)
             block.data.foreach_set("co", coordinates)
             names.append(key.name)
         mesh.update()
@@ -178,6 +212,13 @@ class KEYSMITH_OT_retarget(bpy.types.Operator):
         if s.source == s.target:
             self.report({"ERROR"}, "keysmith: the source and the target are the same object")
             return {"CANCELLED"}
+        for obj in (s.source, s.target):
+            loose = loose_vertex_count(obj.data)
+            if loose:
+                self.report({"ERROR"}, "keysmith: '%s' has %d loose %s (in no face), which the glTF export "
+                            "drops, so results could not be matched to its vertices; delete them first "
+                            "(Mesh > Clean Up > Delete Loose)" % (obj.name, loose, "vertex" if loose == 1 else "vertices"))
+                return {"CANCELLED"}
         if not s.source.data.shape_keys or len(s.source.data.shape_keys.key_blocks) < 2:
             self.report({"ERROR"}, "keysmith: the source '%s' has no shape keys to retarget" % s.source.name)
             return {"CANCELLED"}
@@ -216,7 +257,11 @@ class KEYSMITH_OT_retarget(bpy.types.Operator):
                 for line in errors or ["keysmith exited with code %d" % code]:
                     self.report({"ERROR"}, "keysmith: " + line)
                 return {"CANCELLED"}
-            names = apply_result(result_path, s.target)
+            try:
+                names = apply_result(result_path, s.target)
+            except MismatchError as e:
+                self.report({"ERROR"}, "keysmith: %s" % e)
+                return {"CANCELLED"}
             for line in errors:  # shapes that failed (exit 4); the others are in
                 self.report({"WARNING"}, "keysmith: " + line)
             self.report({"INFO"}, "keysmith: %d shape keys on '%s'" % (len(names), s.target.name))

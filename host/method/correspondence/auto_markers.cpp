@@ -160,8 +160,8 @@ ProposedMarkers propose_markers(const BlendshapeSet& source, const BlendshapeSet
   std::vector<Marker> cues;
   std::vector<CueKind> kinds;
   std::vector<const NamePair*> cue_pair;
-  const double source_motion = o.min_motion * bounding_box_diagonal(source.neutral.V);
-  const double target_motion = o.min_motion * bounding_box_diagonal(target.neutral.V);
+  const double source_motion = o.min_motion * principal_diagonal(source.neutral.V);
+  const double target_motion = o.min_motion * principal_diagonal(target.neutral.V);
   for (const NamePair& p : names) {
     const int k = source.find(p.source);
     if (k < 0 || !p.in_target) continue;  // the target has no such shape to take a cue from

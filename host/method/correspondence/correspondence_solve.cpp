@@ -491,7 +491,7 @@ CorrespondenceSolve solve_correspondence(const Mesh& source, const Mesh& target,
   CorrespondenceSolve out;
   CorrespondenceQuality& q = out.quality;
   Correspondence& c = out.correspondence;
-  const double diagonal = bounding_box_diagonal(target.V);
+  const double diagonal = principal_diagonal(target.V);
   const double min_cos = std::cos(o.max_normal_angle * std::numbers::pi / 180.0);
   const double radius = o.max_distance * diagonal;
 
@@ -588,7 +588,7 @@ CorrespondenceSolve solve_correspondence(const Mesh& source, const Mesh& target,
   const ClosestPointIndex target_index(tp.V, tp.F, candidates);
 
   // 3. Triangle rows in both directions.
-  const double unlimited = 10.0 * (diagonal + bounding_box_diagonal(X));
+  const double unlimited = 10.0 * (diagonal + principal_diagonal(X));
   triangle_rows(tp, candidates, target_index, X, SF, source_triangles, source_index, unlimited, radius, min_cos,
                 o.reject_boundary, o.keep_rest_distance * diagonal, static_cast<int>(target.F.rows()), c, q);
 
