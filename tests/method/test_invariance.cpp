@@ -49,7 +49,6 @@ struct Variant {
   ks::BlendshapeSet source, target;
   std::vector<ks::Marker> markers;
   std::vector<ks::NamePair> pairs;
-  Similarity target_motion;  // applied to the target (results are mapped back through it)
 };
 
 class InvarianceRealData : public ::testing::Test {
@@ -66,7 +65,7 @@ class InvarianceRealData : public ::testing::Test {
     if (!pair_) GTEST_SKIP() << "needs ../shared/data (absent here)";
   }
 
-  static Variant untouched() { return {pair_->source, pair_->target, pair_->markers, pair_->pairs, {}}; }
+  static Variant untouched() { return {pair_->source, pair_->target, pair_->markers, pair_->pairs}; }
 
   static ks::JobResult retarget(const Variant& v, ks::KernelBackend& backend, const ks::JobOptions& options) {
     const ks::CorrespondenceSolve solved = ks::solve_correspondence(v.source.neutral, v.target.neutral, v.markers,
@@ -121,14 +120,18 @@ TEST_F(InvarianceRealData, RenamedExamplesAndAnyOrderOfTheSourceGiveTheSameResul
 TEST_F(InvarianceRealData, TheTargetUnderASimilarityGivesTheSameResultInItsOwnFrame) {
   auto backend = ks::make_reference_backend();
   std::mt19937 random(31);
-  const ks::JobResult base = retarget(untouched(), *backend, {});
-  for (const Similarity& motion : {Similarity::moved({0.3, 1.6, 0.2}), Similarity::scaled(0.01),
-                                   Similarity::turned(30.0), Similarity::random(random)}) {
-    Variant v = untouched();
-    v.target = motion.apply(v.target);
-    v.target_motion = motion;
-    const ks::JobResult moved = retarget(v, *backend, {});
-    EXPECT_GAP_BELOW(ks::testing::max_gap(base, moved, motion, diagonal()), kReferenceBar) << motion.label;
+  const std::vector<Similarity> motions = {Similarity::moved({0.3, 1.6, 0.2}), Similarity::scaled(0.01),
+                                           Similarity::turned(30.0), Similarity::random(random)};
+  for (const ks::JobOptions& options : {ks::JobOptions{}, with_pose_space(0), without_mirror()}) {
+    const ks::JobResult base = retarget(untouched(), *backend, options);
+    for (const Similarity& motion : motions) {
+      Variant v = untouched();
+      v.target = motion.apply(v.target);
+      const ks::JobResult moved = retarget(v, *backend, options);
+      EXPECT_GAP_BELOW(ks::testing::max_gap(base, moved, motion, diagonal()), kReferenceBar)
+          << motion.label << ", pose-space " << options.pose_space_share << ", mirror "
+          << (options.mirror == ks::MirrorUse::off ? "off" : "own");
+    }
   }
 }
 
