@@ -9,7 +9,11 @@
 // dashes: a string or a number, true for a flag (false leaves it out), a list
 // of strings for the options that take lists (only, examples). Relative paths
 // are resolved against the manifest's folder. The whole manifest is checked
-// before any job runs; a job that fails does not stop the others.
+// before any job runs (no job writes over the manifest, an input or another
+// job's output: check_manifest_files); a job that fails does not stop the
+// others.
+#include <sys/stat.h>
+
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -18,6 +22,8 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
+#include "compute/math/parallel_for.h"
+#include "host/batch/job_state.h"
 #include "host/batch/shards.h"
 #include "host/core/atomic_file.h"
 #include "host/core/errors.h"
@@ -122,6 +128,61 @@ std::vector<ManifestJob> read_manifest(const std::string& path, const std::optio
   return jobs;
 }
 
+// A file by what it is, not how it is spelt: an existing file's device and
+// inode (after symlinks), else its absolute path with the symlinks of its
+// existing folders resolved.
+std::string file_identity(const std::string& path) {
+  struct stat st {};
+  if (::stat(path.c_str(), &st) == 0) return "inode " + std::to_string(st.st_dev) + ":" + std::to_string(st.st_ino);
+  // A dangling symlink names the file it will create: follow it by hand.
+  std::error_code ec;
+  fs::path p = fs::absolute(path, ec);
+  for (int hop = 0; hop < 40 && fs::is_symlink(fs::symlink_status(p, ec)); ++hop) {
+    const fs::path to = fs::read_symlink(p, ec);
+    if (ec) break;
+    p = to.is_absolute() ? to : p.parent_path() / to;
+  }
+  const fs::path resolved = fs::weakly_canonical(p, ec);
+  return "path " + (ec ? p.lexically_normal() : resolved).string();
+}
+
+// Refuses, before any job runs, a manifest whose jobs would destroy what
+// they did not create: a job's output, report or resume state that is the
+// manifest, the batch's report, any job's input (source, target, markers,
+// pairs, regions, correspondence cache) or another job's output, report or
+// state, compared as files (file_identity), not as spelt.
+void check_manifest_files(const std::string& manifest, const std::optional<std::string>& batch_report,
+                          const std::vector<ManifestJob>& jobs) {
+  struct Use {
+    std::string what;  // "job 2's source"
+    bool written;
+  };
+  std::map<std::string, std::vector<Use>> uses;
+  uses[file_identity(manifest)].push_back({"the manifest", false});
+  if (batch_report) uses[file_identity(*batch_report)].push_back({"the batch's --report", true});
+  for (const ManifestJob& job : jobs) {
+    const std::string who = "job " + std::to_string(job.index) + "'s ";
+    const Options& o = job.spec.options;
+    uses[file_identity(job.spec.source)].push_back({who + "source", false});
+    uses[file_identity(job.spec.target)].push_back({who + "target", false});
+    for (const char* option : {"markers", "pairs", "regions", "correspondence"})
+      if (auto path = o.get(option); path && !(std::string(option) == "regions" && is_region_keyword(*path)))
+        uses[file_identity(*path)].push_back({who + option, false});
+    uses[file_identity(job.spec.out)].push_back({who + "out", true});
+    uses[file_identity(JobState::folder_for(job.spec.out))].push_back({who + "resume state", true});
+    if (auto report = o.get("report")) uses[file_identity(*report)].push_back({who + "report", true});
+  }
+  for (const auto& [identity, list] : uses) {
+    for (size_t a = 0; a < list.size(); ++a) {
+      if (!list[a].written) continue;
+      for (size_t b = 0; b < list.size(); ++b)
+        if (b != a && (b < a || !list[b].written))
+          throw InputError(manifest + ": " + list[a].what + " is " + list[b].what +
+                           " (the same file); keysmith never writes over an input or another output");
+    }
+  }
+}
+
 // The batch's own state for --resume: which jobs finished, with the
 // fingerprint of what each output was made from.
 std::string batch_state_path(const std::string& manifest, const std::optional<ks::Shard>& shard) {
@@ -145,7 +206,9 @@ int cmd_batch(int argc, char** argv) {
     }
   }
   const bool resume = o.has("resume"), quiet = o.has("quiet");
-  std::vector<ManifestJob> jobs = read_manifest(manifest, o.get_int("threads", 1), resume, quiet);
+  std::vector<ManifestJob> jobs =
+      read_manifest(manifest, o.get_int("threads", 1, static_cast<int>(ks::max_threads())), resume, quiet);
+  check_manifest_files(manifest, o.get("report"), jobs);
   const ks::ShapeRange range = shard ? ks::shard_range(*shard, jobs.size()) : ks::ShapeRange{0, jobs.size()};
 
   // Jobs an interrupted run of this batch finished, by output and fingerprint.

@@ -217,23 +217,37 @@ void anchor_displacement(Eigen::MatrixXd& D, const Eigen::MatrixXd& reference, c
                          std::vector<double>& values) {
   const std::vector<int>& start = system.piece_start();
   const std::vector<int>& vertex = system.piece_vertex();
+  const Eigen::Matrix3d& axes = system.principal_axes();
   for (size_t q = 0; q + 1 < start.size(); ++q) {
     const int first = start[q], last = start[q + 1];
     if (first == last) continue;
+    // reference - D along each axis, for the piece's vertices: three runs of
+    // `count` values, gathered in one pass.
+    const auto count = static_cast<size_t>(last - first);
+    values.resize(3 * count);
+    // Scalar code: Eigen's row-times-matrix on a column-major dynamic matrix
+    // costs several times the medians themselves.
+    for (int e = first; e < last; ++e) {
+      const int v = vertex[e];
+      const double r0 = reference(v, 0) - D(v, 0), r1 = reference(v, 1) - D(v, 1), r2 = reference(v, 2) - D(v, 2);
+      const size_t i = static_cast<size_t>(e - first);
+      for (int a = 0; a < 3; ++a) values[a * count + i] = r0 * axes(0, a) + r1 * axes(1, a) + r2 * axes(2, a);
+    }
+    Eigen::RowVector3d shift = Eigen::RowVector3d::Zero();
     for (int a = 0; a < 3; ++a) {
-      const Eigen::Vector3d axis = system.principal_axes().col(a);
-      values.resize(static_cast<size_t>(last - first));
-      for (int e = first; e < last; ++e)
-        values[static_cast<size_t>(e - first)] = (reference.row(vertex[e]) - D.row(vertex[e])).dot(axis);
       // Median; for an even count the mean of the two middle values, so that
       // median(-x) = -median(x) (either sign of an axis gives one shift) and
       // a shape offset by t comes back exactly.
-      const size_t mid = values.size() / 2;
-      std::nth_element(values.begin(), values.begin() + static_cast<long>(mid), values.end());
-      double shift = values[mid];
-      if (values.size() % 2 == 0)
-        shift = 0.5 * (shift + *std::max_element(values.begin(), values.begin() + static_cast<long>(mid)));
-      for (int e = first; e < last; ++e) D.row(vertex[e]) += shift * axis.transpose();
+      const auto run = values.begin() + static_cast<long>(a * count);
+      const auto mid = run + static_cast<long>(count / 2);
+      std::nth_element(run, mid, run + static_cast<long>(count));
+      double median = *mid;
+      if (count % 2 == 0) median = 0.5 * (median + *std::max_element(run, mid));
+      shift += median * axes.col(a).transpose();
+    }
+    for (int e = first; e < last; ++e) {
+      const int v = vertex[e];
+      D(v, 0) += shift(0), D(v, 1) += shift(1), D(v, 2) += shift(2);
     }
   }
 }

@@ -229,6 +229,18 @@ TEST_F(BatchJobs, MalformedManifestIsRefusedBeforeAnyWork) {
   refused(R"({"command": "render", )" + common + "}", ": command 'render' is not transfer or retarget");
   refused(R"({"command": "transfer", "source": "source.glb", "target": "target.glb", "out": "first.glb"})",
           ": writes " + dir_.file("first.glb") + ", as job 1 does");
+  // Files compared as files, not as spelt: nothing a job writes may be the
+  // manifest, an input of any job or another job's output (a symlink too).
+  const std::string inputs = R"("command": "transfer", "source": "source.glb", "target": "target.glb", )";
+  fs::copy_file(dir_.file("source.glb"), dir_.file("other.glb"));
+  refused("{" + inputs + R"("out": "./sub/../source.glb"})", "'s out is job 1's source (the same file)");
+  refused("{" + inputs + R"("out": "second.glb", "report": "jobs.json"})", "'s report is the manifest (the same file)");
+  refused("{" + inputs + R"("out": "second.glb", "report": "other.glb"}, {"command": "transfer", )" +
+              R"("source": "other.glb", "target": "target.glb", "out": "third.glb"})",
+          "'s report is job 3's source (the same file)");
+  fs::create_symlink(dir_.file("first.glb"), dir_.file("link.glb"));
+  refused("{" + inputs + R"("out": "link.glb"})", "'s out is job 1's out (the same file)");
+  EXPECT_EQ(slurp(dir_.file("other.glb")), slurp(dir_.file("source.glb")));
 }
 
 // A capture sequence in, an OBJ folder out (--out without .glb): one file per
