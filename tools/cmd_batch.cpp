@@ -14,6 +14,7 @@
 // others.
 #include <sys/stat.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -27,6 +28,7 @@
 #include "host/batch/shards.h"
 #include "host/core/atomic_file.h"
 #include "host/core/errors.h"
+#include "host/core/hash.h"
 #include "host/core/input_file.h"
 #include "host/method/poisson_system.h"
 #include "tools/cli.h"
@@ -183,6 +185,27 @@ void check_manifest_files(const std::string& manifest, const std::optional<std::
   }
 }
 
+// What a finished job's output is now, for --resume to compare with what it
+// was: a file's size and hash; an OBJ folder's every file, by name, size and
+// hash. "" when it is not there.
+std::string output_digest(const std::string& out) {
+  std::error_code ec;
+  const fs::file_status status = fs::symlink_status(out, ec);
+  if (fs::is_regular_file(status))
+    return std::to_string(fs::file_size(out, ec)) + ":" + ks::hex64(ks::hash_file(out));
+  if (!fs::is_directory(status)) return "";
+  std::vector<fs::path> files;
+  for (const auto& e : fs::directory_iterator(out, ec)) files.push_back(e.path());
+  std::sort(files.begin(), files.end());
+  std::uint64_t digest = 0;
+  for (const fs::path& f : files) {
+    const std::string entry = f.filename().string() + ":" + std::to_string(fs::file_size(f, ec)) + ":" +
+                              (fs::is_regular_file(fs::symlink_status(f, ec)) ? ks::hex64(ks::hash_file(f.string())) : "?");
+    digest = ks::hash_bytes(entry.data(), entry.size(), digest);
+  }
+  return std::to_string(files.size()) + " files:" + ks::hex64(digest);
+}
+
 // The batch's own state for --resume: which jobs finished, with the
 // fingerprint of what each output was made from.
 std::string batch_state_path(const std::string& manifest, const std::optional<ks::Shard>& shard) {
@@ -213,12 +236,23 @@ int cmd_batch(int argc, char** argv) {
 
   // Jobs an interrupted run of this batch finished, by output and fingerprint.
   const std::string done_path = batch_state_path(manifest, shard);
-  // Each line: the output, its fingerprint, and the job's exit code.
-  std::map<std::string, std::pair<std::string, int>> done;
+  // Each line: the output, its fingerprint, the job's exit code and what the
+  // output was when the job ended (output_digest), checked again before the
+  // job is skipped: an output truncated or replaced since is made again.
+  struct Done {
+    std::string fingerprint;
+    int code = 0;
+    std::string digest;
+  };
+  std::map<std::string, Done> done;
   if (resume) {
     std::ifstream in(done_path);
-    std::string out, id;
-    for (int code = 0; in >> std::quoted(out) >> id >> code;) done[out] = {id, code};
+    for (std::string line; std::getline(in, line);) {
+      std::istringstream fields(line);
+      std::string out, id, digest;
+      int code = 0;
+      if (fields >> std::quoted(out) >> id >> code >> std::quoted(digest)) done[out] = {id, code, digest};
+    }
   } else {
     std::error_code ec;
     fs::remove(done_path, ec);
@@ -235,15 +269,21 @@ int cmd_batch(int argc, char** argv) {
     try {
       // Finished by the run this one resumes, from the same inputs and options?
       bool finished = false;
-      if (done.count(job.spec.out) && fs::exists(job.spec.out)) {
+      if (const auto it = done.find(job.spec.out); it != done.end() && fs::exists(job.spec.out)) {
         std::vector<std::string> notes;
         const ks::KernelBackend& backend =
             shared.backend(job.spec.backend, job.spec.options.get("device").value_or(""), notes);
-        finished = done[job.spec.out].first == job_state_fingerprint(job.spec, backend.name()).id();
+        finished = it->second.fingerprint == job_state_fingerprint(job.spec, backend.name()).id();
+        if (finished && output_digest(job.spec.out) != it->second.digest) {
+          finished = false;
+          if (!quiet)
+            std::fprintf(stderr, "note: %s%s changed since the run this one resumes finished it; made again\n",
+                         label.c_str(), one_line(job.spec.out).c_str());
+        }
       }
       if (finished) {
         // Its shapes that failed then would fail again: it stays partial.
-        const bool partial = done[job.spec.out].second != 0;
+        const bool partial = done[job.spec.out].code != 0;
         entry["status"] = partial ? "done earlier, partial" : "done earlier";
         if (partial) ++not_ok;
         if (!quiet) std::printf("%sdone by the run this one resumes: %s\n", label.c_str(), job.spec.out.c_str());
@@ -255,8 +295,8 @@ int cmd_batch(int argc, char** argv) {
         entry["failed"] = outcome.failed;
         entry["seconds"] = outcome.seconds;
         if (code != 0) ++not_ok;
-        std::ofstream(done_path, std::ios::app)
-            << std::quoted(job.spec.out) << " " << outcome.fingerprint << " " << code << "\n";
+        std::ofstream(done_path, std::ios::app) << std::quoted(job.spec.out) << " " << outcome.fingerprint << " "
+                                                << code << " " << std::quoted(output_digest(job.spec.out)) << "\n";
       }
     } catch (const std::exception& e) {
       // One error line, as the job alone would print, and the batch goes on.

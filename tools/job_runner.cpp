@@ -59,6 +59,7 @@ class JobSink final : public ks::ResultSink {
       if (entries[kept].output && ok == taken) break;  // its data did not check out: redo from here
       if (entries[kept].output) ++ok;
     }
+    unchecked_ = entries.size() - kept;
     state_.keep_first(kept);
     for (const ks::JobState::Entry& e : state_.finished()) {
       if (report_) report_->add_entry(e.report);
@@ -70,6 +71,9 @@ class JobSink final : public ks::ResultSink {
     return kept;
   }
   int resumed_failed() const { return resumed_failed_; }
+  // Shapes on record in the saved state whose data did not check out (a
+  // torn last batch, or a damaged state): computed again.
+  size_t unchecked() const { return unchecked_; }
 
   // From here on, progress and error lines go through `progress`.
   void start(Progress& progress) {
@@ -138,6 +142,7 @@ class JobSink final : public ks::ResultSink {
   Progress* progress_ = nullptr;
   std::vector<std::string> error_lines_;
   int resumed_failed_ = 0, unreadable_ = 0;
+  size_t unchecked_ = 0;
   size_t batch_done_ = 0, batch_failed_ = 0;
 };
 
@@ -467,6 +472,11 @@ int execute_job(const JobSpec& spec, SharedWork& shared, const std::string& labe
   job.end_shape = static_cast<int>(part.end);
   if (resumed > 0 && !quiet)
     std::fprintf(stderr, "note: --resume: %zu of %zu shapes were done; continuing\n", resumed, part.end - part.begin);
+  if (sink.unchecked() > 0 && !quiet)
+    std::fprintf(stderr,
+                 "note: --resume: %zu more shapes on record in %s do not match their data (a torn write or a "
+                 "damaged state) and are computed again\n",
+                 sink.unchecked(), one_line(state.folder()).c_str());
   std::string label = label_prefix + command + " " + out_path;
   if (shard) label += " (shard " + *o.get("shard") + ")";
   Progress progress(label, part.end - part.begin, resumed, Progress::mode_for(quiet));

@@ -1,5 +1,6 @@
 #include "host/batch/job_state.h"
 
+#include <fcntl.h>
 #include <unistd.h>
 
 #include <cerrno>
@@ -40,6 +41,24 @@ std::optional<JobState::Entry> parse_line(const std::string& line) {
   }
 }
 
+// Why an earlier state folder cannot be trusted as it stands, or "": the
+// folder must be a folder (not a symlink to one), fingerprint.json and the
+// journal regular files, the data a regular file (a GLB's) or a folder (an
+// OBJ folder's). Anything else (a symlink that would send writes elsewhere,
+// a FIFO that would hang the reads) makes the job start afresh.
+std::string untrusted_state(const std::string& folder) {
+  std::error_code ec;
+  if (fs::symlink_status(folder, ec).type() != fs::file_type::directory) return folder + " is not a folder";
+  for (const char* name : {"fingerprint.json", "journal", "data"}) {
+    const fs::path p = fs::path(folder) / name;
+    const fs::file_type type = fs::symlink_status(p, ec).type();
+    if (type == fs::file_type::not_found || type == fs::file_type::regular) continue;
+    if (type == fs::file_type::directory && std::string(name) == "data") continue;
+    return p.string() + " is not a regular file";
+  }
+  return "";
+}
+
 [[noreturn]] void cannot_write(const std::string& what, const std::string& why) {
   throw InputError(what + ": cannot write: " + why);
 }
@@ -50,7 +69,10 @@ JobState::JobState(const std::string& out, const Fingerprint& fingerprint, bool 
     : folder_(folder_for(out)), journal_path_(folder_for(out) + "/journal") {
   std::error_code ec;
   const std::string fingerprint_path = folder_ + "/fingerprint.json";
-  if (resume && fs::is_directory(folder_, ec)) {
+  const std::string untrusted = resume && fs::exists(fs::symlink_status(folder_, ec)) ? untrusted_state(folder_) : "";
+  if (!untrusted.empty()) {
+    restart_reason_ = "the saved state cannot be trusted (" + untrusted + ")";
+  } else if (resume && fs::is_directory(folder_, ec)) {
     std::ifstream in(fingerprint_path, std::ios::binary);
     std::stringstream text;
     text << in.rdbuf();
@@ -71,7 +93,7 @@ JobState::JobState(const std::string& out, const Fingerprint& fingerprint, bool 
     } else {
       restart_reason_ = why;
     }
-  } else if (resume) {
+  } else if (resume && untrusted.empty()) {
     restart_reason_ = "no earlier run of it was found";
   }
   if (!resumed_) fs::remove_all(folder_, ec);
@@ -87,8 +109,13 @@ JobState::JobState(const std::string& out, const Fingerprint& fingerprint, bool 
     }
   }
   keep_first(finished_.size());  // cuts a torn last line off
-  journal_ = std::fopen(journal_path_.c_str(), "ab");
-  if (!journal_) cannot_write(journal_path_, std::strerror(errno));
+  // Never through a symlink (untrusted_state vetted what was there).
+  const int fd = ::open(journal_path_.c_str(), O_WRONLY | O_APPEND | O_CREAT | O_CLOEXEC | O_NOFOLLOW, 0666);
+  journal_ = fd >= 0 ? ::fdopen(fd, "ab") : nullptr;
+  if (!journal_) {
+    if (fd >= 0) ::close(fd);
+    cannot_write(journal_path_, std::strerror(errno));
+  }
 }
 
 JobState::~JobState() {

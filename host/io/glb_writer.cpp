@@ -15,6 +15,7 @@
 #include "host/io/glb_writer.h"
 
 #include <fcntl.h>
+#include <sys/stat.h>
 #include <tiny_gltf.h>
 #include <unistd.h>
 
@@ -406,8 +407,16 @@ GlbWriter::GlbWriter(const std::string& path, const Mesh& neutral, const Storage
                                                    : temporary_path(path) + ".bin";
   w.data_path = data_path;
   if (w.persistent) {
-    // Kept, and taken over when it exists (resume() checks what it holds).
-    w.data_fd = ::open(data_path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0666);
+    // Kept, and taken over when it exists (resume() checks what it holds):
+    // never through a symlink, and only a regular file (a FIFO would hang
+    // the job, a link would send its writes elsewhere).
+    w.data_fd = ::open(data_path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC | O_NOFOLLOW | O_NONBLOCK, 0666);
+    struct stat st {};
+    if (w.data_fd >= 0 && (::fstat(w.data_fd, &st) != 0 || !S_ISREG(st.st_mode))) {
+      ::close(w.data_fd);
+      w.data_fd = -1;
+      fail(path, "cannot write: " + data_path + " is not a regular file");
+    }
   } else {
     for (int attempt = 0; attempt < 2 && w.data_fd < 0; ++attempt) {
       w.data_fd = ::open(data_path.c_str(), O_RDWR | O_CREAT | O_EXCL | O_CLOEXEC, 0666);
@@ -608,21 +617,84 @@ GlbWriter::Record GlbWriter::add(Prepared&& p) {
   return w.stage_shape(staged, p.name, p.name_json, position, p.has_normal ? &normal : nullptr);
 }
 
+namespace {
+
+// One attribute of a resumed record, read back from its bytes (`data`, which
+// start at the writer's data offset `base`; `size` is how far the views
+// reach so far): the views where stage_attribute puts them, the data decoded
+// (sparse indices strictly increasing and in range, every value finite) and
+// encoded again by stored_form, which must give the record's form exactly:
+// the same rules a fresh shape is written by. False at the first mismatch.
+bool attribute_is_well_formed(const GlbWriter::Form& form, size_t n, bool bounds, const std::vector<unsigned char>& data,
+                              std::uint64_t base, std::uint64_t& size) {
+  const auto view = [&](std::uint64_t length) -> const unsigned char* {
+    const std::uint64_t offset = aligned4(base + size) - base;
+    if (offset + length > data.size()) return nullptr;
+    size = offset + length;
+    return data.data() + offset;
+  };
+  std::vector<float> delta(3 * n, 0.0f);
+  std::vector<std::uint32_t> listed;
+  if (form.dense) {
+    if (form.listed != 0) return false;
+    const unsigned char* values = view(3 * n * sizeof(float));
+    if (!values) return false;
+    std::memcpy(delta.data(), values, 3 * n * sizeof(float));
+  } else {
+    if (form.listed < 1 || form.listed > n) return false;
+    const size_t index_size = n < 65536 ? 2 : 4;
+    const unsigned char* indices = view(form.listed * index_size);
+    const unsigned char* values = indices ? view(form.listed * 3 * sizeof(float)) : nullptr;
+    if (!values) return false;
+    for (size_t k = 0; k < form.listed; ++k) {
+      std::uint32_t i = 0;
+      if (index_size == 2) {
+        std::uint16_t i16 = 0;
+        std::memcpy(&i16, indices + 2 * k, 2);
+        i = i16;
+      } else {
+        std::memcpy(&i, indices + 4 * k, 4);
+      }
+      if (i >= n || (!listed.empty() && i <= listed.back())) return false;
+      listed.push_back(i);
+      std::memcpy(&delta[3 * i], values + 12 * k, 12);
+    }
+  }
+  for (const float v : delta)
+    if (!std::isfinite(v)) return false;
+  const GlbWriter::Attribute again = stored_form(std::move(delta), n, bounds);
+  return again.dense == form.dense && again.accessor == form.accessor && (form.dense || again.nonzero == listed);
+}
+
+}  // namespace
+
 size_t GlbWriter::resume(const std::vector<Record>& done) {
   Impl& w = *impl_;
   w.check_usable("resume");
   if (!w.persistent) throw std::logic_error("GlbWriter::resume without Storage::data_path");
   if (w.shape_count > 0) throw std::logic_error("GlbWriter::resume after add");
+  struct stat data_file {};
+  if (::fstat(w.data_fd, &data_file) != 0) fail(w.path, std::string("cannot write: ") + std::strerror(errno));
+  const auto n = static_cast<size_t>(w.neutral.rows());
   size_t taken = 0;
   std::vector<unsigned char> bytes;
   for (const Record& r : done) {
-    // The record's bytes where this writer would put them, hashed.
-    bytes.resize(static_cast<size_t>(r.bytes));
+    // The record's bytes where this writer would put them, hashed; a size
+    // beyond what the data file holds is checked before any allocation.
     const auto at = static_cast<off_t>(w.data_base + w.data_size);
+    if (r.bytes > static_cast<std::uint64_t>(std::max<off_t>(0, data_file.st_size - at))) break;
+    bytes.resize(static_cast<size_t>(r.bytes));
     if (::pread(w.data_fd, bytes.data(), bytes.size(), at) != static_cast<ssize_t>(bytes.size()) ||
         hash_bytes(bytes.data(), bytes.size()) != r.hash)
       break;
     if (r.has_normal != w.normals) break;
+    // Verified, not trusted: the forms must be what writing these bytes
+    // afresh gives, and the bytes must end where the record says.
+    std::uint64_t reach = 0;
+    if (!attribute_is_well_formed(r.position, n, true, bytes, w.data_size, reach) ||
+        (r.has_normal && !attribute_is_well_formed(r.normal, n, false, bytes, w.data_size, reach)) ||
+        reach != r.bytes)
+      break;
     Impl::Staged staged(w, false);
     std::string name_json;
     try {
@@ -633,7 +705,7 @@ size_t GlbWriter::resume(const std::vector<Record>& done) {
     if (w.first_index.count(r.name)) break;
     const Impl::Part position{&r.position, nullptr, nullptr}, normal{&r.normal, nullptr, nullptr};
     w.stage_shape(staged, r.name, name_json, position, r.has_normal ? &normal : nullptr);
-    if (staged.size != r.bytes) throw std::logic_error("GlbWriter::resume: a record's size does not match its form");
+    if (staged.size != r.bytes) throw std::logic_error("GlbWriter::resume: a verified record's size changed");
     ++taken;
   }
   const auto end = static_cast<off_t>(w.data_base + w.data_size);

@@ -21,6 +21,20 @@ namespace {
   throw InputError(folder + ": cannot write: " + why);
 }
 
+// A shape's file name: not empty, no folder part, not the neutral's.
+bool usable_name(const std::string& name) {
+  return !(name.empty() || name == "." || name == ".." ||
+           name.find_first_of(std::string("/\\\0", 3)) != std::string::npos || name == "Neutral");
+}
+
+// Writes `file` anew: whatever is there first goes, so that a symlink left in
+// a resumed staging folder is replaced, never written through.
+void write_fresh_obj(const fs::path& file, const Eigen::MatrixXd& V, const Eigen::MatrixXi& F) {
+  std::error_code ec;
+  fs::remove(file, ec);
+  write_obj(file.string(), V, F);
+}
+
 std::string read_file(const fs::path& p) {
   std::ifstream in(p, std::ios::binary);
   return std::string(std::istreambuf_iterator<char>(in), {});
@@ -71,7 +85,7 @@ ObjFolderWriter::ObjFolderWriter(const std::string& folder, const Mesh& neutral,
   if (!persistent_) fs::remove_all(staging_, ec);
   fs::create_directory(staging_, ec);
   if (ec) fail(folder_, ec.message());
-  write_obj((fs::path(staging_) / "Neutral.obj").string(), neutral.V, neutral.F);
+  write_fresh_obj(fs::path(staging_) / "Neutral.obj", neutral.V, neutral.F);
 }
 
 ObjFolderWriter::~ObjFolderWriter() {
@@ -81,14 +95,13 @@ ObjFolderWriter::~ObjFolderWriter() {
 
 ObjFolderWriter::Record ObjFolderWriter::add(const std::string& name, const Eigen::MatrixXd& positions) {
   const int k = static_cast<int>(names_.size());
-  if (name.empty() || name == "." || name == ".." || name.find_first_of(std::string("/\\\0", 3)) != std::string::npos ||
-      name == "Neutral")
+  if (!usable_name(name))
     fail(folder_, "shape " + std::to_string(k) + " '" + name + "' is not usable as a file name");
   if (std::find(names_.begin(), names_.end(), name) != names_.end())
     fail(folder_, "shape " + std::to_string(k) + " '" + name + "' is there already");
   validate_shape(positions, vertex_count_, k, name, folder_);
   const fs::path file = fs::path(staging_) / (name + ".obj");
-  write_obj(file.string(), positions, F_);
+  write_fresh_obj(file, positions, F_);
   names_.push_back(name);
   const std::string bytes = read_file(file);
   return {name, hash_bytes(bytes.data(), bytes.size())};
@@ -97,21 +110,27 @@ ObjFolderWriter::Record ObjFolderWriter::add(const std::string& name, const Eige
 size_t ObjFolderWriter::resume(const std::vector<Record>& done) {
   size_t taken = 0;
   for (const Record& r : done) {
+    if (!usable_name(r.name) || std::find(names_.begin(), names_.end(), r.name) != names_.end()) break;
     const fs::path file = fs::path(staging_) / (r.name + ".obj");
     std::error_code ec;
-    if (!fs::is_regular_file(file, ec)) break;
+    if (!fs::is_regular_file(fs::symlink_status(file, ec))) break;  // not through a symlink, never a FIFO
     const std::string bytes = read_file(file);
     if (hash_bytes(bytes.data(), bytes.size()) != r.hash) break;
     names_.push_back(r.name);
     ++taken;
   }
-  // Files of shapes not taken (written after the last confirmed one) go.
+  // Files of shapes not taken (written after the last confirmed one) go,
+  // and anything that is no regular file.
   std::error_code ec;
+  std::vector<fs::path> stale;
   for (const auto& e : fs::directory_iterator(staging_, ec)) {
     const std::string stem = e.path().stem().string();
-    if (e.path().filename() != "Neutral.obj" && std::find(names_.begin(), names_.end(), stem) == names_.end())
-      fs::remove(e.path(), ec);
+    const bool regular = fs::is_regular_file(e.symlink_status(ec));
+    if (!regular ||
+        (e.path().filename() != "Neutral.obj" && std::find(names_.begin(), names_.end(), stem) == names_.end()))
+      stale.push_back(e.path());
   }
+  for (const fs::path& p : stale) fs::remove_all(p, ec);
   return taken;
 }
 

@@ -6,7 +6,10 @@
 // part; progress lines appear without a terminal, and --quiet prints none.
 #include <gtest/gtest.h>
 
+#include <sys/stat.h>
+
 #include <chrono>
+#include <functional>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -302,13 +305,72 @@ TEST_F(BatchJobs, ResumedBatchSkipsTheJobsItFinished) {
   EXPECT_EQ(run_child("batch " + manifest).code, 4);  // later.glb is not there yet
   EXPECT_TRUE(fs::exists(manifest + ".done"));
   fs::copy_file(dir_.file("source.glb"), dir_.file("later.glb"));
-  const ks::testing::ChildRun r = run_child("batch " + manifest + " --resume --report " + dir_.file("r.json"));
+  // A finished job's output cut short since: verified, found changed, made again.
+  const std::string c_bytes = slurp(dir_.file("c.glb"));
+  fs::resize_file(dir_.file("c.glb"), c_bytes.size() / 2);
+  const ks::testing::ChildRun r =
+      run_child("batch " + manifest + " --resume --report " + dir_.file("r.json"), dir_.file("log"));
   EXPECT_EQ(r.code, 0);
+  EXPECT_NE(slurp(dir_.file("log")).find("c.glb changed since the run this one resumes finished it"),
+            std::string::npos)
+      << slurp(dir_.file("log"));
+  EXPECT_EQ(slurp(dir_.file("c.glb")), c_bytes);
   const nlohmann::json report = read_json(dir_.file("r.json"));
   EXPECT_EQ(report["jobs"][0]["status"], "done earlier");
   EXPECT_EQ(report["jobs"][1]["status"], "ok");
-  EXPECT_EQ(report["jobs"][2]["status"], "done earlier");
+  EXPECT_EQ(report["jobs"][2]["status"], "ok");
   EXPECT_EQ(report["factorisations"].get<int>(), 1);
   EXPECT_FALSE(fs::exists(manifest + ".done"));
   EXPECT_EQ(slurp(dir_.file("a.glb")), slurp(dir_.file("b.glb")));
+}
+
+// The resume state is verified, not trusted: a symlink in the state folder is
+// never written through, a FIFO never read, a journal record that states a
+// size beyond the data file or forms that do not match its bytes (a damaged
+// accessor count) is computed again, with a note; every case ends in the
+// uninterrupted run's bytes.
+TEST_F(BatchJobs, HostileOrDamagedStateIsVerifiedNotTrusted) {
+  ks::testing::write_batch_scene(dir_.file("source.glb"), dir_.file("target.glb"), 600);
+  const std::string whole = dir_.file("whole.glb"), out = dir_.file("out.glb"), state = out + ".partial";
+  ASSERT_EQ(run_child(job("transfer", whole)).code, 0);
+  ASSERT_EQ(kill_after(job("transfer", out) + " --batch 16 --threads 1", out, 40), -SIGKILL)
+      << "the run ended before it could be killed";
+  const std::string saved = dir_.file("saved");
+  fs::copy(state, saved, fs::copy_options::recursive);
+  std::ofstream(dir_.file("precious.txt")) << "an artist's file\n";
+
+  const auto resumed_after = [&](const std::function<void()>& damage, const std::string& note) {
+    fs::remove_all(state);
+    fs::remove(out);
+    fs::copy(saved, state, fs::copy_options::recursive);
+    damage();
+    const ks::testing::ChildRun r = run_child(job("transfer", out) + " --resume", dir_.file("log"));
+    const std::string log = slurp(dir_.file("log"));
+    EXPECT_EQ(r.code, 0) << log;
+    EXPECT_NE(log.find(note), std::string::npos) << log;
+    EXPECT_EQ(slurp(out), slurp(whole)) << note;
+    EXPECT_EQ(slurp(dir_.file("precious.txt")), "an artist's file\n");
+  };
+  const auto edit_first_line = [&](const std::string& from, const std::string& to) {
+    std::string journal = slurp(state + "/journal");
+    const size_t at = journal.find(from);
+    ASSERT_LT(at, journal.find('\n'));
+    journal.replace(at, from.size(), to);
+    std::ofstream(state + "/journal", std::ios::binary | std::ios::trunc) << journal;
+  };
+  resumed_after(
+      [&] {
+        fs::remove(state + "/data");
+        fs::create_symlink(dir_.file("precious.txt"), state + "/data");
+      },
+      "the saved state cannot be trusted (" + state + "/data is not a regular file)");
+  resumed_after(
+      [&] {
+        fs::remove(state + "/journal");
+        ASSERT_EQ(mkfifo((state + "/journal").c_str(), 0600), 0);
+      },
+      "is not a regular file");
+  const std::string bytes = R"("bytes":)";
+  resumed_after([&] { edit_first_line(bytes, bytes + "8000000000"); }, "do not match their data");
+  resumed_after([&] { edit_first_line(R"(\"count\":)", R"(\"count\":1)"); }, "do not match their data");
 }
