@@ -62,7 +62,11 @@ std::vector<ManifestJob> read_manifest(const std::string& path, const std::optio
   try {
     root = json::parse(text);
   } catch (const std::exception& e) {
-    throw InputError(path + ": not JSON: " + std::string(e.what()));
+    // nlohmann's message without its "[json.exception.parse_error.101]" tag.
+    std::string why = e.what();
+    if (const size_t tag = why.find("] "); why.rfind("[json.exception.", 0) == 0 && tag != std::string::npos)
+      why = why.substr(tag + 2);
+    throw InputError(path + ": not JSON: " + why);
   }
   if (!root.is_object() || !root.contains("jobs") || !root["jobs"].is_array() || root["jobs"].empty())
     throw InputError(path + ": needs {\"jobs\": [...]} with at least one job");
@@ -300,7 +304,7 @@ int cmd_batch(int argc, char** argv) {
       }
     } catch (const std::exception& e) {
       // One error line, as the job alone would print, and the batch goes on.
-      std::fprintf(stderr, "error: %s: %s\n", job.describe().c_str(), e.what());
+      std::fprintf(stderr, "error: %s: %s\n", one_line(job.describe()).c_str(), one_line(e.what()).c_str());
       entry["status"] = "failed";
       entry["error"] = e.what();
       ++not_ok;

@@ -1,6 +1,7 @@
 // Running one job of `transfer` or `retarget` (tools/job_runner.h).
 #include "tools/job_runner.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <exception>
@@ -159,14 +160,26 @@ void check_output_paths(const JobSpec& spec) {
     if (auto path = o.get(option)) inputs.emplace_back(std::string("--") + option, *path);
   for (const auto& [option, path] : outputs) {
     std::error_code ec;
-    const fs::path parent = fs::absolute(path, ec).parent_path();
+    fs::path named = fs::path(path);
+    if (named.filename().empty()) named = named.parent_path();  // "objs/": the folder objs
+    const fs::path parent = fs::absolute(named, ec).parent_path();
     if (!fs::is_directory(parent, ec))
       throw ks::InputError(path + ": cannot write " + option + ": the folder " + parent.string() + " does not exist");
     const bool glb_out = option != "--out" || ks::is_glb_output(path);
     if (glb_out && fs::is_directory(path, ec))
       throw ks::InputError(path + ": cannot write " + option + ": it is a folder");
-    // An OBJ folder output replaces its folder: only an empty one or
+    // An OBJ folder output replaces its folder: never the current folder or
+    // one above it (which cannot be renamed), only an empty one or
     // keysmith's own earlier output, never a folder of other files.
+    if (!glb_out) {
+      fs::path folder = fs::absolute(path, ec).lexically_normal();
+      if (folder.filename().empty()) folder = folder.parent_path();
+      const fs::path here = fs::current_path(ec);
+      const auto [end, rest] = std::mismatch(folder.begin(), folder.end(), here.begin(), here.end());
+      if (end == folder.end())
+        throw ks::InputError(path + ": cannot write " + option +
+                             ": it is the current folder or one above it; give the OBJ folder a name of its own");
+    }
     if (std::string why; !glb_out && !ks::obj_folder_replaceable(path, why))
       throw ks::InputError(path + ": cannot write " + option + ": " + why +
                            "; give a new or empty folder (keysmith replaces only its own OBJ folder output)");
@@ -229,6 +242,8 @@ JobSpec plan_job(const std::string& command, const Options& o) {
   spec.source = o.require("source");
   spec.target = o.require("target");
   spec.out = o.require("out");
+  // "objs/" is the OBJ folder objs: its staging folder and state go beside it.
+  while (spec.out.size() > 1 && spec.out.back() == '/') spec.out.pop_back();
   // A .glb, or an OBJ folder for sets too large to be useful as one file.
   const std::string extension = std::filesystem::path(spec.out).extension().string();
   if (!ks::is_glb_output(spec.out) && !extension.empty())

@@ -112,9 +112,10 @@ KEYSMITH_COUNTS_STRUCT(VertexWeightCounts, KEYSMITH_VERTEX_WEIGHT_COUNTS)
 #undef KEYSMITH_ONE_MORE
 #undef KEYSMITH_U32_MEMBER
 
-// Where the device selection comes from: the option, else $KEYSMITH_DEVICE.
+// Where the device selection comes from, as a user names it in messages: the
+// option (--device on the command line), else $KEYSMITH_DEVICE.
 std::pair<std::string, std::string> wanted_device(const VulkanOptions& options) {
-  if (!options.device.empty()) return {options.device, "VulkanOptions::device"};
+  if (!options.device.empty()) return {options.device, "--device"};
   if (const char* env = std::getenv("KEYSMITH_DEVICE"); env && *env) return {env, "$KEYSMITH_DEVICE"};
   return {"", ""};
 }

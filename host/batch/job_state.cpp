@@ -100,12 +100,17 @@ JobState::JobState(const std::string& out, const Fingerprint& fingerprint, bool 
   // Beside the output, in its folder, which must exist: not made here.
   fs::create_directory(folder_, ec);
   if (ec) cannot_write(out, ec.message());
+  // A fresh state that cannot be set up (a full disk) leaves nothing behind.
+  const auto give_up = [&](const std::string& what, const std::string& why) {
+    if (!resumed_) fs::remove_all(folder_, ec);
+    cannot_write(what, why);
+  };
   if (!resumed_) {
     // Written whole before anything else: a state without it is not resumed.
     try {
       write_text_atomically(fingerprint_path, fingerprint.to_json());
     } catch (const std::exception& e) {
-      cannot_write(folder_, e.what());
+      give_up(folder_, e.what());
     }
   }
   keep_first(finished_.size());  // cuts a torn last line off
@@ -113,8 +118,9 @@ JobState::JobState(const std::string& out, const Fingerprint& fingerprint, bool 
   const int fd = ::open(journal_path_.c_str(), O_WRONLY | O_APPEND | O_CREAT | O_CLOEXEC | O_NOFOLLOW, 0666);
   journal_ = fd >= 0 ? ::fdopen(fd, "ab") : nullptr;
   if (!journal_) {
+    const std::string why = std::strerror(errno);
     if (fd >= 0) ::close(fd);
-    cannot_write(journal_path_, std::strerror(errno));
+    give_up(journal_path_, why);
   }
 }
 

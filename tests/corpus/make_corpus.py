@@ -143,9 +143,11 @@ def main():
     P = lambda name: os.path.join(root, name)  # noqa: E731
     cases = []
 
-    def case(id_, argv, exit_code, words=(), leaves=(), max_mib=None, timeout=60):
+    def case(id_, argv, exit_code, words=(), leaves=(), max_mib=None, timeout=60, env=None):
         assert not any(c["id"] == id_ for c in cases), id_
         c = {"id": id_, "args": argv, "exit": exit_code, "words": list(words), "leaves": list(leaves)}
+        if env:
+            c["env"] = env
         if max_mib:
             c["max_mib"] = max_mib
         if timeout != 60:
@@ -549,6 +551,40 @@ def main():
                                                             "target": P("target.glb"), "out": "{OUT}/o.glb",
                                                             "sofft-border": 1}]}).encode())
     case("batch/unknown_key", ["batch", P("jobs_unknown_key.json")], 2, ["sofft-border"])
+
+    # A job's output, report or state is never an input, the manifest or
+    # another job's output, compared as files.
+    os.symlink(P("source.glb"), P("source_link.glb"))
+    write(P("jobs_out_is_source.json"), json.dumps({"jobs": [
+        {"command": "transfer", "source": P("source.glb"), "target": P("target.glb"), "out": "o1.glb"},
+        {"command": "transfer", "source": P("source.glb"), "target": P("target.glb"), "out": P("source_link.glb")},
+    ]}).encode())
+    case("batch/out_is_another_jobs_source", ["batch", P("jobs_out_is_source.json")], 2,
+         ["jobs_out_is_source.json", "job 2's out is job 1's source", "the same file"])
+    write(P("jobs_report_is_manifest.json"), json.dumps({"jobs": [
+        {"command": "transfer", "source": P("source.glb"), "target": P("target.glb"), "out": "o2.glb",
+         "report": "jobs_report_is_manifest.json"}]}).encode())
+    case("batch/report_is_the_manifest", ["batch", P("jobs_report_is_manifest.json")], 2,
+         ["job 1's report is the manifest"])
+
+    # ------------------------------------------------ outputs that would destroy what keysmith did not write
+    os.makedirs(P("folder_of_inputs"))
+    shutil.copy(P("source.glb"), P("folder_of_inputs/src.glb"))
+    shutil.copy(P("target.glb"), P("folder_of_inputs/tgt.glb"))
+    case("out/obj_folder_over_its_inputs",
+         ["transfer", "--source", P("folder_of_inputs/src.glb"), "--target", P("folder_of_inputs/tgt.glb"),
+          "--out", P("folder_of_inputs"), "--backend", "cpu"], 2,
+         ["folder_of_inputs", "no keysmith output", "new or empty folder"])
+    case("out/obj_folder_is_the_current_folder", transfer()[:-4] + ["--out", ".", "--backend", "cpu"], 2,
+         ["current folder"])
+
+    # ------------------------------------------------ the environment, parsed like options
+    for id_, variable, value in (("threads_huge", "KEYSMITH_THREADS", "100000"),
+                                 ("threads_word", "KEYSMITH_THREADS", "many"),
+                                 ("progress_infinite", "KEYSMITH_PROGRESS_SECONDS", "inf"),
+                                 ("progress_vanishing", "KEYSMITH_PROGRESS_SECONDS", "1e-300")):
+        case("env/" + id_, transfer(), 1, ["$" + variable, value], env={variable: value}, timeout=20)
+    case("option/threads_huge", transfer(extra=["--threads", "100000"]), 1, ["--threads", "100000"], timeout=20)
 
     with open(P("cases.json"), "w") as f:
         json.dump({"cases": cases}, f, indent=1)

@@ -49,6 +49,7 @@ def run_case(binary, c, work_root):
     out_dir = tempfile.mkdtemp(prefix="case-", dir=work_root)
     argv = [binary] + [a.replace("{OUT}", out_dir) for a in c["args"]]
     env = dict(os.environ, KEYSMITH_PROGRESS_SECONDS="1000")
+    env.update(c.get("env", {}))  # a case about the environment's settings
     start = time.monotonic()
     proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, stdin=subprocess.DEVNULL,
                             cwd=out_dir, env=env, start_new_session=True)
