@@ -26,6 +26,7 @@ option(KEYSMITH_FUZZ "build the libFuzzer harnesses (clang)" OFF)
 if(KEYSMITH_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
   add_link_options(-fsanitize=address,undefined)
+  add_compile_definitions(KEYSMITH_SANITIZE_BUILD=1)  # compute/vulkan/context.cpp keeps lavapipe loaded
 endif()
 if(KEYSMITH_FUZZ)
   if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")

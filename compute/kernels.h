@@ -1,9 +1,12 @@
-// The per-triangle kernels of the method behind one interface, with two
-// backends: the double-precision CPU reference (compute/cpu, the test oracle)
-// and Vulkan compute shaders (compute/vulkan). Nothing here knows about files.
+// The per-triangle kernels of the method behind one interface, with three
+// backends: the double-precision CPU reference (`--backend reference`,
+// compute/cpu/cpu_backend.cpp, the test oracle), the float32 SIMD CPU backend
+// (`--backend cpu`, compute/cpu/fast_backend.cpp) and Vulkan compute shaders
+// (`--backend vulkan`, compute/vulkan). Nothing here knows about files.
 //
-// Storage conventions (STYLE.md): per-triangle 3x3 matrices are #F x 9 rows,
-// row-major inside the row (element (r, c) at 3r + c); quaternions #F x 4 as
+// Storage conventions, which every backend and the host share: per-triangle
+// 3x3 matrices are #F x 9 rows, row-major inside the row (element (r, c) at
+// 3r + c); quaternions #F x 4 as
 // (w, x, y, z); symmetric matrices #F x 6 as (xx, yy, zz, xy, xz, yz). Vertex
 // data is #V x 3. Batches are std::vector, one entry per shape.
 #pragma once

@@ -385,8 +385,10 @@ ks::GlbWriter::Storage output_storage(const JobSpec& spec, const ks::BlendshapeS
     normals_note = "no normals written: " + std::to_string(outputs.size()) + " shapes of " +
                    std::to_string(target.vertex_count()) +
                    " vertices with their normals could pass the 4 GiB a GLB holds (--shard splits a run)";
-  if (spec.shard)
+  if (spec.shard) {
     storage.asset_extras = ks::shard_extras({run.id(), *spec.shard, outputs.size(), whole_reserve, storage.normals});
+    storage.sealed = true;  // merge checks that each part is the file written (glb_writer.h, check_seal)
+  }
   if (target_scene) storage.scene = *target_scene;
   return storage;
 }

@@ -40,7 +40,7 @@ inline Mat3 triangle_frame(const Vec3& v1, const Vec3& v2, const Vec3& v3, bool*
 }
 
 // Row-major 9-vector <-> 3x3 matrix: per-triangle matrices are stored as
-// #F x 9 rows (STYLE.md), element (r, c) at 3r + c.
+// #F x 9 rows (compute/kernels.h), element (r, c) at 3r + c.
 template <class Row>
 inline Mat3 unpack(const Row& row) {
   Mat3 M;

@@ -1,7 +1,7 @@
 // The Vulkan runtime, part 2: storage buffers. A host buffer lives in the
 // context's host-visible coherent memory and stays mapped, so kernels fill
-// inputs and read outputs with plain stores and loads (the float conversion of
-// STYLE.md's "GPU buffers in float, converted only at upload/download"). A
+// inputs and read outputs with plain stores and loads (buffers hold floats,
+// converted from and to the host's doubles only at upload and download). A
 // device buffer lives in device-local memory, which on a discrete GPU the host
 // cannot map: it is filled and read through host buffers with vkCmdCopyBuffer
 // (StaticUpload below for data uploaded once; the chains stage their own

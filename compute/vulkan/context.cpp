@@ -3,6 +3,8 @@
 // call that failed and the result's name, never an abort.
 #include "compute/vulkan/context.h"
 
+#include <dlfcn.h>
+
 #include <algorithm>
 #include <cctype>
 #include <cstdlib>
@@ -221,7 +223,24 @@ size_t select_device(const std::vector<Candidate>& devices, const std::string& w
   throw DeviceError(message);
 }
 
+#ifdef KEYSMITH_SANITIZE_BUILD
+// Under LeakSanitizer only: Mesa's lavapipe keeps blocks reachable from its
+// own globals until exit, and the loader unloads it at vkDestroyInstance,
+// after which those blocks look leaked from an "<unknown module>" that no
+// suppression can name (a 128-byte realloc, every --backend vulkan or auto
+// run). Kept loaded, they stay reachable and nothing is reported; a real
+// leak inside it would then name libvulkan_lvp.so, which
+// tests/sanitizer_suppressions.txt matches. A release build unloads as usual.
+void keep_cpu_driver_loaded() {
+  static void* const driver = ::dlopen("libvulkan_lvp.so", RTLD_NOW | RTLD_NODELETE);
+  (void)driver;  // absent (another driver): nothing to keep
+}
+#endif
+
 VkInstance create_instance() {
+#ifdef KEYSMITH_SANITIZE_BUILD
+  keep_cpu_driver_loaded();
+#endif
   uint32_t count = 0;
   check(vkEnumerateInstanceExtensionProperties(nullptr, &count, nullptr), "vkEnumerateInstanceExtensionProperties");
   std::vector<VkExtensionProperties> available(count);

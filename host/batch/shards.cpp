@@ -63,6 +63,8 @@ void merge_shards(const std::string& out, const std::vector<std::string>& parts)
   };
   std::vector<Part> list;
   for (const std::string& path : parts) {
+    // The very file its shard wrote: one changed bit would change the merge.
+    if (!check_seal(path)) throw InputError(path + ": not a shard of a keysmith run (it carries no seal)");
     Part p{std::make_unique<StoredGlb>(path), {}};
     const auto stamp = read_shard_stamp(p.file->asset_extras());
     if (!stamp) throw InputError(path + ": not a shard of a keysmith run (written without --shard)");
@@ -97,6 +99,7 @@ void merge_shards(const std::string& out, const std::vector<std::string>& parts)
   if (!scene.asset_extras.empty()) {
     nlohmann::json extras = nlohmann::json::parse(scene.asset_extras);
     extras.erase("keysmith_shard");
+    extras.erase(kSealKey);
     scene.asset_extras = extras.empty() ? "" : extras.dump();
   }
   GlbWriter writer(out, list.front().file->neutral(),

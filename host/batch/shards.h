@@ -44,9 +44,9 @@ std::string shard_extras(const ShardStamp& stamp);  // the asset.extras object, 
 std::optional<ShardStamp> read_shard_stamp(const std::string& asset_extras);
 
 // Joins the parts (in any order) into `out`, atomically. Throws InputError
-// naming the part that is not a shard, belongs to another run, repeats a
-// shard or differs in its neutral, or naming the missing shard
-// ("<out>: shard 3/4 is missing").
+// naming the part that is not a shard, changed after its shard wrote it (its
+// seal, glb_writer.h), belongs to another run, repeats a shard or differs in
+// its neutral, or naming the missing shard ("<out>: shard 3/4 is missing").
 void merge_shards(const std::string& out, const std::vector<std::string>& parts);
 
 }  // namespace keysmith

@@ -1,7 +1,7 @@
 // An Embree 3 device and one scene of triangles, released in the right order,
 // with the first error Embree reported. Embree's error callback only records
-// (it may run on any thread); check() throws afterwards (STYLE.md), so no
-// exception ever crosses Embree's C frames.
+// (it may run on any thread); check() throws afterwards (a typed error,
+// host/core/errors.h), so no exception ever crosses Embree's C frames.
 #pragma once
 
 #include <embree3/rtcore.h>

@@ -102,6 +102,25 @@ std::string copy_all(int in, int out, std::uint64_t n, off_t first = 0) {
   return "";
 }
 
+// Seals the file open at `fd` (kSealKey): the hash of its `length` bytes,
+// which hold zeros for the seal's 16 digits at `at`, written there. "" or
+// why it failed.
+std::string seal_file(int fd, std::uint64_t length, std::uint64_t at) {
+  Hasher hash;
+  std::vector<unsigned char> block(1 << 20);
+  for (std::uint64_t done = 0; done < length;) {
+    const size_t want = static_cast<size_t>(std::min<std::uint64_t>(block.size(), length - done));
+    const ssize_t got = ::pread(fd, block.data(), want, static_cast<off_t>(done));
+    if (got <= 0) return got < 0 ? std::strerror(errno) : "the file ended early";
+    hash.update(block.data(), static_cast<size_t>(got));
+    done += static_cast<std::uint64_t>(got);
+  }
+  const std::string digits = hex64(hash.digest());
+  if (::pwrite(fd, digits.data(), digits.size(), static_cast<off_t>(at)) != static_cast<ssize_t>(digits.size()))
+    return std::strerror(errno);
+  return "";
+}
+
 std::uint64_t aligned4(std::uint64_t n) { return (n + 3) / 4 * 4; }
 
 // Float32 copy of V - base (of V without a base), refusing values float32 cannot hold.
@@ -214,6 +233,17 @@ struct GlbWriter::Impl {
   bool persistent = false;
   std::string data_path;
   std::string asset_extras;
+  bool sealed = false;
+  mutable std::uint64_t seal_at = 0;  // the seal's digits in the JSON (document())
+  static inline const std::string kUnsealed = std::string(16, '0');
+  static std::string seal_member() {  // "keysmith_seal":"000..."; appended piece by piece (GCC 12 -Wrestrict)
+    std::string member = "\"";
+    member += kSealKey;
+    member += "\":\"";
+    member += kUnsealed;
+    member += '"';
+    return member;
+  }
   SceneContext scene;
   bool transformed = false;  // scene.world is not the identity: positions are converted to the mesh's
   Eigen::Matrix3d to_local = Eigen::Matrix3d::Identity();  // scene.world's linear part, inverted
@@ -265,12 +295,20 @@ struct GlbWriter::Impl {
     json asset = json::object();
     if (!scene.asset_extras.empty()) asset = json::parse(scene.asset_extras);
     if (!asset_extras.empty()) asset.update(json::parse(asset_extras));
+    if (sealed) asset[kSealKey] = kUnsealed;
     json node = json::object();
     if (!scene.transform_json.empty()) node = json::parse(scene.transform_json);
     node["mesh"] = 0;
     if (!scene.node_name.empty()) node["name"] = scene.node_name;
     std::string content = "{\"accessors\":[" + accessors + "],\"asset\":{";
-    if (!asset.empty()) content += "\"extras\":" + asset.dump() + ",";
+    if (!asset.empty()) {
+      const std::string extras = asset.dump();
+      // Where finish() writes the seal: inside this object, whose keys no
+      // name or accessor can reach.
+      if (sealed)
+        seal_at = content.size() + 9 + extras.find(seal_member()) + seal_member().size() - kUnsealed.size() - 1;
+      content += "\"extras\":" + extras + ",";
+    }
     content += "\"generator\":\"keysmith " KEYSMITH_VERSION "\",\"version\":\"2.0\"}";
     content += ",\"bufferViews\":[" + views + "],\"buffers\":[{\"byteLength\":" + std::to_string(data_size) + "}]";
     content += ",\"meshes\":[" + mesh + "],\"nodes\":[" + node.dump() + "],\"scene\":0,\"scenes\":[{\"nodes\":[0]}]}";
@@ -358,6 +396,7 @@ GlbWriter::GlbWriter(const std::string& path, const Mesh& neutral, const Storage
   Impl& w = *impl_;
   w.path = path;
   w.asset_extras = storage.asset_extras;
+  w.sealed = storage.sealed;
   w.scene = storage.scene;
   w.transformed = !w.scene.world.isIdentity(0.0);
   if (w.transformed) {
@@ -776,6 +815,7 @@ void GlbWriter::finish() {
     }
     if (why.empty() && ::pwrite(w.data_fd, front.data(), front.size(), 0) != static_cast<ssize_t>(front.size()))
       why = std::strerror(errno);
+    if (why.empty() && w.sealed) why = seal_file(w.data_fd, reserved_length, 20 + w.seal_at);
     if (::close(w.data_fd) != 0 && why.empty()) why = std::strerror(errno);
     w.data_fd = -1;
     if (why.empty() && std::rename(w.final_temp.c_str(), w.path.c_str()) != 0) why = std::strerror(errno);
@@ -789,7 +829,7 @@ void GlbWriter::finish() {
   }
 
   const std::string temp = w.data_base > 0 ? temporary_path(w.path) + ".json" : temporary_path(w.path);
-  const int fd = ::open(temp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0666);
+  const int fd = ::open(temp.c_str(), O_RDWR | O_CREAT | O_TRUNC | O_CLOEXEC, 0666);
   if (fd < 0) {
     w.broken = true;
     fail(w.path, std::string("cannot write: ") + std::strerror(errno));
@@ -800,6 +840,7 @@ void GlbWriter::finish() {
     const unsigned char zeros[4] = {0, 0, 0, 0};
     why = write_all(fd, zeros, static_cast<size_t>(data_padding));
   }
+  if (why.empty() && w.sealed) why = seal_file(fd, length, 20 + w.seal_at);
   if (::close(fd) != 0 && why.empty()) why = std::strerror(errno);
   if (why.empty() && std::rename(temp.c_str(), w.path.c_str()) != 0) why = std::strerror(errno);
   if (!why.empty()) {
@@ -812,6 +853,49 @@ void GlbWriter::finish() {
   // The JSON did not fit, or nothing was reserved: the data were copied.
   if (!w.final_temp.empty() || w.persistent) ::unlink(w.data_path.c_str());
   w.finished = true;
+}
+
+bool check_seal(const std::string& path) {
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC | O_NONBLOCK);
+  if (fd < 0) fail(path, std::string("cannot read: ") + std::strerror(errno));
+  struct Closer {
+    int fd;
+    ~Closer() { ::close(fd); }
+  } closer{fd};
+  struct stat st {};
+  if (::fstat(fd, &st) != 0 || !S_ISREG(st.st_mode)) fail(path, "not a regular file");
+  const auto length = static_cast<std::uint64_t>(st.st_size);
+  // The JSON chunk, where the seal is: after the 12-byte header and its own 8.
+  unsigned char head[20];
+  if (length < 20 || ::pread(fd, head, 20, 0) != 20) fail(path, "too short for a GLB");
+  std::uint32_t json_length = 0;
+  std::memcpy(&json_length, head + 12, 4);
+  if (json_length > length - 20) fail(path, "its JSON chunk runs past the end of the file");
+  std::string text(json_length, '\0');
+  if (::pread(fd, text.data(), text.size(), 20) != static_cast<ssize_t>(text.size()))
+    fail(path, std::string("cannot read: ") + std::strerror(errno));
+  const std::string key = "\"" + std::string(kSealKey) + "\":\"";
+  const size_t found = text.find(key);
+  if (found == std::string::npos) return false;
+  if (text.find(key, found + 1) != std::string::npos) fail(path, "it carries two seals");
+  const size_t digits_at = found + key.size();
+  if (digits_at + 17 > text.size() || text[digits_at + 16] != '"') fail(path, "its seal is malformed");
+  const std::string digits = text.substr(digits_at, 16);
+  // The hash of the file with zeros for the digits.
+  Hasher hash;
+  std::vector<unsigned char> block(1 << 20);
+  const std::uint64_t seal_begin = 20 + digits_at, seal_end = seal_begin + 16;
+  for (std::uint64_t done = 0; done < length;) {
+    const size_t want = static_cast<size_t>(std::min<std::uint64_t>(block.size(), length - done));
+    const ssize_t got = ::pread(fd, block.data(), want, static_cast<off_t>(done));
+    if (got <= 0) fail(path, "cannot read: " + std::string(got < 0 ? std::strerror(errno) : "the file ended early"));
+    for (std::uint64_t b = std::max(done, seal_begin); b < std::min(done + static_cast<std::uint64_t>(got), seal_end); ++b)
+      block[static_cast<size_t>(b - done)] = '0';
+    hash.update(block.data(), static_cast<size_t>(got));
+    done += static_cast<std::uint64_t>(got);
+  }
+  if (hex64(hash.digest()) != digits) fail(path, "it changed after keysmith wrote it (its seal does not match)");
+  return true;
 }
 
 }  // namespace keysmith

@@ -76,6 +76,10 @@ class GlbWriter {
     // scene coordinates and stored as scene.world^-1 of them; prepare_delta's
     // deltas are stored as given.
     SceneContext scene;
+    // true: the file carries a seal (kSealKey in asset.extras, checked by
+    // check_seal), so that a reader can tell it is the very file keysmith
+    // wrote: a shard's part, which merge takes apart again.
+    bool sealed = false;
   };
   GlbWriter(const std::string& path, const Mesh& neutral, const Storage& storage);
 
@@ -171,5 +175,16 @@ class GlbWriter {
  private:
   std::unique_ptr<Impl> impl_;
 };
+
+// A sealed GLB's asset.extras member: 16 hex digits of the hash (hash.h) of
+// the whole file as written with those digits as zeros. Any change to the file
+// after keysmith wrote it, one flipped bit anywhere, breaks the seal.
+inline constexpr const char* kSealKey = "keysmith_seal";
+
+// Whether the GLB at `path` is the file keysmith sealed: true when its seal
+// matches, false when it has none. Throws InputError "<path>: ..." when the
+// file cannot be read or its seal does not match ("changed after keysmith
+// wrote it"). Reads the file once, in blocks (no copy of it in memory).
+bool check_seal(const std::string& path);
 
 }  // namespace keysmith

@@ -32,7 +32,7 @@ void check_markers(const std::vector<Marker>& markers, const std::string& path, 
                    int target_vertex_count);
 
 // Writes `markers` in the format above, `header` lines first as `# ` comments.
-// Atomic (host/atomic_file.h); throws InputError when the file cannot be written.
+// Atomic (host/core/atomic_file.h); throws InputError when the file cannot be written.
 void write_markers(const std::string& path, const std::vector<Marker>& markers, const std::vector<std::string>& header);
 
 }  // namespace keysmith

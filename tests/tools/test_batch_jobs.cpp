@@ -148,6 +148,45 @@ TEST_F(BatchJobs, MergedShardsAreTheUnshardedOutput) {
   EXPECT_EQ(run_child("merge --out " + refused + " " + whole, dir_.file("plain.log")).code, 2);
   EXPECT_NE(slurp(dir_.file("plain.log")).find("not a shard"), std::string::npos);
   EXPECT_FALSE(fs::exists(refused));
+
+  // Any single changed bit in a part is refused (its seal), wherever it is:
+  // the header, the JSON, the seal itself, the data. Bits spread over the
+  // whole file, one at a time.
+  const std::string part2 = slurp(dir_.file("part2.glb"));
+  const std::string flipped = dir_.file("flipped.glb");
+  int refusals = 0, tries = 0;
+  for (size_t at = 5; at < part2.size(); at += part2.size() / 41 + 1, ++tries) {
+    std::string bytes = part2;
+    bytes[at] = static_cast<char>(bytes[at] ^ (1 << (at % 8)));
+    std::ofstream(flipped, std::ios::binary | std::ios::trunc) << bytes;
+    const ks::testing::ChildRun r = run_child("merge --out " + refused + " " + dir_.file("part1.glb") + " " +
+                                                  flipped + " " + dir_.file("part3.glb"),
+                                              dir_.file("flip.log"));
+    if (r.code == 2 && slurp(dir_.file("flip.log")).find("error: " + flipped) == 0) ++refusals;
+    EXPECT_FALSE(fs::exists(refused)) << "a part with byte " << at << " changed was merged";
+    fs::remove(refused);
+  }
+  EXPECT_EQ(refusals, tries);
+  // The seal's own digits changed: refused as a changed file.
+  std::string reseal = part2;
+  const size_t digits = reseal.find("\"keysmith_seal\":\"") + 17;
+  reseal[digits] = reseal[digits] == '0' ? '1' : '0';
+  std::ofstream(flipped, std::ios::binary | std::ios::trunc) << reseal;
+  EXPECT_EQ(run_child("merge --out " + refused + " " + dir_.file("part1.glb") + " " + flipped + " " +
+                          dir_.file("part3.glb"),
+                      dir_.file("seal.log"))
+                .code,
+            2);
+  EXPECT_NE(slurp(dir_.file("seal.log")).find("changed after keysmith wrote it"), std::string::npos)
+      << slurp(dir_.file("seal.log"));
+
+  // --out is a .glb and never one of the parts (a symlink to one neither).
+  const std::string parts = " " + dir_.file("part1.glb") + " " + dir_.file("part2.glb") + " " + dir_.file("part3.glb");
+  EXPECT_EQ(run_child("merge --out " + dir_.file("merged_objs") + parts).code, 1);
+  fs::create_symlink(dir_.file("part2.glb"), dir_.file("alias.glb"));
+  EXPECT_EQ(run_child("merge --out " + dir_.file("alias.glb") + parts, dir_.file("alias.log")).code, 2);
+  EXPECT_NE(slurp(dir_.file("alias.log")).find("names the part"), std::string::npos) << slurp(dir_.file("alias.log"));
+  EXPECT_EQ(slurp(dir_.file("part2.glb")), part2);
 }
 
 TEST_F(BatchJobs, ProgressLinesWithoutATerminalAndNoneWhenQuiet) {

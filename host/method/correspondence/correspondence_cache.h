@@ -48,7 +48,7 @@ struct CachedCorrespondence {
 std::optional<CachedCorrespondence> load_correspondence(const std::string& path, const CorrespondenceKey& key,
                                                         std::string* why = nullptr);
 
-// Writes the file atomically (host/atomic_file.h).
+// Writes the file atomically (host/core/atomic_file.h).
 void save_correspondence(const std::string& path, const CorrespondenceKey& key, const Correspondence& c,
                          const CorrespondenceQuality& q);
 

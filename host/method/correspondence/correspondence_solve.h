@@ -1,7 +1,7 @@
 // Marker-driven correspondence between characters of different topology
 // (docs/method.md §1, Sumner & Popović 2004 §5).
 //
-// 1. Align: the similarity fitted to the markers (host/similarity.h) brings the
+// 1. Align: the similarity fitted to the markers (similarity.h) brings the
 //    source neutral into the target's frame.
 // 2. Deform the aligned source onto the target: minimise
 //        wS E_smooth + wI E_identity + (wC / e^2) E_closest
