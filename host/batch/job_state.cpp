@@ -1,6 +1,7 @@
 #include "host/batch/job_state.h"
 
 #include <fcntl.h>
+#include <sys/file.h>
 #include <unistd.h>
 
 #include <cerrno>
@@ -9,6 +10,7 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <sstream>
+#include <vector>
 
 #include "host/core/atomic_file.h"
 #include "host/core/errors.h"
@@ -69,10 +71,26 @@ JobState::JobState(const std::string& out, const Fingerprint& fingerprint, bool 
     : folder_(folder_for(out)), journal_path_(folder_for(out) + "/journal") {
   std::error_code ec;
   const std::string fingerprint_path = folder_ + "/fingerprint.json";
-  const std::string untrusted = resume && fs::exists(fs::symlink_status(folder_, ec)) ? untrusted_state(folder_) : "";
+  // One run per output at a time: the state folder itself is locked (flock on
+  // the folder, released by the kernel whatever ends the process), before
+  // anything in it is read or removed. Not a folder (a symlink, a file): not
+  // ours to follow, replaced.
+  const bool existed = fs::symlink_status(folder_, ec).type() == fs::file_type::directory;
+  if (!existed) fs::remove_all(folder_, ec);
+  fs::create_directory(folder_, ec);  // beside the output, in its folder, which must exist: not made here
+  if (ec) cannot_write(out, ec.message());
+  lock_fd_ = ::open(folder_.c_str(), O_RDONLY | O_DIRECTORY | O_NOFOLLOW | O_CLOEXEC);
+  if (lock_fd_ < 0) cannot_write(folder_, std::strerror(errno));
+  if (::flock(lock_fd_, LOCK_EX | LOCK_NB) != 0) {
+    ::close(lock_fd_);
+    lock_fd_ = -1;
+    throw InputError(out + ": another keysmith run is writing it (its state " + folder_ +
+                     " is locked); wait for that run to end, or stop it");
+  }
+  const std::string untrusted = resume && existed ? untrusted_state(folder_) : "";
   if (!untrusted.empty()) {
     restart_reason_ = "the saved state cannot be trusted (" + untrusted + ")";
-  } else if (resume && fs::is_directory(folder_, ec)) {
+  } else if (resume && existed) {
     std::ifstream in(fingerprint_path, std::ios::binary);
     std::stringstream text;
     text << in.rdbuf();
@@ -93,13 +111,15 @@ JobState::JobState(const std::string& out, const Fingerprint& fingerprint, bool 
     } else {
       restart_reason_ = why;
     }
-  } else if (resume && untrusted.empty()) {
+  } else if (resume) {
     restart_reason_ = "no earlier run of it was found";
   }
-  if (!resumed_) fs::remove_all(folder_, ec);
-  // Beside the output, in its folder, which must exist: not made here.
-  fs::create_directory(folder_, ec);
-  if (ec) cannot_write(out, ec.message());
+  if (!resumed_) {
+    // Afresh: the locked folder stays, what was in it goes.
+    std::vector<fs::path> old;
+    for (const auto& e : fs::directory_iterator(folder_, ec)) old.push_back(e.path());
+    for (const fs::path& p : old) fs::remove_all(p, ec);
+  }
   // A fresh state that cannot be set up (a full disk) leaves nothing behind.
   const auto give_up = [&](const std::string& what, const std::string& why) {
     if (!resumed_) fs::remove_all(folder_, ec);
@@ -126,6 +146,7 @@ JobState::JobState(const std::string& out, const Fingerprint& fingerprint, bool 
 
 JobState::~JobState() {
   if (journal_) std::fclose(journal_);
+  if (lock_fd_ >= 0) ::close(lock_fd_);
 }
 
 std::vector<std::string> JobState::output_records() const {
@@ -163,6 +184,8 @@ void JobState::remove() {
   journal_ = nullptr;
   std::error_code ec;
   fs::remove_all(folder_, ec);
+  if (lock_fd_ >= 0) ::close(lock_fd_);  // after the folder is gone: no other run takes it half-removed
+  lock_fd_ = -1;
 }
 
 }  // namespace keysmith

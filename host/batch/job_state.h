@@ -32,8 +32,10 @@ class JobState {
     std::string report;                 // its report entry (JSON text)
   };
 
-  // The state for the output `out`. Without `resume`, an earlier state is
-  // removed and the job starts afresh. With it, an earlier state whose
+  // The state for the output `out`, locked for this run (another run of the
+  // same output is refused with InputError "<out>: another keysmith run is
+  // writing it ..." until this one ends). Without `resume`, an earlier state
+  // is removed and the job starts afresh. With it, an earlier state whose
   // fingerprint equals `fingerprint` is continued; any other is removed, and
   // restart_reason() says why. Throws InputError "<out>: cannot write:
   // <reason>" when the folder cannot be made (the output's folder is missing,
@@ -75,6 +77,7 @@ class JobState {
   std::string queued_;
   size_t added_ = 0, journaled_ = 0;
   std::FILE* journal_ = nullptr;
+  int lock_fd_ = -1;  // the state folder, flock'ed: one run per output at a time
   std::string restart_reason_;
   bool resumed_ = false;
 };

@@ -413,3 +413,59 @@ TEST_F(BatchJobs, HostileOrDamagedStateIsVerifiedNotTrusted) {
   resumed_after([&] { edit_first_line(bytes, bytes + "8000000000"); }, "do not match their data");
   resumed_after([&] { edit_first_line(R"(\"count\":)", R"(\"count\":1)"); }, "do not match their data");
 }
+
+// Two runs of one output at once would interleave their state: the second is
+// refused (exit 2, naming the output) while the first writes, and the first
+// ends with the uninterrupted run's bytes.
+TEST_F(BatchJobs, ASecondRunOfTheSameOutputIsRefusedWhileTheFirstWrites) {
+  // Enough shapes, in small batches on one thread, that the first run is
+  // still writing (seconds) when the second two start (milliseconds each).
+  ks::testing::write_batch_scene(dir_.file("source.glb"), dir_.file("target.glb"), 3000);
+  const std::string whole = dir_.file("whole.glb"), out = dir_.file("out.glb");
+  ASSERT_EQ(run_child(job("transfer", whole)).code, 0);
+  const pid_t first = ks::testing::start_keysmith(job("transfer", out) + " --batch 4 --threads 1");
+  const std::string journal = out + ".partial/journal";
+  const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(120);
+  while (lines_in(journal) < 8 && std::chrono::steady_clock::now() < give_up)
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  for (const char* how : {"", " --resume"}) {
+    const ks::testing::ChildRun second = run_child(job("transfer", out) + how, dir_.file("second.log"));
+    const std::string log = slurp(dir_.file("second.log"));
+    EXPECT_EQ(second.code, 2) << log;
+    EXPECT_NE(log.find("error: " + out + ": another keysmith run is writing it"), std::string::npos) << log;
+  }
+  EXPECT_EQ(ks::testing::wait_keysmith(first).code, 0);
+  EXPECT_EQ(slurp(out), slurp(whole));
+  EXPECT_FALSE(fs::exists(out + ".partial"));
+}
+
+// A batch killed (SIGKILL) in its first job, then resumed and killed again in
+// its second, then resumed to the end, writes every output byte for byte as
+// an uninterrupted batch does, and leaves no state behind.
+TEST_F(BatchJobs, KilledBatchResumesToTheSameBytes) {
+  ks::testing::write_batch_scene(dir_.file("source.glb"), dir_.file("target.glb"), 1500);
+  const auto manifest = [&](const std::string& name, const std::string& prefix) {
+    std::ofstream(dir_.file(name)) << R"({"jobs": [
+      {"command": "transfer", "source": "source.glb", "target": "target.glb", "out": ")" + prefix + R"(a.glb",
+       "backend": "cpu", "batch": 8, "threads": 1},
+      {"command": "retarget", "source": "source.glb", "target": "target.glb", "out": ")" + prefix + R"(b.glb",
+       "backend": "cpu", "batch": 8, "threads": 1},
+      {"command": "transfer", "source": "source.glb", "target": "target.glb", "out": ")" + prefix + R"(c",
+       "backend": "cpu"}]})";
+    return dir_.file(name);
+  };
+  const std::string whole = manifest("whole.json", "whole_"), killed = manifest("killed.json", "");
+  ASSERT_EQ(run_child("batch " + whole).code, 0);
+  ASSERT_EQ(kill_after("batch " + killed, dir_.file("a.glb"), 300), -SIGKILL) << "ended before the first kill";
+  ASSERT_EQ(kill_after("batch " + killed + " --resume", dir_.file("b.glb"), 300), -SIGKILL)
+      << "ended before the second kill";
+  EXPECT_TRUE(fs::exists(dir_.file("a.glb")));
+  EXPECT_FALSE(fs::exists(dir_.file("b.glb")));
+  ASSERT_EQ(run_child("batch " + killed + " --resume").code, 0);
+  EXPECT_EQ(slurp(dir_.file("a.glb")), slurp(dir_.file("whole_a.glb")));
+  EXPECT_EQ(slurp(dir_.file("b.glb")), slurp(dir_.file("whole_b.glb")));
+  for (const char* file : {"Neutral.obj", "exprA.obj", "frame_1499.obj"})
+    EXPECT_EQ(slurp(dir_.file(std::string("c/") + file)), slurp(dir_.file(std::string("whole_c/") + file))) << file;
+  for (const std::string& out : {"a.glb", "b.glb", "c"}) EXPECT_FALSE(fs::exists(dir_.file(out + ".partial"))) << out;
+  EXPECT_FALSE(fs::exists(killed + ".done"));
+}
