@@ -874,13 +874,25 @@ bool check_seal(const std::string& path) {
   std::string text(json_length, '\0');
   if (::pread(fd, text.data(), text.size(), 20) != static_cast<ssize_t>(text.size()))
     fail(path, std::string("cannot read: ") + std::strerror(errno));
-  const std::string key = "\"" + std::string(kSealKey) + "\":\"";
-  const size_t found = text.find(key);
-  if (found == std::string::npos) return false;
-  if (text.find(key, found + 1) != std::string::npos) fail(path, "it carries two seals");
-  const size_t digits_at = found + key.size();
-  if (digits_at + 17 > text.size() || text[digits_at + 16] != '"') fail(path, "its seal is malformed");
-  const std::string digits = text.substr(digits_at, 16);
+  // The seal is asset.extras.keysmith_seal; its digits are found as written,
+  // in the asset object (which keysmith writes right after the accessors,
+  // whose JSON holds no strings).
+  std::string digits;
+  try {
+    const json doc = json::parse(text);
+    const auto extras = doc.at("asset").find("extras");
+    if (extras == doc.at("asset").end() || !extras->is_object() || !extras->contains(kSealKey)) return false;
+    digits = extras->at(kSealKey).get<std::string>();
+  } catch (const std::exception&) {
+    fail(path, "its JSON does not parse, or its seal is not a string");
+  }
+  if (digits.size() != 16 || digits.find_first_not_of("0123456789abcdef") != std::string::npos)
+    fail(path, "its seal is malformed");
+  const std::string member = "\"" + std::string(kSealKey) + "\":\"" + digits + "\"";
+  const size_t asset_at = text.find("\"asset\":{");
+  const size_t found = asset_at == std::string::npos ? std::string::npos : text.find(member, asset_at);
+  if (found == std::string::npos) fail(path, "its seal is malformed");
+  const size_t digits_at = found + member.size() - 17;
   // The hash of the file with zeros for the digits.
   Hasher hash;
   std::vector<unsigned char> block(1 << 20);

@@ -40,6 +40,27 @@ Mat3 random_mapping(std::mt19937& rng) {
   return Q1 * U * d.asDiagonal() * U.transpose();
 }
 
+// P random example mappings as the blend takes them: the quaternions of their
+// rotations (w, x, y, z) and the logarithms of their stretches (sym_pack).
+struct BlendExamples {
+  std::vector<Mat3> f;
+  Eigen::Matrix<double, Eigen::Dynamic, 4> quats;
+  Eigen::Matrix<double, Eigen::Dynamic, 6> logs;
+};
+BlendExamples random_blend_examples(std::mt19937& rng, int P) {
+  BlendExamples e{std::vector<Mat3>(static_cast<size_t>(P)), decltype(BlendExamples::quats)(P, 4),
+                  decltype(BlendExamples::logs)(P, 6)};
+  for (int m = 0; m < P; ++m) {
+    e.f[static_cast<size_t>(m)] = random_mapping(rng);
+    Mat3 R, Y;
+    EXPECT_TRUE(ks::tri::polar_decomposition(e.f[static_cast<size_t>(m)], R, Y));
+    const Quat q = ks::tri::rotation_quaternion(R);
+    e.quats.row(m) << q.w(), q.x(), q.y(), q.z();
+    e.logs.row(m) = ks::tri::sym_pack(ks::tri::sym_log(Y)).transpose();
+  }
+  return e;
+}
+
 Eigen::MatrixXd random_vertices(std::mt19937& rng, int n) {
   std::uniform_real_distribution<double> u(-1, 1);
   Eigen::MatrixXd V(n, 3);
@@ -163,17 +184,10 @@ TEST(TriangleMath, QuaternionLogAndExpAreInversesAndScaledLogsAreSlerp) {
 TEST(TriangleMath, BlendOneHotReturnsThatMapping) {
   std::mt19937 rng(6);
   const int P = 4;
-  Eigen::Matrix<double, Eigen::Dynamic, 4> quats(P, 4);
-  Eigen::Matrix<double, Eigen::Dynamic, 6> logs(P, 6);
-  std::vector<Mat3> f(P);
-  for (int m = 0; m < P; ++m) {
-    f[m] = random_mapping(rng);
-    Mat3 R, Y;
-    ASSERT_TRUE(ks::tri::polar_decomposition(f[m], R, Y));
-    const Quat q = ks::tri::rotation_quaternion(R);
-    quats.row(m) << q.w(), q.x(), q.y(), q.z();
-    logs.row(m) = ks::tri::sym_pack(ks::tri::sym_log(Y)).transpose();
-  }
+  const BlendExamples e = random_blend_examples(rng, P);
+  const auto& quats = e.quats;
+  const auto& logs = e.logs;
+  const std::vector<Mat3>& f = e.f;
   for (int m = 0; m < P; ++m) {
     Eigen::VectorXd w = Eigen::VectorXd::Zero(P);
     w(m) = 1;
@@ -191,23 +205,19 @@ TEST(TriangleMath, BlendDoesNotDependOnTheOrderOfTheExamples) {
   std::uniform_real_distribution<double> u(0.0, 1.0);
   const int P = 5;
   for (int trial = 0; trial < 100; ++trial) {
-    Eigen::Matrix<double, Eigen::Dynamic, 4> quats(P, 4);
-    Eigen::Matrix<double, Eigen::Dynamic, 6> logs(P, 6);
+    const BlendExamples e = random_blend_examples(rng, P);
     Eigen::VectorXd w(P);
-    for (int m = 0; m < P; ++m) {
-      Mat3 R, Y;
-      ASSERT_TRUE(ks::tri::polar_decomposition(random_mapping(rng), R, Y));
-      const Quat q = ks::tri::rotation_quaternion(R);
-      quats.row(m) << q.w(), q.x(), q.y(), q.z();
-      logs.row(m) = ks::tri::sym_pack(ks::tri::sym_log(Y)).transpose();
-      w(m) = u(rng);
-    }
-    std::vector<int> order = {3, 0, 4, 2, 1};
-    Eigen::Matrix<double, Eigen::Dynamic, 4> quats2(P, 4);
-    Eigen::Matrix<double, Eigen::Dynamic, 6> logs2(P, 6);
+    for (int m = 0; m < P; ++m) w(m) = u(rng);
+    const std::vector<int> order = {3, 0, 4, 2, 1};
+    BlendExamples reordered = e;
     Eigen::VectorXd w2(P);
-    for (int m = 0; m < P; ++m) quats2.row(m) = quats.row(order[m]), logs2.row(m) = logs.row(order[m]), w2(m) = w(order[m]);
-    const Mat3 a = ks::tri::blend_mapping(quats, logs, w), b = ks::tri::blend_mapping(quats2, logs2, w2);
+    for (int m = 0; m < P; ++m) {
+      reordered.quats.row(m) = e.quats.row(order[m]);
+      reordered.logs.row(m) = e.logs.row(order[m]);
+      w2(m) = w(order[m]);
+    }
+    const Mat3 a = ks::tri::blend_mapping(e.quats, e.logs, w);
+    const Mat3 b = ks::tri::blend_mapping(reordered.quats, reordered.logs, w2);
     EXPECT_LT((a - b).norm(), 1e-12 * (1 + a.norm()));
   }
   const ks::tri::Vec3 axis = ks::tri::Vec3(1, 2, -1).normalized();
@@ -225,15 +235,9 @@ TEST(TriangleMath, BlendNeverFlips) {
   std::uniform_real_distribution<double> u(-0.5, 1.5);  // weights past [0, 1] too
   const int P = 5;
   for (int trial = 0; trial < 300; ++trial) {
-    Eigen::Matrix<double, Eigen::Dynamic, 4> quats(P, 4);
-    Eigen::Matrix<double, Eigen::Dynamic, 6> logs(P, 6);
-    for (int m = 0; m < P; ++m) {
-      Mat3 R, Y;
-      ASSERT_TRUE(ks::tri::polar_decomposition(random_mapping(rng), R, Y));
-      const Quat q = ks::tri::rotation_quaternion(R);
-      quats.row(m) << q.w(), q.x(), q.y(), q.z();
-      logs.row(m) = ks::tri::sym_pack(ks::tri::sym_log(Y)).transpose();
-    }
+    const BlendExamples e = random_blend_examples(rng, P);
+    const auto& quats = e.quats;
+    const auto& logs = e.logs;
     Eigen::VectorXd w(P);
     for (int m = 0; m < P; ++m) w(m) = u(rng);
     EXPECT_GT(ks::tri::blend_mapping(quats, logs, w).determinant(), 0.0);

@@ -77,8 +77,9 @@ struct CorrespondenceOptions {
   int iterations_per_step = 1;
   // Compatible normals: within this angle (degrees).
   double max_normal_angle = 90.0;
-  // A closest point farther than this (fraction of the target's bounding-box
-  // diagonal) is no match. 2% (5 mm on ICT's face, diagonal 27 cm): wide
+  // A closest point farther than this (fraction of the target's
+  // principal_diagonal, host/core/mesh_ops.h: the same for the target turned
+  // or moved) is no match. 2% (5 mm on ICT's face, diagonal 27 cm): wide
   // enough to catch the surface between the markers after the wC = 0 solve,
   // narrow enough to leave most of MakeHuman's mouth bag and eye pits, which
   // lie deeper behind ICT's open mouth and eyes.
@@ -114,7 +115,7 @@ struct CorrespondenceQuality {
   // Source vertices matched in the last step (a compatible target point
   // within max_distance, off the boundary), and the fit residual: their
   // distance after the fit to the closest compatible target point, in % of
-  // the target's bounding-box diagonal.
+  // the target's principal_diagonal (the lengths of this file all are).
   int fitted_vertices = 0;
   double residual_mean = 0, residual_p95 = 0, residual_max = 0;
   int target_triangles = 0;
