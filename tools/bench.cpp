@@ -192,7 +192,7 @@ int main(int argc, char** argv) {
     if (which != "transfer" && which != "retarget" && which != "both")
       throw ks::cli::UsageError("--command must be transfer, retarget or both");
     ks::JobOptions job;
-    if (auto b = o.get_int("batch", 1)) job.batch_size = *b;
+    if (auto b = o.get_int("batch", 1, 1024)) job.batch_size = *b;  // as keysmith's --batch
     if (auto share = o.get_number("pose-space", 0.0, 1.0)) job.pose_space_share = *share;
     const std::string regions = o.get("regions").value_or("one");
     if (!ks::cli::is_region_keyword(regions)) throw ks::cli::UsageError("--regions must be one or auto");

@@ -53,7 +53,7 @@ const OptionSpec kDevice{"device", "NAME", "Vulkan device index or name substrin
 const OptionSpec kJobReport{"report", "R.json",
                             "per-shape status, residuals, weights; timings per stage; the\n"
                             "version, inputs and options of the run"};
-const OptionSpec kBatch{"batch", "N", "shapes per kernel batch (default 32)"};
+const OptionSpec kBatch{"batch", "N", "shapes per kernel batch (default 32, at most 1024)"};
 const OptionSpec kThreads{"threads", "N", "worker threads (default: every core, or $KEYSMITH_THREADS)"};
 const OptionSpec kNoNormals{"no-normals", "",
                             "a GLB without normals (about half the size; viewers shade it\n"

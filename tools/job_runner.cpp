@@ -35,6 +35,9 @@ namespace keysmith::cli {
 
 namespace ks = keysmith;
 
+// The largest --batch: memory grows with it (see plan_job).
+constexpr int kMaxBatch = 1024;
+
 namespace {
 
 // Where a job's results go: the output (a GLB, or an OBJ folder) and, with
@@ -261,7 +264,9 @@ JobSpec plan_job(const std::string& command, const Options& o) {
   job.automatic_regions = regions ? *regions == "auto" : o.get("region-count") || o.get("soft-border");
   if (auto share = o.get_number("pose-space", 0.0, 1.0)) job.pose_space_share = *share;
   if (auto keep = o.get_number("keep-rest", 0.0, 1.0)) spec.correspondence.keep_rest_distance = *keep;
-  if (auto batch = o.get_int("batch", 1)) job.batch_size = *batch;
+  // A job holds a few batches (about 150 bytes per triangle per shape each):
+  // 1,024 full heads is some 8 GB, past any gain in speed (BENCHMARKS.md).
+  if (auto batch = o.get_int("batch", 1, kMaxBatch)) job.batch_size = *batch;
   spec.threads = o.get_int("threads", 1, static_cast<int>(ks::max_threads()));  // a shared machine (parallel_for.h)
   if (auto text = o.get("shard")) {
     try {

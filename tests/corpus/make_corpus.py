@@ -585,6 +585,7 @@ def main():
                                  ("progress_vanishing", "KEYSMITH_PROGRESS_SECONDS", "1e-300")):
         case("env/" + id_, transfer(), 1, ["$" + variable, value], env={variable: value}, timeout=20)
     case("option/threads_huge", transfer(extra=["--threads", "100000"]), 1, ["--threads", "100000"], timeout=20)
+    case("option/batch_huge", transfer(extra=["--batch", "1000000000"]), 1, ["--batch", "1024"], timeout=20)
 
     with open(P("cases.json"), "w") as f:
         json.dump({"cases": cases}, f, indent=1)
