@@ -154,11 +154,11 @@ std::string file_identity(const std::string& path) {
 
 // Refuses, before any job runs, a manifest whose jobs would destroy what
 // they did not create: a job's output, report or resume state that is the
-// manifest, the batch's report, any job's input (source, target, markers,
+// manifest, the batch's report or resume record (JOBS.json.done), any job's input (source, target, markers,
 // pairs, regions, correspondence cache) or another job's output, report or
 // state, compared as files (file_identity), not as spelt.
 void check_manifest_files(const std::string& manifest, const std::optional<std::string>& batch_report,
-                          const std::vector<ManifestJob>& jobs) {
+                          const std::string& batch_state, const std::vector<ManifestJob>& jobs) {
   struct Use {
     std::string what;  // "job 2's source"
     bool written;
@@ -166,6 +166,7 @@ void check_manifest_files(const std::string& manifest, const std::optional<std::
   std::map<std::string, std::vector<Use>> uses;
   uses[file_identity(manifest)].push_back({"the manifest", false});
   if (batch_report) uses[file_identity(*batch_report)].push_back({"the batch's --report", true});
+  uses[file_identity(batch_state)].push_back({"the batch's resume record", true});
   for (const ManifestJob& job : jobs) {
     const std::string who = "job " + std::to_string(job.index) + "'s ";
     const Options& o = job.spec.options;
@@ -235,11 +236,10 @@ int cmd_batch(int argc, char** argv) {
   const bool resume = o.has("resume"), quiet = o.has("quiet");
   std::vector<ManifestJob> jobs =
       read_manifest(manifest, o.get_int("threads", 1, static_cast<int>(ks::max_threads())), resume, quiet);
-  check_manifest_files(manifest, o.get("report"), jobs);
-  const ks::ShapeRange range = shard ? ks::shard_range(*shard, jobs.size()) : ks::ShapeRange{0, jobs.size()};
-
   // Jobs an interrupted run of this batch finished, by output and fingerprint.
   const std::string done_path = batch_state_path(manifest, shard);
+  check_manifest_files(manifest, o.get("report"), done_path, jobs);
+  const ks::ShapeRange range = shard ? ks::shard_range(*shard, jobs.size()) : ks::ShapeRange{0, jobs.size()};
   // Each line: the output, its fingerprint, the job's exit code and what the
   // output was when the job ended (output_digest), checked again before the
   // job is skipped: an output truncated or replaced since is made again.
