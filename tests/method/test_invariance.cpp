@@ -13,10 +13,11 @@
 
 #include <Eigen/Geometry>
 #include <algorithm>
+#include <limits>
 #include <map>
 #include <numeric>
-#include <limits>
 #include <random>
+#include <string>
 
 #include "compute/kernels.h"
 #include "compute/math/parallel_for.h"
@@ -93,6 +94,11 @@ ks::JobOptions without_mirror() {
   return o;
 }
 
+std::string label(const ks::JobOptions& o) {
+  return "pose-space " + std::to_string(o.pose_space_share) + ", mirror " +
+         (o.mirror == ks::MirrorUse::off ? "off" : "own");
+}
+
 TEST_F(InvarianceRealData, AnyOrderOfTheTargetsShapeKeysGivesTheSameResult) {
   auto backend = ks::make_reference_backend();
   std::mt19937 random(29);
@@ -101,8 +107,7 @@ TEST_F(InvarianceRealData, AnyOrderOfTheTargetsShapeKeysGivesTheSameResult) {
     Variant v = untouched();
     v.target = ks::testing::shuffled(v.target, random);
     const ks::JobResult moved = retarget(v, *backend, options);
-    EXPECT_GAP_BELOW(ks::testing::max_gap(base, moved, {}, diagonal()), kReferenceBar)
-        << "pose-space " << options.pose_space_share;
+    EXPECT_GAP_BELOW(ks::testing::max_gap(base, moved, {}, diagonal()), kReferenceBar) << label(options);
   }
 }
 
@@ -129,8 +134,7 @@ TEST_F(InvarianceRealData, TheTargetUnderASimilarityGivesTheSameResultInItsOwnFr
       v.target = motion.apply(v.target);
       const ks::JobResult moved = retarget(v, *backend, options);
       EXPECT_GAP_BELOW(ks::testing::max_gap(base, moved, motion, diagonal()), kReferenceBar)
-          << motion.label << ", pose-space " << options.pose_space_share << ", mirror "
-          << (options.mirror == ks::MirrorUse::off ? "off" : "own");
+          << motion.label << ", " << label(options);
     }
   }
 }
@@ -157,7 +161,7 @@ TEST_F(InvarianceRealData, FloatBackendAgreesUnderReorderingAndASimilarity) {
     v.target = motion.apply(v.target);
     const ks::JobResult moved = retarget(v, *backend, options);
     EXPECT_GAP_BELOW(ks::testing::max_gap(base, moved, motion, diagonal()), kFloatBar)
-        << "pose-space " << options.pose_space_share << ", " << motion.label;
+        << label(options) << ", " << motion.label;
   }
 }
 
