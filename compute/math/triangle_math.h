@@ -80,7 +80,7 @@ inline bool polar_decomposition(const Mat3& A, Mat3& R, Mat3& Y) {
 }
 
 // Unit quaternion of a rotation, on the short arc (real part >= 0), so that
-// q^w interpolates along the smaller angle.
+// its logarithm (half_rotation_vector) takes the smaller angle.
 inline Quat rotation_quaternion(const Mat3& R) {
   Quat q(R);
   q.normalize();

@@ -11,8 +11,8 @@ vec4 quat_to_storage(vec4 q) { return vec4(q.w, q.x, q.y, q.z); }
 
 // Quaternion of a rotation matrix (Shepperd's method, as Eigen: the largest of
 // w, x, y, z is taken from the diagonal so that no square root of a small
-// difference is needed), normalised and on the short arc (w >= 0) so q^w
-// interpolates along the smaller angle.
+// difference is needed), normalised and on the short arc (w >= 0) so that
+// its logarithm (quat_log) takes the smaller angle.
 vec4 quat_from_rotation(mat3 R) {
   // R[c][r] is element (r, c).
   const float t = R[0][0] + R[1][1] + R[2][2];
