@@ -163,9 +163,7 @@ void check_output_paths(const JobSpec& spec) {
     if (auto path = o.get(option)) inputs.emplace_back(std::string("--") + option, *path);
   for (const auto& [option, path] : outputs) {
     std::error_code ec;
-    fs::path named = fs::path(path);
-    if (named.filename().empty()) named = named.parent_path();  // "objs/": the folder objs
-    const fs::path parent = fs::absolute(named, ec).parent_path();
+    const fs::path parent = fs::absolute(path, ec).parent_path();
     if (!fs::is_directory(parent, ec))
       throw ks::InputError(path + ": cannot write " + option + ": the folder " + parent.string() + " does not exist");
     const bool glb_out = option != "--out" || ks::is_glb_output(path);
@@ -176,7 +174,7 @@ void check_output_paths(const JobSpec& spec) {
     // keysmith's own earlier output, never a folder of other files.
     if (!glb_out) {
       fs::path folder = fs::absolute(path, ec).lexically_normal();
-      if (folder.filename().empty()) folder = folder.parent_path();
+      if (folder.filename().empty()) folder = folder.parent_path();  // "." and ".." normalise to "dir/"
       const fs::path here = fs::current_path(ec);
       const auto [end, rest] = std::mismatch(folder.begin(), folder.end(), here.begin(), here.end());
       if (end == folder.end())

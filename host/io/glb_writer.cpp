@@ -103,19 +103,35 @@ std::string copy_all(int in, int out, std::uint64_t n, off_t first = 0) {
 }
 
 // Seals the file open at `fd` (kSealKey): the hash of its `length` bytes,
-// which hold zeros for the seal's 16 digits at `at`, written there. "" or
-// why it failed.
-std::string seal_file(int fd, std::uint64_t length, std::uint64_t at) {
+// with zeros for the seal's 16 digits at `at`, written there. "" or why it
+// failed.
+// The hash of the first `length` bytes of the file open at `fd`, with the
+// bytes [zero_begin, zero_end) read as the ASCII digit '0' (where a seal's
+// digits go); "" in `why` or what failed.
+std::uint64_t hash_with_zeroed_digits(int fd, std::uint64_t length, std::uint64_t zero_begin, std::uint64_t zero_end,
+                                      std::string& why) {
   Hasher hash;
   std::vector<unsigned char> block(1 << 20);
   for (std::uint64_t done = 0; done < length;) {
     const size_t want = static_cast<size_t>(std::min<std::uint64_t>(block.size(), length - done));
     const ssize_t got = ::pread(fd, block.data(), want, static_cast<off_t>(done));
-    if (got <= 0) return got < 0 ? std::strerror(errno) : "the file ended early";
+    if (got <= 0) {
+      why = got < 0 ? std::strerror(errno) : "the file ended early";
+      return 0;
+    }
+    const std::uint64_t end = done + static_cast<std::uint64_t>(got);
+    for (std::uint64_t b = std::max(done, zero_begin); b < std::min(end, zero_end); ++b)
+      block[static_cast<size_t>(b - done)] = '0';
     hash.update(block.data(), static_cast<size_t>(got));
-    done += static_cast<std::uint64_t>(got);
+    done = end;
   }
-  const std::string digits = hex64(hash.digest());
+  return hash.digest();
+}
+
+std::string seal_file(int fd, std::uint64_t length, std::uint64_t at) {
+  std::string why;
+  const std::string digits = hex64(hash_with_zeroed_digits(fd, length, at, at + 16, why));
+  if (!why.empty()) return why;
   if (::pwrite(fd, digits.data(), digits.size(), static_cast<off_t>(at)) != static_cast<ssize_t>(digits.size()))
     return std::strerror(errno);
   return "";
@@ -893,20 +909,11 @@ bool check_seal(const std::string& path) {
   const size_t found = asset_at == std::string::npos ? std::string::npos : text.find(member, asset_at);
   if (found == std::string::npos) fail(path, "its seal is malformed");
   const size_t digits_at = found + member.size() - 17;
-  // The hash of the file with zeros for the digits.
-  Hasher hash;
-  std::vector<unsigned char> block(1 << 20);
-  const std::uint64_t seal_begin = 20 + digits_at, seal_end = seal_begin + 16;
-  for (std::uint64_t done = 0; done < length;) {
-    const size_t want = static_cast<size_t>(std::min<std::uint64_t>(block.size(), length - done));
-    const ssize_t got = ::pread(fd, block.data(), want, static_cast<off_t>(done));
-    if (got <= 0) fail(path, "cannot read: " + std::string(got < 0 ? std::strerror(errno) : "the file ended early"));
-    for (std::uint64_t b = std::max(done, seal_begin); b < std::min(done + static_cast<std::uint64_t>(got), seal_end); ++b)
-      block[static_cast<size_t>(b - done)] = '0';
-    hash.update(block.data(), static_cast<size_t>(got));
-    done += static_cast<std::uint64_t>(got);
-  }
-  if (hex64(hash.digest()) != digits) fail(path, "it changed after keysmith wrote it (its seal does not match)");
+  // The hash of the file with zeros for the digits, as seal_file took it.
+  std::string why;
+  const std::uint64_t hash = hash_with_zeroed_digits(fd, length, 20 + digits_at, 20 + digits_at + 16, why);
+  if (!why.empty()) fail(path, "cannot read: " + why);
+  if (hex64(hash) != digits) fail(path, "it changed after keysmith wrote it (its seal does not match)");
   return true;
 }
 

@@ -149,11 +149,9 @@ MirrorMap find_mirror_map(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F) {
   // Starts: the principal axes of the vertices and the coordinate axes (a
   // modelled face is usually symmetric across x = 0), through the centroid.
   const Eigen::Vector3d centroid = V.colwise().mean().transpose();
-  const Eigen::MatrixXd centred = V.rowwise() - centroid.transpose();
-  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> pca(centred.transpose() * centred);
-  std::vector<Eigen::Vector3d> starts = {pca.eigenvectors().col(0), pca.eigenvectors().col(1),
-                                         pca.eigenvectors().col(2), Eigen::Vector3d::UnitX(),
-                                         Eigen::Vector3d::UnitY(),  Eigen::Vector3d::UnitZ()};
+  const Eigen::Matrix3d axes = principal_axes(V);
+  std::vector<Eigen::Vector3d> starts = {axes.col(0),  axes.col(1), axes.col(2), Eigen::Vector3d::UnitX(),
+                                         Eigen::Vector3d::UnitY(), Eigen::Vector3d::UnitZ()};
   Fit best;
   std::vector<Eigen::Vector3d> tried;
   for (const Eigen::Vector3d& n : starts) {
