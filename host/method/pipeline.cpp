@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <future>
+#include <map>
 #include <memory>
 #include <set>
 #include <sstream>
@@ -281,17 +282,14 @@ tri::Mat3 corrected_gradient(const TargetModel& target, const Eigen::SparseMatri
 }
 
 // §3 for a batch: each shape's region weights from the host's double sums of
-// its transferred displacement D[b]; a training example takes its own one-hot
-// weights.
-std::vector<ShapeWeights> fit_batch_weights(const RegionModel& model, const TrainingSet& training,
-                                            const std::vector<int>& batch, const std::vector<Eigen::MatrixXd>& D,
-                                            WeightSolve solve) {
-  std::vector<ShapeWeights> weights(batch.size());
+// its transferred displacement D[b]; a training example (examples[b] >= 0)
+// takes its own one-hot weights.
+std::vector<ShapeWeights> fit_batch_weights(const RegionModel& model, const std::vector<int>& examples,
+                                            const std::vector<Eigen::MatrixXd>& D, WeightSolve solve) {
+  std::vector<ShapeWeights> weights(examples.size());
   parallel_for(
-      static_cast<long>(batch.size()),
-      [&](long b) {
-        weights[b] = fit_shape_weights(model, region_sums(model, D[b]), training.example_of(batch[b]), solve);
-      },
+      static_cast<long>(examples.size()),
+      [&](long b) { weights[b] = fit_shape_weights(model, region_sums(model, D[b]), examples[b], solve); },
       1);
   return weights;
 }
@@ -323,14 +321,27 @@ void report_retarget_residuals(const TargetModel& tm, const RetargetChainData& c
 // The retarget chain's inputs for a batch: each shape's region weights, and
 // whether it mixes in the pose-space weights (not a training example, which
 // keeps its one-hot weights: §2, it comes back exactly).
-void chain_inputs(const std::vector<ShapeWeights>& weights, const TrainingSet& training, const std::vector<int>& batch,
-                  bool pose_space, std::vector<Eigen::MatrixXd>& W, std::vector<uint8_t>& pose_of) {
-  W.resize(batch.size());
-  pose_of.resize(batch.size());
-  for (size_t b = 0; b < batch.size(); ++b) {
+void chain_inputs(const std::vector<ShapeWeights>& weights, const std::vector<int>& examples, bool pose_space,
+                  std::vector<Eigen::MatrixXd>& W, std::vector<uint8_t>& pose_of) {
+  W.resize(examples.size());
+  pose_of.resize(examples.size());
+  for (size_t b = 0; b < examples.size(); ++b) {
     W[b] = weights[b].W;
-    pose_of[b] = pose_space && training.example_of(batch[b]) < 0;
+    pose_of[b] = pose_space && examples[b] < 0;
   }
+}
+
+// A prepared retarget runs on shapes of the source it was prepared with: the
+// same neutral (the transfer's rest frames and rows are that neutral's).
+void check_same_neutral(const ShapeSource& shapes, const Mesh& neutral) {
+  const Mesh& given = shapes.neutral();
+  const bool same = given.V.rows() == neutral.V.rows() && given.F.rows() == neutral.F.rows() && given.F == neutral.F &&
+                    (given.V - neutral.V).cwiseAbs().maxCoeff() <= 1e-6 * std::max(1.0, bounding_box_diagonal(neutral.V));
+  if (!same)
+    throw InputError(shapes.path() + ": its neutral is not the source neutral the retarget model was built from (" +
+                     std::to_string(given.V.rows()) + " vertices, " + std::to_string(given.F.rows()) +
+                     " triangles; the model's has " + std::to_string(neutral.V.rows()) + " and " +
+                     std::to_string(neutral.F.rows()) + ")");
 }
 
 }  // namespace
@@ -406,27 +417,62 @@ JobResult run_retarget(const ShapeSource& source, const BlendshapeSet& target, c
   return result;
 }
 
-JobResult run_retarget(const ShapeSource& source, const TargetModel& tm, const std::string& target_path,
-                       const std::vector<NamePair>& names, const Regions* given_regions,
-                       const Correspondence* correspondence, KernelBackend& backend, const JobOptions& options,
-                       ResultSink* sink) {
+// What a prepared retarget keeps between runs: everything run_retarget
+// computed before its first batch.
+struct PreparedRetarget::State {
+  State(const ShapeSource& source, const TargetModel& target, const std::string& target_path,
+        const std::vector<NamePair>& name_pairs, const Correspondence* correspondence, KernelBackend& kernel_backend,
+        const JobOptions& job_options)
+      : tm(target),
+        backend(kernel_backend),
+        options(job_options),
+        names(name_pairs),
+        source_neutral(source.neutral()),
+        source_names(source.names()),
+        transfer(source.neutral(), source.path(), tm, target_path, correspondence, backend, clock) {}
+
+  const TargetModel& tm;
+  KernelBackend& backend;
+  const JobOptions options;
+  const std::vector<NamePair> names;
+  const Mesh source_neutral;
+  const std::vector<std::string> source_names;  // the training set's source_index names these
+  StageClock clock;
+  DeformationTransfer transfer;
+  TrainingSet training;
+  TrainedMappings trained;
+  std::optional<RegionModel> model;
+  PoseSpaceModel pose;
+  RetargetChainData chain_data;
+  std::unique_ptr<RetargetChain> chain;
+  double examples_reach = 0;
+  JobResult setup;  // notes, examples, mirror map, regions, set-up time
+};
+
+PreparedRetarget::PreparedRetarget(const ShapeSource& source, const TargetModel& tm, const std::string& target_path,
+                                   const std::vector<NamePair>& names, const Regions* given_regions,
+                                   const Correspondence* correspondence, KernelBackend& backend,
+                                   const JobOptions& options) {
   const auto start = std::chrono::steady_clock::now();
   const BlendshapeSet& target = *tm.set;
-  JobResult result;
+  if (given_regions) check_region_count(*given_regions, target.triangle_count(), "target");
+  // The selection is checked first, as a job checks its --only names before any work.
+  (void)select_shapes(source, names, options);
+  std::vector<std::string> target_facts = target_notes(tm, target_path);
+  s_ = std::make_unique<State>(source, tm, target_path, names, correspondence, backend, options);
+  State& s = *s_;
+  JobResult& result = s.setup;
   result.command = "retarget";
   result.backend = backend.name();
-  StageClock clock;
-  Results out(result, sink, clock);
-  if (given_regions) check_region_count(*given_regions, target.triangle_count(), "target");
-  const Selection sel = select_shapes(source, names, options);
-  append(result.notes, target_notes(tm, target_path));
-  DeformationTransfer transfer(source.neutral(), source.path(), tm, target_path, correspondence, backend, clock);
-  append(result.notes, transfer.notes());
+  StageClock& clock = s.clock;
+  append(result.notes, target_facts);
+  append(result.notes, s.transfer.notes());
 
   // §2: the examples (mirrored ones included) and their mappings.
-  const TrainingSet training = clock.time("training set", [&] {
+  s.training = clock.time("training set", [&] {
     return select_training_set(source, target, target_path, names, tm, options.examples, options.mirror, clock);
   });
+  const TrainingSet& training = s.training;
   append(result.notes, training.notes);
   result.example_names = training.names();
   result.mirror_residual_mean = training.mirror_residual_mean;
@@ -435,14 +481,14 @@ JobResult run_retarget(const ShapeSource& source, const TargetModel& tm, const s
   const Regions regions = retarget_regions(given_regions, tm, training, options, clock);
   result.region_count = regions.count;
   result.notes.push_back("regions: " + regions.source + " (" + std::to_string(regions.count) + ")");
-  const TrainedMappings trained = train_mappings(training, source, transfer, tm, backend, clock);
-  append(result.notes, trained.notes);
+  s.trained = train_mappings(training, source, s.transfer, tm, backend, clock);
+  append(result.notes, s.trained.notes);
 
   // §3: the region model, once; §4-§5 on the backend's chain.
-  const RegionModel model = clock.time("region model", [&] {
-    return build_region_model(regions, tm, trained.B, training.blended, options.soft_border,
+  s.model.emplace(clock.time("region model", [&] {
+    return build_region_model(regions, tm, s.trained.B, training.blended, options.soft_border,
                               options.mirror == MirrorUse::blend, clock);
-  });
+  }));
   if (options.soft_border > 0 && regions.count > 1) {
     std::ostringstream note;
     note << "soft region borders: Gaussian of " << options.soft_border << " times the bounding-box diagonal";
@@ -451,36 +497,64 @@ JobResult run_retarget(const ShapeSource& source, const TargetModel& tm, const s
   // Pose-space weights: the model once; the chain mixes them into each
   // triangle's weights, where it forms the triangle's gradient anyway.
   const bool pose_space = options.pose_space_share > 0;
-  const PoseSpaceModel pose = pose_space
-                                  ? clock.time("pose space", [&] { return build_pose_space_model(tm.rest, trained.s); })
-                                  : PoseSpaceModel{};
-  RetargetChainData chain_data{&tm.rest, &tm.V0, &tm.identity_rows, &trained.maps, &model.mixing};
-  if (pose_space) chain_data.pose = &pose, chain_data.pose_share = options.pose_space_share;
-  const std::unique_ptr<RetargetChain> chain =
-      clock.time("chain set-up", [&] { return backend.retarget_chain(chain_data); });
+  if (pose_space) s.pose = clock.time("pose space", [&] { return build_pose_space_model(tm.rest, s.trained.s); });
+  s.chain_data = RetargetChainData{&tm.rest, &tm.V0, &tm.identity_rows, &s.trained.maps, &s.model->mixing};
+  if (pose_space) s.chain_data.pose = &s.pose, s.chain_data.pose_share = options.pose_space_share;
+  s.chain = clock.time("chain set-up", [&] { return backend.retarget_chain(s.chain_data); });
   result.setup_seconds = seconds_since(start);
-  const double examples_reach = largest_example_motion(training, tm);
+  s.examples_reach = largest_example_motion(training, tm);
+}
+
+PreparedRetarget::~PreparedRetarget() = default;
+
+const JobResult& PreparedRetarget::setup() const { return s_->setup; }
+
+JobResult PreparedRetarget::run(const ShapeSource& source, const JobOptions& options, ResultSink* sink) {
+  State& s = *s_;
+  const TargetModel& tm = s.tm;
+  const TrainingSet& training = s.training;
+  const RegionModel& model = *s.model;
+  StageClock& clock = s.clock;
+  check_same_neutral(source, s.source_neutral);
+  JobResult result = s.setup;
+  const Selection sel = select_shapes(source, s.names, options);
+  // Each selected shape's example (by source name: a source expression of
+  // the training set comes back as the artist's shape), or -1.
+  std::map<std::string, int> example_by_name;
+  for (int m = 0; m < training.size(); ++m) {
+    const TrainingExample& e = training.examples[static_cast<size_t>(m)];
+    example_by_name.emplace(s.source_names.at(static_cast<size_t>(e.source_index)), m);
+  }
+  std::vector<int> example_of(static_cast<size_t>(source.shape_count()), -1);
+  for (int k = 0; k < source.shape_count(); ++k)
+    if (auto it = example_by_name.find(source.names()[static_cast<size_t>(k)]); it != example_by_name.end())
+      example_of[static_cast<size_t>(k)] = it->second;
+  const bool pose_space = options.pose_space_share > 0;
+  Results out(result, sink, clock);
 
   for_batches(sel, options, [&](size_t begin, const std::vector<int>& batch) {
     const size_t count = batch.size();
     const SourceBatch read = read_batch(source, batch, clock);
     // §1: s_X, as displacements from the target's rest.
-    const DeformationTransfer::Batch t = transfer.transfer(read.shapes, -1);  // its residual is not reported
+    const DeformationTransfer::Batch t = s.transfer.transfer(read.shapes, -1);  // its residual is not reported
+    std::vector<int> examples(count);
+    for (size_t b = 0; b < count; ++b) examples[b] = example_of[static_cast<size_t>(batch[b])];
     // §3: the weights of every region, from the host's double sums.
     const std::vector<ShapeWeights> weights =
-        clock.time("weights", [&] { return fit_batch_weights(model, training, batch, t.D, options.weight_solve); });
+        clock.time("weights", [&] { return fit_batch_weights(model, examples, t.D, s.options.weight_solve); });
     std::vector<Eigen::MatrixXd> W;
     std::vector<uint8_t> pose_of;
-    chain_inputs(weights, training, batch, pose_space, W, pose_of);
+    chain_inputs(weights, examples, pose_space, W, pose_of);
     // §4-§5: the blend and the right-hand sides, then the solves.
     std::vector<Eigen::MatrixXd> D, Wv;
     clock.time("retarget rhs", [&] {
-      chain->rhs(t.D, W, pose_of, D, Wv);
+      s.chain->rhs(t.D, W, pose_of, D, Wv);
       return 0;
     });
     std::vector<Eigen::MatrixXd> references(count);
     parallel_for(
-        static_cast<long>(count), [&](long b) { references[b] = blended_reference(t.D[b], Wv[b], trained.E); }, 1);
+        static_cast<long>(count), [&](long b) { references[b] = blended_reference(t.D[b], Wv[b], s.trained.E); },
+        1);
     clock.time("retarget solve", [&] {
       solve_keyshapes(*tm.identity_system, D, references);
       return 0;
@@ -488,7 +562,7 @@ JobResult run_retarget(const ShapeSource& source, const TargetModel& tm, const s
 
     std::vector<ShapeResult> shapes(count);
     clock.time("residuals", [&] {
-      report_retarget_residuals(tm, chain_data, W, pose_of, t.D, D, options.residual_samples / 4, shapes);
+      report_retarget_residuals(tm, s.chain_data, W, pose_of, t.D, D, options.residual_samples / 4, shapes);
       return 0;
     });
     parallel_for(
@@ -503,8 +577,9 @@ JobResult run_retarget(const ShapeSource& source, const TargetModel& tm, const s
           shape.fit_residual = w.fit;
           shape.far_regions = w.far_regions;
           shape.far_motion_share = w.far_motion_share;
-          shape.overshoot = overshoot(D[b], std::max(largest_displacement(t.carried[b]), examples_reach), tm.diagonal);
-          const int m = training.example_of(batch[b]);
+          shape.overshoot =
+              overshoot(D[b], std::max(largest_displacement(t.carried[b]), s.examples_reach), tm.diagonal);
+          const int m = examples[b];
           if (m >= 0) {
             const TrainingExample& e = training.examples[static_cast<size_t>(m)];
             shape.mirrored_from = e.mirrored_from;
@@ -524,6 +599,14 @@ JobResult run_retarget(const ShapeSource& source, const TargetModel& tm, const s
   out.warn_overshoots();
   result.timings = clock.timings();
   return result;
+}
+
+JobResult run_retarget(const ShapeSource& source, const TargetModel& tm, const std::string& target_path,
+                       const std::vector<NamePair>& names, const Regions* given_regions,
+                       const Correspondence* correspondence, KernelBackend& backend, const JobOptions& options,
+                       ResultSink* sink) {
+  PreparedRetarget prepared(source, tm, target_path, names, given_regions, correspondence, backend, options);
+  return prepared.run(source, options, sink);
 }
 
 JobResult run_transfer(const BlendshapeSet& source, const std::string& source_path, const BlendshapeSet& target,

@@ -198,6 +198,38 @@ JobResult run_retarget(const ShapeSource& source, const TargetModel& target, con
                        const std::vector<NamePair>& names, const Regions* regions, const Correspondence* correspondence,
                        KernelBackend& backend, const JobOptions& options, ResultSink* sink = nullptr);
 
+// A retarget prepared once and run on any number of shape sets: everything
+// run_retarget computes before its first batch (the deformation transfer,
+// the training set and its mappings, the regions, the region and pose-space
+// models, the backend's chain) is built by the constructor from `source`
+// (whose expressions the examples pair with); run() then computes the
+// selected shapes of any source on the same neutral. A shape named as an
+// example's source expression comes back as the artist's shape, as in the
+// job. `target`, `backend` and `correspondence` must outlive it; `source`
+// need not.
+class PreparedRetarget {
+ public:
+  PreparedRetarget(const ShapeSource& source, const TargetModel& target, const std::string& target_path,
+                   const std::vector<NamePair>& names, const Regions* regions, const Correspondence* correspondence,
+                   KernelBackend& backend, const JobOptions& options);
+  ~PreparedRetarget();
+  PreparedRetarget(const PreparedRetarget&) = delete;
+  PreparedRetarget& operator=(const PreparedRetarget&) = delete;
+
+  // The shapes of `shapes` that `options` selects (only, first_shape,
+  // end_shape; its batch size and residual samples), to `sink` or into the
+  // result. The model's options (examples, regions, weights, mirror, pose
+  // space) are the constructor's. InputError when `shapes` has another
+  // neutral. Not to be called from two threads at once.
+  JobResult run(const ShapeSource& shapes, const JobOptions& options, ResultSink* sink = nullptr);
+  // What the set-up found: notes, examples, the mirror map, the region count.
+  const JobResult& setup() const;
+
+ private:
+  struct State;
+  std::unique_ptr<State> s_;
+};
+
 // The same for a source held in memory (`source_path` names it in messages).
 JobResult run_transfer(const BlendshapeSet& source, const std::string& source_path, const BlendshapeSet& target,
                        const std::string& target_path, const std::vector<NamePair>& names,
