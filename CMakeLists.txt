@@ -26,8 +26,8 @@ option(KEYSMITH_FUZZ "build the libFuzzer harnesses (clang)" OFF)
 if(KEYSMITH_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
   add_link_options(-fsanitize=address,undefined)
-  # compute/vulkan/context.cpp keeps lavapipe loaded (tests/sanitizer_suppressions.txt says why)
-  set_source_files_properties(compute/vulkan/context.cpp PROPERTIES COMPILE_DEFINITIONS KEYSMITH_SANITIZE_BUILD=1)
+  # compute/vulkan/context.cpp keeps lavapipe loaded (tests/sanitizer_suppressions.txt says why;
+  # compute/CMakeLists.txt sets it)
 endif()
 if(KEYSMITH_FUZZ)
   if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
@@ -36,21 +36,46 @@ if(KEYSMITH_FUZZ)
   add_compile_options(-fsanitize=fuzzer-no-link)
 endif()
 
-# The library: the per-triangle kernels (compute/) and the host model, I/O,
-# method and analysis (host/). Each folder adds its own sources; the renderer
-# is a library of its own (host/render).
-add_library(keysmith_core STATIC)
-target_include_directories(keysmith_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(keysmith_core PUBLIC Eigen3::Eigen TinyGLTF::TinyGLTF nlohmann_json::nlohmann_json Threads::Threads
-                      embree)
-target_compile_options(keysmith_core PRIVATE ${KEYSMITH_WARNINGS})
-# The version `keysmith --version` prints and every output and report records.
-target_compile_definitions(keysmith_core PUBLIC KEYSMITH_VERSION="${PROJECT_VERSION}")
+# The library, one static library per layer, so that the link graph enforces
+# the include rules of README's "Architecture" (tests/layering_check.sh
+# checks the includes themselves):
+#   keysmith_compute   compute/: the per-triangle kernels and their backends
+#   keysmith_host_core host/core/: mesh model, errors, mesh operations, Embree
+#   keysmith_io        host/io/: file formats
+#   keysmith_method    host/method/: the stages of docs/method.md and the jobs
+#   keysmith_analysis  host/analysis/: evaluation, suggestions, reports
+#   keysmith_batch     host/batch/: fingerprints, resumable state, shards
+#   keysmith_api       host/api/: the public API of include/keysmith/
+#   keysmith_render    host/render/: renders and image diffs (OpenImageIO)
+# keysmith_core is all of them but the renderer, for the tools and tests;
+# libkeysmith.so (target keysmith::keysmith once installed) exports the public
+# API alone. Position-independent code so that the same objects link into the
+# executables, the shared library and the Python module; hidden visibility so
+# that only the public API (KEYSMITH_API) is exported.
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+set(CMAKE_CXX_VISIBILITY_PRESET hidden)
+set(CMAKE_VISIBILITY_INLINES_HIDDEN ON)
+include(GNUInstallDirs)
+
+# keysmith_layer(<name> <folder globs>... LINKS <targets>...): one layer's library.
+function(keysmith_layer name)
+  cmake_parse_arguments(PARSE_ARGV 1 L "" "" "SOURCES;LINKS")
+  file(GLOB sources CONFIGURE_DEPENDS ${L_SOURCES})
+  add_library(${name} STATIC ${sources})
+  target_include_directories(${name} PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>
+                                            $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>)
+  target_link_libraries(${name} PUBLIC ${L_LINKS})
+  target_compile_options(${name} PRIVATE ${KEYSMITH_WARNINGS})
+endfunction()
 
 add_subdirectory(shaders)
 add_subdirectory(compute)
 add_subdirectory(host)
+add_library(keysmith_core INTERFACE)
+target_link_libraries(keysmith_core INTERFACE keysmith_api)
 add_subdirectory(tools)
+add_subdirectory(clients)
+include(cmake/install.cmake)
 
 include(CTest)
 if(BUILD_TESTING)

@@ -1,15 +1,7 @@
 // The one error type of compute/: a compute device could not be set up or
 // failed (no device, out of memory, device lost). Callers may fall back to
-// the CPU backend (select_backend). host/core/errors.h re-exports it beside
-// the host's own error types.
+// the CPU backend (select_backend). It is the public DeviceError
+// (include/keysmith/errors.h); host/core/errors.h gives the others.
 #pragma once
 
-#include <stdexcept>
-
-namespace keysmith {
-
-struct DeviceError : std::runtime_error {
-  using std::runtime_error::runtime_error;
-};
-
-}  // namespace keysmith
+#include "keysmith/errors.h"

@@ -13,6 +13,7 @@ set(KEYSMITH_TEST_DEFINITIONS
 file(GLOB_RECURSE KEYSMITH_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 list(FILTER KEYSMITH_TEST_SOURCES EXCLUDE REGEX "/fuzz/")  # libFuzzer harnesses: tests/fuzz
 list(FILTER KEYSMITH_TEST_SOURCES EXCLUDE REGEX "/render/")
+list(FILTER KEYSMITH_TEST_SOURCES EXCLUDE REGEX "/consumer/")  # a project of its own (scripts/install_check.sh)
 add_executable(keysmith_tests ${KEYSMITH_TEST_SOURCES})
 target_link_libraries(keysmith_tests PRIVATE keysmith_cli GTest::gtest GTest::gtest_main)
 target_compile_definitions(keysmith_tests PRIVATE ${KEYSMITH_TEST_DEFINITIONS})
@@ -69,7 +70,33 @@ add_test(NAME ThreeJs.LoadsMorphTargetsNormalsAndPlacement
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/threejs/run.sh $<TARGET_FILE:keysmith>)
 set_tests_properties(ThreeJs.LoadsMorphTargetsNormalsAndPlacement PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
 # The Blender add-on (clients/blender), installed from its zip: its Retarget
-# gives the target the command line's shape keys.
+# gives the target the command line's shape keys, in-process through the
+# Python module and through the command line.
 add_test(NAME Blender.AddonRetargetsLikeTheCommandLine
-         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/blender/test_addon.py --keysmith $<TARGET_FILE:keysmith>)
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/blender/test_addon.py --keysmith $<TARGET_FILE:keysmith>
+                 $<$<TARGET_EXISTS:keysmith_python>:--python-module=${PROJECT_BINARY_DIR}/python>)
 set_tests_properties(Blender.AddonRetargetsLikeTheCommandLine PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
+
+# The Python module (clients/python): numpy in and out, the command line's
+# bytes, defaults and errors, the GIL released. Debian's python3, which the
+# module is built for.
+if(TARGET keysmith_python)
+  add_test(NAME Python.ModuleRetargetsLikeTheCommandLine
+           COMMAND ${CMAKE_COMMAND} -E env PYTHONPATH=${PROJECT_BINARY_DIR}/python
+                   /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/python/test_module.py --keysmith $<TARGET_FILE:keysmith>)
+  set_tests_properties(Python.ModuleRetargetsLikeTheCommandLine PROPERTIES TIMEOUT 300)
+endif()
+
+# Every kind of JSON report against its schema (docs/schemas/).
+add_test(NAME Reports.EveryReportMatchesItsSchema
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/reports/check_reports.sh $<TARGET_FILE:keysmith>
+                 ${CMAKE_CURRENT_BINARY_DIR}/reports)
+set_tests_properties(Reports.EveryReportMatchesItsSchema PROPERTIES TIMEOUT 300)
+
+# The installed package: `cmake --install` into a temporary prefix, the
+# installed command from another folder, a find_package(keysmith CONFIG)
+# consumer, the installed Python module and the Debian package, each giving
+# the build tree's bytes (scripts/install_check.sh).
+add_test(NAME Install.PrefixConsumerPythonAndDebGiveTheSameBytes
+         COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/install_check.sh ${PROJECT_BINARY_DIR})
+set_tests_properties(Install.PrefixConsumerPythonAndDebGiveTheSameBytes PROPERTIES TIMEOUT 600 RUN_SERIAL TRUE)

@@ -7,25 +7,29 @@ set -euo pipefail
 cd "${1:-$(dirname "$0")/..}"
 
 # folder -> the folders its files may include (besides their own).
+# include/keysmith (the public headers, which include only each other and
+# Eigen) is below them all: the library's errors are the public ones.
 declare -A allowed=(
-  [compute]="compute shaders"
-  [host/core]="compute host/core"
-  [host/io]="compute host/core"
-  [host/method]="compute host/core host/io"
-  [host/analysis]="compute host/core host/io host/method"
-  [host/batch]="compute host/core host/io host/method host/analysis"
-  [host/render]="compute host/core host/io"
+  [include/keysmith]="keysmith"
+  [compute]="keysmith compute shaders"
+  [host/core]="keysmith compute host/core"
+  [host/io]="keysmith compute host/core"
+  [host/method]="keysmith compute host/core host/io"
+  [host/analysis]="keysmith compute host/core host/io host/method"
+  [host/batch]="keysmith compute host/core host/io host/method host/analysis"
+  [host/api]="keysmith compute host/core host/io host/method host/analysis host/batch"
+  [host/render]="keysmith compute host/core host/io"
 )
 
 status=0
-for layer in compute host/core host/io host/method host/analysis host/batch host/render; do
+for layer in include/keysmith compute host/core host/io host/method host/analysis host/batch host/api host/render; do
   while IFS= read -r hit; do
     file=${hit%%:*}
     included=$(sed -E 's/.*#include "([^"]+)".*/\1/' <<< "${hit#*:*:}")
     # Generated headers of the build tree (keysmith_spirv.h) have no folder.
     [[ $included == */* ]] || continue
     ok=0
-    [[ $included == "$layer"/* ]] && ok=1
+    [[ $included == "$layer"/* || ( $layer == include/keysmith && $included == keysmith/* ) ]] && ok=1
     for dir in ${allowed[$layer]}; do
       [[ $included == "$dir"/* ]] && ok=1
     done

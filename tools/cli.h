@@ -11,16 +11,17 @@
 #include <string>
 #include <vector>
 
+#include "host/core/errors.h"
 #include "host/core/mesh.h"
 #include "host/io/pairs.h"
 #include "tools/commands.h"
 
 namespace keysmith::cli {
 
-// A mistake in the command line itself (exit code 1).
-struct UsageError : std::runtime_error {
-  using std::runtime_error::runtime_error;
-};
+// A mistake in the command line itself (exit code 1): the library's
+// UsageError (include/keysmith/errors.h), which an option out of range given
+// through the API also is.
+using keysmith::UsageError;
 
 // --name value options (also --name=value) and positional arguments.
 struct Options {

@@ -24,6 +24,7 @@
 #include <sstream>
 
 #include "compute/math/parallel_for.h"
+#include "host/analysis/report.h"
 #include "host/batch/job_state.h"
 #include "host/batch/shards.h"
 #include "host/core/atomic_file.h"
@@ -313,6 +314,8 @@ int cmd_batch(int argc, char** argv) {
   }
 
   json report;
+  report["format_version"] = ks::kReportFormatVersion;  // docs/schemas/batch-report.schema.json
+  report["keysmith_version"] = KEYSMITH_VERSION;
   report["manifest"] = manifest;
   report["shard"] = shard ? o.get("shard").value() : "";
   report["jobs"] = summary;

@@ -85,6 +85,7 @@ namespace {
 nlohmann::json job_summary(const JobResult& result) {
   using nlohmann::json;
   json j;
+  j["format_version"] = kReportFormatVersion;
   j["keysmith_version"] = KEYSMITH_VERSION;
   j["command"] = result.command;
   if (!result.options_json.empty()) j["options"] = json::parse(result.options_json);
@@ -230,6 +231,8 @@ void JobReportWriter::finish(const JobResult& summary) {
 
 std::string evaluation_json(const Evaluation& result, const Evaluation* baseline, const Regions* regions) {
   nlohmann::json j;
+  j["format_version"] = kReportFormatVersion;
+  j["keysmith_version"] = KEYSMITH_VERSION;
   j["result"] = to_json(result, regions != nullptr);
   if (baseline) j["baseline"] = to_json(*baseline, regions != nullptr);
   if (regions) j["regions_source"] = regions->source;
@@ -239,6 +242,8 @@ std::string evaluation_json(const Evaluation& result, const Evaluation* baseline
 std::string suggestion_json(const std::string& source_path, int region_count, bool mirror,
                             const SuggestionRanking& ranking) {
   nlohmann::json j;
+  j["format_version"] = kReportFormatVersion;
+  j["keysmith_version"] = KEYSMITH_VERSION;
   j["source"] = source_path;
   j["regions"] = region_count;
   j["mirror"] = mirror;

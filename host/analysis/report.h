@@ -15,6 +15,13 @@
 
 namespace keysmith {
 
+// Every JSON report carries "format_version": this number, raised whenever a
+// member is renamed, removed or changes meaning (a new member does not raise
+// it). Each report's JSON Schema is in docs/schemas/ (job-report,
+// batch-report, evaluate-report, suggest-report), and the tests validate what
+// they write against it.
+inline constexpr int kReportFormatVersion = 1;
+
 // Per shape its name, status, solve residual and per-region weights; timings
 // per stage; notes; the mirror map's residual. For a job run without a sink
 // (JobResult::shapes holds every result).

@@ -8,7 +8,5 @@
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(OIIO REQUIRED IMPORTED_TARGET OpenImageIO)
 
-file(GLOB KEYSMITH_RENDER_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
-add_library(keysmith_render STATIC ${KEYSMITH_RENDER_SOURCES})
-target_link_libraries(keysmith_render PUBLIC keysmith_core PRIVATE PkgConfig::OIIO)
-target_compile_options(keysmith_render PRIVATE ${KEYSMITH_WARNINGS})
+keysmith_layer(keysmith_render SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp LINKS keysmith_io)
+target_link_libraries(keysmith_render PRIVATE PkgConfig::OIIO)

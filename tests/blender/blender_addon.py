@@ -33,6 +33,9 @@ target = import_object(example + "/target.glb", "Target")
 settings = bpy.context.scene.keysmith
 settings.source, settings.target, settings.only = source, target, shapes
 result = bpy.ops.keysmith.retarget()
+import keysmith_blender  # noqa: E402
+
+engine = keysmith_blender.last_engine
 keys = {}
 for key in target.data.shape_keys.key_blocks[1:]:
     # Blender's Z-up back to glTF's Y-up: (x, y, z) -> (x, z, -y).
@@ -60,7 +63,6 @@ try:
 except RuntimeError as e:  # an operator's ERROR report, raised in background mode
     loose = [["CANCELLED"], str(e)]
 # A result onto an object with the same vertices and one face fewer: refused, naming it.
-import keysmith_blender  # noqa: E402
 
 holed = edited_copy(target, "Holed",
                     lambda bm: bmesh.ops.delete(bm, geom=[list(bm.faces)[0]], context="FACES_ONLY"))
@@ -70,4 +72,4 @@ try:
 except keysmith_blender.MismatchError as e:
     faces = str(e)
 with open(out, "w") as f:
-    json.dump({"result": sorted(result), "keys": keys, "loose": loose, "faces": faces}, f)
+    json.dump({"result": sorted(result), "engine": engine, "keys": keys, "loose": loose, "faces": faces}, f)

@@ -22,6 +22,7 @@ def blender_check_arguments(keep=False):
     ap = argparse.ArgumentParser()
     ap.add_argument("--keysmith", required=True)
     ap.add_argument("--blender", default="blender")
+    ap.add_argument("--python-module", help="the keysmith Python module's folder (build/python)")
     if keep:
         ap.add_argument("--keep")
     a = ap.parse_args()

@@ -5,9 +5,13 @@ Pick the source object (the face with many shape keys) and the target object
 (the new character, with the few shape keys an artist sculpted as examples)
 in the keysmith panel of the 3D view's sidebar, optionally the examples to use
 and a markers file (for characters of different topology), and press
-Retarget (or Transfer, for plain deformation transfer). The add-on exports
-both objects as GLB files, runs the keysmith command line on them, shows its
-progress in the status bar, and brings the result back as shape keys on the
+Retarget (or Transfer, for plain deformation transfer). When the keysmith
+Python module imports (Debian's package installs it where Blender's Python
+finds it; or PYTHONPATH), the add-on hands both objects' vertices, triangles
+and shape keys to it as numpy arrays, in world coordinates, and writes the
+result back, all in-process. Otherwise it exports both objects as GLB files,
+runs the keysmith command line on them, shows its progress in the status bar,
+and imports the result. Either way the result comes back as shape keys on the
 target object, vertex by vertex by index (named as keysmith names them; an
 existing key of that name is replaced). keysmith's errors are shown as
 Blender reports; an object with loose vertices, or a result that does not fit
@@ -107,6 +111,75 @@ def export_object(obj, path):
         for o in selected:
             o.select_set(True)
         view_layer.objects.active = active
+
+
+# Which way the last run went: "module" (in-process) or "command line".
+last_engine = ""
+
+
+def keysmith_module():
+    """The keysmith Python module, or None when it does not import (then the
+    command line is used)."""
+    try:
+        import keysmith
+    except ImportError:
+        return None
+    return keysmith
+
+
+def _world_matrix(obj):
+    import numpy as np
+    return np.array(obj.matrix_world, dtype=np.float64)
+
+
+def object_blendshapes(ks, obj):
+    """`obj`'s mesh as keysmith.Blendshapes in world coordinates: the basis
+    as the neutral, Blender's own triangulation, every other shape key as a
+    displacement from the basis."""
+    import numpy as np
+    mesh = obj.data
+    n = len(mesh.vertices)
+    keys = list(mesh.shape_keys.key_blocks) if mesh.shape_keys else []
+    basis = np.empty(3 * n)
+    (keys[0].data if keys else mesh.vertices).foreach_get("co", basis)
+    basis = basis.reshape(n, 3)
+    m = _world_matrix(obj)
+    linear = m[:3, :3].T
+    mesh.calc_loop_triangles()
+    triangles = np.empty(3 * len(mesh.loop_triangles), dtype=np.int32)
+    mesh.loop_triangles.foreach_get("vertices", triangles)
+    deltas = np.empty((max(len(keys) - 1, 0), n, 3))
+    co = np.empty(3 * n)
+    for k, key in enumerate(keys[1:]):
+        key.data.foreach_get("co", co)
+        deltas[k] = (co.reshape(n, 3) - basis) @ linear
+    return ks.Blendshapes(basis @ linear + m[:3, 3], triangles.reshape(-1, 3), [k.name for k in keys[1:]],
+                          deltas, label="'%s'" % obj.name)
+
+
+def run_module(ks, mode, source, target, only, examples, markers):
+    """The retarget (or transfer) in-process; returns (shape key names, warnings)."""
+    import numpy as np
+    src, tgt = object_blendshapes(ks, source), object_blendshapes(ks, target)
+    options = {"only": only, "markers": markers}
+    if mode == "retarget":
+        result = ks.retarget(src, tgt, examples=examples, **options)
+    else:
+        result = ks.transfer(src, tgt, **options)
+    mesh = target.data
+    n = len(mesh.vertices)
+    if not mesh.shape_keys:
+        target.shape_key_add(name="Basis", from_mix=False)
+    basis = np.empty(3 * n)
+    mesh.shape_keys.key_blocks[0].data.foreach_get("co", basis)
+    to_local = np.linalg.inv(_world_matrix(target)[:3, :3]).T
+    deltas = result.deltas
+    for k, name in enumerate(result.names):
+        block = mesh.shape_keys.key_blocks.get(name) or target.shape_key_add(name=name, from_mix=False)
+        block.data.foreach_set("co", (basis.reshape(n, 3) + deltas[k] @ to_local).ravel())
+    mesh.update()
+    failed = ["%s: %s" % (name, why) for name, why in result.failed.items()]
+    return list(result.names), list(result.warnings) + failed
 
 
 def run_keysmith(args, on_progress):
@@ -222,6 +295,22 @@ class KEYSMITH_OT_retarget(bpy.types.Operator):
         if not s.source.data.shape_keys or len(s.source.data.shape_keys.key_blocks) < 2:
             self.report({"ERROR"}, "keysmith: the source '%s' has no shape keys to retarget" % s.source.name)
             return {"CANCELLED"}
+        global last_engine
+        ks = keysmith_module()
+        if ks is not None:
+            last_engine = "module"
+            split = lambda text: [t for t in text.replace(" ", "").split(",") if t]
+            try:
+                names, warnings = run_module(ks, s.mode, s.source, s.target, split(s.only), split(s.examples),
+                                             bpy.path.abspath(s.markers) if s.markers.strip() else "")
+            except ks.Error as e:
+                self.report({"ERROR"}, "keysmith: %s" % e)
+                return {"CANCELLED"}
+            for line in warnings:
+                self.report({"WARNING"}, "keysmith: " + line)
+            self.report({"INFO"}, "keysmith: %d shape keys on '%s'" % (len(names), s.target.name))
+            return {"FINISHED"}
+        last_engine = "command line"
         folder = tempfile.mkdtemp(prefix="keysmith_")
         wm = context.window_manager
         try:

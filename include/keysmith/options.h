@@ -1,0 +1,64 @@
+// How transfer and retarget are asked for: one typed struct per call, with
+// the defaults the command line documents (`keysmith retarget --help`), and
+// the same checks: a value out of range, an unknown choice or a combination
+// the command refuses is a UsageError with the command's wording.
+#pragma once
+
+#include <cstddef>
+#include <functional>
+#include <string>
+#include <vector>
+
+namespace keysmith {
+
+// How far a call has got: shapes done (failed ones included) of total.
+struct Progress {
+  std::size_t done = 0, failed = 0, total = 0;
+};
+
+struct TransferOptions {
+  // Characters of different topology: marker pairs (`source_vertex
+  // target_vertex label` per line; --markers), and a file caching the
+  // correspondence for the next call on the same pair (--correspondence).
+  std::string markers, correspondence;
+  // With markers: target triangles farther than this (times the diagonal)
+  // from the fitted source keep their rest shape (--keep-rest); 0 off.
+  double keep_rest = 0.01;
+  // `source_name<TAB>target_name` per line (--pairs); empty: names match
+  // exactly or through ARKit spellings.
+  std::string pairs;
+  // Only these source expressions (--only); empty: all.
+  std::vector<std::string> only;
+  // "auto", "cpu", "vulkan" or "reference" (--backend); a Vulkan device by
+  // index or name (--device).
+  std::string backend = "auto", device;
+  // Shapes per batch, 1..1024 (--batch); worker threads, 0: every core or
+  // $KEYSMITH_THREADS (--threads).
+  int batch = 32;
+  int threads = 0;
+  // Called after each batch, on the library's writer thread. It may throw
+  // (keysmith::Cancelled, say) to stop the call.
+  std::function<void(const Progress&)> progress;
+  // Polled after each batch; returning true stops the call with Cancelled.
+  std::function<bool()> cancelled;
+};
+
+struct RetargetOptions : TransferOptions {
+  // Which target shapes are training examples (--examples); empty: every
+  // target shape paired with a source expression.
+  std::vector<std::string> examples;
+  // A region-label file, "one" (the whole face) or "auto" (--regions).
+  std::string regions = "one";
+  // Automatic regions: how many (--region-count), and for several regions
+  // the soft borders' Gaussian width times the diagonal (--soft-border, 0:
+  // hard borders). (On the command line either option alone also means
+  // --regions auto.)
+  int region_count = 18;
+  double soft_border = 0.3;
+  // Share of each triangle's blend weights from pose-space weights, 0..1 (--pose-space).
+  double pose_space = 0.5;
+  // "own", "blend" or "off" (--mirror); "bounded" or "clamped" (--weights).
+  std::string mirror = "own", weights = "bounded";
+};
+
+}  // namespace keysmith
