@@ -21,6 +21,9 @@ packages=(
   libcli11-dev             # command-line parsing and help (tools/cli.cpp)
   slurm-wlm munge          # the cluster demo (scripts/slurm_demo.sh): a private single-node Slurm
   blender python3-numpy    # the Blender round trip (tests/blender): Blender 3.4 headless
+  pybind11-dev python3-dev # the Python module (clients/python), for Debian's python3 (also Blender's)
+  python3-jsonschema       # the reports against their schemas (docs/schemas, tests/validate_reports.py)
+  dpkg-dev                 # the Debian package's dependencies (CPack runs dpkg-shlibdeps)
 )
 
 if [ -z "${KEYSMITH_NO_APT:-}" ]; then
