@@ -12,7 +12,7 @@ add_library(keysmith_cli STATIC cli.cpp commands.cpp)
 target_link_libraries(keysmith_cli PUBLIC keysmith_core PRIVATE CLI11::CLI11)
 target_compile_options(keysmith_cli PRIVATE ${KEYSMITH_WARNINGS})
 
-add_executable(keysmith keysmith.cpp progress.cpp job_runner.cpp ${KEYSMITH_CLI_SOURCES})
+add_executable(keysmith keysmith.cpp progress.cpp ${KEYSMITH_CLI_SOURCES})
 target_link_libraries(keysmith PRIVATE keysmith_cli)
 target_compile_options(keysmith PRIVATE ${KEYSMITH_WARNINGS})
 

@@ -134,7 +134,7 @@ class GlbSink final : public ks::ResultSink {
   }
   void finish() { glb_.finish(); }
 
-  // As the job runner decides it (tools/job_runner.cpp).
+  // As the job runner decides it (host/api/job_runner.cpp).
   static ks::GlbWriter::Storage storage(const ks::Mesh& neutral, const std::vector<std::string>& names, bool normals) {
     size_t longest = 0;
     for (const std::string& name : names) longest = std::max(longest, name.size());

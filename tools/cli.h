@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "host/api/option_values.h"
 #include "host/core/errors.h"
 #include "host/core/mesh.h"
 #include "host/io/pairs.h"
@@ -40,18 +41,10 @@ struct Options {
                                    double max = std::numeric_limits<double>::infinity()) const;
 };
 
-// `text` safe to print as one line: newlines, tabs and other control
-// characters (in file or shape names, say) escaped as \n, \t, \x1b, so a
-// message can neither split over lines nor forge one.
-std::string one_line(const std::string& text);
-
-// `text`, the value (or a part of the value) of --`option`, as a whole number /
-// a number in lo..hi; the whole text must be the number. Otherwise a
-// UsageError naming the option, the range and the text: "--samples needs a
-// whole number from 1 to 8, got '9'" ("of at least lo" without an upper bound).
-int parse_int(const std::string& option, const std::string& text, int lo, int hi = std::numeric_limits<int>::max());
-double parse_number(const std::string& option, const std::string& text, double lo,
-                    double hi = std::numeric_limits<double>::infinity());
+// Option values as text, and messages as one line (host/api/option_values.h).
+using keysmith::one_line;
+using keysmith::parse_int;
+using keysmith::parse_number;
 
 // Parses argv[first..] with CLI11 against `command`'s option table
 // (tools/commands.h): long options `--name VALUE` or `--name=VALUE`, flags,

@@ -1,16 +1,23 @@
-// keysmith transfer / retarget: the method's two jobs over a kernel backend
-// (tools/job_runner.h runs them).
+// keysmith transfer / retarget: the options parsed by the job option table
+// (host/api/job_options.h), then one job of the library's JobRunner
+// (include/keysmith/job.h), its lines and progress on the terminal.
+#include "host/api/job_options.h"
 #include "tools/cli.h"
-#include "tools/job_runner.h"
+#include "tools/progress.h"
 
 namespace keysmith::cli {
 
 namespace {
 
 int run_job(const std::string& command, int argc, char** argv) {
-  const JobSpec spec = plan_job(command, parse(argc, argv, 2, command_spec(command)));
-  SharedWork shared;
-  return execute_job(spec, shared, "");
+  const Options o = parse(argc, argv, 2, command_spec(command));
+  if (!o.positional.empty()) throw UsageError(command + " takes no positional argument '" + o.positional[0] + "'");
+  std::map<std::string, std::string> given = o.values;
+  for (const std::string& flag : o.flags) given[flag] = "";
+  const JobRequest request = plan_job(command, given);
+  TerminalObserver observer(request.quiet);
+  JobRunner runner;
+  return runner.run(request, &observer).exit_code;
 }
 
 }  // namespace

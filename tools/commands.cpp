@@ -3,6 +3,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "host/api/job_options.h"
 #include "host/method/auto_regions.h"
 
 namespace keysmith::cli {
@@ -34,69 +35,23 @@ const OptionSpec kCorrespondence{"correspondence", "C.txt",
                                  "reuse the correspondence saved there for this pair and these\n"
                                  "markers, else compute it and save it there (needs --markers)"};
 const OptionSpec kOnly{"only", "a,b,c", "produce only these source expressions"};
-const OptionSpec kKeepRest{"keep-rest", "F",
-                           "with --markers: target triangles farther than F times the diagonal\n"
-                           "from the fitted source's surface (a neck or mouth socket the source\n"
-                           "lacks) keep their rest shape and bend with their neighbours instead\n"
-                           "of copying a far source triangle (default 0.01; 0: off)"};
-const OptionSpec kSourceMesh{"source-mesh", "NAME",
-                             "which mesh of a glTF source with several (a mesh or node name;\n"
-                             "Blender's Face.001 matches Face); default: its only mesh, else\n"
-                             "its only mesh with morph targets"};
-const OptionSpec kTargetMesh{"target-mesh", "NAME", "the same for the target"};
-const OptionSpec kBackend{"backend", "auto|cpu|vulkan|reference",
-                          "where the per-triangle kernels run: auto (default) takes a Vulkan\n"
-                          "GPU, else cpu (float32 SIMD on every core); vulkan any Vulkan\n"
-                          "device, lavapipe included; reference the double-precision CPU\n"
-                          "code the others are tested against (slow)"};
-const OptionSpec kDevice{"device", "NAME", "Vulkan device index or name substring (or $KEYSMITH_DEVICE)"};
-const OptionSpec kJobReport{"report", "R.json",
-                            "per-shape status, residuals, weights; timings per stage; the\n"
-                            "version, inputs and options of the run"};
-const OptionSpec kBatch{"batch", "N", "shapes per kernel batch (default 32, at most 1024)"};
-const OptionSpec kThreads{"threads", "N", "worker threads (default: every core, or $KEYSMITH_THREADS)"};
-const OptionSpec kNoNormals{"no-normals", "",
-                            "a GLB without normals (about half the size; viewers shade it\n"
-                            "flat). Normals are left out on their own, with a note, when the\n"
-                            "shapes could pass the 4 GiB a GLB holds with them"};
-const OptionSpec kShard{"shard", "I/N",
-                        "only the I-th of N contiguous parts of the shapes, written as a\n"
-                        "part for `keysmith merge`"};
-const OptionSpec kResume{"resume", "",
-                         "continue a killed run of the same command from the shapes it\n"
-                         "finished (kept in OUT.glb.partial/; any changed input or option\n"
-                         "starts afresh, saying why)"};
-const OptionSpec kVerbose{"verbose", "", "also the time of each stage, on stderr", 'v'};
-const OptionSpec kQuiet{"quiet", "",
-                        "no progress, notes or summary; errors only (progress: a bar on a\n"
-                        "terminal, else a line every $KEYSMITH_PROGRESS_SECONDS, default 10)",
-                        'q'};
-const OptionSpec kRegionCount{
-    "region-count", "K",
-    "automatic regions to make (default " + std::to_string(kRetargetRegionCount) + "; means --regions auto)"};
-
-// The options of transfer, and of retarget before its own.
-std::vector<OptionSpec> job_options(const std::string& target_help, const std::string& out_help) {
-  return {{"source", "SRC", "the source character: its neutral and the expressions to carry over"},
-          {"target", "TGT", target_help},
-          {"out", "OUT.glb", out_help},
-          kPairs,
-          kMarkers,
-          kCorrespondence,
-          kKeepRest,
-          kOnly,
-          kSourceMesh,
-          kTargetMesh,
-          kBackend,
-          kDevice,
-          kJobReport,
-          kBatch,
-          kThreads,
-          kNoNormals,
-          kShard,
-          kResume,
-          kVerbose,
-          kQuiet};
+// The job table's option of that name, for commands that share it.
+OptionSpec job_option(const std::string& name) {
+  for (const JobOption& o : job_option_table())
+    if (o.name == name) return {o.name, o.placeholder, o.help, o.short_name};
+  throw std::logic_error("no option --" + name + " in the job option table");
+}
+const OptionSpec kVerbose = job_option("verbose");
+const OptionSpec kQuiet = job_option("quiet");
+// The options of transfer and retarget: the library's job option table
+// (host/api/job_options.h), which also makes the fingerprint, the typed
+// request and the manifest's keys.
+std::vector<OptionSpec> job_options(const std::string& command) {
+  std::vector<OptionSpec> out;
+  for (const JobOption* o : job_options_of(command))
+    out.push_back({o->name, o->placeholder,
+                   command == "retarget" && !o->retarget_help.empty() ? o->retarget_help : o->help, o->short_name});
+  return out;
 }
 
 CommandSpec transfer_spec() {
@@ -104,9 +59,7 @@ CommandSpec transfer_spec() {
   c.name = "transfer";
   c.synopsis = "--source SRC --target TGT --out OUT.glb [options]";
   c.summary = "plain deformation transfer of every source expression onto the target";
-  c.options = job_options("the target character's neutral",
-                          "the transferred shapes: a .glb with a morph target per expression,\n"
-                          "or a folder for OBJ files");
+  c.options = job_options("transfer");
   c.notes = kCharacterFiles;
   return c;
 }
@@ -118,33 +71,7 @@ CommandSpec retarget_spec() {
   c.summary =
       "the full method: deformation transfer corrected, per triangle and region, the way\n"
       "the target's own shapes (the artist's examples) differ from plain transfer";
-  c.options = job_options("the target character: its neutral and the artist's example shapes",
-                          "the retargeted shapes: a .glb with a morph target per expression,\n"
-                          "or a folder for OBJ files");
-  const std::vector<OptionSpec> own = {
-      {"examples", "a,b,c",
-       "which target shapes are training examples (default: every target\n"
-       "shape paired with a source expression)"},
-      {"regions", "REG|one|auto",
-       "region labels per triangle or vertex, one region (the default), or\n"
-       "automatic regions from the examples (auto; --region-count or\n"
-       "--soft-border without --regions also mean auto)"},
-      kRegionCount,
-      {"soft-border", "S",
-       "blend region weights across borders with a Gaussian of S times\n"
-       "the bounding-box diagonal (default 0.3; 0: hard borders)"},
-      {"pose-space", "S",
-       "share of each triangle's blend weights taken from how closely its\n"
-       "transferred gradient matches each example's (default 0.5; 0: region\n"
-       "weights only, as the paper)"},
-      {"weights", "bounded|clamped", "the region weight solve (default bounded)"},
-      {"mirror", "own|blend|off",
-       "a one-sided example (eyeBlinkLeft) mirrored becomes the opposite\n"
-       "expression's example: for its result only (own, default), also in\n"
-       "every other shape's blend (blend), or not made (off)"},
-      {"no-mirror", "", "the same as --mirror off"},
-  };
-  c.options.insert(c.options.begin() + 3, own.begin(), own.end());
+  c.options = job_options("retarget");
   c.notes = kCharacterFiles;
   return c;
 }

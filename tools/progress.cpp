@@ -125,3 +125,41 @@ void Progress::stop(bool closing_line) {
 }
 
 }  // namespace keysmith::cli
+
+#include "tools/cli.h"
+
+namespace keysmith::cli {
+
+void TerminalObserver::started(const std::string& label, size_t total, size_t resumed) {
+  progress_ = std::make_unique<Progress>(label, total, resumed, Progress::mode_for(quiet_));
+}
+
+void TerminalObserver::advanced(size_t done, size_t failed) {
+  if (progress_) progress_->advance(done, failed);
+}
+
+void TerminalObserver::finished() {
+  if (progress_) progress_->finish();
+  progress_.reset();
+}
+
+void TerminalObserver::failed() { progress_.reset(); }  // abandoned: the error says why
+
+void TerminalObserver::line(Line kind, const std::string& text) {
+  if (kind == Line::summary) {
+    std::printf("%s\n", text.c_str());
+    std::fflush(stdout);
+    return;
+  }
+  const char* prefix = kind == Line::warning ? "warning: "
+                       : kind == Line::note || kind == Line::kept ? "note: "
+                       : kind == Line::time                      ? "time: "
+                                                                 : "error: ";
+  const std::string message = prefix + one_line(text) + "\n";
+  if (progress_)
+    progress_->print_line(message);
+  else
+    std::fputs(message.c_str(), stderr);
+}
+
+}  // namespace keysmith::cli

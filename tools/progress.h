@@ -74,3 +74,29 @@ class Progress {
 };
 
 }  // namespace keysmith::cli
+
+#include <memory>
+
+#include "keysmith/job.h"
+
+namespace keysmith::cli {
+
+// A job's lines and progress on the terminal, as the command prints them:
+// the summary on stdout, `warning:`, `note:`, `time:` and `error:` lines on
+// stderr (one line each, control characters escaped), and a Progress bar or
+// log line while the shapes run.
+class TerminalObserver final : public JobObserver {
+ public:
+  explicit TerminalObserver(bool quiet) : quiet_(quiet) {}
+  void started(const std::string& label, size_t total, size_t resumed) override;
+  void advanced(size_t done, size_t failed) override;
+  void finished() override;
+  void failed() override;
+  void line(Line kind, const std::string& text) override;
+
+ private:
+  bool quiet_;
+  std::unique_ptr<Progress> progress_;
+};
+
+}  // namespace keysmith::cli

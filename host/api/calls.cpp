@@ -29,9 +29,6 @@ struct CorrespondenceModel::Data {
 
 namespace {
 
-// The largest --batch (as the command's: memory grows with it).
-constexpr int kMaxBatch = 1024;
-
 void check_range(const char* name, double value, double lo, double hi) {
   if (!(value >= lo && value <= hi)) {
     std::ostringstream message;
@@ -52,8 +49,8 @@ auto parse_choice(Parse parse, const std::string& value) {
 // The method's options for these, checked as the command checks its own.
 JobOptions job_options(const TransferOptions& o) {
   JobOptions job;
-  if (o.batch < 1 || o.batch > kMaxBatch)
-    throw UsageError("batch needs a whole number from 1 to " + std::to_string(kMaxBatch) + ", got " +
+  if (o.batch < 1 || o.batch > defaults::max_batch)
+    throw UsageError("batch needs a whole number from 1 to " + std::to_string(defaults::max_batch) + ", got " +
                      std::to_string(o.batch));
   if (o.threads < 0 || o.threads > static_cast<int>(max_threads()))
     throw UsageError("threads needs a whole number from 0 (every core) to " + std::to_string(max_threads()) +

@@ -6,6 +6,8 @@
 // connected patch.
 #pragma once
 
+#include "keysmith/options.h"
+
 #include <Eigen/Core>
 #include <vector>
 
@@ -23,7 +25,7 @@ namespace keysmith {
 // (scripts/choose_defaults.sh, EVALUATION.md): the fewest regions within 1%
 // of the grid's best (0.4912% against 0.4870% at 36); the count matters
 // little once borders are soft, and fewer regions set up faster.
-inline constexpr int kRetargetRegionCount = 18;
+inline constexpr int kRetargetRegionCount = defaults::region_count;  // include/keysmith/options.h
 // Position 100 times the examples' motion makes regions compact patches; on
 // MakeHuman -> ICT face with 36 regions, held-out error 0.534% against 0.560%
 // at weight 1 (EVALUATION.md).

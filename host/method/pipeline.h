@@ -10,6 +10,8 @@
 // -> results in the target file's vertex order.
 #pragma once
 
+#include "keysmith/options.h"
+
 #include <Eigen/Core>
 #include <limits>
 #include <map>
@@ -35,14 +37,14 @@ namespace keysmith {
 struct JobOptions {
   // Shapes per batch through the kernels: bounds memory (a batch holds about
   // 150 bytes per triangle per shape) while giving the kernels enough work.
-  int batch_size = 32;
+  int batch_size = defaults::batch;
   WeightSolve weight_solve = WeightSolve::bounded;
   // Soft region borders (automatic or given regions): each triangle blends
   // the weights of nearby regions with a Gaussian of this standard deviation,
   // as a fraction of the target's bounding-box diagonal; 0 keeps hard borders.
   // The width and the automatic region count below were chosen on MakeHuman ->
   // ICT's validation half for automatic regions (EVALUATION.md).
-  double soft_border = 0.3;
+  double soft_border = defaults::soft_border;
   // Pose-space weights (pose_space_weights.h): each triangle's blend weights
   // are this share of how closely its transferred gradient resembles each
   // example's, and the rest its region weights; 0 keeps the region weights

@@ -11,6 +11,8 @@
 // with weights that are positive, so that no two examples cancel.
 #pragma once
 
+#include "keysmith/options.h"
+
 #include <Eigen/Core>
 #include <vector>
 
@@ -28,7 +30,7 @@ namespace keysmith {
 inline constexpr double kPoseSpaceWidth = 0.5;
 // The default share of the pose-space weights in each triangle's blend
 // weights (JobOptions::pose_space_share); 0 gives the paper's region weights.
-inline constexpr double kPoseSpaceShare = 0.5;
+inline constexpr double kPoseSpaceShare = defaults::pose_space;  // include/keysmith/options.h
 // Where no example's transfer deforms a triangle (the farthest within about
 // this distance of the identity), the kernel cannot tell the examples from
 // the neutral and would give each the same weight whatever the shape does;

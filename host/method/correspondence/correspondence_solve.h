@@ -41,6 +41,8 @@
 // marker on it.
 #pragma once
 
+#include "keysmith/options.h"
+
 #include <Eigen/Core>
 #include <string>
 #include <vector>
@@ -63,7 +65,7 @@ inline constexpr double kRenumberedMarkerMedian = 6.0;
 // CorrespondenceOptions::keep_rest_distance by default (`--keep-rest`),
 // chosen on the validation half of MakeHuman -> ICT face
 // (scripts/choose_defaults.sh, EVALUATION.md).
-inline constexpr double kKeepRestDistance = 0.01;
+inline constexpr double kKeepRestDistance = defaults::keep_rest;  // include/keysmith/options.h
 
 struct CorrespondenceOptions {
   // Sumner's weights (docs/method.md §1): smoothness, identity, and the
