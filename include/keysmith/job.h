@@ -18,6 +18,7 @@
 #include <memory>
 #include <string>
 
+#include "keysmith/errors.h"
 #include "keysmith/export.h"
 #include "keysmith/options.h"
 
