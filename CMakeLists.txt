@@ -14,6 +14,11 @@ find_package(nlohmann_json REQUIRED)
 find_package(Threads REQUIRED)
 find_package(embree 3 REQUIRED)       # closest points (correspondence, mirror map), ray-traced renders
 
+# The real characters the tests, the bench and the fidelity scripts use
+# (data/README.md: ICT-FaceKit, the MakeHuman head, Godette, with their
+# markers and pairs), part of the repository.
+set(KEYSMITH_DATA_DIR ${PROJECT_SOURCE_DIR}/data CACHE PATH "the test characters (data/ of the repository)")
+
 set(KEYSMITH_WARNINGS -Wall -Wextra -Wpedantic -Wshadow -Wconversion -Wno-sign-conversion)
 
 # KEYSMITH_SANITIZE: AddressSanitizer and UndefinedBehaviorSanitizer in every

@@ -3,7 +3,7 @@
 # with ICT's 57 expressions and with 1,000 and 10,000 generated expressions,
 # transfer and retarget, one process per job (so each peak memory is that
 # job's), and the start-up of a short command.
-#   bash scripts/bench.sh [OUT_DIR]     (needs ../shared/data and a build)
+#   bash scripts/bench.sh [OUT_DIR]     (needs a build; the characters from data/, or $KEYSMITH_DATA)
 # Set BACKENDS (default "cpu vulkan reference") or SIZES (default
 # "arkit generated:1000 generated:10000") to run part of it; the reference
 # backend skips 10,000 shapes (about ten minutes on two cores).

@@ -5,7 +5,7 @@ head with the bench's 5 examples, each way end to end (read the source, run,
 write the GLB), best of --repeat runs, in one process each for the command
 line and in this one for the module.
   PYTHONPATH=build/python /usr/bin/python3 scripts/bench_python.py [--keysmith build/tools/keysmith]
-        [--data ../shared/data] [--repeat 5] [--backend cpu]"""
+        [--data data] [--repeat 5] [--backend cpu]"""
 import argparse
 import os
 import subprocess
@@ -23,7 +23,7 @@ def main():
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     ap = argparse.ArgumentParser()
     ap.add_argument("--keysmith", default=os.path.join(root, "build", "tools", "keysmith"))
-    ap.add_argument("--data", default=os.path.join(os.path.dirname(root), "shared", "data"))
+    ap.add_argument("--data", default=os.environ.get("KEYSMITH_DATA", os.path.join(root, "data")))
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--backend", default="cpu")
     a = ap.parse_args()

@@ -9,11 +9,11 @@
 # rest shape (--keep-rest), for plain transfer and the default retarget; then
 # the region choice, the pose-space share and the mirror mode on three
 # validation halves.
-#   bash scripts/choose_defaults.sh [OUT_DIR]   (needs ../shared/data and a build)
+#   bash scripts/choose_defaults.sh [OUT_DIR]   (needs a build; the characters from data/, or $KEYSMITH_DATA)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 K=build/tools/keysmith
-D=../shared/data
+D="${KEYSMITH_DATA:-data}"
 out="${1:-out/choose_defaults}"
 mkdir -p "$out"
 exec 2> >(grep -v '^note: ' >&2)

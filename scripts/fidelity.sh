@@ -5,11 +5,11 @@
 # expressions left out of training, for the issue's five examples and for the
 # five `keysmith suggest` picks, and with the picks `suggest --have` adds to the
 # issue's five; and the spike character (ICT face -> full head).
-#   bash scripts/fidelity.sh [OUT_DIR]   (needs ../shared/data, a build, python3)
+#   bash scripts/fidelity.sh [OUT_DIR]   (needs a build and python3; the characters from data/, or $KEYSMITH_DATA)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 K=build/tools/keysmith
-D=../shared/data
+D="${KEYSMITH_DATA:-data}"
 out="${1:-out/fidelity}"
 mkdir -p "$out"
 # keysmith's notes (shapes with no reference shape, ...) go to stderr; the

@@ -2,7 +2,7 @@
 # Runs each libFuzzer harness of tests/fuzz (glTF/GLB, OBJ folders, the text
 # readers: markers, region labels, pairs, correspondence files) for SECONDS
 # (default 60), from seeds made of the bad-input corpus's files and, where
-# ../shared/data is present, the real marker and pairs files.
+# data/ is there (or $KEYSMITH_DATA), the real marker and pairs files.
 #   bash scripts/sanitize.sh               # builds build-sanitize/, runs this for 20 s each
 #   FUZZ_BUILD=build-sanitize bash scripts/fuzz.sh 3600    # a longer run: an hour each
 # A crash, sanitizer report, leak, timeout (10 s) or input over 2 GiB stops
@@ -34,9 +34,9 @@ seed_text() {  # seed_text READER_BYTE FILE
   [ -f "$2" ] || return 0
   { printf "\\x$(printf %02x "$1")"; head -c 65536 "$2"; } > "$root/text/seeds/$1-$(basename "$2")"
 }
-for f in "$corpus"/markers*.txt ../shared/data/markers_*.txt; do seed_text 0 "$f"; done
+for f in "$corpus"/markers*.txt "${KEYSMITH_DATA:-data}"/markers_*.txt; do seed_text 0 "$f"; done
 for f in "$corpus"/regions*.txt; do seed_text 1 "$f"; done
-for f in "$corpus"/pairs*.txt ../shared/data/pairs_*.tsv; do seed_text 2 "$f"; done
+for f in "$corpus"/pairs*.txt "${KEYSMITH_DATA:-data}"/pairs_*.tsv; do seed_text 2 "$f"; done
 for f in "$corpus"/*correspondence*.txt; do seed_text 3 "$f"; done
 
 status=0

@@ -7,7 +7,9 @@
 #      find_package(keysmith CONFIG) builds, links keysmith::keysmith and
 #      retargets the bundled example to the same bytes;
 #   3. the installed Python module imports (PYTHONPATH at it) and retargets
-#      to the same bytes;
+#      to the same bytes; with the characters of data/ (or
+#      $KEYSMITH_DATA), its MakeHuman -> ICT face retarget is the command
+#      line's within 1e-6 of the diagonal;
 #   4. the Debian package (CPack) builds, and its contents, unpacked, run.
 #   bash scripts/install_check.sh [BUILD_DIR]
 set -euo pipefail
@@ -41,6 +43,29 @@ keysmith.retarget('$E/source.glb', '$E/target.glb').save('python.glb')
 print('installed Python module', keysmith.__version__, 'from', keysmith.__file__)"
 cmp built.glb python.glb
 echo "installed Python module: the same bytes"
+D="${KEYSMITH_DATA:-$root/data}"
+if [ -f "$D/makehuman/makehuman_head.glb" ]; then
+  pair=(--source "$D/makehuman/makehuman_head.glb" --target "$D/ict/ict_face.glb"
+        --markers "$D/markers_makehuman_head_to_ict_face.txt" --pairs "$D/pairs_makehuman_head_to_ict.tsv")
+  "$prefix/bin/keysmith" retarget -q "${pair[@]}" --out mh_ict_cli.glb
+  PYTHONPATH="$py" /usr/bin/python3 - "$D" <<'PY'
+import sys
+import numpy as np
+import keysmith
+d = sys.argv[1]
+res = keysmith.retarget(d + "/makehuman/makehuman_head.glb", d + "/ict/ict_face.glb",
+                        markers=d + "/markers_makehuman_head_to_ict_face.txt",
+                        pairs=d + "/pairs_makehuman_head_to_ict.tsv")
+cli = keysmith.load("mh_ict_cli.glb")
+assert res.names == cli.names, "the module's shapes are not the command line's"
+diagonal = np.linalg.norm(cli.vertices.max(axis=0) - cli.vertices.min(axis=0))
+gap = np.abs(res.deltas - cli.deltas).max() / diagonal
+print("installed Python module, MakeHuman -> ICT face: %d shapes, largest gap %.2e of the diagonal" % (len(res.names), gap))
+assert gap < 1e-6, "the module's result is %.2e of the diagonal from the command line's" % gap
+PY
+else
+  echo "no characters at $D (data/ or \$KEYSMITH_DATA)"; exit 1
+fi
 
 (cd "$build" && cpack -G DEB -B "$tmp/deb" > "$tmp/cpack.log")
 deb=$(ls "$tmp"/deb/*.deb)

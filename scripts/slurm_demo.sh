@@ -8,7 +8,7 @@
 # their pid files, and removes its folder.
 #   bash scripts/slurm_demo.sh          (needs a build; as root; Debian's
 #                                        slurm-wlm and munge, which setup.sh installs)
-# The job: MakeHuman's head -> ICT's face with markers (../shared/data), or
+# The job: MakeHuman's head -> ICT's face with markers (data/, or $KEYSMITH_DATA), or
 # the bundled ICT example when the shared data are not there. Exit 0 when the
 # merged output is identical, 1 when it is not; when Slurm cannot be set up
 # here (not installed, not root), 77, which CTest counts as skipped, or 2
@@ -99,7 +99,7 @@ echo "slurm_demo: Slurm $(sinfo -V | cut -d' ' -f2) up on $host, $(nproc) CPUs"
 
 # The job, as a farm runs it: inputs on a shared disk ($T here), the
 # correspondence solved once before the array, every shard resumable.
-D=$root/../shared/data
+D="${KEYSMITH_DATA:-$root/data}"
 if [ -f "$D/makehuman/makehuman_head.glb" ]; then
   job=(retarget --source "$D/makehuman/makehuman_head.glb" --target "$D/ict/ict_face.glb"
        --markers "$D/markers_makehuman_head_to_ict_face.txt" --pairs "$D/pairs_makehuman_head_to_ict.tsv"

@@ -7,6 +7,7 @@ include(GoogleTest)
 
 set(KEYSMITH_TEST_DEFINITIONS
     KEYSMITH_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+    KEYSMITH_DATA_DIR="${KEYSMITH_DATA_DIR}"
     KEYSMITH_BINARY="$<TARGET_FILE:keysmith>"
     KEYSMITH_BENCH_BINARY="$<TARGET_FILE:bench>")
 
@@ -18,7 +19,48 @@ add_executable(keysmith_tests ${KEYSMITH_TEST_SOURCES})
 target_link_libraries(keysmith_tests PRIVATE keysmith_cli GTest::gtest GTest::gtest_main)
 target_compile_definitions(keysmith_tests PRIVATE ${KEYSMITH_TEST_DEFINITIONS})
 add_dependencies(keysmith_tests keysmith bench)
-gtest_discover_tests(keysmith_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+# Test tiers, one CTest label each (scripts/test.sh, scripts/sanitize.sh):
+#   fast       unit tests of the library's parts on small data: under a minute on 2 cores
+#   slow       whole commands, batches, memory, the bundled example end to end
+#   real-data  the characters of data/ (full heads, cross-character pairs, published numbers)
+#   vulkan     the Vulkan backend (lavapipe in CI)
+#   external   other programs: Blender, three.js, Slurm, the installed package, Python
+#   study      measurements that print tables for EVALUATION.md (not run by scripts/test.sh)
+# `ctest -L fast` is the quick check; `ctest -LE study` everything CI runs. A
+# gtest test takes the first tier whose patterns its name matches, in the
+# order below, else fast.
+set(KEYSMITH_STUDY_TESTS "AnchorStudy.*:CorrespondenceStudy.*")
+set(KEYSMITH_REAL_DATA_TESTS
+    "*RealData*:FullHeadParity.*:CrossCharacterParity.*:MarkersAuto.RealMakeHuman*:GltfIo.ReadsRealFiles*:GltfIo.SparseIdentity*:Pairs.ReadsRealPairsFile:Pairs.AutomaticMatchingOfMakeHumanToIct*:Markers.ReadsTheSharedFormat")
+set(KEYSMITH_VULKAN_TESTS "*Vulkan*:BackendParity.*")
+set(KEYSMITH_SLOW_TESTS
+    "Cli.*:BatchJobs.*:*Memory*:FastBackend.RetargetOfTheBundledFace*:FastBackend.ResultsDependOn*:MarkersAuto.*:MarkersCli.*:PublicApi.*:JobApi.*")
+set(tiers study real-data vulkan slow)
+set(labels_study study)
+set(labels_real-data real-data)
+set(labels_vulkan vulkan)
+set(labels_slow slow)
+set(patterns_study ${KEYSMITH_STUDY_TESTS})
+set(patterns_real-data ${KEYSMITH_REAL_DATA_TESTS})
+set(patterns_vulkan ${KEYSMITH_VULKAN_TESTS})
+set(patterns_slow ${KEYSMITH_SLOW_TESTS})
+set(earlier "")
+foreach(tier IN LISTS tiers)
+  set(filter "${patterns_${tier}}")
+  if(earlier)
+    string(APPEND filter "-${earlier}")
+  endif()
+  gtest_discover_tests(keysmith_tests TEST_FILTER "${filter}" TEST_LIST keysmith_${tier}_tests DISCOVERY_TIMEOUT 60
+                       PROPERTIES TIMEOUT 600 LABELS "${labels_${tier}}")
+  if(earlier)
+    string(APPEND earlier ":")
+  endif()
+  string(APPEND earlier "${patterns_${tier}}")
+endforeach()
+gtest_discover_tests(keysmith_tests TEST_FILTER "-${earlier}" TEST_LIST keysmith_fast_tests DISCOVERY_TIMEOUT 60
+                     PROPERTIES TIMEOUT 600 LABELS fast)
+# The same gtest filter for a test binary run by hand (scripts/sanitize.sh's fast tier).
+file(WRITE ${PROJECT_BINARY_DIR}/fast_tier_filter.txt "-${earlier}\n")
 # The fast backend's tests call its inline SIMD helpers (compute/cpu/simd.h)
 # directly; as in compute/, GCC's note on the vector type's ABI is moot there.
 set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/compute/test_fast_backend.cpp PROPERTIES COMPILE_OPTIONS -Wno-psabi)
@@ -28,16 +70,18 @@ add_executable(keysmith_render_tests ${KEYSMITH_RENDER_TEST_SOURCES})
 target_link_libraries(keysmith_render_tests PRIVATE keysmith_render GTest::gtest GTest::gtest_main)
 target_compile_definitions(keysmith_render_tests PRIVATE ${KEYSMITH_TEST_DEFINITIONS})
 add_dependencies(keysmith_render_tests keysmith keysmith-render)
-gtest_discover_tests(keysmith_render_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+gtest_discover_tests(keysmith_render_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600 LABELS slow)
 
 # Includes run downwards only (README, "Architecture").
 add_test(NAME Layering.IncludesRunDownwards
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/layering_check.sh ${PROJECT_SOURCE_DIR})
+set_tests_properties(Layering.IncludesRunDownwards PROPERTIES LABELS fast)
 
 # A private single-node Slurm runs 4 shards of a retarget as a job array and
 # merges them (scripts/slurm_demo.sh); skipped (exit 77) where Slurm cannot
 # be set up, except under CI.
-add_test(NAME Cluster.SlurmShardsMergeToTheSingleRun COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/slurm_demo.sh)
+add_test(NAME Cluster.SlurmShardsMergeToTheSingleRun
+         COMMAND ${CMAKE_COMMAND} -E env KEYSMITH_DATA=${KEYSMITH_DATA_DIR} bash ${PROJECT_SOURCE_DIR}/scripts/slurm_demo.sh)
 set_tests_properties(Cluster.SlurmShardsMergeToTheSingleRun PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
 
 # The bad-input corpus (tests/corpus): malformed files for every reader and
@@ -83,7 +127,8 @@ set_tests_properties(Blender.AddonRetargetsLikeTheCommandLine PROPERTIES SKIP_RE
 if(TARGET keysmith_python)
   add_test(NAME Python.ModuleRetargetsLikeTheCommandLine
            COMMAND ${CMAKE_COMMAND} -E env PYTHONPATH=${PROJECT_BINARY_DIR}/python
-                   /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/python/test_module.py --keysmith $<TARGET_FILE:keysmith>)
+                   /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/python/test_module.py --keysmith $<TARGET_FILE:keysmith>
+                   --data ${KEYSMITH_DATA_DIR})
   set_tests_properties(Python.ModuleRetargetsLikeTheCommandLine PROPERTIES TIMEOUT 300)
 endif()
 
@@ -98,5 +143,15 @@ set_tests_properties(Reports.EveryReportMatchesItsSchema PROPERTIES TIMEOUT 300)
 # consumer, the installed Python module and the Debian package, each giving
 # the build tree's bytes (scripts/install_check.sh).
 add_test(NAME Install.PrefixConsumerPythonAndDebGiveTheSameBytes
-         COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/install_check.sh ${PROJECT_BINARY_DIR})
+         COMMAND ${CMAKE_COMMAND} -E env KEYSMITH_DATA=${KEYSMITH_DATA_DIR}
+                 bash ${PROJECT_SOURCE_DIR}/scripts/install_check.sh ${PROJECT_BINARY_DIR})
 set_tests_properties(Install.PrefixConsumerPythonAndDebGiveTheSameBytes PROPERTIES TIMEOUT 600 RUN_SERIAL TRUE)
+
+set_tests_properties(Cluster.SlurmShardsMergeToTheSingleRun Blender.RoundTripKeepsVerticesShapesAndResults
+                     ThreeJs.LoadsMorphTargetsNormalsAndPlacement Blender.AddonRetargetsLikeTheCommandLine
+                     Install.PrefixConsumerPythonAndDebGiveTheSameBytes PROPERTIES LABELS external)
+set_tests_properties(Corpus.BadInputsAreRefusedCleanly Corpus.FullDiskIsAnErrorAndLeavesNothing
+                     Reports.EveryReportMatchesItsSchema PROPERTIES LABELS slow)
+if(TARGET keysmith_python)
+  set_tests_properties(Python.ModuleRetargetsLikeTheCommandLine PROPERTIES LABELS external)
+endif()

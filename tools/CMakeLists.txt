@@ -22,12 +22,14 @@ target_compile_options(keysmith-render PRIVATE ${KEYSMITH_WARNINGS})
 # `keysmith render` runs it: building keysmith builds it too.
 add_dependencies(keysmith keysmith-render)
 
-# Rebuilds examples/ict_face from ../shared/data (how the bundled files were made).
+# Rebuilds examples/ict_face from data/ict (how the bundled files were made).
 add_executable(make_example make_example.cpp)
 target_link_libraries(make_example PRIVATE keysmith_core)
+target_compile_definitions(make_example PRIVATE KEYSMITH_DATA_DIR="${KEYSMITH_DATA_DIR}")
 target_compile_options(make_example PRIVATE ${KEYSMITH_WARNINGS})
 
 # Stage timings per backend on the full ICT head (BENCHMARKS.md).
 add_executable(bench bench.cpp)
 target_link_libraries(bench PRIVATE keysmith_cli)
+target_compile_definitions(bench PRIVATE KEYSMITH_DATA_DIR="${KEYSMITH_DATA_DIR}")
 target_compile_options(bench PRIVATE ${KEYSMITH_WARNINGS})

@@ -4,7 +4,7 @@
 // then retarget). One job per process, so the peak memory printed is that
 // job's; scripts/bench.sh runs the matrix of BENCHMARKS.md.
 //
-//   bench [--data ../shared/data] [--backend auto|cpu|vulkan|reference]
+//   bench [--data data] [--backend auto|cpu|vulkan|reference]
 //         [--shapes arkit|generated:N] [--command transfer|retarget|both]
 //         [--batch B] [--out DIR] [--json out.json]
 //
@@ -53,7 +53,7 @@ ks::cli::CommandSpec bench_spec() {
       "examples, and the floor (one back-substitution of the factored system) timed in the\n"
       "same run.";
   c.options = {
-      {"data", "DIR", "the shared data folder with ict/ (default ../shared/data)"},
+      {"data", "DIR", "the characters' folder with ict/ (default: data/ of the repository)"},
       {"backend", "auto|cpu|vulkan|reference", "where the kernels run, as keysmith --backend (default auto)"},
       {"shapes", "arkit|generated:N",
        "arkit: ICT's 57 expressions (default); generated:N: N seeded random\n"
@@ -186,7 +186,7 @@ int main(int argc, char** argv) {
   ks::keep_freed_memory();
   try {
     const auto o = ks::cli::parse(argc, argv, 1, bench_spec());
-    const std::string data = o.get("data").value_or("../shared/data");
+    const std::string data = o.get("data").value_or(KEYSMITH_DATA_DIR);
     const std::string shapes = o.get("shapes").value_or("arkit");
     const std::string which = o.get("command").value_or("both");
     if (which != "transfer" && which != "retarget" && which != "both")

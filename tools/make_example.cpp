@@ -1,4 +1,4 @@
-// Builds the bundled example in examples/ict_face from ../shared/data/ict:
+// Builds the bundled example in examples/ict_face from data/ict:
 // the ICT-FaceKit narrow face area (vertices 0..6705, the same cut as
 // ict_face.glb) of two characters with the same topology.
 //   source.glb     identity 000's neutral and 20 expressions

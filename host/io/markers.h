@@ -1,7 +1,7 @@
 // Marker pairs for characters of different topology (docs/method.md §1, Sumner §5):
 // a source vertex and the target vertex at the same facial feature.
 //
-// File format (the one of ../shared/data/markers_*.txt): `#` comment lines and
+// File format (the one of data/markers_*.txt): `#` comment lines and
 // blank lines, then one pair per line,
 //     source_vertex target_vertex label
 // with 0-based vertex indices in the files' own vertex order and an optional

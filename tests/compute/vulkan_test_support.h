@@ -23,6 +23,7 @@
 #include "compute/vulkan/vulkan_backend.h"
 #include "host/core/errors.h"
 #include "host/io/blendshape_io.h"
+#include "tests/support/test_data.h"
 
 namespace keysmith::vulkan_test {
 
@@ -220,7 +221,7 @@ inline std::vector<Eigen::MatrixXd> random_weights(int count, int regions, int P
 
 inline const BlendshapeSet* ict_face() {
   static const std::optional<BlendshapeSet> set = []() -> std::optional<BlendshapeSet> {
-    const std::string path = KEYSMITH_SOURCE_DIR "/../shared/data/ict/ict_face.glb";
+    const std::string path = KEYSMITH_DATA_DIR "/ict/ict_face.glb";
     if (!std::filesystem::exists(path)) return std::nullopt;
     return read_gltf(path);
   }();
@@ -229,7 +230,7 @@ inline const BlendshapeSet* ict_face() {
 
 #define REQUIRE_ICT_FACE()                                                                                        \
   do {                                                                                                            \
-    if (!ict_face()) GTEST_SKIP() << "real data absent: " KEYSMITH_SOURCE_DIR "/../shared/data/ict/ict_face.glb"; \
+    REQUIRE_TEST_DATA(ict_face()); \
   } while (0)
 
 }  // namespace keysmith::vulkan_test

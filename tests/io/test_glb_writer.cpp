@@ -13,7 +13,6 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
-#include <iostream>
 #include <iterator>
 #include <limits>
 #include <set>
@@ -398,7 +397,7 @@ TEST(GlbWriter, PeakMemoryDoesNotGrowWithTheNumberOfShapes) {
       ", finished " + std::to_string(peaks.finished) + ", opened " + std::to_string(peaks.opened) + ", after reading " +
       std::to_string(kEarly) + " " + std::to_string(peaks.read_early) + ", " + std::to_string(kShapes) + " " +
       std::to_string(peaks.read_all) + "; data " + std::to_string(data_bytes / 1024) + " KB";
-  std::cout << numbers << "\n";
+  keysmith::testing::record("measured", numbers);
   EXPECT_LT(peaks.written_all - peaks.written_early, bound_kb) << numbers;
   EXPECT_LT(peaks.read_all - peaks.read_early, bound_kb) << numbers;
   // finish() and open add the JSON (about 1 MB here), never the data.
@@ -491,7 +490,7 @@ TEST(GlbWriter, JsonReserveBoundsTheJsonWritten) {
   const std::string json = json_chunk_of(read_bytes(glb));
   EXPECT_EQ(json.size() + 28, ((reserve + 28 + 3) / 4) * 4);  // the reservation held: no copy
   const size_t used = json.find_last_not_of(' ') + 1;
-  std::cout << "JSON " << used << " bytes of " << reserve << " reserved for " << names.size() << " shapes\n";
+  keysmith::testing::record("measured", "JSON ", used, " bytes of ", reserve, " reserved for ", names.size(), " shapes");
   EXPECT_LT(used, reserve);
 }
 

@@ -21,6 +21,7 @@
 #include "tests/io/gltf_validator.h"
 #include "tests/io/io_test_sets.h"
 #include "tests/support/test_support.h"
+#include "tests/support/test_data.h"
 
 namespace fs = std::filesystem;
 using keysmith::BlendshapeSet;
@@ -34,7 +35,7 @@ using keysmith::testing::validator_missing;
 
 namespace {
 
-const std::string kData = KEYSMITH_SOURCE_DIR "/../shared/data";
+const std::string kData = KEYSMITH_DATA_DIR;
 
 void write_text(const std::string& path, const std::string& text) {
   std::ofstream out(path, std::ios::binary);
@@ -158,7 +159,7 @@ TEST(GltfIo, LargeMeshUsesUint32SparseIndicesAndPassesValidator) {
 }
 
 TEST(GltfIo, RealDataSubsetRoundTripsAndPassesKhronosValidator) {
-  if (!have_data()) GTEST_SKIP() << "needs ../shared/data";
+  REQUIRE_TEST_DATA(have_data());
   const BlendshapeSet full = keysmith::read_gltf(kData + "/ict/ict_face.glb");
   BlendshapeSet subset;
   subset.neutral = full.neutral;
@@ -319,7 +320,7 @@ TEST(GltfIo, ReadsStridesOffsetsSparseAndSeveralPrimitives) {
 }
 
 TEST(GltfIo, ReadsRealFilesWithExpectedCounts) {
-  if (!have_data()) GTEST_SKIP() << "needs ../shared/data";
+  REQUIRE_TEST_DATA(have_data());
   struct Expected {
     const char* file;
     int vertices, triangles, shapes;
@@ -344,7 +345,7 @@ TEST(GltfIo, ReadsRealFilesWithExpectedCounts) {
 // The identity files store every delta as a sparse accessor; equal deltas to
 // the dense ict.glb prove the sparse expansion.
 TEST(GltfIo, SparseIdentityFileHasTheDenseFilesDeltas) {
-  if (!have_data()) GTEST_SKIP() << "needs ../shared/data";
+  REQUIRE_TEST_DATA(have_data());
   const BlendshapeSet identity = keysmith::read_gltf(kData + "/ict/ict_identity000.glb");
   const BlendshapeSet generic = keysmith::read_gltf(kData + "/ict/ict.glb");
   EXPECT_EQ(identity.vertex_count(), 26719);

@@ -11,6 +11,7 @@
 #include "host/io/blendshape_io.h"
 #include "host/io/pairs.h"
 #include "tests/support/test_support.h"
+#include "tests/support/test_data.h"
 
 namespace fs = std::filesystem;
 using keysmith::canonical_name;
@@ -20,7 +21,7 @@ using keysmith::testing::error_of;
 
 namespace {
 
-const std::string kData = KEYSMITH_SOURCE_DIR "/../shared/data";
+const std::string kData = KEYSMITH_DATA_DIR;
 using Names = std::vector<std::string>;
 
 std::string temp_file(const std::string& text) {
@@ -64,7 +65,7 @@ TEST(Pairs, CanonicalNameNormalisesSpellingAndSide) {
 
 TEST(Pairs, ReadsRealPairsFile) {
   const std::string path = kData + "/pairs_makehuman_head_to_ict.tsv";
-  if (!fs::exists(path)) GTEST_SKIP() << "needs ../shared/data";
+  REQUIRE_TEST_DATA(fs::exists(path));
   const std::vector<NamePair> pairs = keysmith::read_pairs(path);
   ASSERT_EQ(pairs.size(), 51u);
   EXPECT_EQ(pairs.front().source, "browDownLeft");
@@ -180,7 +181,7 @@ TEST(Pairs, AmbiguousCanonicalMatchIsInputErrorUnlessExact) {
 // Automatic matching of the real MakeHuman names to the real ICT names
 // reproduces the hand-made pairs file exactly.
 TEST(Pairs, AutomaticMatchingOfMakeHumanToIctEqualsThePairsFile) {
-  if (!fs::exists(kData + "/ict/ict_face.glb")) GTEST_SKIP() << "needs ../shared/data";
+  REQUIRE_TEST_DATA(fs::exists(kData + "/ict/ict_face.glb"));
   const Names source = keysmith::read_gltf(kData + "/makehuman/makehuman_head.glb").names;
   const Names target = keysmith::read_gltf(kData + "/ict/ict_face.glb").names;
   const auto matched = keysmith::match_names(source, target, std::nullopt);

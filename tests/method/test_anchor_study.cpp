@@ -6,8 +6,7 @@
 // source displacement moves) lowers the usual score, the mean error over
 // moving vertices, by about a sixth; it does so by sliding the still part
 // of the face (the forehead of a jawOpen) by just under the moving threshold,
-// where that score does not look. `evaluate`'s drift column sees it. Skips
-// without ../shared/data.
+// where that score does not look. `evaluate`'s drift column sees it.
 #include <gtest/gtest.h>
 
 #include <iostream>
@@ -19,6 +18,7 @@
 #include "host/method/target_model.h"
 #include "host/method/transfer.h"
 #include "tests/support/shared_pairs.h"
+#include "tests/support/test_data.h"
 
 namespace ks = keysmith;
 
@@ -44,7 +44,7 @@ void anchor_to_mean(Eigen::MatrixXd& D, const Eigen::MatrixXd& reference, const 
 }  // namespace
 
 TEST(AnchorStudy, TheMedianKeepsTheStillPartStillWhereAMovingMeanWouldGameTheScore) {
-  if (!ks::testing::has_shared_data()) GTEST_SKIP() << "needs ../shared/data (absent here)";
+  REQUIRE_TEST_DATA(ks::testing::has_shared_data());
   const ks::testing::MakeHumanToIctFace pair;
   const std::string &source_path = pair.source_path, &target_path = pair.target_path;
   const ks::BlendshapeSet &source = pair.source, &target = pair.target;

@@ -12,6 +12,7 @@
 #include "host/io/blendshape_io.h"
 #include "host/method/auto_regions.h"
 #include "host/method/pipeline.h"
+#include "tests/support/test_support.h"
 
 namespace ks = keysmith;
 
@@ -78,8 +79,7 @@ TEST(BackendParity, RetargetAndTransferAgreeOnIctFace) {
   EXPECT_LT(weight_gap, 1e-2);
   const double retarget_gap = max_distance(r_cpu, r_gpu) / diag;
   EXPECT_LT(retarget_gap, kParity);
-  std::cout << "max vertex gap, fraction of the diagonal: transfer " << transfer_gap << ", retarget " << retarget_gap
-            << " (" << gpu->name() << ")\n";
+  keysmith::testing::record("measured", "max vertex gap, fraction of the diagonal: transfer ", transfer_gap, ", retarget ", retarget_gap, " (", gpu->name(), ")");
   RecordProperty("transfer_gap", std::to_string(transfer_gap));
   RecordProperty("retarget_gap", std::to_string(retarget_gap));
 }

@@ -3,12 +3,10 @@
 // head (with separate eyes and teeth) onto ICT-FaceKit's face through the
 // marker correspondence, every ARKit shape the pairs file maps, with the
 // default options of `keysmith retarget` and the README's five examples.
-// Skips where ../shared/data is absent.
 #include <gtest/gtest.h>
 
 #include <algorithm>
 #include <filesystem>
-#include <iostream>
 #include <string>
 #include <vector>
 
@@ -19,12 +17,14 @@
 #include "host/method/correspondence/correspondence_cache.h"
 #include "host/method/pipeline.h"
 #include "tests/method/parity_support.h"
+#include "tests/support/test_data.h"
+#include "tests/support/test_support.h"
 
 namespace ks = keysmith;
 
 namespace {
 
-const std::string kData = std::string(KEYSMITH_SOURCE_DIR) + "/../shared/data";
+const std::string kData = std::string(KEYSMITH_DATA_DIR);
 constexpr double kParity = 1e-5;  // of the bounding-box diagonal, as on the full head
 
 }  // namespace
@@ -33,7 +33,7 @@ TEST(CrossCharacterParity, FastCpuAgreesWithTheReferenceOnMakeHumanToIctFace) {
   const std::string source_path = kData + "/makehuman/makehuman_head.glb", target_path = kData + "/ict/ict_face.glb",
                     markers_path = kData + "/markers_makehuman_head_to_ict_face.txt",
                     pairs_path = kData + "/pairs_makehuman_head_to_ict.tsv";
-  if (!std::filesystem::exists(source_path)) GTEST_SKIP() << "needs ../shared/data (absent here)";
+  REQUIRE_TEST_DATA(std::filesystem::exists(source_path));
   const ks::BlendshapeSet source = ks::read_gltf(source_path), target = ks::read_gltf(target_path);
   const auto names = ks::match_names(source.names, target.names, ks::read_pairs(pairs_path), pairs_path);
   const auto markers = ks::read_markers(markers_path, source.vertex_count(), target.vertex_count());
@@ -55,6 +55,5 @@ TEST(CrossCharacterParity, FastCpuAgreesWithTheReferenceOnMakeHumanToIctFace) {
   ASSERT_GT(r_ref.shapes.size(), 40u);
   const double transfer_gap = ks::testing::max_result_gap(t_ref, t_fast, diagonal, kParity, "transfer");
   const double retarget_gap = ks::testing::max_result_gap(r_ref, r_fast, diagonal, kParity, "retarget");
-  std::cout << "max vertex gap, fraction of the diagonal: transfer " << transfer_gap << ", retarget " << retarget_gap
-            << " (" << fast->name() << ", " << r_ref.shapes.size() << " shapes)\n";
+  keysmith::testing::record("measured", "max vertex gap, fraction of the diagonal: transfer ", transfer_gap, ", retarget ", retarget_gap, " (", fast->name(), ", ", r_ref.shapes.size(), " shapes)");
 }

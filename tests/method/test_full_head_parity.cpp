@@ -5,15 +5,14 @@
 // of `keysmith retarget --regions auto` (18 automatic regions, soft
 // borders 0.3, bounded weights, mirror own: the weights vary from triangle to
 // triangle, unlike the default one region's) and the README's five examples. Runs on
-// lavapipe in CI; skips where ../shared/data is absent, or where no Vulkan
-// device exists unless KEYSMITH_REQUIRE_VULKAN=1.
+// lavapipe in CI; skips where no Vulkan device exists unless
+// KEYSMITH_REQUIRE_VULKAN=1.
 #include <gtest/gtest.h>
 
 #include <algorithm>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
-#include <iostream>
 #include <string>
 #include <vector>
 
@@ -24,6 +23,8 @@
 #include "host/io/blendshape_io.h"
 #include "host/method/pipeline.h"
 #include "tests/method/parity_support.h"
+#include "tests/support/test_data.h"
+#include "tests/support/test_support.h"
 
 namespace ks = keysmith;
 
@@ -43,7 +44,7 @@ namespace {
 // order (printed by the test).
 constexpr double kParity = 1e-5;
 
-const std::string kData = std::string(KEYSMITH_SOURCE_DIR) + "/../shared/data";
+const std::string kData = std::string(KEYSMITH_DATA_DIR);
 const std::vector<std::string> kExamples = {"jawOpen", "eyeBlink_L", "mouthSmile_L", "mouthPucker", "browInnerUp_L"};
 // Held-out shapes over the whole head: the jaw and mouth (large motion), the
 // brows and nose, the eyes (eyeLookUp_L rotates an eyeball, a separate piece).
@@ -95,8 +96,7 @@ void expect_parity(ks::KernelBackend& backend) {
   ASSERT_EQ(r.failed_count(), 0);
   ASSERT_EQ(r.shapes.size(), kShapes.size());
   const double retarget_gap = ks::testing::max_result_gap(ref.retarget, r, ref.diagonal, kParity, "retarget");
-  std::cout << "max vertex gap, fraction of the diagonal: transfer " << transfer_gap << ", retarget " << retarget_gap
-            << " (" << backend.name() << ")\n";
+  keysmith::testing::record("measured", "max vertex gap, fraction of the diagonal: transfer ", transfer_gap, ", retarget ", retarget_gap, " (", backend.name(), ")");
   char gaps[64];
   std::snprintf(gaps, sizeof gaps, "%.3g", transfer_gap);
   ::testing::Test::RecordProperty("transfer_gap", gaps);
@@ -107,7 +107,7 @@ void expect_parity(ks::KernelBackend& backend) {
 }  // namespace
 
 TEST(FullHeadParity, VulkanAgreesWithTheReferenceOnIctFullHead) {
-  if (!std::filesystem::exists(kData + "/ict/ict.glb")) GTEST_SKIP() << "needs ../shared/data (absent here)";
+  REQUIRE_TEST_DATA(std::filesystem::exists(kData + "/ict/ict.glb"));
   std::unique_ptr<ks::KernelBackend> gpu;
   try {
     gpu = ks::make_vulkan_backend();
@@ -122,6 +122,6 @@ TEST(FullHeadParity, VulkanAgreesWithTheReferenceOnIctFullHead) {
 
 // The backend `auto` takes without a GPU, and so what most users run.
 TEST(FullHeadParity, FastCpuAgreesWithTheReferenceOnIctFullHead) {
-  if (!std::filesystem::exists(kData + "/ict/ict.glb")) GTEST_SKIP() << "needs ../shared/data (absent here)";
+  REQUIRE_TEST_DATA(std::filesystem::exists(kData + "/ict/ict.glb"));
   expect_parity(*ks::make_fast_cpu_backend());
 }

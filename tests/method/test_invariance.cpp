@@ -8,7 +8,7 @@
 // within 1e-6 of the target's diagonal on the double `reference` backend and
 // within the float backends' parity bound, 1e-5, on `cpu` (the Vulkan
 // backend's too where a Vulkan device is). The same-topology case runs on
-// the bundled example; the others skip without ../shared/data.
+// the bundled example; the others on data/.
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
@@ -27,6 +27,7 @@
 #include "tests/compute/vulkan_test_support.h"
 #include "tests/support/invariance_support.h"
 #include "tests/support/shared_pairs.h"
+#include "tests/support/test_data.h"
 
 namespace ks = keysmith;
 using ks::testing::Similarity;
@@ -63,7 +64,7 @@ class InvarianceRealData : public ::testing::Test {
     pair_ = nullptr;
   }
   void SetUp() override {
-    if (!pair_) GTEST_SKIP() << "needs ../shared/data (absent here)";
+    REQUIRE_TEST_DATA(pair_);
   }
 
   static Variant untouched() { return {pair_->source, pair_->target, pair_->markers, pair_->pairs}; }

@@ -6,7 +6,7 @@
 // rerun `bash scripts/fidelity.sh` and update EVALUATION.md and the figures
 // here together. The bar of issue "Fidelity II" that the default meets (no
 // held-out shape more than 10% worse than plain transfer) is checked as a
-// fact of its own. Skips without ../shared/data.
+// fact of its own.
 #include <gtest/gtest.h>
 
 #include <fstream>
@@ -16,6 +16,7 @@
 #include "host/analysis/evaluate.h"
 #include "host/method/pipeline.h"
 #include "tests/support/shared_pairs.h"
+#include "tests/support/test_data.h"
 
 namespace ks = keysmith;
 
@@ -63,7 +64,7 @@ void expect_figures(const ks::Evaluation& e, const Figures& published, const std
 }  // namespace
 
 TEST(FidelityRealData, TheIssueSetOnMakeHumanToIctFaceIsAsEvaluationMdSays) {
-  if (!ks::testing::has_shared_data()) GTEST_SKIP() << "needs ../shared/data (absent here)";
+  REQUIRE_TEST_DATA(ks::testing::has_shared_data());
   const ks::testing::MakeHumanToIctFace pair;
   const ks::CorrespondenceSolve solved = pair.default_correspondence();
   const auto names = pair.matched_names();

@@ -1,27 +1,27 @@
-// The whole method on real characters from ../shared/data (ICT-FaceKit): two
-// identities of one topology, the full head with its separate parts. Skips
-// where the data is absent (a user's fresh clone); CI has it.
+// The whole method on real characters from data/ (ICT-FaceKit): two
+// identities of one topology, the full head with its separate parts.
 #include <gtest/gtest.h>
 
 #include <filesystem>
-#include <iostream>
 
 #include "compute/kernels.h"
 #include "host/analysis/evaluate.h"
 #include "host/io/blendshape_io.h"
 #include "host/method/pipeline.h"
+#include "tests/support/test_data.h"
+#include "tests/support/test_support.h"
 
 namespace ks = keysmith;
 
 namespace {
 
-const std::string kData = std::string(KEYSMITH_SOURCE_DIR) + "/../shared/data";
+const std::string kData = std::string(KEYSMITH_DATA_DIR);
 const std::vector<std::string> kExamples = {"jawOpen", "eyeBlink_L", "mouthSmile_L", "mouthPucker", "browInnerUp_L"};
 const std::vector<std::string> kHeldOut = {"eyeBlink_R", "mouthSmile_R", "jawLeft",      "mouthFunnel",
                                            "browDown_L", "mouthClose",   "cheekSquint_L"};
 
 #define REQUIRE_DATA() \
-  if (!std::filesystem::exists(kData + "/ict/ict.glb")) GTEST_SKIP() << "needs ../shared/data (absent here)"
+  REQUIRE_TEST_DATA(std::filesystem::exists(kData + "/ict/ict.glb"))
 
 const ks::ShapeResult& find(const ks::JobResult& r, const std::string& name) {
   for (const auto& s : r.shapes)
@@ -79,8 +79,7 @@ TEST(RealData, IctIdentityToFullHead) {
   ks::BlendshapeSet still = reference;  // "no motion": every shape left at the neutral
   for (auto& X : still.shapes) X = reference.neutral.V;
   const double no_motion = ks::evaluate(still, "neutral", reference, target_path, std::nullopt, eval).mean_of_means();
-  std::cout << "ICT identity000 -> ict.glb, held-out mean error (% of diagonal): transfer " << e_plain.mean_of_means()
-            << ", retarget " << e_styled.mean_of_means() << ", no motion " << no_motion << "\n";
+  keysmith::testing::record("measured", "ICT identity000 -> ict.glb, held-out mean error (% of diagonal): transfer ", e_plain.mean_of_means(), ", retarget ", e_styled.mean_of_means(), ", no motion ", no_motion);
   RecordProperty("transfer_percent", std::to_string(e_plain.mean_of_means()));
   RecordProperty("retarget_percent", std::to_string(e_styled.mean_of_means()));
   // Both land far closer to the artist's shapes than doing nothing.

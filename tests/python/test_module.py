@@ -3,8 +3,7 @@ command line's defaults, results and errors.
 
   PYTHONPATH=build/python /usr/bin/python3 tests/python/test_module.py --keysmith build/tools/keysmith [--data DIR]
 
-The MakeHuman -> ICT face case needs the shared characters (--data, default
-../shared/data beside the repository) and is skipped without them."""
+The MakeHuman -> ICT face case reads the characters of data/ (--data)."""
 import argparse
 import json
 import re
@@ -208,8 +207,7 @@ class RealCharacters(unittest.TestCase):
         src, tgt = os.path.join(d, "makehuman", "makehuman_head.glb"), os.path.join(d, "ict", "ict_face.glb")
         markers = os.path.join(d, "markers_makehuman_head_to_ict_face.txt")
         pairs = os.path.join(d, "pairs_makehuman_head_to_ict.tsv")
-        if not os.path.exists(src):
-            self.skipTest("no shared characters at " + d)
+        self.assertTrue(os.path.exists(src), "the test data is missing: " + d)
         with tempfile.TemporaryDirectory() as tmp:
             out = os.path.join(tmp, "cli.glb")
             cli("retarget", "-q", "--source", src, "--target", tgt, "--markers", markers, "--pairs", pairs, "--out", out)
@@ -223,6 +221,6 @@ class RealCharacters(unittest.TestCase):
 if __name__ == "__main__":
     parser = argparse.ArgumentParser()
     parser.add_argument("--keysmith", required=True)
-    parser.add_argument("--data", default=os.path.join(os.path.dirname(ROOT), "shared", "data"))
+    parser.add_argument("--data", default=os.path.join(ROOT, "data"))
     ARGS, rest = parser.parse_known_args()
     unittest.main(argv=[sys.argv[0]] + rest, verbosity=2)

@@ -1,6 +1,6 @@
-// The shared data's MakeHuman head -> ICT face pair (../shared/data), loaded
+// The shared data's MakeHuman head -> ICT face pair (data/), loaded
 // as the real-data tests and studies use it: both sets, the 61 markers and
-// the pairs file. Tests skip where the data is absent (a user's fresh clone).
+// the pairs file.
 #pragma once
 
 #include <filesystem>
@@ -11,10 +11,11 @@
 #include "host/io/markers.h"
 #include "host/io/pairs.h"
 #include "host/method/correspondence/correspondence_solve.h"
+#include "tests/support/test_data.h"
 
 namespace keysmith::testing {
 
-inline const std::string kSharedData = std::string(KEYSMITH_SOURCE_DIR) + "/../shared/data";
+inline const std::string kSharedData = kDataDir;
 
 inline bool has_shared_data() { return std::filesystem::exists(kSharedData + "/ict/ict_face.glb"); }
 

@@ -3,6 +3,10 @@
 #pragma once
 
 #include <gtest/gtest.h>
+
+#include <sstream>
+
+#include <gtest/gtest.h>
 #include <unistd.h>
 
 #include <filesystem>
@@ -12,6 +16,16 @@
 #include "host/core/errors.h"
 
 namespace keysmith::testing {
+
+// A measured number for the test's record (gtest's XML, `ctest
+// --output-junit`), not its output: the suite states facts, it does not print
+// tables (the studies, label `study`, do).
+template <class... Parts>
+void record(const std::string& key, const Parts&... parts) {
+  std::ostringstream text;
+  (text << ... << parts);
+  ::testing::Test::RecordProperty(key, text.str());
+}
 
 // A fresh folder per test (named after the suite, the test and the process),
 // removed afterwards.

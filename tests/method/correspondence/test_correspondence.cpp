@@ -1,6 +1,6 @@
 // The marker-driven correspondence (docs/method.md §1, Sumner §5) on a
 // synthetic pair with a known warp and another tessellation, on the real
-// characters of ../shared/data, parts that stay at rest, and the cache file.
+// characters of data/, parts that stay at rest, and the cache file.
 #include <gtest/gtest.h>
 #include <unistd.h>
 
@@ -9,7 +9,6 @@
 #include <filesystem>
 #include <fstream>
 #include <functional>
-#include <iostream>
 #include <numbers>
 
 #include "compute/kernels.h"
@@ -24,17 +23,16 @@
 #include "tests/support/shared_pairs.h"
 #include "tests/support/synthetic_face.h"
 #include "tests/support/test_support.h"
+#include "tests/support/test_data.h"
 
 namespace fs = std::filesystem;
 namespace ks = keysmith;
 
 namespace {
 
-const std::string kData = std::string(KEYSMITH_SOURCE_DIR) + "/../shared/data";
+const std::string kData = std::string(KEYSMITH_DATA_DIR);
 
-#define REQUIRE_DATA()                                                                         \
-  if (!fs::exists(kData + "/ict/ict.glb") || !fs::exists(kData + "/godette/godette_face.glb")) \
-  GTEST_SKIP() << "needs ../shared/data (absent here)"
+#define REQUIRE_DATA() REQUIRE_TEST_DATA(fs::exists(kData + "/ict/ict.glb") && fs::exists(kData + "/godette/godette_face.glb"))
 
 // The synthetic pair. The source is the dome grid (31 x 31) over the
 // parameter square [-1, 1]^2. The target is the same surface under a known
@@ -165,10 +163,7 @@ const ks::ShapeResult& find(const ks::JobResult& r, const std::string& name) {
 }
 
 void report(const std::string& what, const ks::CorrespondenceQuality& q) {
-  std::cout << what << ": fit residual mean " << q.residual_mean << "%, p95 " << q.residual_p95 << "%, max "
-            << q.residual_max << "% of the diagonal over " << q.fitted_vertices << " of " << q.source_vertices
-            << " source vertices; " << q.matched_triangles << " of " << q.corresponded_triangles
-            << " corresponded target triangles matched (" << q.target_triangles << " in all); " << q.seconds << " s\n";
+  keysmith::testing::record("measured", what, ": fit residual mean ", q.residual_mean, "%, p95 ", q.residual_p95, "%, max ", q.residual_max, "% of the diagonal over ", q.fitted_vertices, " of ", q.source_vertices, " source vertices; ", q.matched_triangles, " of ", q.corresponded_triangles, " corresponded target triangles matched (", q.target_triangles, " in all); ", q.seconds, " s");
   ::testing::Test::RecordProperty("residual_mean_percent", std::to_string(q.residual_mean));
   ::testing::Test::RecordProperty("residual_p95_percent", std::to_string(q.residual_p95));
   ::testing::Test::RecordProperty("matched_triangles", q.matched_triangles);
@@ -196,8 +191,7 @@ TEST(CorrespondenceSynthetic, RecoversAKnownWarpOnAnotherTessellation) {
     sum += d, worst = std::max(worst, d);
   }
   const double mean = 100.0 * sum / p.source.vertex_count();
-  std::cout << "synthetic: distance from the warp's image mean " << mean << "%, max " << 100 * worst
-            << "% of the diagonal\n";
+  keysmith::testing::record("measured", "synthetic: distance from the warp's image mean ", mean, "%, max ", 100 * worst, "% of the diagonal");
   RecordProperty("warp_error_mean_percent", std::to_string(mean));
   EXPECT_LT(mean, 0.5);
   EXPECT_LT(100 * worst, 2.0);
@@ -225,8 +219,7 @@ TEST(CorrespondenceSynthetic, TransferThroughItMatchesTheKnownCorrespondence) {
     const double peak = (E - p.target.neutral.V).rowwise().norm().maxCoeff();
     ASSERT_GT(peak, 0.0);
     const Eigen::VectorXd d = (X - E).rowwise().norm() / peak;
-    std::cout << "synthetic transfer '" << name << "': difference to the known correspondence's mean " << 100 * d.mean()
-              << "%, max " << 100 * d.maxCoeff() << "% of the largest displacement\n";
+    keysmith::testing::record("measured", "synthetic transfer '", name, "': difference to the known correspondence's mean ", 100 * d.mean(), "%, max ", 100 * d.maxCoeff(), "% of the largest displacement");
     RecordProperty("transfer_" + name + "_mean_percent", std::to_string(100 * d.mean()));
     EXPECT_LT(d.mean(), 0.03) << name;
     EXPECT_LT(d.maxCoeff(), 0.10) << name;
@@ -354,8 +347,7 @@ TEST(CorrespondenceRealData, MakeHumanToIctFace) {
   const ks::Evaluation e =
       ks::evaluate(ks::result_set(target, result), "result", target, target_path, explicit_pairs, eval);
   EXPECT_EQ(e.scored_count(), 46);
-  std::cout << "MakeHuman -> ict_face plain transfer, held-out mean error " << e.mean_of_means()
-            << "% of the diagonal over " << e.scored_count() << " shapes (bar: 0.591%)\n";
+  keysmith::testing::record("measured", "MakeHuman -> ict_face plain transfer, held-out mean error ", e.mean_of_means(), "% of the diagonal over ", e.scored_count(), " shapes (bar: 0.591%)");
   RecordProperty("held_out_percent", std::to_string(e.mean_of_means()));
   EXPECT_LT(e.mean_of_means(), 0.7);
 }
@@ -370,8 +362,9 @@ TEST(CorrespondenceRealData, MakeHumanToGodette) {
   const ks::CorrespondenceSolve solved = ks::solve_correspondence(source.neutral, target.neutral, markers, "m");
   const ks::CorrespondenceQuality& q = solved.quality;
   report("MakeHuman -> godette_face", q);
-  std::cout << "  " << q.corresponded_pieces << " of " << q.target_pieces << " pieces corresponded; similarity scale "
-            << q.scale << ", rotation " << q.rotation_degrees << " deg\n";
+  keysmith::testing::record("pieces", q.corresponded_pieces, " of ", q.target_pieces,
+                            " pieces corresponded; similarity scale ", q.scale, ", rotation ", q.rotation_degrees,
+                            " deg");
   EXPECT_NEAR(q.rotation_degrees, 180.0, 20.0);  // the turn from facing +Z to -Z
   EXPECT_NEAR(q.scale, 0.19, 0.02);              // decimetres to metres, chibi proportions
   EXPECT_EQ(q.matched_triangles, q.corresponded_triangles);
@@ -480,10 +473,7 @@ TEST(CorrespondenceRealData, IctFaceOntoItsFullHeadKeepsWhatTheSourceLacksAtRest
     return ks::evaluate(ks::result_set(target, r), "result", target, target_path, std::nullopt, {});
   };
   const ks::Evaluation with = score(kept.correspondence), without = score(copied.correspondence);
-  std::cout << "ICT face -> full head, plain transfer: mean " << with.mean_of_means()
-            << "% (copying: " << without.mean_of_means() << "%), worst vertex " << with.worst_vertex() << "% ("
-            << without.worst_vertex() << "%), shapes with vertices over 3% " << with.far_shape_count() << " ("
-            << without.far_shape_count() << ")\n";
+  keysmith::testing::record("measured", "ICT face -> full head, plain transfer: mean ", with.mean_of_means(), "% (copying: ", without.mean_of_means(), "%), worst vertex ", with.worst_vertex(), "% (", without.worst_vertex(), "%), shapes with vertices over 3% ", with.far_shape_count(), " (", without.far_shape_count(), ")");
   EXPECT_LT(with.mean_of_means(), 0.8 * without.mean_of_means());
   EXPECT_LT(with.worst_vertex(), 0.75 * without.worst_vertex());
   EXPECT_LT(2 * with.far_shape_count(), without.far_shape_count());

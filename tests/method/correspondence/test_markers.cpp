@@ -11,7 +11,6 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
-#include <iostream>
 #include <iterator>
 #include <numbers>
 #include <random>
@@ -25,6 +24,7 @@
 #include "host/method/correspondence/similarity.h"
 #include "tests/support/synthetic_face.h"
 #include "tests/support/test_support.h"
+#include "tests/support/test_data.h"
 
 namespace fs = std::filesystem;
 namespace ks = keysmith;
@@ -32,7 +32,7 @@ using keysmith::testing::error_of;
 
 namespace {
 
-const std::string kData = std::string(KEYSMITH_SOURCE_DIR) + "/../shared/data";
+const std::string kData = std::string(KEYSMITH_DATA_DIR);
 
 // A file in a fresh temporary folder per test, removed afterwards.
 class TempFile {
@@ -315,7 +315,7 @@ TEST_F(MarkersCli, BadMarkersAreBadInputAndCorrespondenceNeedsMarkers) {
 // the proposed ones reproduce, directly and through the correspondence they
 // give. The distance: 10% of ICT's outer-canthus distance (8.9 cm).
 TEST(MarkersAuto, RealMakeHumanToIctFaceReproducesMostGivenMarkers) {
-  if (!fs::exists(kData + "/ict/ict_face.glb")) GTEST_SKIP() << "needs ../shared/data (absent here)";
+  REQUIRE_TEST_DATA(fs::exists(kData + "/ict/ict_face.glb"));
   const std::string target_path = kData + "/ict/ict_face.glb", pairs_path = kData + "/pairs_makehuman_head_to_ict.tsv";
   const ks::BlendshapeSet source = ks::read_gltf(kData + "/makehuman/makehuman_head.glb");
   const ks::BlendshapeSet target = ks::read_gltf(target_path);
@@ -338,9 +338,7 @@ TEST(MarkersAuto, RealMakeHumanToIctFaceReproducesMostGivenMarkers) {
   int mapped = 0;
   for (const ks::Marker& g : given)
     if ((solved.deformed_source.row(g.source_vertex) - target.neutral.V.row(g.target_vertex)).norm() <= reach) ++mapped;
-  std::cout << "MakeHuman -> ict_face: " << p.markers.size() << " proposed markers; of the 61 given, " << direct
-            << " have a proposed marker within " << reach << " cm on both meshes, " << mapped << " are carried within "
-            << reach << " cm by the correspondence of the proposed markers\n";
+  keysmith::testing::record("measured", "MakeHuman -> ict_face: ", p.markers.size(), " proposed markers; of the 61 given, ", direct, " have a proposed marker within ", reach, " cm on both meshes, ", mapped, " are carried within ", reach, " cm by the correspondence of the proposed markers");
   RecordProperty("proposed", static_cast<int>(p.markers.size()));
   RecordProperty("given_direct", direct);
   RecordProperty("given_mapped", mapped);

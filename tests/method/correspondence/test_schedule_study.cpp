@@ -6,8 +6,7 @@
 // 5000 with more closest-point updates per step), a wider search radius and
 // closest points accepted on the target's rims each move plain transfer by
 // less than 2% (to 0.602-0.615%, not to its 0.591%), and every one makes the
-// default retarget worse: the fit is not where the difference lies. Skips
-// without ../shared/data.
+// default retarget worse: the fit is not where the difference lies.
 #include <gtest/gtest.h>
 
 #include <iostream>
@@ -20,11 +19,12 @@
 #include "host/method/correspondence/correspondence_solve.h"
 #include "host/method/pipeline.h"
 #include "tests/support/shared_pairs.h"
+#include "tests/support/test_data.h"
 
 namespace ks = keysmith;
 
 TEST(CorrespondenceStudy, TheFitsScheduleIsNotWhatSeparatesTransferFromTheIndependentOne) {
-  if (!ks::testing::has_shared_data()) GTEST_SKIP() << "needs ../shared/data (absent here)";
+  REQUIRE_TEST_DATA(ks::testing::has_shared_data());
   const ks::testing::MakeHumanToIctFace pair;
   const std::string &source_path = pair.source_path, &target_path = pair.target_path, &pairs_path = pair.pairs_path;
   const ks::BlendshapeSet &source = pair.source, &target = pair.target;
