@@ -9,7 +9,7 @@ if(KEYSMITH_SANITIZE)
   # The sanitizer build keeps lavapipe loaded (tests/sanitizer_suppressions.txt says why).
   set_source_files_properties(vulkan/context.cpp PROPERTIES COMPILE_DEFINITIONS KEYSMITH_SANITIZE_BUILD=1)
 endif()
-set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/cpu/fast_backend.cpp PROPERTIES COMPILE_OPTIONS -Wno-psabi)
+set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/cpu/cpu_backend.cpp PROPERTIES COMPILE_OPTIONS -Wno-psabi)
 
 # The Vulkan backend runs the per-triangle kernels as compute shaders
 # (docs/method.md, "Where the work runs"). With the option OFF a stub keeps the

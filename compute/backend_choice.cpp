@@ -17,7 +17,7 @@ BackendChoice parse_backend_choice(const std::string& name) {
 
 std::unique_ptr<KernelBackend> select_backend(BackendChoice choice, const std::string& device,
                                               std::vector<std::string>& notes) {
-  if (choice == BackendChoice::cpu) return make_fast_cpu_backend();
+  if (choice == BackendChoice::cpu) return make_cpu_backend();
   if (choice == BackendChoice::reference) return make_reference_backend();
   try {
     VulkanOptions options;
@@ -27,7 +27,7 @@ std::unique_ptr<KernelBackend> select_backend(BackendChoice choice, const std::s
   } catch (const DeviceError& e) {
     if (choice == BackendChoice::vulkan) throw;
     notes.push_back(std::string("backend auto: no Vulkan GPU, using the cpu backend: ") + e.what());
-    return make_fast_cpu_backend();
+    return make_cpu_backend();
   }
 }
 

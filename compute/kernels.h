@@ -1,7 +1,7 @@
 // The per-triangle kernels of the method behind one interface, with three
 // backends: the double-precision CPU reference (`--backend reference`,
-// compute/cpu/cpu_backend.cpp, the test oracle), the float32 SIMD CPU backend
-// (`--backend cpu`, compute/cpu/fast_backend.cpp) and Vulkan compute shaders
+// compute/cpu/reference_backend.cpp, the test oracle), the float32 SIMD CPU backend
+// (`--backend cpu`, compute/cpu/cpu_backend.cpp) and Vulkan compute shaders
 // (`--backend vulkan`, compute/vulkan). Nothing here knows about files.
 //
 // Storage conventions, which every backend and the host share: per-triangle
@@ -130,8 +130,8 @@ class KernelBackend {
 // The double-precision reference backend: the test oracle.
 std::unique_ptr<KernelBackend> make_reference_backend();
 
-// The fast CPU backend (compute/cpu/fast_backend.cpp): the chains in float32
+// The fast CPU backend (compute/cpu/cpu_backend.cpp): the chains in float32
 // SIMD; its single kernels are the reference's.
-std::unique_ptr<KernelBackend> make_fast_cpu_backend();
+std::unique_ptr<KernelBackend> make_cpu_backend();
 
 }  // namespace keysmith

@@ -5,7 +5,7 @@
 // weights. Every chain forms each triangle's gradient J anyway, so the kernel
 // runs there, beside the blend it feeds; this file is its double reference,
 // which the composed chain and the host's residual report run, and which the
-// fused chains (compute/cpu/fast_backend.cpp, shaders/retarget_changes.comp)
+// fused chains (compute/cpu/cpu_backend.cpp, shaders/retarget_changes.comp)
 // mirror in float.
 #pragma once
 

@@ -3,7 +3,7 @@
 // chunk (docs/method.md §4-5): Rot = exp(sum over m of w_m log q_m);
 // Sym = exp(sum over m of w_m log Y_m), both independent of the example order;
 // Blend = Rot * Sym, with the triangle's own weights w. Mirrors
-// CpuBackend::blend_gradients (compute/cpu/cpu_backend.cpp) with
+// ReferenceBackend::blend_gradients (compute/cpu/reference_backend.cpp) with
 // tri::blend_mapping.
 //
 // Bindings (set 0, std430, flat arrays; a chunk holds `triangles` consecutive

@@ -4,7 +4,7 @@
 // triangle of every example of a chunk. A triangle whose mapping cannot be
 // decomposed (det S = 0, det f <= 0, a non-finite value) gets the identity
 // (q = 1, log Y = 0) and is flagged, so it is reported and never passed to log.
-// Mirrors CpuBackend::decompose_mappings (compute/cpu/cpu_backend.cpp).
+// Mirrors ReferenceBackend::decompose_mappings (compute/cpu/reference_backend.cpp).
 //
 // Bindings (set 0, std430, flat arrays; a chunk holds `triangles` consecutive
 // triangles and `examples` examples):

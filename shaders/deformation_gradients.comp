@@ -1,7 +1,7 @@
 #version 450
 // Deformation gradient J = V' V^-1 of every triangle for every shape of a
-// chunk (docs/method.md §0). Mirrors CpuBackend::deformation_gradients
-// (compute/cpu/cpu_backend.cpp) with tri::triangle_frame.
+// chunk (docs/method.md §0). Mirrors ReferenceBackend::deformation_gradients
+// (compute/cpu/reference_backend.cpp) with tri::triangle_frame.
 //
 // Bindings (set 0, std430, all flat arrays; a chunk holds `triangles`
 // consecutive triangles and `shapes` shapes):

@@ -3,8 +3,8 @@
 // (docs/method.md §1, §5) for every shape of a chunk, gathered per vertex through
 // the vertex_rows table of TrianglePairs: each invocation owns one output row
 // and sums its rows in table order, so no floating-point atomics are needed and
-// the result is deterministic. Mirrors CpuBackend::gradient_rhs
-// (compute/cpu/cpu_backend.cpp) with tri::gradient_operator.
+// the result is deterministic. Mirrors ReferenceBackend::gradient_rhs
+// (compute/cpu/reference_backend.cpp) with tri::gradient_operator.
 //
 // Bindings (set 0, std430, flat arrays):
 //   0 readonly  float G[6 * target triangles]   rows 0 and 1 of each target V^-1

@@ -5,7 +5,7 @@
 // examples'. One workgroup per (region, shape): each invocation sums a fixed,
 // strided subset of the region's vertices, then a tree in shared memory adds
 // the partial sums in a fixed order, so the result does not depend on timing.
-// Mirrors CpuBackend::region_sums (compute/cpu/cpu_backend.cpp).
+// Mirrors ReferenceBackend::region_sums (compute/cpu/reference_backend.cpp).
 //
 // Bindings (set 0, std430, flat arrays):
 //   0 readonly  int   offset[regions + 1]              RegionVertices::offset

@@ -12,7 +12,7 @@
 // triangle's plane, where the normal column's row r3 vanishes) reaches the
 // right-hand side, and there this C gives (Blend J - I) g_c exactly, so float
 // rounds the correction rather than the identity. Mirrors retarget_blocks of
-// compute/cpu/fast_backend.cpp; gradient_rhs.comp then gathers A^T C through
+// compute/cpu/cpu_backend.cpp; gradient_rhs.comp then gathers A^T C through
 // the identity rows and vertex_weights.comp averages w per vertex.
 //
 // Pose-space weights (compute/pose_space.h, mix_pose_space_row), for the

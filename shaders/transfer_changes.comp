@@ -5,7 +5,7 @@
 // [de1, de2, dn] V^-1 with dn the change of Sumner's normal column
 // (gradient_change.glsl), so float rounds the (small) change rather than the
 // gradient. Mirrors transfer_gradient_changes of
-// compute/cpu/fast_backend.cpp. gradient_rhs.comp then gathers A^T dQ.
+// compute/cpu/cpu_backend.cpp. gradient_rhs.comp then gathers A^T dQ.
 //
 // Bindings (set 0, std430, flat arrays):
 //   0 readonly  int   F[3 * triangles]           source vertex indices

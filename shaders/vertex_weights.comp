@@ -6,7 +6,7 @@
 // retarget_changes.comp wrote. A triangle that names a vertex twice counts
 // twice, as in the reference's sparse share matrix; a vertex of no triangle
 // gets 0. Mirrors FastRetargetChain::vertex_mean_weights
-// (compute/cpu/fast_backend.cpp).
+// (compute/cpu/cpu_backend.cpp).
 //
 // Bindings (set 0, std430, flat arrays):
 //   0 readonly  int   offset[vertices + 1]                 vertex -> triangle table ...

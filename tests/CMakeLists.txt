@@ -34,7 +34,7 @@ set(KEYSMITH_REAL_DATA_TESTS
     "*RealData*:FullHeadParity.*:CrossCharacterParity.*:MarkersAuto.RealMakeHuman*:GltfIo.ReadsRealFiles*:GltfIo.SparseIdentity*:Pairs.ReadsRealPairsFile:Pairs.AutomaticMatchingOfMakeHumanToIct*:Markers.ReadsTheSharedFormat")
 set(KEYSMITH_VULKAN_TESTS "*Vulkan*:BackendParity.*")
 set(KEYSMITH_SLOW_TESTS
-    "Cli.*:BatchJobs.*:*Memory*:FastBackend.RetargetOfTheBundledFace*:FastBackend.ResultsDependOn*:MarkersAuto.*:MarkersCli.*:PublicApi.*:JobApi.*")
+    "Cli.*:BatchJobs.*:*Memory*:CpuBackend.RetargetOfTheBundledFace*:CpuBackend.ResultsDependOn*:MarkersAuto.*:MarkersCli.*:PublicApi.*:JobApi.*")
 set(tiers study real-data vulkan slow)
 set(labels_study study)
 set(labels_real-data real-data)
@@ -63,7 +63,7 @@ gtest_discover_tests(keysmith_tests TEST_FILTER "-${earlier}" TEST_LIST keysmith
 file(WRITE ${PROJECT_BINARY_DIR}/fast_tier_filter.txt "-${earlier}\n")
 # The fast backend's tests call its inline SIMD helpers (compute/cpu/simd.h)
 # directly; as in compute/, GCC's note on the vector type's ABI is moot there.
-set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/compute/test_fast_backend.cpp PROPERTIES COMPILE_OPTIONS -Wno-psabi)
+set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/compute/test_cpu_backend.cpp PROPERTIES COMPILE_OPTIONS -Wno-psabi)
 
 file(GLOB KEYSMITH_RENDER_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/render/*.cpp)
 add_executable(keysmith_render_tests ${KEYSMITH_RENDER_TEST_SOURCES})

@@ -1,6 +1,6 @@
 // The change of Sumner's normal column for a triangle whose edges change by
 // a1 = de1 and a2 = de2 (transfer_changes.comp, and retarget_changes.comp for
-// its pose-space weights; gradient_change of compute/cpu/fast_backend.cpp):
+// its pose-space weights; gradient_change of compute/cpu/cpu_backend.cpp):
 // taken from the change of the cross product, so it is exact zero for an
 // undeformed triangle and accurate for a small change. e1, e2 are the rest
 // edges, c = e1 x e2, c_norm = |c|, s = sqrt|c|. A deformed triangle that

@@ -108,7 +108,7 @@ Sym sym_mul_commuting(Sym A, Sym B) {
 
 // exp(L) - I, accurate relative to the result when L is small (the blended
 // log of a face's corrections), where sym_exp(L) - I would round at the
-// identity's scale. Mirrors sym_expm1 of compute/cpu/fast_backend.cpp: L is
+// identity's scale. Mirrors sym_expm1 of compute/cpu/cpu_backend.cpp: L is
 // scaled by 2^-s until its Frobenius norm is at most 1/4, a degree-8 Taylor
 // polynomial X (I + X/2 (I + X/3 (... (I + X/8)))) (remainder below 4e-10 of
 // the norm), then s steps of expm1(2X) = expm1(X) (2 I + expm1(X)).

@@ -42,7 +42,7 @@ TEST(CrossCharacterParity, FastCpuAgreesWithTheReferenceOnMakeHumanToIctFace) {
   ks::JobOptions options;
   options.examples = {"jawOpen", "eyeBlinkLeft", "mouthSmileLeft", "mouthPucker", "browInnerUp"};
   const double diagonal = ks::bounding_box_diagonal(target.neutral.V);
-  const auto reference = ks::make_reference_backend(), fast = ks::make_fast_cpu_backend();
+  const auto reference = ks::make_reference_backend(), fast = ks::make_cpu_backend();
   const auto run = [&](bool retarget, ks::KernelBackend& backend) {
     return retarget
                ? ks::run_retarget(source, source_path, target, target_path, names, nullptr, &c.correspondence, backend,

@@ -123,5 +123,5 @@ TEST(FullHeadParity, VulkanAgreesWithTheReferenceOnIctFullHead) {
 // The backend `auto` takes without a GPU, and so what most users run.
 TEST(FullHeadParity, FastCpuAgreesWithTheReferenceOnIctFullHead) {
   REQUIRE_TEST_DATA(std::filesystem::exists(kData + "/ict/ict.glb"));
-  expect_parity(*ks::make_fast_cpu_backend());
+  expect_parity(*ks::make_cpu_backend());
 }

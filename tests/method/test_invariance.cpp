@@ -152,7 +152,7 @@ TEST_F(InvarianceRealData, TheSourceUnderASimilarityGivesTheSameResult) {
 }
 
 TEST_F(InvarianceRealData, FloatBackendAgreesUnderReorderingAndASimilarity) {
-  auto backend = ks::make_fast_cpu_backend();
+  auto backend = ks::make_cpu_backend();
   std::mt19937 random(33);
   for (const ks::JobOptions& options : {ks::JobOptions{}, with_pose_space(0)}) {
     const ks::JobResult base = retarget(untouched(), *backend, options);
@@ -180,7 +180,7 @@ TEST_F(InvarianceRealData, VulkanBackendAgreesUnderReorderingAndASimilarity) {
 }
 
 TEST_F(InvarianceRealData, ThreadsBatchSizesAndShardsDoNotChangeTheResult) {
-  auto backend = ks::make_fast_cpu_backend();
+  auto backend = ks::make_cpu_backend();
   const ks::JobResult base = retarget(untouched(), *backend, {});
   ks::ThreadPool& pool = ks::ThreadPool::instance();
   pool.set_threads(1);

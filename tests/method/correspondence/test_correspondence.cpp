@@ -467,7 +467,7 @@ TEST(CorrespondenceRealData, IctFaceOntoItsFullHeadKeepsWhatTheSourceLacksAtRest
   fs::remove(path);
 
   const auto names = ks::match_names(source.names, target.names, std::nullopt);
-  auto backend = ks::make_fast_cpu_backend();
+  auto backend = ks::make_cpu_backend();
   auto score = [&](const ks::Correspondence& c) {
     const ks::JobResult r = ks::run_transfer(source, source_path, target, target_path, names, &c, *backend, {});
     return ks::evaluate(ks::result_set(target, r), "result", target, target_path, std::nullopt, {});

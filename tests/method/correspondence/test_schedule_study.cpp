@@ -38,7 +38,7 @@ TEST(CorrespondenceStudy, TheFitsScheduleIsNotWhatSeparatesTransferFromTheIndepe
   // The study was made with the retarget default of its day, 18 automatic
   // regions with soft borders (docs/correspondence.md); kept so.
   retarget_options.automatic_regions = true;
-  auto backend = ks::make_fast_cpu_backend();
+  auto backend = ks::make_cpu_backend();
 
   struct Scores {
     double transfer = 0, retarget = 0;

@@ -1,4 +1,4 @@
-// The fast CPU backend (compute/cpu/fast_backend.cpp) against the double
+// The fast CPU backend (compute/cpu/cpu_backend.cpp) against the double
 // reference: its float32 chains against the reference's composed chains on
 // seeded random input and on the bundled ICT face, its set-up decomposition,
 // the whole retarget within the project's bar, and results that depend on
@@ -170,10 +170,10 @@ std::string sci(double x) {
 
 }  // namespace
 
-TEST(FastBackend, TransferChainMatchesTheReferenceOnRandomShapes) {
+TEST(CpuBackend, TransferChainMatchesTheReferenceOnRandomShapes) {
   const Scene s = scene(24, 11, 3);
   auto ref = ks::make_reference_backend();
-  auto fast = ks::make_fast_cpu_backend();
+  auto fast = ks::make_cpu_backend();
   const ks::TransferChainData data{&s.rest, &s.mesh.V, &s.rest, &s.rows};
   std::vector<Eigen::MatrixXd> want, got;
   ref->transfer_chain(data)->rhs(s.D, want);
@@ -189,7 +189,7 @@ TEST(FastBackend, TransferChainMatchesTheReferenceOnRandomShapes) {
   EXPECT_LT(worst, kTransferTol);
 }
 
-TEST(FastBackend, TransferChainFollowsRowsBetweenDifferentTriangles) {
+TEST(CpuBackend, TransferChainFollowsRowsBetweenDifferentTriangles) {
   // Rows that pair each target triangle with another source triangle (as a
   // correspondence between characters does), so the source gradients' normal
   // column reaches the right-hand side.
@@ -205,7 +205,7 @@ TEST(FastBackend, TransferChainFollowsRowsBetweenDifferentTriangles) {
   S0.col(2) += 0.3 * S0.col(0);
   const ks::RestFrames source = ks::compute_rest_frames(S0, s.mesh.F);
   auto ref = ks::make_reference_backend();
-  auto fast = ks::make_fast_cpu_backend();
+  auto fast = ks::make_cpu_backend();
   const ks::TransferChainData data{&source, &S0, &s.rest, &rows};
   std::vector<Eigen::MatrixXd> want, got;
   ref->transfer_chain(data)->rhs(s.D, want);
@@ -219,14 +219,14 @@ TEST(FastBackend, TransferChainFollowsRowsBetweenDifferentTriangles) {
   EXPECT_LT(worst, kTransferTol);
 }
 
-TEST(FastBackend, ACollapsedSourceTriangleStaysFinite) {
+TEST(CpuBackend, ACollapsedSourceTriangleStaysFinite) {
   Scene s = scene(8, 1, 5);
   // Triangle 10 collapses onto its first vertex.
   for (int c = 1; c < 3; ++c)
     s.D[0].row(s.mesh.F(10, c)) =
         s.mesh.V.row(s.mesh.F(10, 0)) + s.D[0].row(s.mesh.F(10, 0)) - s.mesh.V.row(s.mesh.F(10, c));
   auto ref = ks::make_reference_backend();
-  auto fast = ks::make_fast_cpu_backend();
+  auto fast = ks::make_cpu_backend();
   const ks::TransferChainData data{&s.rest, &s.mesh.V, &s.rest, &s.rows};
   std::vector<Eigen::MatrixXd> want, got;
   ref->transfer_chain(data)->rhs(s.D, want);
@@ -236,7 +236,7 @@ TEST(FastBackend, ACollapsedSourceTriangleStaysFinite) {
   EXPECT_LT(scaled_error(got[0], want[0], corner_scale(s.rest, s.rows, identity_minus(Q, s.rest.valid))), kTransferTol);
 }
 
-TEST(FastBackend, RetargetChainMatchesTheReferenceWithSoftAndHardBorders) {
+TEST(CpuBackend, RetargetChainMatchesTheReferenceWithSoftAndHardBorders) {
   double worst_of_all = 0, worst_weight_of_all = 0;
   for (const bool dense : {true, false}) {
     for (const int P : {1, 5, 11}) {  // 11: past the specialised example counts
@@ -248,7 +248,7 @@ TEST(FastBackend, RetargetChainMatchesTheReferenceWithSoftAndHardBorders) {
       const auto W = region_weights(static_cast<int>(s.D.size()), R, P, 9);
       const ks::RetargetChainData data{&s.rest, &s.mesh.V, &s.rows, &maps, &M};
       auto ref = ks::make_reference_backend();
-      auto fast = ks::make_fast_cpu_backend();
+      auto fast = ks::make_cpu_backend();
       std::vector<Eigen::MatrixXd> want, got, want_Wv, got_Wv;
       ref->retarget_chain(data)->rhs(s.D, W, want, want_Wv);
       fast->retarget_chain(data)->rhs(s.D, W, got, got_Wv);
@@ -274,7 +274,7 @@ TEST(FastBackend, RetargetChainMatchesTheReferenceWithSoftAndHardBorders) {
 // simd::exp_nonpositive, the kernel's exponential, against the double
 // exponential of the same float argument over its whole range: relative
 // error below the 3e-7 its comment states; e^0 exactly 1; below -87, e^-87.
-TEST(FastBackend, KernelExponentialIsAccurateOverItsRange) {
+TEST(CpuBackend, KernelExponentialIsAccurateOverItsRange) {
   double worst = 0;
   std::mt19937 rng(31);
   std::uniform_real_distribution<float> u(-87.0f, 0.0f);
@@ -333,7 +333,7 @@ Eigen::MatrixXd reference_triangle_weights(const ks::RetargetChainData& data, co
 
 // With pose-space weights, on every other shape of a call: the float kernel
 // (its exponentials by simd::exp_nonpositive) against the reference's mix.
-TEST(FastBackend, RetargetChainWithPoseSpaceWeightsMatchesTheReference) {
+TEST(CpuBackend, RetargetChainWithPoseSpaceWeightsMatchesTheReference) {
   double worst_of_all = 0, worst_weight_of_all = 0, largest_mix = 0;
   for (const int P : {1, 5, 11}) {
     SCOPED_TRACE("P = " + std::to_string(P));
@@ -347,7 +347,7 @@ TEST(FastBackend, RetargetChainWithPoseSpaceWeightsMatchesTheReference) {
     std::vector<uint8_t> pose(s.D.size());
     for (size_t k = 0; k < pose.size(); ++k) pose[k] = k % 2;
     auto ref = ks::make_reference_backend();
-    auto fast = ks::make_fast_cpu_backend();
+    auto fast = ks::make_cpu_backend();
     std::vector<Eigen::MatrixXd> want, got, want_Wv, got_Wv;
     ref->retarget_chain(data)->rhs(s.D, W, pose, want, want_Wv);
     fast->retarget_chain(data)->rhs(s.D, W, pose, got, got_Wv);
@@ -373,10 +373,10 @@ TEST(FastBackend, RetargetChainWithPoseSpaceWeightsMatchesTheReference) {
   RecordProperty("largest_pose_space_change", sci(largest_mix));
 }
 
-TEST(FastBackend, DecompositionMatchesTheReference) {
+TEST(CpuBackend, DecompositionMatchesTheReference) {
   const Scene s = scene(18, 6, 10);
   auto ref = ks::make_reference_backend();
-  auto fast = ks::make_fast_cpu_backend();
+  auto fast = ks::make_cpu_backend();
   std::vector<Eigen::MatrixXd> X, Y;
   for (size_t k = 0; k < s.D.size(); ++k) {
     X.push_back(s.mesh.V + s.D[k]);
@@ -412,13 +412,13 @@ TEST(FastBackend, DecompositionMatchesTheReference) {
   }
 }
 
-TEST(FastBackend, RetargetOfTheBundledFaceIsWithinTheBarOfTheReference) {
+TEST(CpuBackend, RetargetOfTheBundledFaceIsWithinTheBarOfTheReference) {
   const std::string dir = std::string(KEYSMITH_SOURCE_DIR) + "/examples/ict_face";
   const ks::BlendshapeSet source = ks::read_gltf(dir + "/source.glb");
   const ks::BlendshapeSet target = ks::read_gltf(dir + "/target.glb");
   const auto names = ks::match_names(source.names, target.names, std::nullopt);
   auto ref = ks::make_reference_backend();
-  auto fast = ks::make_fast_cpu_backend();
+  auto fast = ks::make_cpu_backend();
   const double diagonal = ks::bounding_box_diagonal(target.neutral.V);
   double worst = 0;
   // The defaults (one region, mirror own), then 18 automatic regions with
@@ -436,12 +436,12 @@ TEST(FastBackend, RetargetOfTheBundledFaceIsWithinTheBarOfTheReference) {
   EXPECT_LT(worst, kJobTol);
 }
 
-TEST(FastBackend, ResultsDependOnNeitherBatchSizeNorThreadCount) {
+TEST(CpuBackend, ResultsDependOnNeitherBatchSizeNorThreadCount) {
   const std::string dir = std::string(KEYSMITH_SOURCE_DIR) + "/examples/ict_face";
   const ks::BlendshapeSet source = ks::read_gltf(dir + "/source.glb");
   const ks::BlendshapeSet target = ks::read_gltf(dir + "/target.glb");
   const auto names = ks::match_names(source.names, target.names, std::nullopt);
-  auto fast = ks::make_fast_cpu_backend();
+  auto fast = ks::make_cpu_backend();
   ks::JobOptions options;
   options.batch_size = 32;
   const ks::JobResult whole = ks::run_retarget(source, "s", target, "t", names, nullptr, nullptr, *fast, options);
