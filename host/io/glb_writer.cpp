@@ -37,7 +37,7 @@
 #include "host/core/errors.h"
 #include "host/core/hash.h"
 #include "host/core/mesh_ops.h"
-#include "host/io/blendshape_io.h"
+#include "host/io/validate.h"
 
 namespace keysmith {
 

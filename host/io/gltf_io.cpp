@@ -20,7 +20,8 @@
 
 #include "host/core/errors.h"
 #include "host/core/mesh.h"
-#include "host/io/blendshape_io.h"
+#include "host/io/gltf_io.h"
+#include "host/io/validate.h"
 #include "host/io/glb_writer.h"
 #include "host/io/gltf_document.h"
 #include "host/io/shape_source.h"

@@ -10,7 +10,8 @@
 #include "host/core/atomic_file.h"
 #include "host/core/errors.h"
 #include "host/core/hash.h"
-#include "host/io/blendshape_io.h"
+#include "host/io/obj_io.h"
+#include "host/io/validate.h"
 
 namespace keysmith {
 namespace fs = std::filesystem;

@@ -18,7 +18,8 @@
 #include "host/core/errors.h"
 #include "host/core/input_file.h"
 #include "host/core/mesh.h"
-#include "host/io/blendshape_io.h"
+#include "host/io/obj_io.h"
+#include "host/io/validate.h"
 #include "host/io/shape_source.h"
 
 namespace keysmith {

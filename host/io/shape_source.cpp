@@ -10,7 +10,7 @@
 
 #include "host/core/errors.h"
 #include "host/core/mesh.h"
-#include "host/io/blendshape_io.h"
+#include "host/io/validate.h"
 
 namespace keysmith {
 
@@ -53,18 +53,6 @@ int ShapeSource::find(const std::string& name) const {
   return it == all.end() ? -1 : static_cast<int>(it - all.begin());
 }
 
-std::unique_ptr<ShapeSource> open_shape_source(const std::string& path, const std::string& mesh) {
-  namespace fs = std::filesystem;
-  std::error_code ec;
-  if (fs::is_directory(path, ec)) return open_obj_folder_source(path);
-  std::string ext = fs::path(path).extension().string();
-  std::transform(ext.begin(), ext.end(), ext.begin(),
-                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
-  if (ext == ".glb" || ext == ".gltf") return open_gltf_source(path, mesh);
-  if (!fs::exists(path, ec)) throw InputError(path + ": no such file or folder");
-  throw InputError(path + ": unknown file type" + (ext.empty() ? std::string() : " '" + ext + "'") +
-                   " (expected a .glb or .gltf file, or a folder of OBJ files)");
-}
 
 std::unique_ptr<ShapeSource> memory_shape_source(const BlendshapeSet& set, const std::string& path) {
   return std::make_unique<MemoryShapeSource>(set, path);

@@ -50,29 +50,6 @@ class ShapeSource {
   virtual const SceneContext* scene() const { return nullptr; }
 };
 
-// Opens a .glb/.gltf file or an OBJ folder (as read_blendshape_set does):
-// everything but the shapes' data is read and checked now (structure,
-// accessor bounds, counts, names), so a malformed file is refused before any
-// work; each shape's data is read from the file when asked for. Throws
-// InputError "<path>: <cause>" ("no such file or folder", "unknown file
-// type '.ply' ...", or the format's own causes).
-//
-// Meshes: a glTF file's mesh is `mesh` when given (a mesh's or its node's
-// name; Blender's "Face.001" also matches "Face" and the other way round,
-// when that is unique), else its only mesh, else its only mesh with morph
-// targets (said in SceneContext::note); otherwise InputError listing the
-// meshes ("<path>: has 3 meshes (Eyes, Face, Teeth): choose one ..."). The
-// node's transform is applied: positions are in scene coordinates.
-std::unique_ptr<ShapeSource> open_shape_source(const std::string& path, const std::string& mesh = "");
-
-// The two formats open_shape_source dispatches to. A glTF 2.0 file, binary or
-// JSON (by its first bytes, not its extension), read as read_gltf documents;
-// an OBJ folder as read_obj_folder documents, where shape(k) parses
-// `<name>.obj` and refuses one whose vertex count or faces differ from
-// Neutral.obj ("<folder>/smile.obj: has 1219 vertices, Neutral.obj has 1220").
-std::unique_ptr<ShapeSource> open_gltf_source(const std::string& path, const std::string& mesh = "");
-std::unique_ptr<ShapeSource> open_obj_folder_source(const std::string& folder);
-
 // A source over a set already in memory (tests, generated input). `set` must
 // outlive the source. The neutral and names are checked now, each shape when
 // it is read, with the messages of validate_blendshape_set.

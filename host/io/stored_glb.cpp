@@ -2,7 +2,7 @@
 
 #include "host/core/errors.h"
 #include "host/io/gltf_document.h"
-#include "host/io/shape_source.h"
+#include "host/io/gltf_io.h"
 
 namespace keysmith {
 

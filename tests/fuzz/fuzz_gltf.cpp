@@ -4,7 +4,7 @@
 #include <cstdint>
 
 #include "host/core/errors.h"
-#include "host/io/shape_source.h"
+#include "host/io/blendshape_io.h"
 #include "tests/fuzz/fuzz_file.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
