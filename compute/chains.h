@@ -93,6 +93,19 @@ inline bool uses_pose_space(const RetargetChainData& data, const std::vector<uin
   return uses_pose_space(data.pose && data.pose_share > 0, pose_space, k);
 }
 
+// The triangle weights of one shape, the one composition every reference of
+// the retarget chain uses (the composed chain below, the host's residual
+// report, the tests): mixing * W (#F x P, column-major), and where
+// `pose_space` (and a model) the pose-space weights mixed into each row at
+// data.pose_share (mix_pose_space_row), from J, the gradients of X0 + D
+// (#F x 9 as deformation_gradients gives them; not read otherwise).
+Eigen::MatrixXd triangle_weights(const RetargetChainData& data, const Eigen::MatrixXd& W, bool pose_space,
+                                 const Eigen::MatrixXd& J);
+// Triangle i's row of it (P values into w), from its gradient Ji (9 values,
+// row-major): the same sums in the same order.
+void triangle_weight_row(const RetargetChainData& data, const Eigen::MatrixXd& W, bool pose_space, Eigen::Index i,
+                         const double* Ji, double* w);
+
 // The chains as compositions of a backend's single kernels (compute/kernels.h):
 // gradients of the absolute shape, minus the identity, then the right-hand
 // side. Every backend has them (KernelBackend's default chains); the CPU

@@ -50,20 +50,10 @@ class ComposedRetargetChain final : public RetargetChain {
            std::vector<Eigen::MatrixXd>& vertex_weights) override {
     std::vector<Eigen::MatrixXd> X(D.size()), W_triangle(D.size());
     vertex_weights.resize(D.size());
-    for (size_t k = 0; k < D.size(); ++k) {
-      X[k] = *data_.target_positions + D[k];
-      W_triangle[k] = *data_.mixing * W[k];
-    }
+    for (size_t k = 0; k < D.size(); ++k) X[k] = *data_.target_positions + D[k];
     const std::vector<Eigen::MatrixXd> J = kernels_.deformation_gradients(*data_.target, X);
     for (size_t k = 0; k < D.size(); ++k) {
-      if (uses_pose_space(data_, pose_space, k)) {
-        // J[k] is #F x 9 column-major: a row is copied out row-major.
-        parallel_for(J[k].rows(), [&](long i) {
-          double Ji[9];
-          for (int a = 0; a < 9; ++a) Ji[a] = J[k](i, a);
-          mix_pose_space_row(*data_.pose, i, Ji, data_.pose_share, &W_triangle[k](i, 0), W_triangle[k].rows());
-        });
-      }
+      W_triangle[k] = triangle_weights(data_, W[k], uses_pose_space(data_, pose_space, k), J[k]);
       vertex_weights[k] = share_ * W_triangle[k];
     }
     std::vector<Eigen::MatrixXd> C = kernels_.blend_gradients(*data_.maps, W_triangle, J);
@@ -78,6 +68,30 @@ class ComposedRetargetChain final : public RetargetChain {
 };
 
 }  // namespace
+
+Eigen::MatrixXd triangle_weights(const RetargetChainData& data, const Eigen::MatrixXd& W, bool pose_space,
+                                 const Eigen::MatrixXd& J) {
+  Eigen::MatrixXd W_triangle = *data.mixing * W;
+  if (pose_space && data.pose && data.pose_share > 0) {
+    // J is #F x 9 column-major: a row is copied out row-major.
+    parallel_for(J.rows(), [&](long i) {
+      double Ji[9];
+      for (int a = 0; a < 9; ++a) Ji[a] = J(i, a);
+      mix_pose_space_row(*data.pose, i, Ji, data.pose_share, &W_triangle(i, 0), W_triangle.rows());
+    });
+  }
+  return W_triangle;
+}
+
+void triangle_weight_row(const RetargetChainData& data, const Eigen::MatrixXd& W, bool pose_space, Eigen::Index i,
+                         const double* Ji, double* w) {
+  // The sparse product's sums for row i, in its order.
+  const Eigen::Index P = W.cols();
+  for (Eigen::Index m = 0; m < P; ++m) w[m] = 0;
+  for (Eigen::SparseMatrix<double, Eigen::RowMajor>::InnerIterator it(*data.mixing, i); it; ++it)
+    for (Eigen::Index m = 0; m < P; ++m) w[m] += it.value() * W(it.col(), m);
+  if (pose_space && data.pose && data.pose_share > 0) mix_pose_space_row(*data.pose, i, Ji, data.pose_share, w);
+}
 
 std::unique_ptr<TransferChain> composed_transfer_chain(KernelBackend& kernels, const TransferChainData& data) {
   return std::make_unique<ComposedTransferChain>(kernels, data);

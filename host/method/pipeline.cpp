@@ -251,27 +251,22 @@ Regions retarget_regions(const Regions* given, const TargetModel& target, const 
 }
 
 // The corrected gradient Blend_i J_i of one triangle, in double: what the
-// retarget's residual report compares the solved keyshape with. The
-// triangle's weights are mixing.row(i) * W (W the region weights, #regions x
-// P), mixed with its pose-space weights at `pose_share` when there is a model
-// (the chain's weights, compute/chains.h).
-tri::Mat3 corrected_gradient(const TargetModel& target, const Eigen::SparseMatrix<double, Eigen::RowMajor>& mixing,
-                             const MappingDecomposition& maps, const PoseSpaceModel* pose, double pose_share,
+// retarget's residual report compares the solved keyshape with, with the
+// chain's own triangle weights (triangle_weight_row, compute/chains.h: W the
+// region weights, #regions x P, and the pose-space weights where
+// `pose_space`).
+tri::Mat3 corrected_gradient(const TargetModel& target, const RetargetChainData& chain, bool pose_space,
                              const Eigen::MatrixXd& W, const Eigen::MatrixXd& X, int i) {
   const Eigen::MatrixXi& F = target.rest.F;
   const tri::Mat3 J =
       tri::triangle_frame(X.row(F(i, 0)).transpose(), X.row(F(i, 1)).transpose(), X.row(F(i, 2)).transpose()) *
       tri::unpack(target.rest.Vinv.row(i));
+  const MappingDecomposition& maps = *chain.maps;
   const int P = maps.examples();
+  double Ji[9];
+  for (int a = 0; a < 9; ++a) Ji[a] = J(a / 3, a % 3);
   std::vector<double> w(static_cast<size_t>(P), 0.0);
-  for (int m = 0; m < P; ++m)
-    for (Eigen::SparseMatrix<double, Eigen::RowMajor>::InnerIterator it(mixing, i); it; ++it)
-      w[static_cast<size_t>(m)] += it.value() * W(it.col(), m);
-  if (pose) {
-    double Ji[9];
-    for (int a = 0; a < 9; ++a) Ji[a] = J(a / 3, a % 3);
-    mix_pose_space_row(*pose, i, Ji, pose_share, w.data());
-  }
+  triangle_weight_row(chain, W, pose_space, i, Ji, w.data());
   tri::BlendAccumulator blend;
   for (int m = 0; m < P; ++m) {
     const Eigen::MatrixXd& q = maps.quat[static_cast<size_t>(m)];
@@ -306,13 +301,10 @@ void report_retarget_residuals(const TargetModel& tm, const RetargetChainData& c
       static_cast<long>(shapes.size()),
       [&](long b) {
         const Eigen::MatrixXd s_X = tm.V0 + transferred[b], X = tm.V0 + D[b];
-        const double share = uses_pose_space(chain, pose_space, static_cast<size_t>(b)) ? chain.pose_share : 0.0;
+        const bool pose = uses_pose_space(chain, pose_space, static_cast<size_t>(b));
         shapes[b].solve_residual = relative_residual(
             tm.rest, tm.identity_rows, X,
-            [&](int p) {
-              return corrected_gradient(tm, *chain.mixing, *chain.maps, chain.pose, share, W[b], s_X,
-                                        tm.identity_rows.target[p]);
-            },
+            [&](int p) { return corrected_gradient(tm, chain, pose, W[b], s_X, tm.identity_rows.target[p]); },
             samples);
       },
       1);

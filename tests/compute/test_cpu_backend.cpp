@@ -315,20 +315,14 @@ ks::PoseSpaceModel pose_space_model(const Scene& s, int P) {
   return model;
 }
 
-// The reference's triangle weights of shape k: mixing * W, with the
-// pose-space weights mixed in when `pose`.
+// The reference's triangle weights of shape k (triangle_weights,
+// compute/chains.h), with the pose-space weights mixed in when `pose`.
 Eigen::MatrixXd reference_triangle_weights(const ks::RetargetChainData& data, const Eigen::MatrixXd& W,
                                            const Eigen::MatrixXd& D, bool pose) {
-  Eigen::MatrixXd W_triangle = *data.mixing * W;
-  if (!pose) return W_triangle;
   const Eigen::MatrixXd J =
-      ks::make_reference_backend()->deformation_gradients(*data.target, {*data.target_positions + D})[0];
-  for (Eigen::Index i = 0; i < J.rows(); ++i) {
-    double Ji[9];
-    for (int a = 0; a < 9; ++a) Ji[a] = J(i, a);
-    ks::mix_pose_space_row(*data.pose, i, Ji, data.pose_share, &W_triangle(i, 0), W_triangle.rows());
-  }
-  return W_triangle;
+      pose ? ks::make_reference_backend()->deformation_gradients(*data.target, {*data.target_positions + D})[0]
+           : Eigen::MatrixXd();
+  return ks::triangle_weights(data, W, pose, J);
 }
 
 // With pose-space weights, on every other shape of a call: the float kernel

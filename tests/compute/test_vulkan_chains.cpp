@@ -111,19 +111,14 @@ struct RetargetErrors {
   double rhs = 0, weights = 0;
 };
 
-// The chain's triangle weights of shape k on the CPU reference: mixing * W,
-// with the pose-space weights mixed in where `pose` marks the shape.
+// The chain's triangle weights of shape k on the CPU reference
+// (triangle_weights, compute/chains.h).
 Eigen::MatrixXd reference_triangle_weights(const RetargetChainData& data, const std::vector<uint8_t>& pose, size_t k,
                                            const Eigen::MatrixXd& W, const Eigen::MatrixXd& D) {
-  Eigen::MatrixXd W_triangle = *data.mixing * W;
-  if (!uses_pose_space(data, pose, k)) return W_triangle;
-  const Eigen::MatrixXd J = cpu().deformation_gradients(*data.target, {*data.target_positions + D})[0];
-  for (Eigen::Index i = 0; i < J.rows(); ++i) {
-    double Ji[9];
-    for (int a = 0; a < 9; ++a) Ji[a] = J(i, a);
-    mix_pose_space_row(*data.pose, i, Ji, data.pose_share, &W_triangle(i, 0), W_triangle.rows());
-  }
-  return W_triangle;
+  const bool mixed = uses_pose_space(data, pose, k);
+  const Eigen::MatrixXd J =
+      mixed ? cpu().deformation_gradients(*data.target, {*data.target_positions + D})[0] : Eigen::MatrixXd();
+  return triangle_weights(data, W, mixed, J);
 }
 
 RetargetErrors retarget_chain_error(const RetargetChainData& data, const std::vector<Eigen::MatrixXd>& D,
