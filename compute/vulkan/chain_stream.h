@@ -21,8 +21,6 @@
 
 namespace keysmith::vk {
 
-// The native chains
-//
 // The chains of compute/chains.h, one submission per chunk of shapes: the
 // shapes' displacements (and the retarget's region weights) go up as floats,
 // the per-triangle changes and the gathers run back to back on the device
