@@ -33,6 +33,16 @@ void print_summary(const ks::Evaluation& ev, const std::optional<ks::Evaluation>
   std::printf("mean over the vertices the reference moves: %.4f%%", ev.mean_of_reference_moving_means());
   if (base) std::printf(" (baseline %.4f%%)", base->mean_of_reference_moving_means());
   std::printf("\n");
+  // Over all vertices: the relative L2 error, and after each shape's best
+  // scale (ShapeScore::relative_l2, best_scale, scaled_relative_l2).
+  std::printf("relative L2 error over all vertices: mean %.4f%%, pooled %.4f%%", ev.mean_relative_l2(),
+              ev.pooled_relative_l2());
+  if (base) std::printf(" (baseline %.4f%%, %.4f%%)", base->mean_relative_l2(), base->pooled_relative_l2());
+  std::printf("\n");
+  std::printf("after each shape's best scale: mean %.4f%%, scale %.4f", ev.mean_scaled_relative_l2(),
+              ev.mean_best_scale());
+  if (base) std::printf(" (baseline %.4f%%, %.4f)", base->mean_scaled_relative_l2(), base->mean_best_scale());
+  std::printf("\n");
   // Drift: what the mean over moving vertices cannot see (ShapeScore::drift).
   std::printf("drift of the vertices the reference holds still: mean %.4f%%", ev.mean_drift());
   if (base) std::printf(" (baseline %.4f%%)", base->mean_drift());

@@ -32,6 +32,33 @@ double Evaluation::mean_of_reference_moving_means() const {
   return mean_over_scored(&ShapeScore::reference_moving_mean);
 }
 
+namespace {
+
+// The mean of `field` over the scored shapes whose reference moves.
+double mean_over_moving_references(const std::vector<ShapeScore>& shapes, double ShapeScore::*field) {
+  double sum = 0;
+  int n = 0;
+  for (const ShapeScore& s : shapes)
+    if (!s.combination && s.reference_norm > 0) sum += s.*field, ++n;
+  return n > 0 ? sum / n : 0.0;
+}
+
+}  // namespace
+
+double Evaluation::mean_relative_l2() const { return mean_over_moving_references(shapes, &ShapeScore::relative_l2); }
+double Evaluation::mean_best_scale() const { return mean_over_moving_references(shapes, &ShapeScore::best_scale); }
+double Evaluation::mean_scaled_relative_l2() const {
+  return mean_over_moving_references(shapes, &ShapeScore::scaled_relative_l2);
+}
+
+double Evaluation::pooled_relative_l2() const {
+  double error = 0, reference_sq = 0;
+  for (const ShapeScore& s : shapes)
+    if (!s.combination && s.reference_norm > 0)
+      error += s.error_norm * s.error_norm, reference_sq += s.reference_norm * s.reference_norm;
+  return reference_sq > 0 ? 100.0 * std::sqrt(error / reference_sq) : 0.0;
+}
+
 std::vector<std::pair<std::string, double>> shapes_worse_than(const Evaluation& result, const Evaluation& baseline,
                                                               double factor, double ShapeScore::*score) {
   std::vector<std::pair<std::string, double>> worse;
@@ -379,6 +406,20 @@ VertexSets split_vertices(const Eigen::VectorXd& error, const Eigen::VectorXd& m
   return sets;
 }
 
+// ShapeScore's relative L2 error, best scale and the error after it, from the
+// result's and the reference's displacements R and A (#V x 3).
+void relative_errors(const Eigen::MatrixXd& R, const Eigen::MatrixXd& A, double diagonal, ShapeScore& s) {
+  const double unit = diagonal > 0 ? diagonal : 1.0;
+  s.error_norm = (R - A).norm() / unit;
+  s.reference_norm = A.norm() / unit;
+  const double rr = R.squaredNorm(), ra = (R.array() * A.array()).sum();
+  s.best_scale = rr > 0 ? ra / rr : 1.0;
+  if (s.reference_norm > 0) {
+    s.relative_l2 = 100.0 * s.error_norm / s.reference_norm;
+    s.scaled_relative_l2 = 100.0 * (s.best_scale * R - A).norm() / A.norm();
+  }
+}
+
 }  // namespace
 
 Evaluation evaluate(const BlendshapeSet& result, const std::string& result_path, const BlendshapeSet& reference,
@@ -441,6 +482,7 @@ Evaluation evaluate(const BlendshapeSet& result, const std::string& result_path,
     // Orientation is judged against the reference neutral in both, so the
     // result's count can be set beside the artist's own (a shape that really
     // folds skin over has flipped triangles in the reference too).
+    relative_errors(X - result.neutral.V, truth - reference.neutral.V, ev.diagonal, s);
     s.flipped = flipped_triangles(reference.neutral.V, X, F);
     s.reference_flipped = flipped_triangles(reference.neutral.V, truth, F);
 

@@ -75,6 +75,15 @@ struct ShapeScore {
   // result that moves still vertices a little more than the threshold adds
   // vertices of small error and lowers its own mean; this one it raises.
   double reference_moving_mean = 0;
+  // Over all vertices, displacements from the neutral (the result's R, the
+  // reference's A): the relative L2 error ||R - A|| / ||A|| in % (0 where the
+  // reference does not move), the scale s = <R, A> / <R, R> that best fits
+  // R to A (1 where the result does not move; below 1: the result overshoots
+  // the artist's amplitude) and the error after it, ||s R - A|| / ||A|| in %:
+  // what remains once the amplitude is the artist's, the pattern. The norms
+  // themselves, in units of the diagonal, pool over shapes.
+  double relative_l2 = 0, best_scale = 1, scaled_relative_l2 = 0;
+  double error_norm = 0, reference_norm = 0;
   // Triangles whose normal points against the reference neutral's normal of
   // the same triangle, in the result and in the reference shape.
   int flipped = 0, reference_flipped = 0;
@@ -102,6 +111,13 @@ struct Evaluation {
   double mean_drift() const;     // ShapeScore::drift over the same shapes
   // ShapeScore::reference_moving_mean over the same shapes.
   double mean_of_reference_moving_means() const;
+  // ShapeScore::relative_l2, best_scale and scaled_relative_l2 over the scored
+  // shapes the reference moves; and the relative L2 pooled over them,
+  // sqrt(sum ||R - A||^2 / sum ||A||^2), in %.
+  double mean_relative_l2() const;
+  double mean_best_scale() const;
+  double mean_scaled_relative_l2() const;
+  double pooled_relative_l2() const;
   int scored_count() const;  // shapes that are not combinations
   // The worst vertex of the scored shapes (% of the diagonal) and its shape
   // ("" when none is scored); how many scored shapes have a far vertex.

@@ -22,6 +22,11 @@ nlohmann::json to_json(const Evaluation& e, bool with_regions) {
   j["mean_of_means_percent"] = e.mean_of_means();
   j["mean_drift_percent"] = e.mean_drift();
   j["mean_of_reference_moving_means_percent"] = e.mean_of_reference_moving_means();
+  // Over all vertices (ShapeScore::relative_l2, best_scale, scaled_relative_l2).
+  j["mean_relative_l2_percent"] = e.mean_relative_l2();
+  j["pooled_relative_l2_percent"] = e.pooled_relative_l2();
+  j["mean_best_scale"] = e.mean_best_scale();
+  j["mean_scaled_relative_l2_percent"] = e.mean_scaled_relative_l2();
   // Spikes: the worst vertex of any scored shape, and the shapes with
   // vertices more than far_vertex_percent off.
   j["worst_vertex_percent"] = e.worst_vertex();
@@ -45,6 +50,9 @@ nlohmann::json to_json(const Evaluation& e, bool with_regions) {
                          {"far_vertices", s.far},
                          {"drift_percent", s.drift},
                          {"reference_moving_mean_percent", s.reference_moving_mean},
+                         {"relative_l2_percent", s.relative_l2},
+                         {"best_scale", s.best_scale},
+                         {"scaled_relative_l2_percent", s.scaled_relative_l2},
                          {"flipped", s.flipped},
                          {"reference_flipped", s.reference_flipped}};
     js["far_vertices_short"] = s.far_short;

@@ -294,6 +294,33 @@ TEST(Evaluate, TheMeanWhereTheReferenceMovesIgnoresVerticesTheResultAdds) {
   EXPECT_NEAR(e.mean_of_reference_moving_means(), 1.0, 1e-9);
 }
 
+// Over all vertices: a result at half the artist's amplitude is 50% off in
+// relative L2, its best scale is 2 and after it nothing is left; the
+// artist's own shape is 0% at scale 1; a result that does not move is 100%
+// off, at scale 1 (no motion to scale). The pooled error weighs each shape
+// by its motion.
+TEST(Evaluate, RelativeL2AndTheBestScaleSeparateAmplitudeFromPattern) {
+  const Puff p;
+  const Eigen::MatrixXd A = p.truth - p.m.V;
+  const ks::ShapeScore half = shape(p.score(p.m.V + 0.5 * A), "puff");
+  EXPECT_NEAR(half.relative_l2, 50.0, 1e-9);
+  EXPECT_NEAR(half.best_scale, 2.0, 1e-12);
+  EXPECT_NEAR(half.scaled_relative_l2, 0.0, 1e-9);
+  const ks::ShapeScore exact = shape(p.score(p.truth), "puff");
+  EXPECT_NEAR(exact.relative_l2, 0.0, 1e-12);
+  EXPECT_NEAR(exact.best_scale, 1.0, 1e-12);
+  const ks::ShapeScore still = shape(p.score(p.m.V), "puff");
+  EXPECT_NEAR(still.relative_l2, 100.0, 1e-9);
+  EXPECT_EQ(still.best_scale, 1.0);
+  EXPECT_NEAR(still.scaled_relative_l2, 100.0, 1e-9);
+  // Two shapes, one exact and one twice as far (and twice as large): pooled
+  // sqrt((0 + (2|A|)^2 ... ) over their squared norms.
+  const ks::BlendshapeSet reference = make_set(p.m, {"a", "b"}, {p.truth, p.m.V + 2.0 * A});
+  const ks::Evaluation e = evaluate(make_set(p.m, {"a", "b"}, {p.truth, p.m.V}), reference);
+  EXPECT_NEAR(e.mean_relative_l2(), 50.0, 1e-9);
+  EXPECT_NEAR(e.pooled_relative_l2(), 100.0 * std::sqrt(4.0 / 5.0), 1e-9);
+}
+
 TEST(Evaluate, RegionMeansSeeOnlyTheirRegion) {
   const ks::Mesh m = ks::testing::dome_grid(9);
   ks::Regions regions;
