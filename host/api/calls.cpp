@@ -8,6 +8,7 @@
 #include "compute/math/parallel_for.h"
 #include "host/analysis/evaluate.h"
 #include "host/analysis/report.h"
+#include "host/api/job_options.h"
 #include "host/api/blendshapes_data.h"
 #include "host/core/errors.h"
 #include "host/io/markers.h"
@@ -46,9 +47,9 @@ auto parse_choice(Parse parse, const std::string& value) {
   }
 }
 
-// The method's options for these, checked as the command checks its own.
-JobOptions job_options(const TransferOptions& o) {
-  JobOptions job;
+// The checks of a transfer's options, with the API's names for them (the
+// command line's wording is job_options.h's).
+void check_transfer_options(const TransferOptions& o) {
   if (o.batch < 1 || o.batch > defaults::max_batch)
     throw UsageError("batch needs a whole number from 1 to " + std::to_string(defaults::max_batch) + ", got " +
                      std::to_string(o.batch));
@@ -58,25 +59,23 @@ JobOptions job_options(const TransferOptions& o) {
   check_range("keep_rest", o.keep_rest, 0.0, 1.0);
   if (!o.correspondence.empty() && o.markers.empty())
     throw UsageError("correspondence needs markers (the saved file is checked against them)");
-  job.batch_size = o.batch;
-  job.only = o.only;
-  return job;
+}
+
+// The method's options for these, checked first (method_options, job_options.h).
+JobOptions job_options(const TransferOptions& o) {
+  check_transfer_options(o);
+  RetargetOptions as_retarget;
+  static_cast<TransferOptions&>(as_retarget) = o;
+  return method_options(as_retarget, false);
 }
 
 JobOptions job_options(const RetargetOptions& o) {
-  JobOptions job = job_options(static_cast<const TransferOptions&>(o));
+  check_transfer_options(o);
   if (o.region_count < 1) throw UsageError("region_count needs a whole number of at least 1, got " +
                                            std::to_string(o.region_count));
   check_range("soft_border", o.soft_border, 0.0, HUGE_VAL);
   check_range("pose_space", o.pose_space, 0.0, 1.0);
-  job.examples = o.examples;
-  job.automatic_regions = o.regions == "auto";
-  job.automatic_region_count = o.region_count;
-  job.soft_border = o.soft_border;
-  job.pose_space_share = o.pose_space;
-  job.mirror = parse_choice(parse_mirror_use, o.mirror);
-  job.weight_solve = parse_choice(parse_weight_solve, o.weights);
-  return job;
+  return method_options(o, true);
 }
 
 // Uses `threads` for one call (0: leaves the pool as it is), then the count before.

@@ -252,6 +252,22 @@ std::vector<const JobOption*> job_options_of(const std::string& command) {
   return out;
 }
 
+JobOptions method_options(const RetargetOptions& o, bool retarget) {
+  JobOptions job;
+  job.only = o.only;
+  job.batch_size = o.batch;
+  if (retarget) {
+    job.examples = o.examples;
+    job.automatic_regions = o.regions == "auto";
+    job.automatic_region_count = o.region_count;
+    job.soft_border = o.soft_border;
+    job.pose_space_share = o.pose_space;
+    job.mirror = choice(parse_mirror_use, o.mirror);
+    job.weight_solve = choice(parse_weight_solve, o.weights);
+  }
+  return job;
+}
+
 void check_job(const JobRequest& r) {
   if (r.command != "transfer" && r.command != "retarget")
     throw UsageError("command '" + r.command + "' is not transfer or retarget");

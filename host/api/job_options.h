@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "host/batch/fingerprint.h"
+#include "host/method/pipeline.h"
 #include "keysmith/job.h"
 
 namespace keysmith {
@@ -67,6 +68,13 @@ std::vector<const JobOption*> job_options_of(const std::string& command);
 // --mirror and --no-mirror, and --region-count or --soft-border without
 // --regions meaning automatic regions. UsageError naming the option.
 JobRequest plan_job(const std::string& command, const std::map<std::string, std::string>& given);
+
+// The method's options (host/method/pipeline.h) for checked options: a
+// transfer's (only, batch), and with `retarget` the retarget's own
+// (examples, regions, region count, soft borders, pose space, mirror,
+// weights). The one mapping of the typed options onto the method's, for the
+// file jobs and the calls on sets in memory alike.
+JobOptions method_options(const RetargetOptions& options, bool retarget);
 
 // Checks a request built in code as plan_job checks text (ranges, choices,
 // combinations); UsageError naming the field.

@@ -340,24 +340,6 @@ void tell_summary(const JobRequest& spec, const ks::JobResult& result, int faile
   }
 }
 
-// The JobOptions, correspondence options and backend of a checked request.
-ks::JobOptions method_options(const JobRequest& spec) {
-  const RetargetOptions& o = spec.options;
-  ks::JobOptions job;
-  job.only = o.only;
-  job.batch_size = o.batch;
-  if (spec.command == "retarget") {
-    job.examples = o.examples;
-    job.automatic_regions = o.regions == "auto";
-    job.automatic_region_count = o.region_count;
-    job.soft_border = o.soft_border;
-    job.pose_space_share = o.pose_space;
-    job.mirror = ks::parse_mirror_use(o.mirror);
-    job.weight_solve = ks::parse_weight_solve(o.weights);
-  }
-  return job;
-}
-
 }  // namespace
 
 std::string job_state_id(const JobRequest& request, SharedWork& shared) {
@@ -376,7 +358,7 @@ JobSummary execute_job(const JobRequest& spec, SharedWork& shared, JobObserver& 
   const bool quiet = spec.quiet;
   const std::optional<ks::Shard> shard =
       spec.shard.empty() ? std::nullopt : std::optional<ks::Shard>(ks::parse_shard(spec.shard));
-  ks::JobOptions job = method_options(spec);
+  ks::JobOptions job = method_options(spec.options, command == "retarget");
   ks::CorrespondenceOptions correspondence_options;
   correspondence_options.keep_rest_distance = o.keep_rest;
   if (o.threads > 0) ks::ThreadPool::instance().set_threads(o.threads);
