@@ -27,13 +27,15 @@ validation_targets=$(split_half_targets validation)
 test_targets=$(split_half_targets test)
 
 # report_scores EVALUATE_JSON: count, mean, mean where the reference moves,
-# worst vertex, shapes with vertices more than 3% off, drift (combinations of
-# shapes are not counted).
+# worst vertex, shapes with vertices more than 3% off, drift, and over all
+# vertices the relative L2 error pooled over the shapes and the mean best
+# per-shape scale (docs/evaluate.md; combinations of shapes are not counted).
 report_scores() {
   python3 -c 'import json, sys; r = json.load(open(sys.argv[1]))["result"]
 n = sum(1 for s in r["shapes"] if not s.get("combination"))
-print("%2d %.4f %.4f  %5.2f%% %2d  %.4f" % (n, r["mean_of_means_percent"], r["mean_of_reference_moving_means_percent"],
-      r["worst_vertex_percent"], r["shapes_with_far_vertices"], r["mean_drift_percent"]))' "$1"
+print("%2d %.4f %.4f  %5.2f%% %2d  %.4f  %7.3f%% %.3f" % (n, r["mean_of_means_percent"],
+      r["mean_of_reference_moving_means_percent"], r["worst_vertex_percent"], r["shapes_with_far_vertices"],
+      r["mean_drift_percent"], r["pooled_relative_l2_percent"], r["mean_best_scale"]))' "$1"
 }
 
 # score LABEL METHOD RESULT EXCLUDE MIRRORED: the mean held-out error over all
@@ -77,7 +79,7 @@ far_split() {
   done
 }
 header() {
-  printf '%-12s %-52s %-10s %-17s %s\n' pair method "all" "valid. (ref)" "test  (ref, worst, >3%, drift)"
+  printf '%-12s %-52s %-10s %-17s %s\n' pair method "all" "valid. (ref)" "test  (ref, worst, >3%, drift, rel. L2, scale)"
 }
 
 # run_set LABEL EXAMPLES (source names) EXCLUDE (target names) MIRRORED (target
