@@ -120,8 +120,9 @@ void Blendshapes::save(const std::string& path, bool normals) const {
   }
   const std::unique_ptr<OutputWriter> out = open_output(path, d.mesh, storage);
   for (int k = 0; k < shape_count(); ++k) {
-    const Vertices X = shape(k);
-    out->add(d.names[static_cast<size_t>(k)], X, out->prepare(d.names[static_cast<size_t>(k)], X, k));
+    const Eigen::MatrixXd X = shape(k);  // the writers take column-major positions: converted once
+    const std::string& name = d.names[static_cast<size_t>(k)];
+    out->add(name, X, out->prepare(name, X, k));
   }
   out->finish();
 }

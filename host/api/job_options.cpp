@@ -66,12 +66,12 @@ auto choice(Parse parse, const std::string& text) {
   }
 }
 
-std::vector<JobOption> make_table() {
-  const RetargetOptions d;
+// The characters and the output.
+std::vector<JobOption> character_options() {
   using R = JobRequest;
   using K = OptionKind;
   using Role = OptionRole;
-  std::vector<JobOption> t = {
+  return {
       {"source", "SRC", "the source character: its neutral and the expressions to carry over", "", '\0', false,
        K::path, Role::result, [](R& r, const std::string& v) { r.source = v; },
        [](const R& r) { return r.source; }},
@@ -82,6 +82,15 @@ std::vector<JobOption> make_table() {
        "the transferred shapes: a .glb with a morph target per expression,\nor a folder for OBJ files",
        "the retargeted shapes: a .glb with a morph target per expression,\nor a folder for OBJ files", '\0', false,
        K::path, Role::output, [](R& r, const std::string& v) { r.out = v; }, [](const R& r) { return r.out; }},
+  };
+}
+
+// retarget's own: the examples, the regions, the blend's weights, the mirror.
+std::vector<JobOption> retarget_options(const RetargetOptions& d) {
+  using R = JobRequest;
+  using K = OptionKind;
+  using Role = OptionRole;
+  return {
       {"examples", "a,b,c",
        "which target shapes are training examples (default: every target\nshape paired with a source expression)", "",
        '\0', true, K::list, Role::result, [](R& r, const std::string& v) { r.options.examples = split(v); },
@@ -128,6 +137,15 @@ std::vector<JobOption> make_table() {
        [](const R& r) { return r.options.mirror; }},
       {"no-mirror", "", "the same as --mirror off", "", '\0', true, K::flag, Role::result,
        [](R& r, const std::string&) { r.options.mirror = "off"; }, nullptr},
+  };
+}
+
+// How the characters pair: names, markers, the correspondence, which shapes and meshes.
+std::vector<JobOption> pairing_options(const RetargetOptions& d) {
+  using R = JobRequest;
+  using K = OptionKind;
+  using Role = OptionRole;
+  return {
       {"pairs", "P.tsv",
        "source_name<TAB>target_name per line: which source expression makes\nwhich target shape (default: the same "
        "names, ARKit spellings matched)",
@@ -162,6 +180,16 @@ std::vector<JobOption> make_table() {
       {"target-mesh", "NAME", "the same for the target", "", '\0', false, K::text, Role::result,
        [](R& r, const std::string& v) { r.target_mesh = v; }, [](const R& r) { return r.target_mesh; }},
       // The fingerprint names the backend that ran instead (job_fingerprint).
+  };
+}
+
+// Where and how the job runs, and what it reports: never what it computes,
+// except --no-normals.
+std::vector<JobOption> run_options(const RetargetOptions& d) {
+  using R = JobRequest;
+  using K = OptionKind;
+  using Role = OptionRole;
+  return {
       {"backend", "auto|cpu|vulkan|reference",
        "where the per-triangle kernels run: auto (default) takes a Vulkan\nGPU, else cpu (float32 SIMD on every "
        "core); vulkan any Vulkan\ndevice, lavapipe included; reference the double-precision CPU\ncode the others are "
@@ -222,6 +250,14 @@ std::vector<JobOption> make_table() {
        "", 'q', false, K::flag, Role::run, [](R& r, const std::string&) { r.quiet = true; },
        [](const R& r) { return std::string(r.quiet ? "yes" : "no"); }},
   };
+}
+
+// The whole table, in the order the help lists it.
+std::vector<JobOption> make_table() {
+  const RetargetOptions d;
+  std::vector<JobOption> t = character_options();
+  for (std::vector<JobOption> part : {retarget_options(d), pairing_options(d), run_options(d)})
+    t.insert(t.end(), std::make_move_iterator(part.begin()), std::make_move_iterator(part.end()));
   return t;
 }
 
