@@ -30,14 +30,6 @@ struct CorrespondenceModel::Data {
 
 namespace {
 
-void check_range(const char* name, double value, double lo, double hi) {
-  if (!(value >= lo && value <= hi)) {
-    std::ostringstream message;
-    message << name << " needs a number from " << lo << " to " << hi << ", got " << value;
-    throw UsageError(message.str());
-  }
-}
-
 template <class Parse>
 auto parse_choice(Parse parse, const std::string& value) {
   try {
@@ -47,34 +39,17 @@ auto parse_choice(Parse parse, const std::string& value) {
   }
 }
 
-// The checks of a transfer's options, with the API's names for them (the
-// command line's wording is job_options.h's).
-void check_transfer_options(const TransferOptions& o) {
-  if (o.batch < 1 || o.batch > defaults::max_batch)
-    throw UsageError("batch needs a whole number from 1 to " + std::to_string(defaults::max_batch) + ", got " +
-                     std::to_string(o.batch));
-  if (o.threads < 0 || o.threads > static_cast<int>(max_threads()))
-    throw UsageError("threads needs a whole number from 0 (every core) to " + std::to_string(max_threads()) +
-                     ", got " + std::to_string(o.threads));
-  check_range("keep_rest", o.keep_rest, 0.0, 1.0);
-  if (!o.correspondence.empty() && o.markers.empty())
-    throw UsageError("correspondence needs markers (the saved file is checked against them)");
-}
-
-// The method's options for these, checked first (method_options, job_options.h).
+// The method's options for these, checked first (check_options and
+// method_options, job_options.h).
 JobOptions job_options(const TransferOptions& o) {
-  check_transfer_options(o);
   RetargetOptions as_retarget;
   static_cast<TransferOptions&>(as_retarget) = o;
+  check_options(as_retarget, false, OptionNames::api);
   return method_options(as_retarget, false);
 }
 
 JobOptions job_options(const RetargetOptions& o) {
-  check_transfer_options(o);
-  if (o.region_count < 1) throw UsageError("region_count needs a whole number of at least 1, got " +
-                                           std::to_string(o.region_count));
-  check_range("soft_border", o.soft_border, 0.0, HUGE_VAL);
-  check_range("pose_space", o.pose_space, 0.0, 1.0);
+  check_options(o, true, OptionNames::api);
   return method_options(o, true);
 }
 
@@ -167,7 +142,9 @@ CorrespondenceModel::CorrespondenceModel(std::shared_ptr<const Data> data) : dat
 CorrespondenceModel CorrespondenceModel::solve(const Blendshapes& source, const Blendshapes& target,
                                                const std::string& markers, double keep_rest,
                                                const std::string& cache) {
-  check_range("keep_rest", keep_rest, 0.0, 1.0);
+  RetargetOptions checked;
+  checked.keep_rest = keep_rest;
+  check_options(checked, false, OptionNames::api);
   CorrespondenceOptions options;
   options.keep_rest_distance = keep_rest;
   const std::vector<Marker> pairs = read_markers(markers, source.vertex_count(), target.vertex_count());

@@ -3,8 +3,10 @@
 
 #include <dlfcn.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <limits>
 #include <nlohmann/json.hpp>
 #include <sstream>
 
@@ -304,34 +306,59 @@ JobOptions method_options(const RetargetOptions& o, bool retarget) {
   return job;
 }
 
-void check_job(const JobRequest& r) {
-  if (r.command != "transfer" && r.command != "retarget")
-    throw UsageError("command '" + r.command + "' is not transfer or retarget");
-  const RetargetOptions& o = r.options;
-  if (o.batch < 1 || o.batch > defaults::max_batch)
-    throw UsageError("--batch needs a whole number from 1 to " + std::to_string(defaults::max_batch) + ", got '" +
-                     std::to_string(o.batch) + "'");
-  if (o.threads < 0 || o.threads > static_cast<int>(max_threads()))
-    throw UsageError("--threads needs a whole number from 1 to " + std::to_string(max_threads()) + ", got '" +
-                     std::to_string(o.threads) + "'");
-  if (!(o.keep_rest >= 0 && o.keep_rest <= 1)) parse_number("keep-rest", number_text(o.keep_rest), 0.0, 1.0);
-  if (r.command == "retarget") {
-    if (o.region_count < 1) parse_int("region-count", std::to_string(o.region_count), 1);
-    if (!(o.soft_border >= 0) || !std::isfinite(o.soft_border))
-      parse_number("soft-border", number_text(o.soft_border), 0.0);
-    if (!(o.pose_space >= 0 && o.pose_space <= 1)) parse_number("pose-space", number_text(o.pose_space), 0.0, 1.0);
+void check_options(const RetargetOptions& o, bool retarget, OptionNames names) {
+  const bool cli = names == OptionNames::command_line;
+  // "--pose-space" / "pose_space"; "'2'" / "2".
+  const auto named = [cli](std::string option) {
+    if (cli) return "--" + option;
+    std::replace(option.begin(), option.end(), '-', '_');
+    return option;
+  };
+  const auto got = [cli](const std::string& value) { return cli ? "'" + value + "'" : value; };
+  const auto whole = [&](const char* option, int value, int lo, int hi, const std::string& range) {
+    if (value < lo || value > hi)
+      throw UsageError(named(option) + " needs a whole number " + range + ", got " + got(std::to_string(value)));
+  };
+  // The command line refuses infinities whatever the range, as parse_number does.
+  const auto number = [&](const char* option, double value, double lo, double hi) {
+    if (value >= lo && value <= hi && (!cli || std::isfinite(value))) return;
+    std::ostringstream message;
+    message << named(option) << " needs " << (cli ? "a finite number" : "a number");
+    if (cli && hi == HUGE_VAL)
+      message << " of at least " << lo;
+    else
+      message << " from " << lo << " to " << hi;
+    message << ", got " << got(number_text(value));
+    throw UsageError(message.str());
+  };
+  const int threads = static_cast<int>(max_threads());
+  whole("batch", o.batch, 1, defaults::max_batch, "from 1 to " + std::to_string(defaults::max_batch));
+  whole("threads", o.threads, 0, threads,
+        (cli ? "from 1 to " : "from 0 (every core) to ") + std::to_string(threads));
+  number("keep-rest", o.keep_rest, 0.0, 1.0);
+  if (!o.correspondence.empty() && o.markers.empty())
+    throw UsageError(named("correspondence") + " needs " + named("markers") +
+                     " (the saved file is checked against them)");
+  if (retarget) {
+    whole("region-count", o.region_count, 1, std::numeric_limits<int>::max(), "of at least 1");
+    number("soft-border", o.soft_border, 0.0, HUGE_VAL);
+    number("pose-space", o.pose_space, 0.0, 1.0);
     choice(parse_mirror_use, o.mirror);
     choice(parse_weight_solve, o.weights);
   }
   choice(parse_backend_choice, o.backend);
+}
+
+void check_job(const JobRequest& r) {
+  if (r.command != "transfer" && r.command != "retarget")
+    throw UsageError("command '" + r.command + "' is not transfer or retarget");
+  check_options(r.options, r.command == "retarget", OptionNames::command_line);
   if (r.source.empty()) throw UsageError("missing --source");
   if (r.target.empty()) throw UsageError("missing --target");
   if (r.out.empty()) throw UsageError("missing --out");
   // A .glb, or an OBJ folder for sets too large to be useful as one file.
   if (!is_glb_output(r.out) && !std::filesystem::path(r.out).extension().empty())
     throw UsageError("--out must name a .glb file or a folder (for OBJ files), not '" + r.out + "'");
-  if (!o.correspondence.empty() && o.markers.empty())
-    throw UsageError("--correspondence needs --markers (the saved file is checked against them)");
   if (!r.shard.empty()) {
     try {
       parse_shard(r.shard);

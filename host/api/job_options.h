@@ -76,6 +76,14 @@ JobRequest plan_job(const std::string& command, const std::map<std::string, std:
 // file jobs and the calls on sets in memory alike.
 JobOptions method_options(const RetargetOptions& options, bool retarget);
 
+// The checks of typed options, as the command line checks its own (ranges,
+// choices, --correspondence with --markers), with the options named as the
+// command line names them ("--pose-space needs a finite number from 0 to 1,
+// got '2'") or as the API does ("pose_space needs a number from 0 to 1, got
+// 2"). UsageError.
+enum class OptionNames { command_line, api };
+void check_options(const RetargetOptions& options, bool retarget, OptionNames names);
+
 // Checks a request built in code as plan_job checks text (ranges, choices,
 // combinations); UsageError naming the field.
 void check_job(const JobRequest& request);
