@@ -16,51 +16,66 @@ mkdir -p "$out"
 # tables do not need them. Errors and warnings still show.
 exec 2> >(grep -v '^note: ' >&2)
 
-# The halves of scripts/fidelity_split.tsv (MakeHuman -> ICT face) as comma
-# lists of target shapes ("A+B" targets as both parts): defaults are chosen
-# on validation, the tables report test.
-split_half_targets() {
-  awk -F'\t' -v want="$1" '!/^#/ && $1 == want {gsub(/\+/, ",", $3); out = out (out ? "," : "") $3} END {print out}' \
-    scripts/fidelity_split.tsv
+# The halves of a pair's fixed split (scripts/fidelity_split.tsv for MakeHuman
+# -> ICT face, scripts/fidelity_split_ict_to_makehuman.tsv for ICT ->
+# MakeHuman) as comma lists of target shapes ("A+B" targets as both parts):
+# defaults are chosen on validation (scripts/defaults_rule.py), the tables
+# report test.
+split_half_targets() {  # HALF SPLIT_FILE
+  awk -F'\t' -v want="$1" '!/^#/ && $1 == want {gsub(/\+/, ",", $3); out = out (out ? "," : "") $3} END {print out}' "$2"
 }
-validation_targets=$(split_half_targets validation)
-test_targets=$(split_half_targets test)
+split_of() {  # PAIR -> its split file, or nothing
+  case "$1" in
+    mh-ict_face) echo scripts/fidelity_split.tsv ;;
+    ict-mh) echo scripts/fidelity_split_ict_to_makehuman.tsv ;;
+  esac
+}
+validation_targets=$(split_half_targets validation scripts/fidelity_split.tsv)
+test_targets=$(split_half_targets test scripts/fidelity_split.tsv)
 
-# report_scores EVALUATE_JSON: count, mean, mean where the reference moves,
-# worst vertex, shapes with vertices more than 3% off, drift, and over all
-# vertices the relative L2 error pooled over the shapes and the mean best
-# per-shape scale (docs/evaluate.md; combinations of shapes are not counted).
+# report_scores EVALUATE_JSON: over the shapes scored (docs/evaluate.md;
+# combinations of shapes are not counted): count; the mean where the
+# reference moves (the headline); over all vertices the relative L2 error
+# pooled over the shapes, the same after each shape's best scale and the mean
+# of that scale; the drift of the still vertices; the worst vertex and the
+# shapes with vertices more than 3% off; the mean over moving vertices
+# (secondary: a result that moves still vertices a little lowers it).
 report_scores() {
   python3 -c 'import json, sys; r = json.load(open(sys.argv[1]))["result"]
 n = sum(1 for s in r["shapes"] if not s.get("combination"))
-print("%2d %.4f %.4f  %5.2f%% %2d  %.4f  %7.3f%% %.3f" % (n, r["mean_of_means_percent"],
-      r["mean_of_reference_moving_means_percent"], r["worst_vertex_percent"], r["shapes_with_far_vertices"],
-      r["mean_drift_percent"], r["pooled_relative_l2_percent"], r["mean_best_scale"]))' "$1"
+print("%2d %.4f %6.2f%% %6.2f%% %.3f %.4f %5.2f%% %2d  %.4f" % (n, r["mean_of_reference_moving_means_percent"],
+      r["pooled_relative_l2_percent"], r["mean_scaled_relative_l2_percent"], r["mean_best_scale"],
+      r["mean_drift_percent"], r["worst_vertex_percent"], r["shapes_with_far_vertices"], r["mean_of_means_percent"]))' "$1"
+}
+# brief_scores EVALUATE_JSON: count, where the reference moves, relative L2, drift.
+brief_scores() {
+  python3 -c 'import json, sys; r = json.load(open(sys.argv[1]))["result"]
+n = sum(1 for s in r["shapes"] if not s.get("combination"))
+print("%2d %.4f %6.2f%% %.4f" % (n, r["mean_of_reference_moving_means_percent"], r["pooled_relative_l2_percent"],
+      r["mean_drift_percent"]))' "$1"
 }
 
-# score LABEL METHOD RESULT EXCLUDE MIRRORED: the mean held-out error over all
-# scored shapes; then, without the mirrored shapes, over the validation half
-# and over the test half, each beside the same mean over the vertices the
-# reference moves ("ref", a set the result cannot change: `keysmith
-# evaluate`), with the test half's worst vertex, shapes with vertices more
-# than 3% off, and drift of the still vertices.
-# A pair without a split in that file (Godette: one shape held out that is no
-# mirror image) shows "-" for validation and all its unmirrored shapes as test.
+# score LABEL METHOD RESULT EXCLUDE MIRRORED: every held-out shape as a user
+# gets it (the mirrored ones included); then, without the mirrored shapes,
+# the validation half and the test half of the pair's split (brief_scores,
+# report_scores). A pair without a split (Godette: one shape held out that is
+# no mirror image) shows "-" for validation and all its unmirrored shapes as
+# test.
 score() {
-  local all validation="   -" other_half=""
-  all=$($K evaluate --result "$3" --reference "$target" --pairs "$pairs" --exclude "$4" |
-    awk '/mean over shapes/ {printf "%2d %.4f", $4, $5}')
-  if [ "$pair" = mh-ict_face ]; then
-    validation=$($K evaluate --result "$3" --reference "$target" --pairs "$pairs" \
-                   --exclude "$4${5:+,$5},$test_targets" |
-                   awk '/mean over shapes/ {n = $4; m = $5} /reference moves/ {r = $8 + 0}
-                        END {printf "%2d %.4f %.4f", n, m, r}')
-    other_half=",$validation_targets"
+  local all validation="   -" other_half="" split
+  split=$(split_of "$pair")
+  $K evaluate --result "$3" --reference "$target" --pairs "$pairs" --exclude "$4" --report "${3%.glb}-all.json" > /dev/null
+  all=$(brief_scores "${3%.glb}-all.json")
+  if [ -n "$split" ]; then
+    $K evaluate --result "$3" --reference "$target" --pairs "$pairs" \
+      --exclude "$4${5:+,$5},$(split_half_targets test "$split")" --report "${3%.glb}-validation.json" > /dev/null
+    validation=$(brief_scores "${3%.glb}-validation.json")
+    other_half=",$(split_half_targets validation "$split")"
   fi
   $K evaluate --result "$3" --reference "$target" --pairs "$pairs" --exclude "$4${5:+,$5}$other_half" \
     --report "${3%.glb}-test.json" > /dev/null
   test=$(report_scores "${3%.glb}-test.json")
-  printf '%-12s %-52s %-10s %-17s %s\n' "$1" "$2" "$all" "$validation" "$test"
+  printf '%-12s %-42s %-28s %-28s %s\n' "$1" "$2" "$all" "$validation" "$test"
 }
 # far_split RESULT... -- EVALUATE_ARGS: for each result, how many of its
 # vertices more than 3% off move less than the artist's (motion the result
@@ -79,7 +94,8 @@ far_split() {
   done
 }
 header() {
-  printf '%-12s %-52s %-10s %-17s %s\n' pair method "all" "valid. (ref)" "test  (ref, worst, >3%, drift, rel. L2, scale)"
+  printf '%-12s %-42s %-28s %-28s %s\n' pair method "all (ref, rel. L2, drift)" "validation (the same)" \
+    "test (ref, rel. L2, scaled, scale, drift, worst, >3%, mean over moving)"
 }
 
 # run_set LABEL EXAMPLES (source names) EXCLUDE (target names) MIRRORED (target
@@ -89,38 +105,35 @@ run_set() {
   local common=(--source "$source" --target "$target" --markers "$markers" --pairs "$pairs"
                 --correspondence "$out/$pair.corr" --backend cpu --quiet)
   echo "# $label: examples $examples; mirrored: ${mirrored:-none}"
-  echo "# held-out shapes (count, mean % of the diagonal): all; without the mirrored ones, the"
-  echo "# validation half and the test half of scripts/fidelity_split.tsv"
+  echo "# held-out shapes, % of the diagonal: all as a user gets them; without the mirrored ones,"
+  echo "# the validation half and the test half of the pair's split"
   header
   $K transfer "${common[@]}" --out "$out/$label-transfer.glb" > /dev/null
   score "$pair" "plain transfer" "$out/$label-transfer.glb" "$exclude" "$mirrored"
-  # The default: one region, bounded weights, mirror own (EVALUATION.md, "How
-  # the defaults were chosen"); its report feeds the far-from-examples check.
+  # The default: the amplitude on plain transfer (EVALUATION.md, "How the
+  # defaults were chosen"); its report feeds the far-from-examples check.
   $K retarget "${common[@]}" --examples "$examples" --out "$out/$label-default.glb" \
     --report "$out/$label-default.json" > /dev/null
-  $K retarget "${common[@]}" --examples "$examples" --weights clamped --out "$out/$label-one-clamped.glb" > /dev/null
-  score "$pair" "retarget, 1 region, clamped" "$out/$label-one-clamped.glb" "$exclude" "$mirrored"
-  for mirror in off blend; do
-    $K retarget "${common[@]}" --examples "$examples" --mirror $mirror --out "$out/$label-one-mirror-$mirror.glb" > /dev/null
-    score "$pair" "retarget, 1 region, bounded, mirror $mirror" "$out/$label-one-mirror-$mirror.glb" "$exclude" "$mirrored"
+  local row
+  for row in "mapping, 1 region, pose-space 0.5:--correction mapping --pose-space 0.5" \
+             "mapping, 1 region, pose-space 0:--correction mapping --pose-space 0" \
+             "mapping, 18 soft regions, pose-space 0.5:--correction mapping --regions auto --pose-space 0.5" \
+             "mapping, 1 region, mirror blend:--correction mapping --mirror blend" \
+             "both (mappings, then amplitude):--correction both"; do
+    local name=${row%%:*} tag
+    tag=$(tr -c 'a-z0-9\n' '-' <<< "${row#*:}")
+    # shellcheck disable=SC2086  # the row's options are words
+    $K retarget "${common[@]}" --examples "$examples" ${row#*:} --out "$out/$label-$tag.glb" > /dev/null
+    score "$pair" "$name" "$out/$label-$tag.glb" "$exclude" "$mirrored"
   done
-  for count in 18 36; do
-    $K retarget "${common[@]}" --examples "$examples" --region-count $count --soft-border 0 --out "$out/$label-$count-hard.glb" > /dev/null
-    score "$pair" "retarget, $count automatic regions, hard borders" "$out/$label-$count-hard.glb" "$exclude" "$mirrored"
-  done
-  $K retarget "${common[@]}" --examples "$examples" --regions auto --weights clamped --out "$out/$label-18-soft-clamped.glb" > /dev/null
-  score "$pair" "retarget, 18 regions, soft 0.3, clamped" "$out/$label-18-soft-clamped.glb" "$exclude" "$mirrored"
-  for mirror in off blend own; do
-    $K retarget "${common[@]}" --examples "$examples" --regions auto --mirror $mirror --out "$out/$label-18-soft-$mirror.glb" > /dev/null
-    score "$pair" "retarget, 18 regions, soft 0.3, bounded, mirror $mirror" "$out/$label-18-soft-$mirror.glb" "$exclude" "$mirrored"
-  done
-  score "$pair" "retarget, default (1 region, bounded, mirror own)" "$out/$label-default.glb" "$exclude" "$mirrored"
+  score "$pair" "retarget, default (amplitude)" "$out/$label-default.glb" "$exclude" "$mirrored"
   echo "# contact gaps of the default against plain transfer, % of the diagonal"
   $K evaluate --result "$out/$label-default.glb" --baseline "$out/$label-transfer.glb" --reference "$target" \
     --pairs "$pairs" --exclude "$exclude" | sed -n '/^contact gaps/,$p'
   echo "# the default against plain transfer, shape by shape: the test half (every shape not mirrored without a split)"
-  local other_half=""
-  [ "$pair" = mh-ict_face ] && other_half=",$validation_targets"
+  local other_half="" split
+  split=$(split_of "$pair")
+  [ -n "$split" ] && other_half=",$(split_half_targets validation "$split")"
   $K evaluate --result "$out/$label-default.glb" --baseline "$out/$label-transfer.glb" --reference "$target" \
     --pairs "$pairs" --exclude "$exclude${mirrored:+,$mirrored}$other_half" | grep "worse than the baseline"
   far_split "$out/$label-transfer.glb" "$out/$label-default.glb" -- --pairs "$pairs" \

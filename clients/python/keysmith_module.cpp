@@ -43,15 +43,14 @@ template <class Matrix>
 Matrix rows_of_three(const py::array& array, const char* what) {
   using Scalar = typename Matrix::Scalar;
   const auto a = py::array_t<Scalar, py::array::c_style | py::array::forcecast>::ensure(array);
-  if (!a || a.ndim() != 2 || a.shape(1) != 3)
-    throw ks::InputError(std::string(what) + " must be an (n, 3) array");
+  if (!a || a.ndim() != 2 || a.shape(1) != 3) throw ks::InputError(std::string(what) + " must be an (n, 3) array");
   Matrix m(a.shape(0), 3);
   std::copy(a.data(), a.data() + a.size(), m.data());
   return m;
 }
 
-ks::Blendshapes make_blendshapes(const py::array& vertices, const py::array& triangles,
-                                 std::vector<std::string> names, const py::object& deltas, const std::string& label) {
+ks::Blendshapes make_blendshapes(const py::array& vertices, const py::array& triangles, std::vector<std::string> names,
+                                 const py::object& deltas, const std::string& label) {
   auto V = rows_of_three<ks::Blendshapes::Vertices>(vertices, "vertices");
   auto F = rows_of_three<ks::Blendshapes::Triangles>(triangles, "triangles");
   if (deltas.is_none()) {
@@ -155,11 +154,13 @@ ks::TransferOptions transfer_options(const std::string& markers, const std::stri
 }
 
 ks::RetargetOptions retarget_options(const ks::TransferOptions& base, std::vector<std::string> examples,
-                                     const std::string& regions, int region_count, double soft_border,
-                                     double pose_space, const std::string& mirror, const std::string& weights) {
+                                     const std::string& correction, const std::string& regions, int region_count,
+                                     double soft_border, double pose_space, const std::string& mirror,
+                                     const std::string& weights) {
   ks::RetargetOptions o;
   static_cast<ks::TransferOptions&>(o) = base;
   o.examples = std::move(examples);
+  o.correction = correction;
   o.regions = regions;
   o.region_count = region_count;
   o.soft_border = soft_border;
@@ -191,8 +192,8 @@ is which target shape. `progress(done, total)` is called after each batch.)";
 const char* const kRetargetDoc = R"(The full method: the target's own shapes paired with source expressions are
 the artist's examples, and every other source expression gets that
 character's correction. The options are `keysmith retarget`'s (transfer's
-and examples, regions, region_count, soft_border, pose_space, mirror,
-weights), with the same defaults and checks. The same as RetargetModel(source, target, ...).apply(source).)";
+and examples, correction, regions, region_count, soft_border, pose_space,
+mirror, weights), with the same defaults and checks. The same as RetargetModel(source, target, ...).apply(source).)";
 
 }  // namespace
 
@@ -242,8 +243,7 @@ PYBIND11_MODULE(keysmith, m) {
                               "A neutral mesh and named expressions: vertices (n, 3), triangles (m, 3),\n"
                               "names (k), deltas (k, n, 3), each a read-only view of the set's memory.")
       .def(py::init(&make_blendshapes), py::arg("vertices"), py::arg("triangles"),
-           py::arg("names") = std::vector<std::string>{}, py::arg("deltas") = py::none(),
-           py::arg("label") = "<memory>",
+           py::arg("names") = std::vector<std::string>{}, py::arg("deltas") = py::none(), py::arg("label") = "<memory>",
            "Checked as a file's contents are (InputError naming `label` otherwise). A float64 C-contiguous\n"
            "`deltas` is read in place, not copied.")
       .def_property_readonly(
@@ -269,8 +269,9 @@ PYBIND11_MODULE(keysmith, m) {
           },
           "(k, n, 3) float64 displacement of each expression from the neutral")
       .def_property_readonly("label", &ks::Blendshapes::label, "the file it was loaded from, or the label given")
-      .def("shape", [](const ks::Blendshapes& b, int k) { return b.shape(k); }, py::arg("k"),
-           "absolute positions (n, 3) of expression k")
+      .def(
+          "shape", [](const ks::Blendshapes& b, int k) { return b.shape(k); }, py::arg("k"),
+          "absolute positions (n, 3) of expression k")
       .def("find", &ks::Blendshapes::find, py::arg("name"), "index of the expression called `name`, or -1")
       .def("__len__", &ks::Blendshapes::shape_count)
       .def(
@@ -327,8 +328,7 @@ PYBIND11_MODULE(keysmith, m) {
       .def_readonly("warnings", &ks::Result::warnings)
       .def_readonly("backend", &ks::Result::backend)
       .def_property_readonly(
-          "report",
-          [](const ks::Result& r) { return py::module_::import("json").attr("loads")(r.report_json); },
+          "report", [](const ks::Result& r) { return py::module_::import("json").attr("loads")(r.report_json); },
           "the job report as `--report` writes it (a dict with format_version)")
       .def(
           "save",
@@ -349,8 +349,7 @@ PYBIND11_MODULE(keysmith, m) {
             py::gil_scoped_release release;
             return ks::CorrespondenceModel::solve(s, t, markers, keep_rest, cache);
           },
-          py::arg("source"), py::arg("target"), py::arg("markers"), py::arg("keep_rest") = 0.01,
-          py::arg("cache") = "",
+          py::arg("source"), py::arg("target"), py::arg("markers"), py::arg("keep_rest") = 0.01, py::arg("cache") = "",
           "Solves from marker pairs, or loads `cache` when it was made for this pair, markers and settings\n"
           "(and saves it there otherwise).")
       .def_property_readonly("notes", &ks::CorrespondenceModel::notes)
@@ -358,15 +357,15 @@ PYBIND11_MODULE(keysmith, m) {
       .def("save", &ks::CorrespondenceModel::save, py::arg("path"));
 
   const ks::RetargetOptions d;  // the documented defaults
-#define KEYSMITH_TRANSFER_ARGS                                                                                    \
-  py::kw_only(), py::arg("markers") = d.markers, py::arg("correspondence") = d.correspondence,                    \
-      py::arg("keep_rest") = d.keep_rest, py::arg("pairs") = d.pairs, py::arg("only") = d.only,                   \
-      py::arg("backend") = d.backend, py::arg("device") = d.device, py::arg("batch") = d.batch,                   \
-      py::arg("threads") = d.threads, py::arg("progress") = py::none()
-#define KEYSMITH_RETARGET_ARGS                                                                                      \
-  py::arg("examples") = d.examples, py::arg("regions") = d.regions, py::arg("region_count") = d.region_count,      \
-      py::arg("soft_border") = d.soft_border, py::arg("pose_space") = d.pose_space, py::arg("mirror") = d.mirror, \
-      py::arg("weights") = d.weights
+#define KEYSMITH_TRANSFER_ARGS                                                                             \
+  py::kw_only(), py::arg("markers") = d.markers, py::arg("correspondence") = d.correspondence,             \
+                 py::arg("keep_rest") = d.keep_rest, py::arg("pairs") = d.pairs, py::arg("only") = d.only, \
+                 py::arg("backend") = d.backend, py::arg("device") = d.device, py::arg("batch") = d.batch, \
+                 py::arg("threads") = d.threads, py::arg("progress") = py::none()
+#define KEYSMITH_RETARGET_ARGS                                                                            \
+  py::arg("examples") = d.examples, py::arg("correction") = d.correction, py::arg("regions") = d.regions, \
+  py::arg("region_count") = d.region_count, py::arg("soft_border") = d.soft_border,                       \
+  py::arg("pose_space") = d.pose_space, py::arg("mirror") = d.mirror, py::arg("weights") = d.weights
 
   m.def(
       "transfer",
@@ -387,13 +386,13 @@ PYBIND11_MODULE(keysmith, m) {
       [](const py::object& source, const py::object& target, const std::string& markers,
          const std::string& correspondence, double keep_rest, const std::string& pairs, std::vector<std::string> only,
          const std::string& backend, const std::string& device, int batch, int threads, py::object progress,
-         std::vector<std::string> examples, const std::string& regions, int region_count, double soft_border,
-         double pose_space, const std::string& mirror, const std::string& weights) {
+         std::vector<std::string> examples, const std::string& correction, const std::string& regions, int region_count,
+         double soft_border, double pose_space, const std::string& mirror, const std::string& weights) {
         const ks::Blendshapes s = as_blendshapes(source), t = as_blendshapes(target);
         ks::RetargetOptions o = retarget_options(transfer_options(markers, correspondence, keep_rest, pairs,
                                                                   std::move(only), backend, device, batch, threads),
-                                                 std::move(examples), regions, region_count, soft_border, pose_space,
-                                                 mirror, weights);
+                                                 std::move(examples), correction, regions, region_count, soft_border,
+                                                 pose_space, mirror, weights);
         PythonProgress p(std::move(progress));
         p.install(o);
         return run_released(p, [&] { return ks::retarget(s, t, o); });
@@ -405,16 +404,16 @@ PYBIND11_MODULE(keysmith, m) {
                                 "number of batches of source expressions on the same source neutral.")
       .def(py::init([](const py::object& source, const py::object& target, const std::string& markers,
                        const std::string& correspondence, double keep_rest, const std::string& pairs,
-                       std::vector<std::string> only, const std::string& backend, const std::string& device,
-                       int batch, int threads, py::object progress, std::vector<std::string> examples,
-                       const std::string& regions, int region_count, double soft_border, double pose_space,
-                       const std::string& mirror, const std::string& weights) {
+                       std::vector<std::string> only, const std::string& backend, const std::string& device, int batch,
+                       int threads, py::object progress, std::vector<std::string> examples,
+                       const std::string& correction, const std::string& regions, int region_count, double soft_border,
+                       double pose_space, const std::string& mirror, const std::string& weights) {
              (void)progress;
              const ks::Blendshapes s = as_blendshapes(source), t = as_blendshapes(target);
              const ks::RetargetOptions o = retarget_options(
                  transfer_options(markers, correspondence, keep_rest, pairs, std::move(only), backend, device, batch,
                                   threads),
-                 std::move(examples), regions, region_count, soft_border, pose_space, mirror, weights);
+                 std::move(examples), correction, regions, region_count, soft_border, pose_space, mirror, weights);
              py::gil_scoped_release release;
              return std::make_unique<ks::RetargetModel>(s, t, o);
            }),
@@ -451,8 +450,7 @@ PYBIND11_MODULE(keysmith, m) {
         const ks::Blendshapes ref = as_blendshapes(reference);
         std::optional<ks::Blendshapes> t, b;
         if (!training.is_none()) t = as_blendshapes(training);
-        if (!baseline.is_none())
-          b = result_shapes(baseline);
+        if (!baseline.is_none()) b = result_shapes(baseline);
         ks::EvaluationOptions o;
         o.pairs = pairs;
         o.exclude = std::move(exclude);

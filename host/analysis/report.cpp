@@ -142,11 +142,12 @@ nlohmann::json shape_entry(const ShapeResult& s) {
   e["overshoot"] = s.overshoot;
   if (!s.mirrored_from.empty()) {
     e["mirrored_from"] = s.mirrored_from;
-    e["training_reproduction_error"] = s.training_error;
+    if (std::isfinite(s.training_error)) e["training_reproduction_error"] = s.training_error;
   }
   if (s.training) {
     e["training"] = true;
-    e["training_reproduction_error"] = s.training_error;  // fraction of the bounding-box diagonal
+    // A fraction of the bounding-box diagonal; absent where no mapping chain ran.
+    if (std::isfinite(s.training_error)) e["training_reproduction_error"] = s.training_error;
   }
   if (s.weights.size() > 0) {
     json w = json::array();

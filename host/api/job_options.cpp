@@ -16,6 +16,7 @@
 #include "host/batch/output_writer.h"
 #include "host/batch/shards.h"
 #include "host/core/errors.h"
+#include "host/method/amplitude.h"
 #include "host/method/region_weights.h"
 #include "host/method/training_set.h"
 
@@ -74,12 +75,11 @@ std::vector<JobOption> character_options() {
   using K = OptionKind;
   using Role = OptionRole;
   return {
-      {"source", "SRC", "the source character: its neutral and the expressions to carry over", "", '\0', false,
-       K::path, Role::result, [](R& r, const std::string& v) { r.source = v; },
-       [](const R& r) { return r.source; }},
-      {"target", "TGT", "the target character's neutral", "the target character: its neutral and the artist's example shapes",
-       '\0', false, K::path, Role::result, [](R& r, const std::string& v) { r.target = v; },
-       [](const R& r) { return r.target; }},
+      {"source", "SRC", "the source character: its neutral and the expressions to carry over", "", '\0', false, K::path,
+       Role::result, [](R& r, const std::string& v) { r.source = v; }, [](const R& r) { return r.source; }},
+      {"target", "TGT", "the target character's neutral",
+       "the target character: its neutral and the artist's example shapes", '\0', false, K::path, Role::result,
+       [](R& r, const std::string& v) { r.target = v; }, [](const R& r) { return r.target; }},
       {"out", "OUT.glb",
        "the transferred shapes: a .glb with a morph target per expression,\nor a folder for OBJ files",
        "the retargeted shapes: a .glb with a morph target per expression,\nor a folder for OBJ files", '\0', false,
@@ -97,13 +97,25 @@ std::vector<JobOption> retarget_options(const RetargetOptions& d) {
        "which target shapes are training examples (default: every target\nshape paired with a source expression)", "",
        '\0', true, K::list, Role::result, [](R& r, const std::string& v) { r.options.examples = split(v); },
        [](const R& r) { return join(r.options.examples); }},
+      {"correction", "amplitude|mapping|both",
+       with_default("what the examples teach: each vertex's amplitude against plain\ntransfer (amplitude), the "
+                    "paper's per-triangle mappings blended per\nregion (mapping: the options below are its), or "
+                    "both (default {default})",
+                    d.correction),
+       "", '\0', true, K::text, Role::result,
+       [](R& r, const std::string& v) {
+         choice(parse_correction, v);
+         r.options.correction = v;
+       },
+       [](const R& r) { return r.options.correction; }},
       {"regions", "REG|one|auto",
        "region labels per triangle or vertex, one region (the default), or\nautomatic regions from the examples (auto; "
        "--region-count or\n--soft-border without --regions also mean auto)",
        "", '\0', true, K::path, Role::result, [](R& r, const std::string& v) { r.options.regions = v; },
        [](const R& r) { return r.options.regions; }},
-      {"region-count", "K", with_default("automatic regions to make (default {default}; means --regions auto)",
-                                         std::to_string(d.region_count)),
+      {"region-count", "K",
+       with_default("automatic regions to make (default {default}; means --regions auto)",
+                    std::to_string(d.region_count)),
        "", '\0', true, K::count, Role::result,
        [](R& r, const std::string& v) { r.options.region_count = parse_int("region-count", v, 1); },
        [](const R& r) { return std::to_string(r.options.region_count); }},
@@ -172,8 +184,7 @@ std::vector<JobOption> pairing_options(const RetargetOptions& d) {
        [](R& r, const std::string& v) { r.options.keep_rest = parse_number("keep-rest", v, 0.0, 1.0); },
        [](const R& r) { return exact_text(r.options.keep_rest); }},
       {"only", "a,b,c", "produce only these source expressions", "", '\0', false, K::list, Role::result,
-       [](R& r, const std::string& v) { r.options.only = split(v); },
-       [](const R& r) { return join(r.options.only); }},
+       [](R& r, const std::string& v) { r.options.only = split(v); }, [](const R& r) { return join(r.options.only); }},
       {"source-mesh", "NAME",
        "which mesh of a glTF source with several (a mesh or node name;\nBlender's Face.001 matches Face); default: "
        "its only mesh, else\nits only mesh with morph targets",
@@ -206,8 +217,8 @@ std::vector<JobOption> run_options(const RetargetOptions& d) {
        Role::run, [](R& r, const std::string& v) { r.options.device = v; },
        [](const R& r) { return r.options.device; }},
       {"report", "R.json",
-       "per-shape status, residuals, weights; timings per stage; the\nversion, inputs and options of the run", "",
-       '\0', false, K::path, Role::output, [](R& r, const std::string& v) { r.report = v; },
+       "per-shape status, residuals, weights; timings per stage; the\nversion, inputs and options of the run", "", '\0',
+       false, K::path, Role::output, [](R& r, const std::string& v) { r.report = v; },
        [](const R& r) { return r.report; }},
       {"batch", "N",
        with_default("shapes per kernel batch (default {default}, at most " + std::to_string(defaults::max_batch) + ")",
@@ -296,6 +307,7 @@ JobOptions method_options(const RetargetOptions& o, bool retarget) {
   job.batch_size = o.batch;
   if (retarget) {
     job.examples = o.examples;
+    job.correction = choice(parse_correction, o.correction);
     job.automatic_regions = o.regions == "auto";
     job.automatic_region_count = o.region_count;
     job.soft_border = o.soft_border;
@@ -333,8 +345,7 @@ void check_options(const RetargetOptions& o, bool retarget, OptionNames names) {
   };
   const int threads = static_cast<int>(max_threads());
   whole("batch", o.batch, 1, defaults::max_batch, "from 1 to " + std::to_string(defaults::max_batch));
-  whole("threads", o.threads, 0, threads,
-        (cli ? "from 1 to " : "from 0 (every core) to ") + std::to_string(threads));
+  whole("threads", o.threads, 0, threads, (cli ? "from 1 to " : "from 0 (every core) to ") + std::to_string(threads));
   number("keep-rest", o.keep_rest, 0.0, 1.0);
   if (!o.correspondence.empty() && o.markers.empty())
     throw UsageError(named("correspondence") + " needs " + named("markers") +
@@ -343,6 +354,7 @@ void check_options(const RetargetOptions& o, bool retarget, OptionNames names) {
     whole("region-count", o.region_count, 1, std::numeric_limits<int>::max(), "of at least 1");
     number("soft-border", o.soft_border, 0.0, HUGE_VAL);
     number("pose-space", o.pose_space, 0.0, 1.0);
+    choice(parse_correction, o.correction);
     choice(parse_mirror_use, o.mirror);
     choice(parse_weight_solve, o.weights);
   }
@@ -398,8 +410,8 @@ Fingerprint job_fingerprint(const JobRequest& r, const std::string& backend, boo
                                  ? option->name
                                  : "--" + option->name;
     const std::string value = option->value(r);
-    const bool file = option->kind == OptionKind::path && !value.empty() &&
-                      !(option->name == "regions" && is_region_keyword(value));
+    const bool file =
+        option->kind == OptionKind::path && !value.empty() && !(option->name == "regions" && is_region_keyword(value));
     if (file)
       f.add_file(role, value);
     else

@@ -284,8 +284,7 @@ std::vector<ShapeWeights> fit_batch_weights(const RegionModel& model, const std:
   std::vector<ShapeWeights> weights(examples.size());
   parallel_for(
       static_cast<long>(examples.size()),
-      [&](long b) { weights[b] = fit_shape_weights(model, region_sums(model, D[b]), examples[b], solve); },
-      1);
+      [&](long b) { weights[b] = fit_shape_weights(model, region_sums(model, D[b]), examples[b], solve); }, 1);
   return weights;
 }
 
@@ -304,8 +303,7 @@ void report_retarget_residuals(const TargetModel& tm, const RetargetChainData& c
         const bool pose = uses_pose_space(chain, pose_space, static_cast<size_t>(b));
         shapes[b].solve_residual = relative_residual(
             tm.rest, tm.identity_rows, X,
-            [&](int p) { return corrected_gradient(tm, chain, pose, W[b], s_X, tm.identity_rows.target[p]); },
-            samples);
+            [&](int p) { return corrected_gradient(tm, chain, pose, W[b], s_X, tm.identity_rows.target[p]); }, samples);
       },
       1);
 }
@@ -327,8 +325,9 @@ void chain_inputs(const std::vector<ShapeWeights>& weights, const std::vector<in
 // same neutral (the transfer's rest frames and rows are that neutral's).
 void check_same_neutral(const ShapeSource& shapes, const Mesh& neutral) {
   const Mesh& given = shapes.neutral();
-  const bool same = given.V.rows() == neutral.V.rows() && given.F.rows() == neutral.F.rows() && given.F == neutral.F &&
-                    (given.V - neutral.V).cwiseAbs().maxCoeff() <= 1e-6 * std::max(1.0, bounding_box_diagonal(neutral.V));
+  const bool same =
+      given.V.rows() == neutral.V.rows() && given.F.rows() == neutral.F.rows() && given.F == neutral.F &&
+      (given.V - neutral.V).cwiseAbs().maxCoeff() <= 1e-6 * std::max(1.0, bounding_box_diagonal(neutral.V));
   if (!same)
     throw InputError(shapes.path() + ": its neutral is not the source neutral the retarget model was built from (" +
                      std::to_string(given.V.rows()) + " vertices, " + std::to_string(given.F.rows()) +
@@ -436,10 +435,69 @@ struct PreparedRetarget::State {
   std::optional<RegionModel> model;
   PoseSpaceModel pose;
   RetargetChainData chain_data;
-  std::unique_ptr<RetargetChain> chain;
+  std::unique_ptr<RetargetChain> chain;  // null without mappings (Correction::amplitude)
+  AmplitudeModel amplitude;
   double examples_reach = 0;
   JobResult setup;  // notes, examples, mirror map, regions, set-up time
 };
+
+namespace {
+
+// §4-§5's chain, with the pose-space model when the share is above 0 (the
+// chain mixes its weights into each triangle's, where it forms the
+// triangle's gradient anyway).
+void build_mapping_chain(PreparedRetarget::State& s) {
+  const bool pose_space = s.options.pose_space_share > 0;
+  if (pose_space) s.pose = s.clock.time("pose space", [&] { return build_pose_space_model(s.tm.rest, s.trained.s); });
+  s.chain_data = RetargetChainData{&s.tm.rest, &s.tm.V0, &s.tm.identity_rows, &s.trained.maps, &s.model->mixing};
+  if (pose_space) s.chain_data.pose = &s.pose, s.chain_data.pose_share = s.options.pose_space_share;
+  s.chain = s.clock.time("chain set-up", [&] { return s.backend.retarget_chain(s.chain_data); });
+}
+
+// §4-§5 for a batch whose transfer is `t`: the chain's blend and right-hand
+// sides, the solves with the anchor's blended reference, and each result's
+// reported residual (into `shapes`). The retarget's displacements.
+std::vector<Eigen::MatrixXd> solve_mappings(PreparedRetarget::State& s, const std::vector<ShapeWeights>& weights,
+                                            const std::vector<int>& examples, const DeformationTransfer::Batch& t,
+                                            const JobOptions& options, std::vector<ShapeResult>& shapes) {
+  const size_t count = examples.size();
+  std::vector<Eigen::MatrixXd> W;
+  std::vector<uint8_t> pose_of;
+  chain_inputs(weights, examples, s.options.pose_space_share > 0, W, pose_of);
+  std::vector<Eigen::MatrixXd> D, Wv;
+  s.clock.time("retarget rhs", [&] {
+    s.chain->rhs(t.D, W, pose_of, D, Wv);
+    return 0;
+  });
+  std::vector<Eigen::MatrixXd> references(count);
+  parallel_for(
+      static_cast<long>(count), [&](long b) { references[b] = blended_reference(t.D[b], Wv[b], s.trained.E); }, 1);
+  s.clock.time("retarget solve", [&] {
+    solve_keyshapes(*s.tm.identity_system, D, references);
+    return 0;
+  });
+  s.clock.time("residuals", [&] {
+    report_retarget_residuals(s.tm, s.chain_data, W, pose_of, t.D, D, options.residual_samples / 4, shapes);
+    return 0;
+  });
+  return D;
+}
+
+// The amplitude model from the artist's own examples: a mirrored one is a
+// reflection of one of them (on the validation halves, with them or
+// without, 0.950 against 0.951 of plain transfer where the reference moves).
+AmplitudeModel learn_amplitude(const TrainingSet& training, const TrainedMappings& trained, const TargetModel& tm) {
+  std::vector<Eigen::MatrixXd> transferred, artist;
+  for (int m = 0; m < training.size(); ++m) {
+    const TrainingExample& e = training.examples[static_cast<size_t>(m)];
+    if (e.mirrored()) continue;
+    transferred.push_back(trained.B[static_cast<size_t>(m)]);
+    artist.push_back(e.t - tm.V0);
+  }
+  return build_amplitude_model(tm.V0, tm.rest.F, tm.diagonal, transferred, artist);
+}
+
+}  // namespace
 
 PreparedRetarget::PreparedRetarget(const ShapeSource& source, const TargetModel& tm, const std::string& target_path,
                                    const std::vector<NamePair>& names, const Regions* given_regions,
@@ -486,13 +544,17 @@ PreparedRetarget::PreparedRetarget(const ShapeSource& source, const TargetModel&
     note << "soft region borders: Gaussian of " << options.soft_border << " times the bounding-box diagonal";
     result.notes.push_back(note.str());
   }
-  // Pose-space weights: the model once; the chain mixes them into each
-  // triangle's weights, where it forms the triangle's gradient anyway.
-  const bool pose_space = options.pose_space_share > 0;
-  if (pose_space) s.pose = clock.time("pose space", [&] { return build_pose_space_model(tm.rest, s.trained.s); });
-  s.chain_data = RetargetChainData{&tm.rest, &tm.V0, &tm.identity_rows, &s.trained.maps, &s.model->mixing};
-  if (pose_space) s.chain_data.pose = &s.pose, s.chain_data.pose_share = options.pose_space_share;
-  s.chain = clock.time("chain set-up", [&] { return backend.retarget_chain(s.chain_data); });
+  result.notes.push_back(std::string("correction: ") + to_string(options.correction));
+  if (uses_mapping(options.correction)) build_mapping_chain(s);
+  if (uses_amplitude(options.correction)) {
+    s.amplitude = clock.time("amplitude", [&] { return learn_amplitude(training, s.trained, tm); });
+    std::ostringstream note;
+    note.precision(3);
+    note << "amplitude: the examples move the target " << s.amplitude.global
+         << " times as far as plain transfer (least squares over every vertex); per vertex "
+         << s.amplitude.alpha.minCoeff() << " to " << s.amplitude.alpha.maxCoeff();
+    result.notes.push_back(note.str());
+  }
   result.setup_seconds = seconds_since(start);
   s.examples_reach = largest_example_motion(training, tm);
 }
@@ -521,42 +583,36 @@ JobResult PreparedRetarget::run(const ShapeSource& source, const JobOptions& opt
   for (int k = 0; k < source.shape_count(); ++k)
     if (auto it = example_by_name.find(source.names()[static_cast<size_t>(k)]); it != example_by_name.end())
       example_of[static_cast<size_t>(k)] = it->second;
-  const bool pose_space = options.pose_space_share > 0;
   Results out(result, sink, clock);
 
   for_batches(sel, options, [&](size_t begin, const std::vector<int>& batch) {
     const size_t count = batch.size();
     const SourceBatch read = read_batch(source, batch, clock);
-    // §1: s_X, as displacements from the target's rest.
-    const DeformationTransfer::Batch t = s.transfer.transfer(read.shapes, -1);  // its residual is not reported
+    // §1: s_X, as displacements from the target's rest (its residual is
+    // reported only when no mapping solve follows).
+    const bool mapping = s.chain != nullptr;
+    const DeformationTransfer::Batch t = s.transfer.transfer(read.shapes, mapping ? -1 : options.residual_samples);
     std::vector<int> examples(count);
     for (size_t b = 0; b < count; ++b) examples[b] = example_of[static_cast<size_t>(batch[b])];
-    // §3: the weights of every region, from the host's double sums.
+    // §3: the weights of every region, from the host's double sums (with
+    // the amplitude alone, for the report: how far the shape is from every
+    // example).
     const std::vector<ShapeWeights> weights =
         clock.time("weights", [&] { return fit_batch_weights(model, examples, t.D, s.options.weight_solve); });
-    std::vector<Eigen::MatrixXd> W;
-    std::vector<uint8_t> pose_of;
-    chain_inputs(weights, examples, pose_space, W, pose_of);
-    // §4-§5: the blend and the right-hand sides, then the solves.
-    std::vector<Eigen::MatrixXd> D, Wv;
-    clock.time("retarget rhs", [&] {
-      s.chain->rhs(t.D, W, pose_of, D, Wv);
-      return 0;
-    });
-    std::vector<Eigen::MatrixXd> references(count);
-    parallel_for(
-        static_cast<long>(count), [&](long b) { references[b] = blended_reference(t.D[b], Wv[b], s.trained.E); },
-        1);
-    clock.time("retarget solve", [&] {
-      solve_keyshapes(*tm.identity_system, D, references);
-      return 0;
-    });
-
     std::vector<ShapeResult> shapes(count);
-    clock.time("residuals", [&] {
-      report_retarget_residuals(tm, s.chain_data, W, pose_of, t.D, D, options.residual_samples / 4, shapes);
-      return 0;
-    });
+    std::vector<Eigen::MatrixXd> D = mapping ? solve_mappings(s, weights, examples, t, options, shapes) : t.D;
+    if (!mapping)
+      for (size_t b = 0; b < count; ++b) shapes[b].solve_residual = t.residual[b];
+    if (uses_amplitude(s.options.correction))
+      clock.time("amplitude", [&] {
+        parallel_for(
+            static_cast<long>(count),
+            [&](long b) {
+              if (examples[b] < 0) apply_amplitude(s.amplitude, D[b]);
+            },
+            1);
+        return 0;
+      });
     parallel_for(
         static_cast<long>(count),
         [&](long b) {
@@ -576,7 +632,7 @@ JobResult PreparedRetarget::run(const ShapeSource& source, const JobOptions& opt
             const TrainingExample& e = training.examples[static_cast<size_t>(m)];
             shape.mirrored_from = e.mirrored_from;
             shape.training = shape.mirrored_from.empty();
-            shape.training_error = max_vertex_distance(tm.V0 + D[b], e.t) / tm.diagonal;
+            if (mapping) shape.training_error = max_vertex_distance(tm.V0 + D[b], e.t) / tm.diagonal;
           }
           finish_shape(shape, tm, D[b], read.errors[b]);
           // The artist's example is written as sculpted (a mirrored one as

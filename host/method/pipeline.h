@@ -25,6 +25,7 @@
 #include "host/io/pairs.h"
 #include "host/io/regions.h"
 #include "host/io/shape_source.h"
+#include "host/method/amplitude.h"
 #include "host/method/auto_regions.h"
 #include "host/method/correspondence/correspondence.h"
 #include "host/method/pose_space_weights.h"
@@ -38,6 +39,11 @@ struct JobOptions {
   // Shapes per batch through the kernels: bounds memory (a batch holds about
   // 150 bytes per triangle per shape) while giving the kernels enough work.
   int batch_size = defaults::batch;
+  // What the retarget learns from the examples (amplitude.h): the per-vertex
+  // amplitude on plain transfer (the default), the paper's per-triangle
+  // mappings (every option below but `examples` and `mirror` is theirs), or
+  // both. Chosen by the rule of EVALUATION.md on the validation halves.
+  Correction correction = Correction::amplitude;
   WeightSolve weight_solve = WeightSolve::bounded;
   // Soft region borders (automatic or given regions): each triangle blends
   // the weights of nearby regions with a Gaussian of this standard deviation,
@@ -116,6 +122,7 @@ struct ShapeResult {
   // Training shapes: max distance between the chain's result (f_M applied to
   // s_M, solved) and the artist's shape, in units of the target's bounding-box
   // diagonal. It checks the chain; the artist's own shape is what is written.
+  // NaN where no chain ran (Correction::amplitude).
   double training_error = std::numeric_limits<double>::quiet_NaN();
   // What the sink made of this result in ResultSink::prepare, if anything.
   std::shared_ptr<void> prepared;
@@ -220,15 +227,16 @@ class PreparedRetarget {
 
   // The shapes of `shapes` that `options` selects (only, first_shape,
   // end_shape; its batch size and residual samples), to `sink` or into the
-  // result. The model's options (examples, regions, weights, mirror, pose
-  // space) are the constructor's. InputError when `shapes` has another
+  // result. The model's options (examples, correction, regions, weights,
+  // mirror, pose space) are the constructor's. InputError when `shapes` has another
   // neutral. Not to be called from two threads at once.
   JobResult run(const ShapeSource& shapes, const JobOptions& options, ResultSink* sink = nullptr);
   // What the set-up found: notes, examples, the mirror map, the region count.
   const JobResult& setup() const;
 
+  struct State;  // what the set-up built (pipeline.cpp)
+
  private:
-  struct State;
   std::unique_ptr<State> s_;
 };
 

@@ -17,12 +17,13 @@ namespace keysmith {
 // module's keywords are all made from these. Each was chosen on validation
 // halves of the shared pairs (EVALUATION.md, "How the defaults were chosen").
 namespace defaults {
-inline constexpr double keep_rest = 0.01;   // --keep-rest
-inline constexpr int batch = 32;            // --batch
-inline constexpr int max_batch = 1024;      // --batch at most (memory grows with it)
-inline constexpr int region_count = 18;     // --region-count
-inline constexpr double soft_border = 0.3;  // --soft-border
-inline constexpr double pose_space = 0.5;   // --pose-space
+inline constexpr double keep_rest = 0.01;               // --keep-rest
+inline constexpr int batch = 32;                        // --batch
+inline constexpr int max_batch = 1024;                  // --batch at most (memory grows with it)
+inline constexpr int region_count = 18;                 // --region-count
+inline constexpr double soft_border = 0.3;              // --soft-border
+inline constexpr double pose_space = 0.5;               // --pose-space (with --correction mapping or both)
+inline constexpr const char* correction = "amplitude";  // --correction
 }  // namespace defaults
 
 // How far a call has got: shapes done (failed ones included) of total.
@@ -61,6 +62,11 @@ struct RetargetOptions : TransferOptions {
   // Which target shapes are training examples (--examples); empty: every
   // target shape paired with a source expression.
   std::vector<std::string> examples;
+  // What the examples teach (--correction): "amplitude" (each vertex's
+  // amplitude against plain transfer), "mapping" (the paper's per-triangle
+  // mappings; regions, region_count, soft_border, pose_space and weights
+  // below are its options) or "both".
+  std::string correction = defaults::correction;
   // A region-label file, "one" (the whole face) or "auto" (--regions).
   std::string regions = "one";
   // Automatic regions: how many (--region-count), and for several regions

@@ -51,11 +51,11 @@ struct JobApi : ::testing::Test {
 
 TEST_F(JobApi, TheRunnerWritesTheCommandLinesBytesAndTellsItsObserver) {
   const std::string cli = (scratch / "cli.glb").string();
-  ASSERT_EQ(run_keysmith("retarget -q --source " + kExample + "/source.glb --target " + kExample +
-                             "/target.glb --out " + cli,
-                         scratch)
-                .code,
-            0);
+  ASSERT_EQ(
+      run_keysmith("retarget -q --source " + kExample + "/source.glb --target " + kExample + "/target.glb --out " + cli,
+                   scratch)
+          .code,
+      0);
   Collect seen;
   keysmith::JobRunner runner;
   const keysmith::JobSummary s = runner.run(request("api.glb"), &seen);
@@ -106,14 +106,35 @@ TEST_F(JobApi, TheFingerprintFollowsTheTablesResultOptionsOnly) {
   };
   const std::string plain = id(base);
   // A value for each option other than its default.
-  const std::map<std::string, std::string> other = {
-      {"source", kExample + "/target.glb"}, {"target", kExample + "/source.glb"}, {"out", "b.glb"},
-      {"examples", "jawOpen"}, {"regions", "auto"}, {"region-count", "3"}, {"soft-border", "0.1"},
-      {"pose-space", "0.2"}, {"weights", "clamped"}, {"mirror", "off"}, {"no-mirror", ""}, {"pairs", file},
-      {"markers", file}, {"correspondence", "c.txt"}, {"keep-rest", "0.2"}, {"only", "jawOpen"},
-      {"source-mesh", "Face"}, {"target-mesh", "Face"}, {"backend", "reference"}, {"device", "0"},
-      {"report", "r.json"}, {"batch", "7"}, {"threads", "1"}, {"no-normals", ""}, {"shard", "1/2"},
-      {"resume", ""}, {"verbose", ""}, {"quiet", ""}};
+  const std::map<std::string, std::string> other = {{"source", kExample + "/target.glb"},
+                                                    {"target", kExample + "/source.glb"},
+                                                    {"out", "b.glb"},
+                                                    {"examples", "jawOpen"},
+                                                    {"correction", "mapping"},
+                                                    {"regions", "auto"},
+                                                    {"region-count", "3"},
+                                                    {"soft-border", "0.1"},
+                                                    {"pose-space", "0.2"},
+                                                    {"weights", "clamped"},
+                                                    {"mirror", "off"},
+                                                    {"no-mirror", ""},
+                                                    {"pairs", file},
+                                                    {"markers", file},
+                                                    {"correspondence", "c.txt"},
+                                                    {"keep-rest", "0.2"},
+                                                    {"only", "jawOpen"},
+                                                    {"source-mesh", "Face"},
+                                                    {"target-mesh", "Face"},
+                                                    {"backend", "reference"},
+                                                    {"device", "0"},
+                                                    {"report", "r.json"},
+                                                    {"batch", "7"},
+                                                    {"threads", "1"},
+                                                    {"no-normals", ""},
+                                                    {"shard", "1/2"},
+                                                    {"resume", ""},
+                                                    {"verbose", ""},
+                                                    {"quiet", ""}};
   for (const keysmith::JobOption* option : keysmith::job_options_of("retarget")) {
     ASSERT_TRUE(other.count(option->name)) << "no test value for --" << option->name;
     auto given = base;
@@ -122,8 +143,8 @@ TEST_F(JobApi, TheFingerprintFollowsTheTablesResultOptionsOnly) {
     const bool changes = id(given) != plain;
     const bool result = option->role == keysmith::OptionRole::result || option->role == keysmith::OptionRole::part;
     if (option->name == "correspondence")
-      EXPECT_EQ(id(given), id({{"source", base.at("source")}, {"target", base.at("target")}, {"out", "a.glb"},
-                               {"markers", file}}))
+      EXPECT_EQ(id(given),
+                id({{"source", base.at("source")}, {"target", base.at("target")}, {"out", "a.glb"}, {"markers", file}}))
           << "--correspondence (a cache) must not change the fingerprint";
     else
       EXPECT_EQ(changes, result) << "--" << option->name;

@@ -415,11 +415,13 @@ TEST(CpuBackend, RetargetOfTheBundledFaceIsWithinTheBarOfTheReference) {
   auto fast = ks::make_cpu_backend();
   const double diagonal = ks::bounding_box_diagonal(target.neutral.V);
   double worst = 0;
-  // The defaults (one region, mirror own), then 18 automatic regions with
-  // soft borders, whose weights vary from triangle to triangle.
-  for (const bool automatic : {false, true}) {
+  // The defaults (the amplitude on plain transfer), the mappings with one
+  // region, then with 18 automatic regions with soft borders, whose weights
+  // vary from triangle to triangle.
+  for (const int run : {0, 1, 2}) {
     ks::JobOptions options;
-    options.automatic_regions = automatic;
+    if (run > 0) options.correction = ks::Correction::mapping;
+    options.automatic_regions = run == 2;
     const ks::JobResult want = ks::run_retarget(source, "s", target, "t", names, nullptr, nullptr, *ref, options);
     const ks::JobResult got = ks::run_retarget(source, "s", target, "t", names, nullptr, nullptr, *fast, options);
     ASSERT_EQ(got.shapes.size(), want.shapes.size());
@@ -437,6 +439,7 @@ TEST(CpuBackend, ResultsDependOnNeitherBatchSizeNorThreadCount) {
   const auto names = ks::match_names(source.names, target.names, std::nullopt);
   auto fast = ks::make_cpu_backend();
   ks::JobOptions options;
+  options.correction = ks::Correction::mapping;  // the chain batches its shapes; the amplitude does not
   options.batch_size = 32;
   const ks::JobResult whole = ks::run_retarget(source, "s", target, "t", names, nullptr, nullptr, *fast, options);
   options.batch_size = 3;

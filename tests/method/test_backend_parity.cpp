@@ -67,6 +67,7 @@ TEST(BackendParity, RetargetAndTransferAgreeOnIctFace) {
   const double transfer_gap = max_distance(t_cpu, t_gpu) / diag;
   EXPECT_LT(transfer_gap, kParity);
 
+  options.correction = ks::Correction::mapping;  // the chain's blend, on both backends
   const auto r_cpu = ks::run_retarget(source, "source", target, "target", names, &regions, nullptr, *cpu, options);
   const auto r_gpu = ks::run_retarget(source, "source", target, "target", names, &regions, nullptr, *gpu, options);
   ASSERT_EQ(r_gpu.failed_count(), 0);
@@ -79,7 +80,8 @@ TEST(BackendParity, RetargetAndTransferAgreeOnIctFace) {
   EXPECT_LT(weight_gap, 1e-2);
   const double retarget_gap = max_distance(r_cpu, r_gpu) / diag;
   EXPECT_LT(retarget_gap, kParity);
-  keysmith::testing::record("measured", "max vertex gap, fraction of the diagonal: transfer ", transfer_gap, ", retarget ", retarget_gap, " (", gpu->name(), ")");
+  keysmith::testing::record("measured", "max vertex gap, fraction of the diagonal: transfer ", transfer_gap,
+                            ", retarget ", retarget_gap, " (", gpu->name(), ")");
   RecordProperty("transfer_gap", std::to_string(transfer_gap));
   RecordProperty("retarget_gap", std::to_string(retarget_gap));
 }

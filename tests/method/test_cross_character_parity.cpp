@@ -41,6 +41,7 @@ TEST(CrossCharacterParity, FastCpuAgreesWithTheReferenceOnMakeHumanToIctFace) {
       ks::load_or_solve_correspondence("", source.neutral, target.neutral, markers, markers_path);
   ks::JobOptions options;
   options.examples = {"jawOpen", "eyeBlinkLeft", "mouthSmileLeft", "mouthPucker", "browInnerUp"};
+  options.correction = ks::Correction::mapping;  // the chain's blend; the amplitude is the same host code on both
   const double diagonal = ks::bounding_box_diagonal(target.neutral.V);
   const auto reference = ks::make_reference_backend(), fast = ks::make_cpu_backend();
   const auto run = [&](bool retarget, ks::KernelBackend& backend) {
@@ -55,5 +56,6 @@ TEST(CrossCharacterParity, FastCpuAgreesWithTheReferenceOnMakeHumanToIctFace) {
   ASSERT_GT(r_ref.shapes.size(), 40u);
   const double transfer_gap = ks::testing::max_result_gap(t_ref, t_fast, diagonal, kParity, "transfer");
   const double retarget_gap = ks::testing::max_result_gap(r_ref, r_fast, diagonal, kParity, "retarget");
-  keysmith::testing::record("measured", "max vertex gap, fraction of the diagonal: transfer ", transfer_gap, ", retarget ", retarget_gap, " (", fast->name(), ", ", r_ref.shapes.size(), " shapes)");
+  keysmith::testing::record("measured", "max vertex gap, fraction of the diagonal: transfer ", transfer_gap,
+                            ", retarget ", retarget_gap, " (", fast->name(), ", ", r_ref.shapes.size(), " shapes)");
 }

@@ -54,6 +54,7 @@ const std::vector<std::string> kShapes = {"jawLeft",        "jawForward",     "m
 
 ks::JobOptions automatic_regions() {
   ks::JobOptions options;
+  options.correction = ks::Correction::mapping;
   options.automatic_regions = true;
   return options;
 }
@@ -63,7 +64,7 @@ ks::JobOptions automatic_regions() {
 struct Reference {
   ks::BlendshapeSet source, target;
   std::vector<ks::NamePair> names;
-  ks::JobOptions options = automatic_regions();  // `keysmith retarget --regions auto`
+  ks::JobOptions options = automatic_regions();  // `keysmith retarget --correction mapping --regions auto`
   double diagonal = 0;
   ks::JobResult transfer, retarget;
 };
@@ -96,7 +97,8 @@ void expect_parity(ks::KernelBackend& backend) {
   ASSERT_EQ(r.failed_count(), 0);
   ASSERT_EQ(r.shapes.size(), kShapes.size());
   const double retarget_gap = ks::testing::max_result_gap(ref.retarget, r, ref.diagonal, kParity, "retarget");
-  keysmith::testing::record("measured", "max vertex gap, fraction of the diagonal: transfer ", transfer_gap, ", retarget ", retarget_gap, " (", backend.name(), ")");
+  keysmith::testing::record("measured", "max vertex gap, fraction of the diagonal: transfer ", transfer_gap,
+                            ", retarget ", retarget_gap, " (", backend.name(), ")");
   char gaps[64];
   std::snprintf(gaps, sizeof gaps, "%.3g", transfer_gap);
   ::testing::Test::RecordProperty("transfer_gap", gaps);

@@ -40,9 +40,8 @@ constexpr double kFloatBar = 1e-5;      // float backends' parity bound against 
 constexpr double kExact = std::numeric_limits<double>::min();
 
 // The gap below the bar, and the shape where it is largest when it is not.
-#define EXPECT_GAP_BELOW(gap_expression, bar)   \
-  if (const auto gap = (gap_expression); true) \
-  EXPECT_LT(gap.value, bar) << gap << ": "
+#define EXPECT_GAP_BELOW(gap_expression, bar) \
+  if (const auto gap = (gap_expression); true) EXPECT_LT(gap.value, bar) << gap << ": "
 
 // The five examples (source names).
 const std::vector<std::string> kExamples = {"jawOpen", "eyeBlinkLeft", "mouthSmileLeft", "mouthPucker", "browInnerUp"};
@@ -63,15 +62,13 @@ class InvarianceRealData : public ::testing::Test {
     delete pair_;
     pair_ = nullptr;
   }
-  void SetUp() override {
-    REQUIRE_TEST_DATA(pair_);
-  }
+  void SetUp() override { REQUIRE_TEST_DATA(pair_); }
 
   static Variant untouched() { return {pair_->source, pair_->target, pair_->markers, pair_->pairs}; }
 
   static ks::JobResult retarget(const Variant& v, ks::KernelBackend& backend, const ks::JobOptions& options) {
-    const ks::CorrespondenceSolve solved = ks::solve_correspondence(v.source.neutral, v.target.neutral, v.markers,
-                                                                    "markers");
+    const ks::CorrespondenceSolve solved =
+        ks::solve_correspondence(v.source.neutral, v.target.neutral, v.markers, "markers");
     const auto names = ks::match_names(v.source.names, v.target.names, v.pairs, "pairs");
     ks::JobOptions o = options;
     o.examples = kExamples;
@@ -83,27 +80,29 @@ class InvarianceRealData : public ::testing::Test {
   static inline ks::testing::MakeHumanToIctFace* pair_ = nullptr;
 };
 
-ks::JobOptions with_pose_space(double share) {
+// The per-triangle mappings (--correction mapping) with a pose-space share.
+ks::JobOptions mapping(double share = ks::kPoseSpaceShare) {
   ks::JobOptions o;
+  o.correction = ks::Correction::mapping;
   o.pose_space_share = share;
   return o;
 }
 
 ks::JobOptions without_mirror() {
-  ks::JobOptions o;
+  ks::JobOptions o = mapping();
   o.mirror = ks::MirrorUse::off;
   return o;
 }
 
 std::string label(const ks::JobOptions& o) {
-  return "pose-space " + std::to_string(o.pose_space_share) + ", mirror " +
+  return std::string(ks::to_string(o.correction)) + ", pose-space " + std::to_string(o.pose_space_share) + ", mirror " +
          (o.mirror == ks::MirrorUse::off ? "off" : "own");
 }
 
 TEST_F(InvarianceRealData, AnyOrderOfTheTargetsShapeKeysGivesTheSameResult) {
   auto backend = ks::make_reference_backend();
   std::mt19937 random(29);
-  for (const ks::JobOptions& options : {ks::JobOptions{}, with_pose_space(0), without_mirror()}) {
+  for (const ks::JobOptions& options : {ks::JobOptions{}, mapping(), mapping(0), without_mirror()}) {
     const ks::JobResult base = retarget(untouched(), *backend, options);
     Variant v = untouched();
     v.target = ks::testing::shuffled(v.target, random);
@@ -128,7 +127,7 @@ TEST_F(InvarianceRealData, TheTargetUnderASimilarityGivesTheSameResultInItsOwnFr
   std::mt19937 random(31);
   const std::vector<Similarity> motions = {Similarity::moved({0.3, 1.6, 0.2}), Similarity::scaled(0.01),
                                            Similarity::turned(30.0), Similarity::random(random)};
-  for (const ks::JobOptions& options : {ks::JobOptions{}, with_pose_space(0), without_mirror()}) {
+  for (const ks::JobOptions& options : {ks::JobOptions{}, mapping(), mapping(0), without_mirror()}) {
     const ks::JobResult base = retarget(untouched(), *backend, options);
     for (const Similarity& motion : motions) {
       Variant v = untouched();
@@ -154,7 +153,7 @@ TEST_F(InvarianceRealData, TheSourceUnderASimilarityGivesTheSameResult) {
 TEST_F(InvarianceRealData, FloatBackendAgreesUnderReorderingAndASimilarity) {
   auto backend = ks::make_cpu_backend();
   std::mt19937 random(33);
-  for (const ks::JobOptions& options : {ks::JobOptions{}, with_pose_space(0)}) {
+  for (const ks::JobOptions& options : {ks::JobOptions{}, mapping(), mapping(0)}) {
     const ks::JobResult base = retarget(untouched(), *backend, options);
     Variant v = untouched();
     v.target = ks::testing::shuffled(v.target, random);
@@ -170,25 +169,27 @@ TEST_F(InvarianceRealData, VulkanBackendAgreesUnderReorderingAndASimilarity) {
   using namespace ks::vulkan_test;
   REQUIRE_VULKAN_DEVICE();
   std::mt19937 random(34);
-  const ks::JobResult base = retarget(untouched(), gpu(), {});
-  Variant v = untouched();
-  v.target = ks::testing::shuffled(v.target, random);
-  const Similarity motion = Similarity::random(random);
-  v.target = motion.apply(v.target);
-  EXPECT_GAP_BELOW(ks::testing::max_gap(base, retarget(v, gpu(), {}), motion, diagonal()), kFloatBar)
-      << motion.label;
+  for (const ks::JobOptions& options : {ks::JobOptions{}, mapping()}) {
+    const ks::JobResult base = retarget(untouched(), gpu(), options);
+    Variant v = untouched();
+    v.target = ks::testing::shuffled(v.target, random);
+    const Similarity motion = Similarity::random(random);
+    v.target = motion.apply(v.target);
+    EXPECT_GAP_BELOW(ks::testing::max_gap(base, retarget(v, gpu(), options), motion, diagonal()), kFloatBar)
+        << label(options) << ", " << motion.label;
+  }
 }
 
 TEST_F(InvarianceRealData, ThreadsBatchSizesAndShardsDoNotChangeTheResult) {
   auto backend = ks::make_cpu_backend();
-  const ks::JobResult base = retarget(untouched(), *backend, {});
+  const ks::JobResult base = retarget(untouched(), *backend, mapping());
   ks::ThreadPool& pool = ks::ThreadPool::instance();
   pool.set_threads(1);
-  const ks::JobResult one_thread = retarget(untouched(), *backend, {});
+  const ks::JobResult one_thread = retarget(untouched(), *backend, mapping());
   pool.set_threads(0);
   EXPECT_GAP_BELOW(ks::testing::max_gap(base, one_thread, {}, diagonal()), kExact) << "1 thread";
   for (const int batch : {1, 7, 32}) {
-    ks::JobOptions o;
+    ks::JobOptions o = mapping();
     o.batch_size = batch;
     EXPECT_GAP_BELOW(ks::testing::max_gap(base, retarget(untouched(), *backend, o), {}, diagonal()), kExact)
         << "batch " << batch;
@@ -197,7 +198,7 @@ TEST_F(InvarianceRealData, ThreadsBatchSizesAndShardsDoNotChangeTheResult) {
   const int total = base.shape_count;
   ks::JobResult joined;
   for (int s = 0; s < 3; ++s) {
-    ks::JobOptions o;
+    ks::JobOptions o = mapping();
     o.first_shape = s * total / 3;
     o.end_shape = (s + 1) * total / 3;
     ks::JobResult part = retarget(untouched(), *backend, o);
@@ -223,9 +224,9 @@ TEST(InvarianceSameTopology, TheBundledExampleUnderASimilarityGivesTheSameResult
   ASSERT_EQ(base.failed_count(), 0);
   std::mt19937 random(35);
   const Similarity motion = Similarity::random(random);
-  EXPECT_GAP_BELOW(ks::testing::max_gap(base, run(source, motion.apply(ks::testing::shuffled(target, random))), motion,
-                                        diagonal),
-                   kReferenceBar)
+  EXPECT_GAP_BELOW(
+      ks::testing::max_gap(base, run(source, motion.apply(ks::testing::shuffled(target, random))), motion, diagonal),
+      kReferenceBar)
       << "target: " << motion.label;
   const Similarity source_motion = Similarity::random(random);
   EXPECT_GAP_BELOW(ks::testing::max_gap(base, run(source_motion.apply(source), target), {}, diagonal), kReferenceBar)

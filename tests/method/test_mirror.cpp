@@ -114,6 +114,7 @@ TEST(Mirror, AOneSidedExampleStandsForTheOtherSide) {
   auto backend = ks::make_reference_backend();
   auto right_of = [&](bool mirror) {
     ks::JobOptions options;
+    options.correction = ks::Correction::mapping;  // the chain, which reproduces the mirrored example
     options.mirror = mirror ? ks::MirrorUse::own_shape : ks::MirrorUse::off;
     const ks::JobResult r = ks::run_retarget(source, "s", target, "t", names, &one, nullptr, *backend, options);
     for (const auto& s : r.shapes)

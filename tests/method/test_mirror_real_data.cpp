@@ -7,7 +7,6 @@
 // shape had a vertex 15.4% of the diagonal off (cheekPuff; EVALUATION.md).
 #include <gtest/gtest.h>
 
-
 #include "compute/kernels.h"
 #include "host/analysis/evaluate.h"
 #include "host/method/pipeline.h"
@@ -25,6 +24,7 @@ TEST(MirrorRealData, BlendOfAnExampleAndItsMirrorImageMakesNoSpike) {
   auto backend = ks::make_reference_backend();
   ks::JobOptions options;
   options.examples = {"mouthLeft", "jawOpen", "jawLeft", "mouthSmileLeft", "noseSneerRight"};
+  options.correction = ks::Correction::mapping;  // the mirrored examples join the mappings' blend
   options.mirror = ks::MirrorUse::blend;
   const ks::JobResult result = ks::run_retarget(pair.source, pair.source_path, pair.target, pair.target_path, names,
                                                 nullptr, &solved.correspondence, *backend, options);
@@ -37,7 +37,8 @@ TEST(MirrorRealData, BlendOfAnExampleAndItsMirrorImageMakesNoSpike) {
   const ks::Evaluation e =
       ks::evaluate(ks::result_set(pair.target, result), "result", pair.target, pair.target_path, pair.pairs, eval);
   EXPECT_EQ(e.scored_count(), 42);
-  keysmith::testing::record("measured", "suggested five, --mirror blend: held-out mean ", e.mean_of_means(), "%, worst vertex ", e.worst_vertex(), "% (", e.worst_shape(), ")");
+  keysmith::testing::record("measured", "suggested five, --mirror blend: held-out mean ", e.mean_of_means(),
+                            "%, worst vertex ", e.worst_vertex(), "% (", e.worst_shape(), ")");
   // Uncoupled: 7.43% (mouthClose; plain transfer 7.20%); coupled: 15.42% (cheekPuff).
   EXPECT_LT(e.worst_vertex(), 9.0);
   EXPECT_LT(e.mean_of_means(), 0.50);  // uncoupled 0.4776, coupled 0.5447

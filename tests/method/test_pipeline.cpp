@@ -3,6 +3,8 @@
 // learned from examples, translation anchoring and per-shape failure.
 #include <gtest/gtest.h>
 
+#include <cmath>
+
 #include "compute/kernels.h"
 #include "host/method/pipeline.h"
 #include "tests/support/synthetic_face.h"
@@ -135,14 +137,52 @@ TEST(Pipeline, TrainingExpressionsComeBackExactly) {
     target.shapes.push_back(t);
   }
   const ks::Regions regions_ul = upper_lower_regions(target.neutral);
+  for (const ks::Correction correction : {ks::Correction::amplitude, ks::Correction::mapping, ks::Correction::both}) {
+    ks::JobOptions options;
+    options.correction = correction;
+    const ks::JobResult r =
+        ks::run_retarget(source, "s", target, "t", same_names(target.names), &regions_ul, nullptr, *backend, options);
+    EXPECT_EQ(r.example_names, (std::vector<std::string>{"exprA", "exprB", "exprC"}));
+    for (size_t m = 0; m < target.names.size(); ++m) {
+      const auto& shape = find(r, target.names[m]);
+      EXPECT_TRUE(shape.training);
+      // The mapping chain gives the example back (f_M applied to s_M); the
+      // amplitude alone runs no chain to check.
+      if (ks::uses_mapping(correction))
+        EXPECT_LT(shape.training_error, 1e-6) << target.names[m];
+      else
+        EXPECT_TRUE(std::isnan(shape.training_error)) << target.names[m];
+      EXPECT_EQ(shape.X, target.shapes[m]) << ks::to_string(correction);  // written as the artist made it
+    }
+  }
+}
+
+// A character that moves half as far as its source: the examples are half
+// the plain transfer, and so is every other shape of the truth. The
+// amplitude learns it where the examples move (shrunk toward plain
+// transfer's amplitude where they move little); the mappings cannot: a
+// per-triangle rotation and stretch blended per region is no scale of the
+// displacement.
+TEST(Pipeline, TheAmplitudeLearnsHowFarTheCharacterMoves) {
+  const ks::BlendshapeSet source = make_source(21);
+  ks::BlendshapeSet target;
+  target.neutral = ks::testing::proportioned_target(source.neutral);
+  auto backend = ks::make_reference_backend();
+  const ks::JobResult plain = ks::run_transfer(source, "s", target, "t", {}, nullptr, *backend, {});
+  const auto half = [&](const std::string& name) {
+    return Eigen::MatrixXd(target.neutral.V + 0.5 * (find(plain, name).X - target.neutral.V));
+  };
+  for (const std::string name : {"exprA", "exprB", "exprC"}) {
+    target.names.push_back(name);
+    target.shapes.push_back(half(name));
+  }
   const ks::JobResult r =
-      ks::run_retarget(source, "s", target, "t", same_names(target.names), &regions_ul, nullptr, *backend, {});
-  EXPECT_EQ(r.example_names, (std::vector<std::string>{"exprA", "exprB", "exprC"}));
-  for (size_t m = 0; m < target.names.size(); ++m) {
-    const auto& shape = find(r, target.names[m]);
-    EXPECT_TRUE(shape.training);
-    EXPECT_LT(shape.training_error, 1e-6) << target.names[m];
-    EXPECT_EQ(shape.X, target.shapes[m]);  // written as the artist made it
+      ks::run_retarget(source, "s", target, "t", same_names(target.names), nullptr, nullptr, *backend, {});
+  for (const std::string name : {"mixed", "mixed2"}) {
+    const double transfer_error = mean_error(find(plain, name).X, half(name));
+    const double retarget_error = mean_error(find(r, name).X, half(name));
+    EXPECT_LT(retarget_error, 0.5 * transfer_error)
+        << name << ": retarget " << retarget_error << ", transfer " << transfer_error;
   }
 }
 
@@ -155,6 +195,7 @@ TEST(Pipeline, RetargetLearnsAPerRegionStyle) {
   // one example per region, which they can reproduce.
   for (auto solve : {ks::WeightSolve::bounded, ks::WeightSolve::clamped}) {
     ks::JobOptions options;
+    options.correction = ks::Correction::mapping;
     options.weight_solve = solve;
     options.pose_space_share = 0;
     options.soft_border = 0;  // the style changes sharply at y = 0: hard borders fit it
@@ -187,6 +228,7 @@ TEST(Pipeline, RetargetLearnsAPerRegionStyle) {
   // above), and stay well below plain transfer.
   {
     ks::JobOptions options;
+    options.correction = ks::Correction::mapping;
     options.soft_border = 0;
     const ks::JobResult r =
         ks::run_retarget(source, "s", target, "t", same_names(target.names), &regions, nullptr, *backend, options);
@@ -197,6 +239,7 @@ TEST(Pipeline, RetargetLearnsAPerRegionStyle) {
   // they do less well here than hard ones, but stay well below plain transfer.
   for (double soft : {0.05, 0.3}) {
     ks::JobOptions options;
+    options.correction = ks::Correction::mapping;
     options.pose_space_share = 0;
     options.soft_border = soft;
     const ks::JobResult r =

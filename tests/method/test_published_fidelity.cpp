@@ -1,11 +1,15 @@
 // The headline rows of EVALUATION.md ("The issue's five", MakeHuman head ->
 // ICT face) are still what the code gives: plain transfer and the default
 // retarget, scored on both halves of scripts/fidelity_split.tsv with the
-// training examples and the shapes mirroring makes left out. A change that
-// moves any of these figures by more than 0.1% changes the published table:
-// rerun `bash scripts/fidelity.sh` and update EVALUATION.md and the figures
-// here together. The bar of issue "Fidelity II" that the default meets (no
-// held-out shape more than 10% worse than plain transfer) is checked as a
+// training examples and the shapes mirroring makes left out, by the honest
+// measures (where the reference moves, the relative L2 error over all
+// vertices, the drift of the still vertices, the worst vertex, the shapes
+// with vertices more than 3% off) and the secondary mean over moving
+// vertices. A change that moves any of these figures by more than 0.1%
+// changes the published table: rerun `bash scripts/fidelity.sh` and update
+// EVALUATION.md and the figures here together. The bar the default meets on
+// the test half (no held-out shape more than 10% worse than plain transfer
+// where the reference moves or by its relative L2 error) is checked as a
 // fact of its own.
 #include <gtest/gtest.h>
 
@@ -42,8 +46,9 @@ std::vector<std::string> split_half(const std::string& half) {
 }
 
 struct Figures {
-  double mean, reference_moving, worst, drift;
+  double reference_moving, relative_l2, drift, worst;
   int far_shapes;
+  double mean;  // over moving vertices (secondary)
 };
 
 void expect_figures(const ks::Evaluation& e, const Figures& published, const std::string& label) {
@@ -52,13 +57,12 @@ void expect_figures(const ks::Evaluation& e, const Figures& published, const std
   const auto expect_close = [&](double measured, double value, const char* what) {
     EXPECT_NEAR(measured / value, 1.0, 1e-3) << label << ": " << what << " " << measured << ", published " << value;
   };
-  expect_close(e.mean_of_means(), published.mean, "mean over moving vertices");
   expect_close(e.mean_of_reference_moving_means(), published.reference_moving, "mean where the reference moves");
-  if (published.worst > 0) {
-    expect_close(e.worst_vertex(), published.worst, "worst vertex");
-    expect_close(e.mean_drift(), published.drift, "drift");
-    EXPECT_EQ(e.far_shape_count(), published.far_shapes) << label << ": shapes with vertices more than 3% off";
-  }
+  expect_close(e.pooled_relative_l2(), published.relative_l2, "relative L2 error");
+  expect_close(e.mean_drift(), published.drift, "drift");
+  expect_close(e.worst_vertex(), published.worst, "worst vertex");
+  EXPECT_EQ(e.far_shape_count(), published.far_shapes) << label << ": shapes with vertices more than 3% off";
+  expect_close(e.mean_of_means(), published.mean, "mean over moving vertices");
 }
 
 }  // namespace
@@ -83,11 +87,10 @@ TEST(FidelityRealData, TheIssueSetOnMakeHumanToIctFaceIsAsEvaluationMdSays) {
   for (const auto& [example, mirrored] : retarget.mirrored) left_out.push_back(mirrored);
   ASSERT_EQ(left_out.size(), 8u);  // eyeBlink_R and mouthSmile_R are mirrored
 
-  // half -> (plain transfer, default retarget), EVALUATION.md's table; the
-  // worst vertex, far shapes and drift are published for the test half.
+  // half -> (plain transfer, default retarget), EVALUATION.md's table.
   const std::vector<std::pair<std::string, std::pair<Figures, Figures>>> published = {
-      {"validation", {{0.6136, 0.7297, 0, 0, 0}, {0.5586, 0.7302, 0, 0, 0}}},
-      {"test", {{0.6052, 0.6549, 5.45, 0.0299, 5}, {0.5249, 0.6444, 5.44, 0.0603, 4}}},
+      {"validation", {{0.7297, 55.558, 0.04977, 7.1885, 4, 0.6136}, {0.7175, 52.892, 0.04971, 6.0025, 5, 0.6065}}},
+      {"test", {{0.6549, 68.659, 0.02990, 5.4451, 5, 0.6052}, {0.6465, 67.064, 0.02967, 5.5489, 6, 0.5957}}},
   };
   for (const auto& [half, figures] : published) {
     ks::EvaluateOptions eval;
@@ -101,16 +104,15 @@ TEST(FidelityRealData, TheIssueSetOnMakeHumanToIctFaceIsAsEvaluationMdSays) {
     expect_figures(plain, figures.first, half + ", plain transfer");
     expect_figures(result, figures.second, half + ", retarget");
 
-    // No shape of the test half more than 10% worse than plain transfer, over
-    // moving vertices or where the reference moves (the validation half has
-    // one where the reference moves: eyeLookDown_L, 1.17x).
+    // No shape of the test half more than 10% worse than plain transfer
+    // where the reference moves or by its relative L2 error.
     if (half != "test") continue;
     ASSERT_EQ(plain.shapes.size(), result.shapes.size());
     for (size_t k = 0; k < result.shapes.size(); ++k) {
       const ks::ShapeScore &r = result.shapes[k], &p = plain.shapes[k];
       ASSERT_EQ(r.name, p.name);
       if (r.combination) continue;
-      EXPECT_LE(r.mean, 1.1 * p.mean) << half << ": " << r.name;
+      EXPECT_LE(r.relative_l2, 1.1 * p.relative_l2) << half << ": " << r.name;
       EXPECT_LE(r.reference_moving_mean, 1.1 * p.reference_moving_mean) << half << ": " << r.name;
     }
   }

@@ -20,8 +20,7 @@ const std::vector<std::string> kExamples = {"jawOpen", "eyeBlink_L", "mouthSmile
 const std::vector<std::string> kHeldOut = {"eyeBlink_R", "mouthSmile_R", "jawLeft",      "mouthFunnel",
                                            "browDown_L", "mouthClose",   "cheekSquint_L"};
 
-#define REQUIRE_DATA() \
-  REQUIRE_TEST_DATA(std::filesystem::exists(kData + "/ict/ict.glb"))
+#define REQUIRE_DATA() REQUIRE_TEST_DATA(std::filesystem::exists(kData + "/ict/ict.glb"))
 
 const ks::ShapeResult& find(const ks::JobResult& r, const std::string& name) {
   for (const auto& s : r.shapes)
@@ -42,6 +41,7 @@ TEST(RealData, IctIdentityToFullHead) {
   options.only = kExamples;
   options.only.insert(options.only.end(), kHeldOut.begin(), kHeldOut.end());
   options.examples = kExamples;
+  options.correction = ks::Correction::mapping;  // the chain, on a full head: its examples come back
 
   const ks::JobResult plain =
       ks::run_transfer(source, source_path, reference, target_path, names, nullptr, *backend, options);
@@ -79,7 +79,9 @@ TEST(RealData, IctIdentityToFullHead) {
   ks::BlendshapeSet still = reference;  // "no motion": every shape left at the neutral
   for (auto& X : still.shapes) X = reference.neutral.V;
   const double no_motion = ks::evaluate(still, "neutral", reference, target_path, std::nullopt, eval).mean_of_means();
-  keysmith::testing::record("measured", "ICT identity000 -> ict.glb, held-out mean error (% of diagonal): transfer ", e_plain.mean_of_means(), ", retarget ", e_styled.mean_of_means(), ", no motion ", no_motion);
+  keysmith::testing::record("measured", "ICT identity000 -> ict.glb, held-out mean error (% of diagonal): transfer ",
+                            e_plain.mean_of_means(), ", retarget ", e_styled.mean_of_means(), ", no motion ",
+                            no_motion);
   RecordProperty("transfer_percent", std::to_string(e_plain.mean_of_means()));
   RecordProperty("retarget_percent", std::to_string(e_styled.mean_of_means()));
   // Both land far closer to the artist's shapes than doing nothing.

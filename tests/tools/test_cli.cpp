@@ -371,20 +371,27 @@ TEST_F(Cli, NumericOptionsNameTheRangeAndTheValue) {
 TEST_F(Cli, RegionsCommandWritesTheRegionsRetargetUses) {
   const CliRun regions = run("regions --target " + kExample + "/target.glb --out " + path("regions.txt"));
   ASSERT_EQ(regions.code, 0) << regions.err;
-  const std::string given = retarget_example("--regions " + path("regions.txt"), "given.glb");
+  // The mappings use the regions (the amplitude does not).
+  const std::string given = retarget_example("--correction mapping --regions " + path("regions.txt"), "given.glb");
   ASSERT_FALSE(given.empty());
-  EXPECT_EQ(retarget_example("--regions auto", "automatic.glb"), given);
-  EXPECT_EQ(retarget_example("--region-count 18", "counted.glb"), given);
+  EXPECT_EQ(retarget_example("--correction mapping --regions auto", "automatic.glb"), given);
+  EXPECT_EQ(retarget_example("--correction mapping --region-count 18", "counted.glb"), given);
 }
 
-// Without --regions, retarget blends over one region (JobOptions::
+// Without --regions, the mappings blend over one region (JobOptions::
 // automatic_regions, EVALUATION.md): the same bytes as --regions one, and not
-// those of automatic regions.
-TEST_F(Cli, RetargetUsesOneRegionByDefault) {
+// those of automatic regions. Without --correction, retarget scales plain
+// transfer by the examples' amplitude: the same bytes as --correction
+// amplitude, and neither the mappings' nor plain transfer's.
+TEST_F(Cli, RetargetUsesOneRegionAndTheAmplitudeByDefault) {
+  const std::string mapping = retarget_example("--correction mapping", "mapping.glb");
+  ASSERT_FALSE(mapping.empty());
+  EXPECT_EQ(retarget_example("--correction mapping --regions one", "one.glb"), mapping);
+  EXPECT_NE(retarget_example("--correction mapping --regions auto", "automatic.glb"), mapping);
   const std::string plain = retarget_example("", "default.glb");
-  ASSERT_FALSE(plain.empty());
-  EXPECT_EQ(retarget_example("--regions one", "one.glb"), plain);
-  EXPECT_NE(retarget_example("--regions auto", "automatic.glb"), plain);
+  EXPECT_EQ(retarget_example("--correction amplitude", "amplitude.glb"), plain);
+  EXPECT_NE(plain, mapping);
+  EXPECT_NE(retarget_example("--correction both", "both.glb"), plain);
 }
 
 // The target's context comes back in the output: heads scaled to metres and
@@ -500,8 +507,8 @@ TEST_F(Cli, EnvironmentSettingsAreParsedLikeOptions) {
   const CliRun threads = run(transfer + " --threads 100000");
   EXPECT_EQ(threads.code, 1) << threads.err;
   EXPECT_NE(threads.err.find("--threads needs a whole number from 1 to "), std::string::npos) << threads.err;
-  const CliRun fine = run_binary("env KEYSMITH_THREADS=1 KEYSMITH_PROGRESS_SECONDS=0.5 " KEYSMITH_BINARY, transfer,
-                                 dir_);
+  const CliRun fine =
+      run_binary("env KEYSMITH_THREADS=1 KEYSMITH_PROGRESS_SECONDS=0.5 " KEYSMITH_BINARY, transfer, dir_);
   EXPECT_EQ(fine.code, 0) << fine.err;
 }
 
