@@ -2,7 +2,9 @@
 # The benchmark matrix of BENCHMARKS.md: on the full ICT head, each backend
 # with ICT's 57 expressions and with 1,000 and 10,000 generated expressions,
 # transfer and retarget, one process per job (so each peak memory is that
-# job's), and the start-up of a short command.
+# job's), and the start-up of a short command. "retarget" is the default
+# (the amplitude on plain transfer); "mapping" is retarget with --correction
+# mapping (the paper's per-triangle mappings, pose-space share 0.5).
 #   bash scripts/bench.sh [OUT_DIR]     (needs a build; the characters from data/, or $KEYSMITH_DATA)
 # Set BACKENDS (default "cpu vulkan reference") or SIZES (default
 # "arkit generated:1000 generated:10000") to run part of it; the reference
@@ -23,9 +25,10 @@ echo "== start-up: keysmith --help, $(echo "($(date +%s.%N) - $start) * 1000 / 5
 for backend in ${BACKENDS:-cpu vulkan reference}; do
   for shapes in ${SIZES:-arkit generated:1000 generated:10000}; do
     [ "$backend" = reference ] && [ "$shapes" = generated:10000 ] && continue
-    for command in transfer retarget; do
+    for command in transfer retarget mapping; do
       echo "== $backend, $shapes, $command"
-      build/tools/bench --backend "$backend" --shapes "$shapes" --command "$command" \
+      if [ "$command" = mapping ]; then set -- --command retarget --correction mapping; else set -- --command "$command"; fi
+      build/tools/bench --backend "$backend" --shapes "$shapes" "$@" \
         --json "$out/${backend}_${shapes/:/_}_${command}.json"
     done
   done

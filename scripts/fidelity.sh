@@ -204,7 +204,7 @@ more_examples() {
   local covered
   covered="$(target_names "$ten"),$(mirrored_of "$out/more-10.json")"
   echo "# more examples: the issue's five, then suggest --have's next picks ($ten)"
-  echo "# held-out shapes none of the ten covers: count, mean, where the reference moves, worst, >3%, drift"
+  echo "# held-out shapes none of the ten covers: count, where the reference moves, rel. L2, scaled, scale, drift, worst, >3%, mean"
   for half in validation test; do
     local other=$validation_targets
     [ $half = validation ] && other=$test_targets
@@ -241,19 +241,19 @@ fidelity_pair ict-mh $D/ict/ict_identity000.glb $D/makehuman/makehuman_head.glb 
 spike_half() { awk -F'\t' -v want="$1" '!/^#/ && $1 == want {out = out (out ? "," : "") $2} END {print out}' \
   scripts/fidelity_split_spikes.tsv; }
 spike_score() {  # LABEL RESULT EXCLUDE
-  local validation
-  validation=$($K evaluate --result "$2" --reference "$target" --exclude "$3,$(spike_half test)" |
-    awk '/mean over shapes/ {n = $4; m = $5} /reference moves/ {r = $8 + 0} END {printf "%2d %.4f %.4f", n, m, r}')
+  $K evaluate --result "$2" --reference "$target" --exclude "$3,$(spike_half test)" \
+    --report "${2%.glb}-validation.json" > /dev/null
   $K evaluate --result "$2" --reference "$target" --exclude "$3,$(spike_half validation)" \
     --report "${2%.glb}-test.json" > /dev/null
-  printf '%-44s %-17s %s\n' "$1" "$validation" "$(report_scores "${2%.glb}-test.json")"
+  printf '%-44s %-28s %s\n' "$1" "$(brief_scores "${2%.glb}-validation.json")" "$(report_scores "${2%.glb}-test.json")"
 }
 spikes() {
   source=$D/ict/ict_face.glb target=$D/ict/ict.glb
   local examples=jawOpen,eyeBlink_L,mouthSmile_L,mouthPucker,browInnerUp_L mirrored
   local common=(--source "$source" --target "$target" --markers scripts/markers_ict_face_to_head.txt --backend cpu --quiet)
   echo "# spikes: ICT face -> ICT full head; retarget examples $examples"
-  printf '%-44s %-17s %s\n' method "valid. (ref)" "test  (ref, worst, >3%, drift)"
+  printf '%-44s %-28s %s\n' method "validation (ref, rel. L2, drift)" \
+    "test (ref, rel. L2, scaled, scale, drift, worst, >3%, mean over moving)"
   for keep in 0 0.01; do
     local corr=(--correspondence "$out/spikes-keep-$keep.corr" --keep-rest "$keep")
     $K transfer "${common[@]}" "${corr[@]}" --out "$out/spikes-transfer-keep-$keep.glb" > /dev/null

@@ -60,7 +60,8 @@ ks::cli::CommandSpec bench_spec() {
        "mixes of them plus the 5 training expressions"},
       {"command", "transfer|retarget|both", "which jobs to time (default both)"},
       {"batch", "B", "shapes per kernel batch (default 32)"},
-      {"pose-space", "S", "retarget's pose-space share, as keysmith --pose-space (default 0.5)"},
+      {"correction", "amplitude|mapping|both", "what retarget learns, as keysmith --correction (default amplitude)"},
+      {"pose-space", "S", "the mappings' pose-space share, as keysmith --pose-space (default 0.5)"},
       {"regions", "one|auto",
        "retarget's regions, as keysmith --regions: one region (default) or\n"
        "18 automatic regions with soft borders"},
@@ -193,6 +194,11 @@ int main(int argc, char** argv) {
       throw ks::cli::UsageError("--command must be transfer, retarget or both");
     ks::JobOptions job;
     if (auto b = o.get_int("batch", 1, 1024)) job.batch_size = *b;  // as keysmith's --batch
+    try {
+      job.correction = ks::parse_correction(o.get("correction").value_or("amplitude"));
+    } catch (const std::invalid_argument& e) {
+      throw ks::cli::UsageError(e.what());
+    }
     if (auto share = o.get_number("pose-space", 0.0, 1.0)) job.pose_space_share = *share;
     const std::string regions = o.get("regions").value_or("one");
     if (!ks::cli::is_region_keyword(regions)) throw ks::cli::UsageError("--regions must be one or auto");
@@ -234,6 +240,7 @@ int main(int argc, char** argv) {
     report["target_vertices"] = target.vertex_count();
     report["target_triangles"] = target.triangle_count();
     report["batch"] = job.batch_size;
+    report["correction"] = ks::to_string(job.correction);
     report["read_inputs_seconds"] = read_seconds;
     std::printf("backend %s, %d shapes onto %d vertices / %d triangles, batch %d, huge pages %s\n",
                 backend->name().c_str(), source->shape_count(), target.vertex_count(), target.triangle_count(),

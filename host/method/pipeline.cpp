@@ -531,7 +531,7 @@ PreparedRetarget::PreparedRetarget(const ShapeSource& source, const TargetModel&
   const Regions regions = retarget_regions(given_regions, tm, training, options, clock);
   result.region_count = regions.count;
   result.notes.push_back("regions: " + regions.source + " (" + std::to_string(regions.count) + ")");
-  s.trained = train_mappings(training, source, s.transfer, tm, backend, clock);
+  s.trained = train_mappings(training, source, s.transfer, tm, backend, clock, uses_mapping(options.correction));
   append(result.notes, s.trained.notes);
 
   // §3: the region model, once; §4-§5 on the backend's chain.

@@ -141,7 +141,7 @@ TrainingSet select_training_set(const ShapeSource& source, const BlendshapeSet& 
 }
 
 TrainedMappings train_mappings(const TrainingSet& set, const ShapeSource& source, DeformationTransfer& transfer,
-                               const TargetModel& model, KernelBackend& backend, StageClock& clock) {
+                               const TargetModel& model, KernelBackend& backend, StageClock& clock, bool decompose) {
   std::vector<Eigen::MatrixXd> shapes;
   for (const TrainingExample& e : set.examples) shapes.push_back(source.shape(e.source_index));
   TrainedMappings out;
@@ -156,6 +156,7 @@ TrainedMappings train_mappings(const TrainingSet& set, const ShapeSource& source
   // head) are freed before the next's are made, so the memory is reused
   // instead of fresh for every example (fresh pages fault in at about 10 us
   // each on virtual machines).
+  if (!decompose) return out;
   out.maps = clock.time("training", [&] {
     MappingDecomposition maps;
     for (int m = 0; m < set.size(); ++m) {

@@ -85,8 +85,10 @@ struct TrainedMappings {
 };
 
 // Transfers each example's source expression (read from `source`), forms f_M
-// against the artist's shape and decomposes it, on `backend`.
+// against the artist's shape and decomposes it, on `backend`; without
+// `decompose` (the amplitude alone needs only s_M) `maps` stays empty.
 TrainedMappings train_mappings(const TrainingSet& set, const ShapeSource& source, DeformationTransfer& transfer,
-                               const TargetModel& model, KernelBackend& backend, StageClock& clock);
+                               const TargetModel& model, KernelBackend& backend, StageClock& clock,
+                               bool decompose = true);
 
 }  // namespace keysmith
