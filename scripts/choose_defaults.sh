@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# The retarget defaults chosen on the validation half only (EVALUATION.md,
-# "How the defaults were chosen"): MakeHuman head -> ICT face with the issue's
+# The per-triangle mappings' own defaults (retarget --correction mapping; the
+# default correction is chosen by scripts/defaults_rule.py), chosen on the
+# validation half only (EVALUATION.md, "How the defaults were chosen"): MakeHuman head -> ICT face with the issue's
 # five examples, every region count and soft-border width of the grid, scored
 # on the validation half of scripts/fidelity_split.tsv (the mirrored shapes
 # and the training examples left out): the mean held-out error and the drift
@@ -41,7 +42,7 @@ echo "plain transfer: validation shapes, mean, drift, where the reference moves:
 printf '%-8s %-8s %-10s %-10s %s\n' regions soft "mean" "drift" "where the reference moves"
 for count in ${COUNTS:-18 36 72 128}; do
   for soft in ${SOFTS:-0 0.1 0.2 0.3 0.5}; do
-    $K retarget "${common[@]}" --examples $examples --region-count "$count" --soft-border "$soft" \
+    $K retarget "${common[@]}" --correction mapping --examples $examples --region-count "$count" --soft-border "$soft" \
       --out "$out/r-$count-$soft.glb" > /dev/null
     read -r _ mean drift reference_moving <<< "$(validation "$out/r-$count-$soft.glb")"
     printf '%-8s %-8s %-10s %-10s %s\n' "$count" "$soft" "$mean" "$drift" "$reference_moving"
@@ -51,7 +52,7 @@ printf '%-10s %-30s %s\n' keep-rest "transfer mean, drift, ref. moves" "retarget
 for keep in ${KEEPS:-0 0.01 0.02 0.04}; do
   corr=(--correspondence "$out/mh-ict_face-keep-$keep.corr" --keep-rest "$keep")
   $K transfer "${base[@]}" "${corr[@]}" --out "$out/t-keep-$keep.glb" > /dev/null
-  $K retarget "${base[@]}" "${corr[@]}" --examples $examples --out "$out/r-keep-$keep.glb" > /dev/null
+  $K retarget "${base[@]}" --correction mapping "${corr[@]}" --examples $examples --out "$out/r-keep-$keep.glb" > /dev/null
   read -r _ tmean tdrift tref <<< "$(validation "$out/t-keep-$keep.glb")"
   read -r _ rmean rdrift rref <<< "$(validation "$out/r-keep-$keep.glb")"
   printf '%-10s %-30s %s\n' "$keep" "$tmean $tdrift $tref" "$rmean $rdrift $rref"
@@ -74,7 +75,7 @@ printf '%-10s %-38s %s\n' keep-rest "transfer mean, drift, worst, ref. moves" "r
 for keep in ${KEEPS:-0 0.01 0.02 0.04}; do
   corr=(--correspondence "$out/spikes-keep-$keep.corr" --keep-rest "$keep")
   $K transfer "${spike[@]}" "${corr[@]}" --out "$out/st-keep-$keep.glb" > /dev/null
-  $K retarget "${spike[@]}" "${corr[@]}" --examples $spike_examples --out "$out/sr-keep-$keep.glb" > /dev/null
+  $K retarget "${spike[@]}" --correction mapping "${corr[@]}" --examples $spike_examples --out "$out/sr-keep-$keep.glb" > /dev/null
   read -r _ tmean tdrift tworst tref <<< "$(spike_validation "$out/st-keep-$keep.glb")"
   read -r _ rmean rdrift rworst rref <<< "$(spike_validation "$out/sr-keep-$keep.glb")"
   printf '%-10s %-38s %s\n' "$keep" "$tmean $tdrift $tworst $tref" "$rmean $rdrift $rworst $rref"
@@ -91,11 +92,11 @@ three_halves() {  # LABEL RETARGET-OPTIONS...
   local label=$1 tag
   shift
   tag=$(echo "$*" | tr -c 'a-z0-9.\n' '_')
-  $K retarget "${common[@]}" --examples $examples "$@" --out "$out/h-issue-$tag.glb" > /dev/null
+  $K retarget "${common[@]}" --correction mapping --examples $examples "$@" --out "$out/h-issue-$tag.glb" > /dev/null
   read -r _ imean idrift iref <<< "$(validation "$out/h-issue-$tag.glb")"
-  $K retarget "${common[@]}" --examples $suggested "$@" --out "$out/h-suggest-$tag.glb" > /dev/null
+  $K retarget "${common[@]}" --correction mapping --examples $suggested "$@" --out "$out/h-suggest-$tag.glb" > /dev/null
   read -r _ smean sdrift sref <<< "$(exclude=$suggested_exclude validation "$out/h-suggest-$tag.glb")"
-  $K retarget "${spike[@]}" --correspondence "$out/spikes-keep-0.01.corr" --keep-rest 0.01 --examples $spike_examples \
+  $K retarget "${spike[@]}" --correction mapping --correspondence "$out/spikes-keep-0.01.corr" --keep-rest 0.01 --examples $spike_examples \
     "$@" --out "$out/h-spike-$tag.glb" > /dev/null
   read -r _ pmean pdrift _ pref <<< "$(spike_validation "$out/h-spike-$tag.glb")"
   printf '%-34s %-22s %-22s %-22s %s\n' "$label" "$imean $idrift $iref" "$smean $sdrift $sref" "$pmean $pdrift $pref" \

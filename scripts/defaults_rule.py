@@ -2,10 +2,11 @@
 """The retarget defaults by one stated rule (EVALUATION.md, "How the defaults
 were chosen"), on the validation halves of the shared pairs:
 
-  1. no honest measure worse than plain transfer on any half beyond that
-     half's noise: the mean where the reference moves and the relative L2
-     error over all vertices (ratio <= 1 + one standard error of the mean
-     per-shape ratio), the drift of the still vertices (ratio <= 1.5);
+  1. no honest measure worse than plain transfer on any half: the mean
+     where the reference moves not at all (ratio <= 1), the relative L2
+     error over all vertices not beyond that half's noise (ratio <= 1 + one
+     standard error of the mean per-shape ratio), the drift of the still
+     vertices not beyond 1.5 times;
   2. of the candidates that pass, the largest gain where the reference
      moves (the lowest mean ratio over the halves).
 
@@ -190,7 +191,7 @@ def main():
             row = {"ref": m["ref"] / base["ref"], "rel": m["rel"] / base["rel"], "drift": m["drift"] / base["drift"],
                    "se_ref": se_ref, "se_rel": se_rel, "worse": max(worse_ref, worse_rel),
                    "moving": m["moving"] / base["moving"], "worst": m["worst"], "scale": m["scale"]}
-            row["pass"] = (row["ref"] <= 1 + se_ref and row["rel"] <= 1 + se_rel and row["drift"] <= 1.5)
+            row["pass"] = row["ref"] <= 1.0 and row["rel"] <= 1 + se_rel and row["drift"] <= 1.5
             rows.setdefault(label, {})[h.label] = row
             print(f"  {label:40s} ref {row['ref']:.3f}x (se {se_ref:.3f})  rel. L2 {row['rel']:.3f}x (se {se_rel:.3f})"
                   f"  drift {row['drift']:.2f}x  moving {row['moving']:.3f}x  worst {m['worst']:.2f}%"
@@ -207,7 +208,7 @@ def main():
     if ranked and not ranked[0][0]:
         print(f"chosen: {ranked[0][2]}")
     else:
-        print("chosen: none passes; plain transfer's weights stand")
+        print("chosen: none passes; plain transfer stands")
 
 
 if __name__ == "__main__":

@@ -1,0 +1,112 @@
+#!/usr/bin/env python3
+"""Variants of the amplitude prior (docs/method.md, "Amplitude"), scored on the
+validation halves of scripts/defaults_rule.py, for EVALUATION.md ("How the
+defaults were chosen"). Each variant scales plain transfer's displacements
+by a per-vertex alpha made from the examples' num_v = sum <a, s> and
+den_v = sum |s|^2 (k = mean den):
+
+  global             alpha = the examples' one least-squares scale
+  to global          alpha_v = (num_v + k global) / (den_v + k)
+  to one             alpha_v = (num_v + k) / (den_v + k)
+  neighbourhood      alpha_v = (num_v + k beta_v) / (den_v + k), beta_v = (N_v + k2) / (D_v + k2),
+                     N, D Gaussian sums (sigma 0.1 diagonal) over sampled vertices (the shipped
+                     model diffuses them over the surface instead: keysmith retarget itself)
+
+in numpy, through the keysmith Python module, on the transfers that
+defaults_rule.py saved. Run defaults_rule.py first (its --out folder):
+
+  PYTHONPATH=build/python /usr/bin/python3 scripts/amplitude_variants.py [--out out/defaults_rule] [--half validation]
+"""
+import argparse
+import json
+import os
+import sys
+
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import defaults_rule as dr  # noqa: E402
+import keysmith as ks  # noqa: E402
+
+
+def pairs_map(path):
+    out = {}
+    for line in open(path) if path else []:
+        w = line.rstrip("\n").split("\t")
+        if not line.startswith("#") and len(w) >= 2:
+            out[w[0]] = w[1].split("+")
+    return out
+
+
+def neighbourhood(X, num, den, sigma):
+    samples = np.arange(0, len(X), max(1, len(X) // 1500))
+    N, D = np.zeros(len(X)), np.zeros(len(X))
+    for c in range(0, len(X), 2000):
+        d2 = ((X[c:c + 2000, None, :] - X[None, samples, :]) ** 2).sum(-1)
+        g = np.exp(-d2 / (2 * sigma ** 2)) * (d2 <= 9 * sigma ** 2)
+        N[c:c + 2000], D[c:c + 2000] = g @ num[samples], g @ den[samples]
+    return N, D
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--out", default=os.path.join(dr.ROOT, "out", "defaults_rule"))
+    ap.add_argument("--half", default="validation", choices=["validation", "test", "all"])
+    a = ap.parse_args()
+    half = None if a.half == "all" else a.half
+    for h in dr.halves(a.out):
+        tag = h.label.replace("/", "-")
+        report = json.load(open(os.path.join(a.out, f"{tag}-c0.json")))
+        h.mirrored = [m["example"] for m in report.get("mirror", {}).get("examples", [])]
+        transfer, artist = ks.load(os.path.join(a.out, f"{tag}-transfer.glb")), ks.load(h.target)
+        default = ks.load(os.path.join(a.out, f"{tag}-c0.glb"))
+        pm, by_name = pairs_map(h.pairs), {n: i for i, n in enumerate(artist.names)}
+        names, D = list(transfer.names), np.array(transfer.deltas)
+
+        def artist_of(n):
+            return artist.deltas[by_name[n]] if n in by_name else sum(artist.deltas[by_name[p]] for p in pm[n])
+
+        examples = []
+        for e in h.examples:
+            t = pm.get(e, [e]) if h.pairs else [e]
+            examples.append(e if e in names else (t[0] if len(t) == 1 else e))
+        ex = [names.index(e) for e in examples]
+        S, A = D[ex], np.array([artist_of(e) for e in examples])
+        base = dr.measures(ks.evaluate(transfer, h.target, pairs=h.pairs or "", exclude=exclusions(h, half))["result"])
+        num, den = (S * A).sum(axis=(0, 2)), (S * S).sum(axis=(0, 2))
+        k, glob = den.mean(), (S * A).sum() / (S * S).sum()
+        X = np.array(transfer.vertices)
+        N, Dn = neighbourhood(X, num, den, 0.1 * np.linalg.norm(X.max(0) - X.min(0)))
+        beta = (N + Dn.mean()) / (Dn + Dn.mean())
+        variants = {
+            f"global ({glob:.3f})": np.full(len(num), glob),
+            "to global": (num + k * glob) / (den + k),
+            "to one": (num + k) / (den + k),
+            "neighbourhood": (num + k * beta) / (den + k),
+        }
+        print(f"# {h.label}, {a.half} half, {base['n']} shapes: ratios to plain transfer")
+        mirrored = {n: default.deltas[list(default.names).index(n)] for n in h.mirrored if n in default.names}
+        for label, alpha in variants.items():
+            scaled = D * np.clip(alpha, 0, 3)[None, :, None]
+            for i in ex:
+                scaled[i] = artist_of(names[i])
+            for n, d in mirrored.items():
+                scaled[names.index(n)] = d
+            shapes = ks.Blendshapes(transfer.vertices, transfer.triangles, names, scaled)
+            m = dr.measures(ks.evaluate(shapes, h.target, pairs=h.pairs or "", exclude=exclusions(h, half))["result"])
+            worse = sum(1 for n, b in base["per_shape"].items()
+                        if m["per_shape"][n][0] > 1.1 * b[0] or m["per_shape"][n][1] > 1.1 * b[1])
+            print(f"  {label:18s} where the reference moves {m['ref'] / base['ref']:.3f}x  relative L2 "
+                  f"{m['rel'] / base['rel']:.3f}x  drift {m['drift'] / base['drift']:.2f}x  >10% worse {worse}")
+
+
+def exclusions(h, half):
+    exclude = dr.target_names(h.pairs, h.examples)
+    if half is not None:
+        other = "test" if half == "validation" else "validation"
+        exclude += h.mirrored + dr.split_half(h.split, other, h.split_column)
+    return exclude
+
+
+if __name__ == "__main__":
+    sys.exit(main())
