@@ -12,6 +12,20 @@ den_v = sum |s|^2 (k = mean den):
                      N, D Gaussian sums (sigma 0.1 diagonal) over sampled vertices (the shipped
                      model diffuses them over the surface instead: keysmith retarget itself)
 
+and three that go past one scale per vertex:
+
+  span (3x3 map)     per vertex the 3x3 map L = (sum a s^T + k/3 global I)(sum s s^T + k/3 I)^-1
+                     (the examples' motion as a linear map of the transfer's, limited to
+                     the directions they span, shrunk toward global I)
+
+  per-shape weights  each shape's num and den weighted by its region weights (the
+                     examples it resembles count more; the default's report), then as
+                     "neighbourhood" with the shipped prior
+  gated mappings     the default plus the mappings' correction (c1: --correction
+                     mapping), each vertex's share g = |d|^2 / (|d|^2 + (0.002 diagonal)^2)
+                     of it, d the vertex's transferred displacement, so that no
+                     correction reaches a vertex the shape does not move
+
 in numpy, through the keysmith Python module, on the transfers that
 defaults_rule.py saved. Run defaults_rule.py first (its --out folder):
 
@@ -78,16 +92,42 @@ def main():
         X = np.array(transfer.vertices)
         N, Dn = neighbourhood(X, num, den, 0.1 * np.linalg.norm(X.max(0) - X.min(0)))
         beta = (N + Dn.mean()) / (Dn + Dn.mean())
+        alpha_default = recovered_scale(D, np.array(default.deltas), names, ex + [names.index(n) for n in h.mirrored
+                                                                                  if n in names])
         variants = {
             f"global ({glob:.3f})": np.full(len(num), glob),
             "to global": (num + k * glob) / (den + k),
             "to one": (num + k) / (den + k),
             "neighbourhood": (num + k * beta) / (den + k),
         }
+        weights = {s["name"]: np.array(s["region_weights"][0][:len(ex)]) for s in report["shapes"]
+                   if "region_weights" in s}
+        mapping = ks.load(os.path.join(a.out, f"{tag}-c1.glb"))
+        diagonal = np.linalg.norm(X.max(0) - X.min(0))
+
+        def per_shape(i):  # the examples weighted by the shape's region weights
+            w = weights.get(names[i])
+            if w is None or w.sum() <= 0:
+                return np.clip(variants["neighbourhood"], 0, 3)[:, None] * D[i]
+            w = w / w.sum() * len(w)
+            nx, dx = (w[:, None] * (S * A).sum(2)).sum(0), (w[:, None] * (S * S).sum(2)).sum(0)
+            return np.clip((nx + k * beta) / (dx + k), 0, 3)[:, None] * D[i]
+
+        def gated(i):  # the default plus the mappings' correction where the shape moves
+            d2 = (D[i] ** 2).sum(1)
+            g = d2 / (d2 + (0.002 * diagonal) ** 2)
+            return alpha_default[:, None] * D[i] + g[:, None] * (np.array(mapping.deltas[i]) - D[i])
+
         print(f"# {h.label}, {a.half} half, {base['n']} shapes: ratios to plain transfer")
         mirrored = {n: default.deltas[list(default.names).index(n)] for n in h.mirrored if n in default.names}
-        for label, alpha in variants.items():
-            scaled = D * np.clip(alpha, 0, 3)[None, :, None]
+        makers = {label: (lambda i, al=al: np.clip(al, 0, 3)[:, None] * D[i]) for label, al in variants.items()}
+        SA, SS = np.einsum("mvi,mvj->vij", A, S), np.einsum("mvi,mvj->vij", S, S)
+        L = (SA + k / 3 * glob * np.eye(3)) @ np.linalg.inv(SS + k / 3 * np.eye(3))
+        makers["span (3x3 map)"] = lambda i: np.einsum("vij,vj->vi", L, D[i])
+        makers["per-shape weights"] = per_shape
+        makers["gated mappings"] = gated
+        for label, make in makers.items():
+            scaled = np.array([make(i) for i in range(len(names))])
             for i in ex:
                 scaled[i] = artist_of(names[i])
             for n, d in mirrored.items():
@@ -98,6 +138,14 @@ def main():
                         if m["per_shape"][n][0] > 1.1 * b[0] or m["per_shape"][n][1] > 1.1 * b[1])
             print(f"  {label:18s} where the reference moves {m['ref'] / base['ref']:.3f}x  relative L2 "
                   f"{m['rel'] / base['rel']:.3f}x  drift {m['drift'] / base['drift']:.2f}x  >10% worse {worse}")
+
+
+def recovered_scale(D, scaled, names, skip):
+    """The default's per-vertex scale, read back from its results (scaled = alpha D)."""
+    keep = [i for i in range(len(names)) if i not in set(skip)]
+    num = sum((scaled[i] * D[i]).sum(1) for i in keep)
+    den = sum((D[i] ** 2).sum(1) for i in keep)
+    return np.where(den > 0, num / np.maximum(den, 1e-300), 1.0)
 
 
 def exclusions(h, half):
