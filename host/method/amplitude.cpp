@@ -69,7 +69,7 @@ void neighbourhood_sums(const Eigen::MatrixXd& V0, const Eigen::MatrixXi& F, con
   rhs.col(1) = mass.cwiseMax(floor).cwiseProduct(den);
   const Eigen::MatrixXd smoothed = ldlt.solve(rhs);
   if (ldlt.info() != Eigen::Success || !smoothed.allFinite()) {
-    N = num, D = den;  // no smoothing rather than none at all
+    N = num, D = den;  // the factorisation failed: each vertex's own sums stand for its neighbourhood
     return;
   }
   N = smoothed.col(0);

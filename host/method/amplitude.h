@@ -9,7 +9,8 @@
 // (EVALUATION.md, "How the defaults were chosen").
 //
 // With s_m the plain transfer's and a_m the artist's displacement of example
-// m at vertex v (the artist's own examples; mirrored ones add no evidence):
+// m at vertex v (the artist's own examples; mirrored ones are reflections of
+// them):
 //   num_v = sum_m <a_m, s_m>(v),  den_v = sum_m |s_m(v)|^2
 //   N_v, D_v = num and den diffused over the surface with a kernel of width
 //              sigma = 0.1 diagonal (one implicit heat step)
@@ -39,8 +40,11 @@ const char* to_string(Correction correction);
 inline bool uses_mapping(Correction c) { return c != Correction::amplitude; }
 inline bool uses_amplitude(Correction c) { return c != Correction::mapping; }
 
-// The Gaussian width of the neighbourhood prior (beta), times the diagonal:
-// 0.1 and 0.2 scored within 1% of each other on the validation halves.
+// The width of the neighbourhood prior's kernel (beta), times the diagonal:
+// 0.05, 0.1, 0.2 and 0.4 scored 0.955, 0.952, 0.951 and 0.955 of plain
+// transfer where the reference moves, over the four validation halves; 0.1
+// has fewer shapes more than 10% worse on the spike half than 0.2
+// (EVALUATION.md, "How the defaults were chosen").
 inline constexpr double kAmplitudeNeighbourhood = 0.1;
 // The scale is bounded: an artist's shape moving opposite to the transfer
 // gives no negative amplitude, and a vertex is never sent more than three
