@@ -121,7 +121,7 @@ run_set() {
              "mapping, 1 region, mirror blend:--correction mapping --mirror blend" \
              "both (mappings, then amplitude):--correction both"; do
     local name=${row%%:*} tag
-    tag=$(tr -c 'a-z0-9\n' '-' <<< "${row#*:}")
+    tag=$(sed -e 's/--//g' -e 's/ /-/g' -e 's/\./_/g' <<< "${row#*:}")  # correction-mapping-pose-space-0_5
     # shellcheck disable=SC2086  # the row's options are words
     $K retarget "${common[@]}" --examples "$examples" ${row#*:} --out "$out/$label-$tag.glb" > /dev/null
     score "$pair" "$name" "$out/$label-$tag.glb" "$exclude" "$mirrored"
