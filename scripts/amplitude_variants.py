@@ -12,7 +12,10 @@ den_v = sum |s|^2 (k = mean den):
                      N, D Gaussian sums (sigma 0.1 diagonal) over sampled vertices (the shipped
                      model diffuses them over the surface instead: keysmith retarget itself)
 
-and three that go past one scale per vertex:
+and four that go past one scale per vertex:
+
+  normal / tangent   two scales per vertex, one for the motion along the vertex normal
+                     and one across it, each as "neighbourhood"
 
   span (3x3 map)     per vertex the 3x3 map L = (sum a s^T + k/3 global I)(sum s s^T + k/3 I)^-1
                      (the examples' motion as a linear map of the transfer's, limited to
@@ -124,6 +127,17 @@ def main():
         SA, SS = np.einsum("mvi,mvj->vij", A, S), np.einsum("mvi,mvj->vij", S, S)
         L = (SA + k / 3 * glob * np.eye(3)) @ np.linalg.inv(SS + k / 3 * np.eye(3))
         makers["span (3x3 map)"] = lambda i: np.einsum("vij,vj->vi", L, D[i])
+        normal = vertex_normals(X, np.array(transfer.triangles))
+        sn, an = (S * normal).sum(2), (A * normal).sum(2)
+        St, At = S - sn[..., None] * normal, A - an[..., None] * normal
+        a_n = shrunk(X, (sn * an).sum(0), (sn ** 2).sum(0), diagonal)
+        a_t = shrunk(X, (St * At).sum((0, 2)), (St ** 2).sum((0, 2)), diagonal)
+
+        def normal_tangent(i):
+            dn = (D[i] * normal).sum(1, keepdims=True)
+            return a_n[:, None] * dn * normal + a_t[:, None] * (D[i] - dn * normal)
+
+        makers["normal / tangent"] = normal_tangent
         makers["per-shape weights"] = per_shape
         makers["gated mappings"] = gated
         for label, make in makers.items():
@@ -138,6 +152,22 @@ def main():
                         if m["per_shape"][n][0] > 1.1 * b[0] or m["per_shape"][n][1] > 1.1 * b[1])
             print(f"  {label:18s} where the reference moves {m['ref'] / base['ref']:.3f}x  relative L2 "
                   f"{m['rel'] / base['rel']:.3f}x  drift {m['drift'] / base['drift']:.2f}x  >10% worse {worse}")
+
+
+def vertex_normals(V, F):
+    n = np.zeros_like(V)
+    face = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
+    for c in range(3):
+        np.add.at(n, F[:, c], face)
+    return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-30)
+
+
+def shrunk(X, num, den, diagonal):
+    """num / den shrunk toward the neighbourhood's scale, and that toward 1 ("neighbourhood")."""
+    k = den.mean()
+    N, D = neighbourhood(X, num, den, 0.1 * diagonal)
+    beta = (N + D.mean()) / (D + D.mean())
+    return np.clip((num + k * beta) / (den + k), 0, 3)
 
 
 def recovered_scale(D, scaled, names, skip):
