@@ -46,15 +46,6 @@ import defaults_rule as dr  # noqa: E402
 import keysmith as ks  # noqa: E402
 
 
-def pairs_map(path):
-    out = {}
-    for line in open(path) if path else []:
-        w = line.rstrip("\n").split("\t")
-        if not line.startswith("#") and len(w) >= 2:
-            out[w[0]] = w[1].split("+")
-    return out
-
-
 def neighbourhood(X, num, den, sigma):
     samples = np.arange(0, len(X), max(1, len(X) // 1500))
     N, D = np.zeros(len(X)), np.zeros(len(X))
@@ -77,7 +68,7 @@ def main():
         h.mirrored = [m["example"] for m in report.get("mirror", {}).get("examples", [])]
         transfer, artist = ks.load(os.path.join(a.out, f"{tag}-transfer.glb")), ks.load(h.target)
         default = ks.load(os.path.join(a.out, f"{tag}-c0.glb"))
-        pm, by_name = pairs_map(h.pairs), {n: i for i, n in enumerate(artist.names)}
+        pm, by_name = dr.pairs_map(h.pairs), {n: i for i, n in enumerate(artist.names)}
         names, D = list(transfer.names), np.array(transfer.deltas)
 
         def artist_of(n):
@@ -93,8 +84,8 @@ def main():
         num, den = (S * A).sum(axis=(0, 2)), (S * S).sum(axis=(0, 2))
         k, glob = den.mean(), (S * A).sum() / (S * S).sum()
         X = np.array(transfer.vertices)
-        N, Dn = neighbourhood(X, num, den, 0.1 * np.linalg.norm(X.max(0) - X.min(0)))
-        beta = (N + Dn.mean()) / (Dn + Dn.mean())
+        diagonal = np.linalg.norm(X.max(0) - X.min(0))
+        beta = neighbourhood_prior(X, num, den, diagonal)
         alpha_default = recovered_scale(D, np.array(default.deltas), names, ex + [names.index(n) for n in h.mirrored
                                                                                   if n in names])
         variants = {
@@ -106,7 +97,6 @@ def main():
         weights = {s["name"]: np.array(s["region_weights"][0][:len(ex)]) for s in report["shapes"]
                    if "region_weights" in s}
         mapping = ks.load(os.path.join(a.out, f"{tag}-c1.glb"))
-        diagonal = np.linalg.norm(X.max(0) - X.min(0))
 
         def per_shape(i):  # the examples weighted by the shape's region weights
             w = weights.get(names[i])
@@ -165,9 +155,13 @@ def vertex_normals(V, F):
 def shrunk(X, num, den, diagonal):
     """num / den shrunk toward the neighbourhood's scale, and that toward 1 ("neighbourhood")."""
     k = den.mean()
+    return np.clip((num + k * neighbourhood_prior(X, num, den, diagonal)) / (den + k), 0, 3)
+
+
+def neighbourhood_prior(X, num, den, diagonal):
+    """beta: the neighbourhood's scale (Gaussian sums, sigma 0.1 diagonal) shrunk toward 1."""
     N, D = neighbourhood(X, num, den, 0.1 * diagonal)
-    beta = (N + D.mean()) / (D + D.mean())
-    return np.clip((num + k * beta) / (den + k), 0, 3)
+    return (N + D.mean()) / (D + D.mean())
 
 
 def recovered_scale(D, scaled, names, skip):

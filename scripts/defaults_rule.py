@@ -56,15 +56,21 @@ def split_half(path, half, column):
     return names
 
 
+def pairs_map(pairs):
+    """source name -> its target shapes ("A+B" as both), from a pairs file (None: none)."""
+    out = {}
+    for line in open(pairs) if pairs else []:
+        fields = line.rstrip("\n").split("\t")
+        if not line.startswith("#") and len(fields) >= 2:
+            out[fields[0]] = fields[1].split("+")
+    return out
+
+
 def target_names(pairs, source_names):
     if pairs is None:
         return list(source_names)
-    out = []
-    for line in open(pairs):
-        fields = line.rstrip("\n").split("\t")
-        if not line.startswith("#") and len(fields) >= 2 and fields[0] in source_names:
-            out += fields[1].split("+")
-    return out
+    mapped = pairs_map(pairs)
+    return [t for name in source_names for t in mapped.get(name, [])]
 
 
 class Half:

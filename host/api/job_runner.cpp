@@ -9,6 +9,7 @@
 #include <cstdio>
 #include <exception>
 #include <filesystem>
+#include <initializer_list>
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <optional>
@@ -340,6 +341,21 @@ void tell_summary(const JobRequest& spec, const ks::JobResult& result, int faile
   }
 }
 
+// What the job's inputs told: the backend's notes first, then the output's
+// normals, each file's scene and the correspondence with its quality.
+void add_input_notes(ks::JobResult& result, const std::vector<std::string>& backend_notes,
+                     const std::string& normals_note, std::initializer_list<const ks::SceneContext*> scenes,
+                     const ks::ResolvedCorrespondence* correspondence) {
+  result.notes.insert(result.notes.begin(), backend_notes.begin(), backend_notes.end());
+  if (!normals_note.empty()) result.notes.push_back(normals_note);
+  for (const ks::SceneContext* scene : scenes)
+    if (scene && !scene->note.empty()) result.notes.push_back(scene->note);
+  if (correspondence) {
+    result.notes.push_back(correspondence->note);
+    for (const std::string& line : ks::quality_notes(correspondence->quality)) result.notes.push_back(line);
+  }
+}
+
 }  // namespace
 
 std::string job_state_id(const JobRequest& request, SharedWork& shared) {
@@ -434,14 +450,7 @@ JobSummary execute_job(const JobRequest& spec, SharedWork& shared, JobObserver& 
                              ? ks::run_transfer(*source, model, target_path, names, given, backend, job, &sink)
                              : ks::run_retarget(*source, model, target_path, names, regions ? &*regions : nullptr,
                                                 given, backend, job, &sink);
-  result.notes.insert(result.notes.begin(), backend_notes.begin(), backend_notes.end());
-  if (!normals_note.empty()) result.notes.push_back(normals_note);
-  for (const ks::SceneContext* scene : {source->scene(), target_scene})
-    if (scene && !scene->note.empty()) result.notes.push_back(scene->note);
-  if (correspondence) {
-    result.notes.push_back(correspondence->note);
-    for (const std::string& line : ks::quality_notes(correspondence->quality)) result.notes.push_back(line);
-  }
+  add_input_notes(result, backend_notes, normals_note, {source->scene(), target_scene}, correspondence);
 
   observer.finished();
   result.shape_total = static_cast<int>(part.end - part.begin);

@@ -590,7 +590,7 @@ JobResult PreparedRetarget::run(const ShapeSource& source, const JobOptions& opt
     const SourceBatch read = read_batch(source, batch, clock);
     // §1: s_X, as displacements from the target's rest (its residual is
     // reported only when no mapping solve follows).
-    const bool mapping = s.chain != nullptr;
+    const bool mapping = uses_mapping(s.options.correction);
     const DeformationTransfer::Batch t = s.transfer.transfer(read.shapes, mapping ? -1 : options.residual_samples);
     std::vector<int> examples(count);
     for (size_t b = 0; b < count; ++b) examples[b] = example_of[static_cast<size_t>(batch[b])];

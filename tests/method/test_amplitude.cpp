@@ -6,6 +6,7 @@
 #include <random>
 #include <vector>
 
+#include "host/core/mesh.h"
 #include "host/method/amplitude.h"
 #include "tests/support/synthetic_face.h"
 
@@ -38,13 +39,11 @@ Scene two_pieces() {
   return s;
 }
 
-double diagonal(const Eigen::MatrixXd& V) { return (V.colwise().maxCoeff() - V.colwise().minCoeff()).norm(); }
-
 }  // namespace
 
 TEST(Amplitude, ExamplesThatAreThePlainTransferTeachNoAmplitude) {
   const Scene s = two_pieces();
-  const ks::AmplitudeModel m = ks::build_amplitude_model(s.V, s.F, diagonal(s.V), s.transferred, s.transferred);
+  const ks::AmplitudeModel m = ks::build_amplitude_model(s.V, s.F, ks::bounding_box_diagonal(s.V), s.transferred, s.transferred);
   EXPECT_LT((m.alpha.array() - 1.0).abs().maxCoeff(), 1e-12);
   EXPECT_NEAR(m.global, 1.0, 1e-12);
 }
@@ -54,7 +53,7 @@ TEST(Amplitude, TheScaleLiesBetweenTheExamplesAndPlainTransferAndIsOneWhereNothi
   for (const double c : {0.5, 2.0}) {
     std::vector<Eigen::MatrixXd> artist;
     for (const Eigen::MatrixXd& D : s.transferred) artist.push_back(c * D);
-    const ks::AmplitudeModel m = ks::build_amplitude_model(s.V, s.F, diagonal(s.V), s.transferred, artist);
+    const ks::AmplitudeModel m = ks::build_amplitude_model(s.V, s.F, ks::bounding_box_diagonal(s.V), s.transferred, artist);
     EXPECT_NEAR(m.global, c, 1e-12);
     // Every local scale and every neighbourhood prior is c, so each shrunk
     // estimate is a convex mix of c and 1.
@@ -75,7 +74,7 @@ TEST(Amplitude, DependsOnNeitherTheFrameNorTheVertexOrder) {
   for (size_t m = 0; m < s.transferred.size(); ++m)
     artist.push_back((0.6 + 0.3 * static_cast<double>(m)) * s.transferred[m] +
                      0.02 * ks::testing::bump(s.V, 0.0, 0.3, 0.5, {0.0, 0.1, 0.0}));
-  const ks::AmplitudeModel base = ks::build_amplitude_model(s.V, s.F, diagonal(s.V), s.transferred, artist);
+  const ks::AmplitudeModel base = ks::build_amplitude_model(s.V, s.F, ks::bounding_box_diagonal(s.V), s.transferred, artist);
 
   // A similarity: turned, scaled by 7, moved; the diagonal given turns with it.
   const Eigen::Matrix3d R = Eigen::AngleAxisd(0.7, Eigen::Vector3d(1, 2, 3).normalized()).toRotationMatrix();
@@ -88,7 +87,7 @@ TEST(Amplitude, DependsOnNeitherTheFrameNorTheVertexOrder) {
   std::vector<Eigen::MatrixXd> tt, ta;
   for (size_t m = 0; m < artist.size(); ++m)
     tt.push_back(move(s.transferred[m], false)), ta.push_back(move(artist[m], false));
-  const ks::AmplitudeModel turned = ks::build_amplitude_model(move(s.V, true), s.F, k * diagonal(s.V), tt, ta);
+  const ks::AmplitudeModel turned = ks::build_amplitude_model(move(s.V, true), s.F, k * ks::bounding_box_diagonal(s.V), tt, ta);
   EXPECT_LT((turned.alpha - base.alpha).cwiseAbs().maxCoeff(), 1e-10);
 
   // The vertices in another order.
@@ -106,7 +105,7 @@ TEST(Amplitude, DependsOnNeitherTheFrameNorTheVertexOrder) {
   for (Eigen::Index i = 0; i < F.size(); ++i) F(i) = where[static_cast<size_t>(F(i))];
   std::vector<Eigen::MatrixXd> pt, pa;
   for (size_t m = 0; m < artist.size(); ++m) pt.push_back(permute(s.transferred[m])), pa.push_back(permute(artist[m]));
-  const ks::AmplitudeModel shuffled = ks::build_amplitude_model(permute(s.V), F, diagonal(s.V), pt, pa);
+  const ks::AmplitudeModel shuffled = ks::build_amplitude_model(permute(s.V), F, ks::bounding_box_diagonal(s.V), pt, pa);
   for (Eigen::Index v = 0; v < s.V.rows(); ++v)
     EXPECT_NEAR(shuffled.alpha(where[static_cast<size_t>(v)]), base.alpha(v), 1e-12) << v;
 }
